@@ -1,0 +1,3 @@
+from gaitwalk.cli.app import main
+
+main()
