@@ -25,7 +25,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 
 def _check(name: str, a: np.ndarray, shape: tuple[int | None, ...]) -> None:
-    if a.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, a.shape)):
+    if a.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, a.shape, strict=False)):
         want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
         raise ValueError(f"{name}: expected shape {want}, got {a.shape}")
     if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
