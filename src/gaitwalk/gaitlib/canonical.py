@@ -1,0 +1,185 @@
+"""The canonical clip (paper section 4.1) and its IK form.
+
+A canonical clip is two straight-line steps along +Z that loop, starting at the initial contact
+(IC) of leg 0. Step 0 is supported by leg 0, step 1 by leg 1. The stored data are the full-skeleton
+clip (so exports land back on the user's character), the joints that form the IK root and the legs,
+and the gait events. The IK form of the paper, root 6 DOF + per ankle position, orientation and one
+swivel value + toe rotation, is derived from those on construction, as are the quantities the warps
+need (step lengths, forward biases, flexion ratios).
+
+Event times are seconds from the first frame. Per step ``k`` the events row is
+``[T_IC, T_OT, T_FA, T_OC]`` and the pelvis extremes row ``[t_min, t_max]`` (nadir, apex).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gaitwalk.gaitlib.ik import swivel_angle
+from gaitwalk.gaitlib.skeleton import Clip
+
+Array = NDArray[np.float64]
+
+FORWARD = np.array([0.0, 0.0, 1.0])
+UP = np.array([0.0, 1.0, 0.0])
+# Leg joint columns in ``CanonicalClip.legs``.
+THIGH, KNEE, ANKLE, TOE = range(4)
+
+
+@dataclass(frozen=True, eq=False)
+class CanonicalClip:
+    """Two looping straight-line steps in canonical space, with their legs and gait events.
+
+    clip: the motion, Y up, metres, walking +Z, frame 0 at leg 0's initial contact, the last frame
+    the first one advanced by two steps (every local rotation equal). pelvis: joint index of the IK
+    root. legs: (2, 4) joint indices (thigh, knee, ankle, toe) of leg 0 and leg 1. events: (2, 4)
+    per-step ``[T_IC, T_OT, T_FA, T_OC]``. pelvis_extremes: (2, 2) per-step ``[t_min, t_max]``.
+    contacts: (F, 2, 2) bool, ``[frame, leg, (ankle, toe)]``: where that joint is planted; the clip
+    guarantees a planted joint does not move.
+    """
+
+    clip: Clip
+    pelvis: int
+    legs: NDArray[np.int64]
+    events: Array
+    pelvis_extremes: Array
+    contacts: NDArray[np.bool_]
+
+    def __post_init__(self) -> None:
+        skel = self.clip.skeleton
+        legs = np.asarray(self.legs, dtype=np.int64)
+        events = np.asarray(self.events, dtype=np.float64)
+        extremes = np.asarray(self.pelvis_extremes, dtype=np.float64)
+        contacts = np.asarray(self.contacts, dtype=bool)
+        if contacts.shape != (self.clip.num_frames, 2, 2):
+            raise ValueError(f"contacts: expected shape ({self.clip.num_frames}, 2, 2), got {contacts.shape}")
+        if legs.shape != (2, 4) or legs.min() < 0 or legs.max() >= skel.num_joints:
+            raise ValueError(f"legs: expected (2, 4) joint indices below {skel.num_joints}, got {legs.tolist()}")
+        for leg in legs:
+            for child, parent in zip(leg[1:], leg[:-1], strict=True):
+                if skel.parents[child] != parent:
+                    raise ValueError(f"legs: {skel.names[child]!r} is not a child of {skel.names[parent]!r}")
+        if not 0 <= self.pelvis < skel.num_joints:
+            raise ValueError(f"pelvis: joint index {self.pelvis} out of range")
+        if events.shape != (2, 4) or extremes.shape != (2, 2):
+            raise ValueError(f"events/pelvis_extremes: expected shapes (2, 4) and (2, 2), got {events.shape}, {extremes.shape}")
+        duration = self.clip.duration
+        if abs(events[0, 0]) > 1e-9 or abs(events[1, 3] - duration) > 0.5 / self.clip.fps or abs(events[0, 3] - events[1, 0]) > 1e-9:
+            raise ValueError("events: step 0 must start at 0, step 1 start where step 0 ends, and step 1 end at the clip's end")
+        if np.any(np.diff(events, axis=1) <= 0.0):
+            raise ValueError(f"events: each step needs T_IC < T_OT < T_FA < T_OC, got {events.tolist()}")
+        for k in range(2):
+            if not (events[k, 0] < extremes[k, 0] < events[k, 3] and events[k, 0] < extremes[k, 1] < events[k, 3]):
+                raise ValueError(f"pelvis_extremes: step {k} nadir/apex must lie inside the step")
+        for name, value in (("legs", legs), ("events", events), ("pelvis_extremes", extremes), ("contacts", contacts)):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    # --- the IK form -----------------------------------------------------------------------------
+
+    @functools.cached_property
+    def world(self) -> tuple[Array, Array]:
+        return self.clip.world()
+
+    @property
+    def root_position(self) -> Array:
+        """(F, 3) world position of the IK root (pelvis)."""
+        return self.world[1][:, self.pelvis]
+
+    @property
+    def root_rotation(self) -> Array:
+        return self.world[0][:, self.pelvis]
+
+    @property
+    def ankle_position(self) -> Array:
+        """(F, 2, 3) world ankle positions of leg 0 and leg 1."""
+        return self.world[1][:, self.legs[:, ANKLE]]
+
+    @property
+    def ankle_rotation(self) -> Array:
+        return self.world[0][:, self.legs[:, ANKLE]]
+
+    @property
+    def toe_position(self) -> Array:
+        return self.world[1][:, self.legs[:, TOE]]
+
+    @functools.cached_property
+    def swivel(self) -> Array:
+        """(F, 2) the knee's swivel about the hip–ankle axis from +Z: the paper's pole value."""
+        pos = self.world[1]
+        return swivel_angle(pos[:, self.legs[:, THIGH]], pos[:, self.legs[:, KNEE]], pos[:, self.legs[:, ANKLE]], FORWARD)
+
+    # --- gait quantities -----------------------------------------------------------------------
+
+    @property
+    def duration(self) -> float:
+        return self.clip.duration
+
+    @functools.cached_property
+    def cycle_travel(self) -> float:
+        """Distance along +Z covered by the two steps."""
+        return float(self.root_position[-1, 2] - self.root_position[0, 2])
+
+    @property
+    def speed(self) -> float:
+        return self.cycle_travel / self.duration
+
+    @functools.cached_property
+    def anchors(self) -> Array:
+        """(2, 3) ground point of each leg's planted ankle during its foot-flat (between T_OT and T_FA)."""
+        mid = self.events[:, 1:3].mean(axis=1)
+        anchors = np.stack([self.sample_positions(self.ankle_position[:, k], mid[k]) for k in range(2)])
+        anchors[:, 1] = 0.0
+        return anchors
+
+    @functools.cached_property
+    def step_lengths(self) -> Array:
+        """(2,) distance along +Z from each step's support anchor to the next support anchor."""
+        z = self.anchors[:, 2]
+        return np.array([z[1] - z[0], z[0] + self.cycle_travel - z[1]])
+
+    @property
+    def step_durations(self) -> Array:
+        return self.events[:, 3] - self.events[:, 0]
+
+    @property
+    def double_support(self) -> Array:
+        """(2,) fraction of each step spent in double support (IC → OT)."""
+        return (self.events[:, 1] - self.events[:, 0]) / self.step_durations
+
+    @functools.cached_property
+    def forward_bias(self) -> tuple[Array, Array]:
+        """(beta_W, beta_P) per step: where the pelvis lies between back and front foot at T_IC and T_OC."""
+        z = self.anchors[:, 2]
+        beta_w = np.empty(2)
+        beta_p = np.empty(2)
+        for k in range(2):
+            back = z[1 - k] - (self.cycle_travel if k == 0 else 0.0)
+            front_next = z[1 - k] + (self.cycle_travel if k == 1 else 0.0)
+            root_ic = self.sample_positions(self.root_position[:, 2], self.events[k, 0])
+            root_oc = self.sample_positions(self.root_position[:, 2], self.events[k, 3])
+            beta_w[k] = (root_ic - back) / (z[k] - back)
+            beta_p[k] = (root_oc - z[k]) / (front_next - z[k])
+        return beta_w, beta_p
+
+    @functools.cached_property
+    def foot_pitch(self) -> Array:
+        """(F, 2) each foot's pitch (radians, toe down positive) relative to its foot-flat pose."""
+        ankle = self.ankle_position
+        toe = self.toe_position
+        fwd = toe - ankle
+        elevation = np.arctan2(fwd[..., 1], np.linalg.norm(fwd[..., [0, 2]], axis=-1))
+        flat = np.array([self.sample_positions(elevation[:, k], self.events[k, 1:3].mean()) for k in range(2)])
+        return flat - elevation
+
+    def sample_positions(self, values: ArrayLike, t: ArrayLike) -> Array:
+        """Linear interpolation of per-frame ``values`` (F, ...) at clip times ``t`` (seconds)."""
+        values = np.asarray(values, dtype=np.float64)
+        s = np.clip(np.asarray(t, dtype=np.float64) * self.clip.fps, 0.0, self.clip.num_frames - 1)
+        i = np.minimum(np.floor(s).astype(np.int64), self.clip.num_frames - 2)
+        u = (s - i).reshape(s.shape + (1,) * (values.ndim - 1))
+        return (1.0 - u) * values[i] + u * values[i + 1]
