@@ -163,17 +163,17 @@ def hand_local(interpolation: str, t: float) -> dict[str, np.ndarray]:
     }
 
 
-def matrix(t: np.ndarray, r: Rotation, s: float) -> np.ndarray:
+def matrix(t: np.ndarray, r: Rotation, s: float | np.ndarray) -> np.ndarray:
     m = np.eye(4)
     m[:3, :3] = r.as_matrix() * s
     m[:3, 3] = t
     return m
 
 
-def hand_world(interpolation: str, t: float) -> list[np.ndarray]:
+def hand_world(interpolation: str, t: float, frame_scale: float | np.ndarray = FRAME_S) -> list[np.ndarray]:
     """World matrices of hips, knee, node 3 and toe at time t: the product of the node TRS chain."""
     v = hand_local(interpolation, t)
-    frame = matrix(FRAME_T, FRAME_R, FRAME_S)
+    frame = matrix(FRAME_T, FRAME_R, frame_scale)
     hips = frame @ matrix(v["hips_t"], Rotation.from_quat(v["hips_q"]), 1.0)
     knee = hips @ matrix(np.array([0.0, -1.0, 0.0]), Rotation.from_quat(v["knee_q"]), float(v["knee_s"]))
     node3 = knee @ matrix(NODE3_T, NODE3_R, 1.0)
@@ -209,6 +209,47 @@ def test_skin_joints_are_ordered_parents_first(tmp_path: Path) -> None:
     assert asset.joint_nodes == (1, 2, 3, 4)
     _, pos = asset.clip.world()
     np.testing.assert_allclose(pos[15, 3], hand_world("LINEAR", 0.5)[3][:3, 3], rtol=0, atol=1e-6)
+
+
+def test_non_uniform_scale_keeps_positions_and_says_so(tmp_path: Path) -> None:
+    b = chain_builder(("LINEAR",))
+    b.doc.nodes[0].scale = [0.5, 1.0, 2.0]
+    asset = read_gltf(b.save(tmp_path / "squashed.glb"), fps=4.0)
+    assert len(asset.notes) == 1 and "non-uniform scale" in asset.notes[0]
+    _, pos = asset.clip.world()
+    for f, t in enumerate(asset.clip.times):
+        expected = [m[:3, 3] for m in hand_world("LINEAR", t, np.array([0.5, 1.0, 2.0]))]
+        np.testing.assert_allclose(pos[f], expected, rtol=0, atol=1e-6)
+    assert read_gltf(chain_builder(("LINEAR",)).save(tmp_path / "uniform.glb")).notes == ()
+
+
+def test_skeleton_without_skin_links_animated_nodes_and_skips_meshes(tmp_path: Path) -> None:
+    b = chain_builder(("LINEAR",))
+    anim = b.doc.animations[0]
+    # Animate hips and node 3 only: the knee between them must still be a joint.
+    for ch in anim.channels:
+        if ch.target.node == 2:
+            ch.target.node = 3
+    anim.channels = [ch for ch in anim.channels if ch.target.path != "scale"]
+    b.doc.nodes[4].children = [5]
+    b.doc.nodes.append(pygltflib.Node(name="toe_mesh", mesh=0))
+    b.doc.meshes = [pygltflib.Mesh(primitives=[])]
+    asset = read_gltf(b.save(tmp_path / "linked.glb"))
+    assert asset.skin is None
+    assert asset.joint_nodes == (1, 2, 3, 4)
+    assert asset.clip.joint_translations is None  # no animated offsets and no animated scale
+
+
+def test_size_limits_are_checked_before_reading(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import gaitwalk.io.gltf as gltf
+
+    path = chain_builder(("LINEAR",)).save(tmp_path / "chain.gltf")
+    monkeypatch.setattr(gltf, "MAX_DATA_URI_BYTES", 100)
+    with pytest.raises(InputError, match="/buffers/0: data URI holds more than 100 bytes"):
+        read_gltf(path)
+    monkeypatch.setattr(gltf, "MAX_FILE_BYTES", 100)
+    with pytest.raises(InputError, match="more than the 100 this reader accepts"):
+        read_gltf(path)
 
 
 def test_animations_by_name_and_index_and_ambiguity(tmp_path: Path) -> None:
@@ -530,6 +571,7 @@ def test_character_re_export(tmp_path: Path, shared_data: Path, name: str) -> No
     # No dead bytes: every byte of the buffer belongs to a buffer view (up to alignment padding).
     views = back.document.bufferViews
     assert sum(v.byteLength for v in views) >= len(back.buffers[0]) - 3 * len(views)
+    assert glb_bytes(clip, asset=asset, animation_name="new_walk") == out.read_bytes()  # deterministic
     report = validate(out)["issues"]
     assert (report["numErrors"], report["numWarnings"]) == (0, 0), [m for m in report["messages"] if m["severity"] < 2]
 

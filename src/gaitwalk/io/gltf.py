@@ -645,10 +645,12 @@ def _read(path: Path, doc: pygltflib.GLTF2, buffers: tuple[bytes, ...], animatio
     rest_m = np.stack([rest_world[n] for n in joint_nodes])
     frame_m = np.stack([world[n] for n in joint_nodes], axis=1)
 
-    notes = _scale_notes(path, names, rest_m, frame_m)
+    rest_q, rest_scale = nearest_rotation(rest_m[:, :3, :3])
+    frame_q, frame_scale = nearest_rotation(frame_m[..., :3, :3])
+    notes = _scale_notes(path, names, np.concatenate([rest_scale[None], frame_scale]))
     jp = np.asarray(joint_parents, dtype=np.int64)
-    rest_rot, rest_off = local_from_world(jp, nearest_rotation(rest_m[:, :3, :3])[0], rest_m[:, :3, 3])
-    rot, trans = local_from_world(jp, nearest_rotation(frame_m[..., :3, :3])[0], frame_m[..., :3, 3])
+    rest_rot, rest_off = local_from_world(jp, rest_q, rest_m[:, :3, 3])
+    rot, trans = local_from_world(jp, frame_q, frame_m[..., :3, 3])
     skeleton = Skeleton(tuple(names), jp, rest_off, quat.normalize(rest_rot))
     size = float(np.ptp(rest_m[:, :3, 3], axis=0).max()) or 1.0
     moving = np.abs(trans[:, 1:] - rest_off[1:]).max(initial=0.0) > STATIC_TOLERANCE * size
@@ -665,9 +667,8 @@ def _read(path: Path, doc: pygltflib.GLTF2, buffers: tuple[bytes, ...], animatio
     )
 
 
-def _scale_notes(path: Path, names: list[str], rest_m: Array, frame_m: Array) -> list[str]:
-    """What the scale in the joints' world matrices loses in our scale-free model."""
-    sv = np.concatenate([nearest_rotation(rest_m[:, :3, :3])[1][None], nearest_rotation(frame_m[..., :3, :3])[1]])
+def _scale_notes(path: Path, names: list[str], sv: Array) -> list[str]:
+    """What the scale in the joints' world matrices (singular values (F, J, 3)) loses in our scale-free model."""
     notes = []
     magnitude = np.abs(sv)
     uneven = np.nonzero(np.any(magnitude[..., 0] > magnitude[..., 2] * (1 + 1e-3), axis=0))[0]
