@@ -1,0 +1,100 @@
+"""Safe YAML (and JSON) reading that remembers where every value came from.
+
+Gait profiles, trajectories, rig maps and batch manifests are hand-edited, so an error must name
+the line. :func:`load_yaml` parses with PyYAML's safe composer and returns plain Python values
+plus a map from key paths (``functions.step_frequency.knots[2]``) to line numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from gaitwalk.io.errors import InputError
+
+MAX_DOCUMENT_BYTES = 16 * 1024 * 1024
+
+
+@dataclass(frozen=True)
+class YamlDocument:
+    """A parsed document: ``data`` and the 1-based ``lines`` of each key path."""
+
+    source: str
+    data: Any
+    lines: dict[str, int]
+
+    def error(self, path: str, problem: str) -> InputError:
+        """An InputError at ``path`` (or its nearest located parent)."""
+        probe = path
+        while probe and probe not in self.lines:
+            cut = max(probe.rfind("."), probe.rfind("["))
+            probe = probe[:cut] if cut > 0 else ""
+        where = f"line {self.lines[probe]}" if probe in self.lines else None
+        return InputError(self.source, f"{where} ({path})" if where and path else (where or path or None), problem)
+
+
+def load_yaml(path: str | Path) -> YamlDocument:
+    """Read a YAML or JSON file safely; ``InputError`` for unreadable or malformed files."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise InputError(path, None, f"cannot read: {exc.strerror}") from None
+    if size > MAX_DOCUMENT_BYTES:
+        raise InputError(path, None, f"file is {size} bytes; the limit is {MAX_DOCUMENT_BYTES}")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(path, None, f"cannot read as UTF-8 text: {exc}") from None
+    return parse_yaml(text, str(path))
+
+
+def parse_yaml(text: str, source: str = "<string>") -> YamlDocument:
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else None
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise InputError(source, where, f"not valid YAML: {problem}") from None
+    lines: dict[str, int] = {}
+    if node is None:
+        return YamlDocument(source, None, lines)
+    try:
+        data = _convert(node, "", lines, source)
+    except RecursionError:
+        raise InputError(source, None, "nesting too deep") from None
+    return YamlDocument(source, data, lines)
+
+
+def _convert(node: yaml.Node, path: str, lines: dict[str, int], source: str) -> Any:
+    lines.setdefault(path, node.start_mark.line + 1)
+    if isinstance(node, yaml.MappingNode):
+        out: dict[str, Any] = {}
+        for key_node, value_node in node.value:
+            if not isinstance(key_node, yaml.ScalarNode):
+                raise InputError(source, f"line {key_node.start_mark.line + 1}", "mapping keys must be plain names")
+            key = str(key_node.value)
+            child = f"{path}.{key}" if path else key
+            if key in out:
+                raise InputError(source, f"line {key_node.start_mark.line + 1}", f"duplicate key {child!r}")
+            lines[child] = key_node.start_mark.line + 1
+            out[key] = _convert(value_node, child, lines, source)
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        return [_convert(item, f"{path}[{i}]", lines, source) for i, item in enumerate(node.value)]
+    try:
+        return _scalar(node)
+    except yaml.YAMLError as exc:
+        raise InputError(source, f"line {node.start_mark.line + 1}", f"bad value: {exc}") from None
+
+
+def _scalar(node: yaml.Node) -> Any:
+    loader = yaml.SafeLoader("")
+    try:
+        return loader.construct_object(node, deep=True)
+    finally:
+        loader.dispose()
