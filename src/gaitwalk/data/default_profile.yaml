@@ -14,7 +14,7 @@ description: Everyday adult walking, anchored to the clip.
 anchor_to_clip: true
 speed_range: [0.5, 2.0]      # m/s; slower or faster input is clamped with a warning
 lean_stiffness: 30.0         # k of the critically damped lean spring (1/s^2): higher leans sooner
-max_turn_per_step: 60        # degrees; sharper corners are spread over the next steps
+max_turn_per_step: 90        # degrees; sharper corners are spread over the next steps
 
 step_frequency:              # steps per second over speed: f = 1.56 v^0.58, raised when slow
   knots:

@@ -65,7 +65,9 @@ def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> Array:
     """Rotation of ``angle`` radians about the (unit) ``axis``; both broadcast."""
     axis = np.asarray(axis, dtype=np.float64)
     half = 0.5 * np.asarray(angle, dtype=np.float64)[..., None]
-    return np.concatenate(np.broadcast_arrays(axis * np.sin(half), np.cos(half)), axis=-1)
+    vec = axis * np.sin(half)
+    # Broadcast w to the vector's leading shape only: one axis with many angles gives (..., 4).
+    return np.concatenate((vec, np.broadcast_to(np.cos(half), (*vec.shape[:-1], 1))), axis=-1)
 
 
 def exp(v: ArrayLike) -> Array:

@@ -498,6 +498,7 @@ class _Now:
     velocity: Array  # (M, 2) clamped
     speed: Array
     target_heading: Array
+    lean: Array
     retime: NDArray[np.bool_]  # (M,) re-plan the time warp (the speed changed)
     tau: tuple[Array, Array, Array]  # the current time warp's knots
 
@@ -574,7 +575,10 @@ def _plan(model: GaitModel, now: _Now) -> tuple[Array, Array, Array]:
     alpha_end = np.clip(_wrap(now.target_heading - now.heading), -max_turn, max_turn)
     local = _yaw_vec(-(now.heading + alpha_end), _ground(target_world - now.origin))
     root_target_z = local[:, 2]
-    lateral = local[:, 0] - model.root_end[k, 0]
+    # The lean swings the pelvis about the line of travel on the ground; place the line so the
+    # leaning pelvis, not the upright one, meets the target.
+    lean_shift = model.root_end[k, 1] * np.sin(now.lean)
+    lateral = local[:, 0] - model.root_end[k, 0] - lean_shift
     landing = np.clip(root_target_z / model.beta_p[k], 0.5 * gait.length, 1.5 * gait.length)
     root_z_end = root_target_z - model.root_end[k, 2]
 
@@ -758,22 +762,11 @@ def initial_state(model: GaitModel, positions: ArrayLike, headings: ArrayLike, s
     tau_packed = _pack([(tau[0][:, i], tau[1][:, i], tau[2][:, i], np.ones(n, dtype=bool)) for i in range(3)])
     velocity = speed[:, None] * np.stack((np.sin(heading), np.cos(heading)), axis=1)
     now = _Now(
-        step,
-        np.zeros(n),
-        value,
-        slope,
-        origin,
-        heading,
-        trailing_origin,
-        heading.copy(),
-        trailing_flex,
-        positions.copy(),
-        velocity,
-        speed,
-        heading,
-        np.zeros(n, dtype=bool),
-        tau_packed,
-    )
+        step=step, time=np.zeros(n), value=value, slope=slope, origin=origin, heading=heading,
+        trailing_origin=trailing_origin, trailing_heading=heading.copy(), trailing_flex=trailing_flex,
+        ideal=positions.copy(), velocity=velocity, speed=speed, target_heading=heading, lean=np.zeros(n),
+        retime=np.zeros(n, dtype=bool), tau=tau_packed,
+    )  # fmt: skip
     knot_t, knot_x, knot_dx = _plan(model, now)
     # The pelvis height offset at T_IC: the value the periodic extension gives at T_OC.
     knot_x[:, ROOT_Y, 0] = knot_x[:, ROOT_Y, :][np.arange(n), _last_valid(knot_t[:, ROOT_Y])]
@@ -860,9 +853,10 @@ def advance(model: GaitModel, state: CrowdState, dt: float, velocity: ArrayLike)
         tau_fresh[2][:, 0] = slope[:, TAU]
         tau_packed = _pack([(tau_fresh[0][:, i], tau_fresh[1][:, i], tau_fresh[2][:, i], np.ones(idx.size, dtype=bool)) for i in range(3)])
         now = _Now(
-            new_k, np.zeros(idx.size), carried, carried_slope, new_origin, new_heading, origin[idx], head[idx], trailing_flex,
-            ideal[idx] - clamped_velocity[idx] * remainder[:, None], clamped_velocity[idx], speed[idx], heading[idx],
-            np.zeros(idx.size, dtype=bool), tau_packed,
+            step=new_k, time=np.zeros(idx.size), value=carried, slope=carried_slope, origin=new_origin, heading=new_heading,
+            trailing_origin=origin[idx], trailing_heading=head[idx], trailing_flex=trailing_flex,
+            ideal=ideal[idx] - clamped_velocity[idx] * remainder[:, None], velocity=clamped_velocity[idx], speed=speed[idx],
+            target_heading=heading[idx], lean=lean[idx], retime=np.zeros(idx.size, dtype=bool), tau=tau_packed,
         )  # fmt: skip
         kt, kx, kdx = _plan(model, now)
         knot_t[idx], knot_x[idx], knot_dx[idx] = kt, kx, kdx
@@ -881,8 +875,10 @@ def advance(model: GaitModel, state: CrowdState, dt: float, velocity: ArrayLike)
         trailing_flex = (knot_t[idx, FLEX_TRAILING], knot_x[idx, FLEX_TRAILING], knot_dx[idx, FLEX_TRAILING])
         tau_now = (knot_t[idx, TAU], knot_x[idx, TAU], knot_dx[idx, TAU])
         now = _Now(
-            step[idx], time[idx], value, slope, origin[idx], head[idx], trailing_origin[idx], trailing_heading[idx], trailing_flex,
-            ideal[idx], clamped_velocity[idx], speed[idx], heading[idx], np.abs(speed[idx] - plan_speed[idx]) > _EPS_CHANGE, tau_now,
+            step=step[idx], time=time[idx], value=value, slope=slope, origin=origin[idx], heading=head[idx],
+            trailing_origin=trailing_origin[idx], trailing_heading=trailing_heading[idx], trailing_flex=trailing_flex,
+            ideal=ideal[idx], velocity=clamped_velocity[idx], speed=speed[idx], target_heading=heading[idx], lean=lean[idx],
+            retime=np.abs(speed[idx] - plan_speed[idx]) > _EPS_CHANGE, tau=tau_now,
         )  # fmt: skip
         kt, kx, kdx = _plan(model, now)
         knot_t[idx], knot_x[idx], knot_dx[idx] = kt, kx, kdx
