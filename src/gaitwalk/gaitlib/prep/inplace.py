@@ -1,0 +1,97 @@
+"""Short looping cycles and clips that walk in place.
+
+Many glTF walk cycles are one loop of a stride, too short to hold three initial contacts, and do
+not travel: the body stays over the origin while the feet slide back under it. A loop is tiled
+(one period after another) and an in-place walk gets its travel back from the planted feet: while a
+foot is down it should not move, so the body moves by minus the planted foot's velocity.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gaitwalk.gaitlib import quat
+from gaitwalk.gaitlib.prep.canonicalize import with_channels
+from gaitwalk.gaitlib.prep.contacts import foot_contacts, smooth
+from gaitwalk.gaitlib.skeleton import Clip
+
+Array = NDArray[np.float64]
+
+# A loop's last frame is a copy of its first when their poses differ this much less than two
+# consecutive frames do; it wraps onto the first (period = all frames) within WRAP_RATIO.
+DUPLICATE_RATIO = 0.1
+WRAP_RATIO = 2.5
+# Mean pelvis speed (leg lengths per second) under which a clip with stepping feet walks in place.
+IN_PLACE_SPEED = 0.08
+
+
+def _pose_distance(a: Array, b: Array) -> float:
+    return float(np.mean(quat.angle(quat.mul(quat.inv(a), b))))
+
+
+def loop_period(clip: Clip) -> int | None:
+    """Frames per period of a looping clip (``F - 1`` when the last frame repeats the first), else None."""
+    f = clip.num_frames
+    if f < 4:
+        return None
+    rot = clip.rotations
+    step = float(np.median([_pose_distance(rot[i], rot[i + 1]) for i in range(f - 1)]))
+    end = _pose_distance(rot[-1], rot[0])
+    if end <= DUPLICATE_RATIO * step + 1e-6:
+        return f - 1
+    if end <= WRAP_RATIO * step:
+        return f
+    return None
+
+
+def tile(clip: Clip, period: int, repeats: int) -> Clip:
+    """``repeats`` periods of a loop one after another; horizontal root travel accumulates."""
+    rot = np.array(clip.rotations[:period])
+    trans = clip.local_translations()
+    roots = np.flatnonzero(clip.skeleton.parents < 0)
+    # Travel of one period: to the frame after the period's last (the next period's first).
+    if period < clip.num_frames:
+        per = trans[period] - trans[0]
+    else:
+        per = trans[-1] + (trans[-1] - trans[-2]) - trans[0]
+    per[:, 1] = 0.0
+    shift = np.zeros_like(per)
+    shift[roots] = per[roots]
+    rots = np.concatenate([rot] * repeats + [rot[:1]])
+    trs = np.concatenate([trans[:period] + i * shift for i in range(repeats)] + [trans[:1] + repeats * shift])
+    return with_channels(clip, quat.unroll(rots, axis=0), trs)
+
+
+def is_in_place(pelvis: Array, fps: float, leg: float) -> bool:
+    """Whether the pelvis (F, 3), Y up, barely travels horizontally."""
+    travel = np.linalg.norm((pelvis[-1] - pelvis[0])[[0, 2]])
+    return bool(travel * fps / max(len(pelvis) - 1, 1) < IN_PLACE_SPEED * leg)
+
+
+def reconstruct_travel(clip: Clip, legs: NDArray[np.int64], leg: float) -> Clip:
+    """``clip`` (Y up, metres) moved so its planted feet stay put: the body travels instead.
+
+    Contacts are judged by height alone here (the planted foot of an in-place walk slides).
+    """
+    world = clip.world()[1]
+    planted, _ = foot_contacts(world, legs, clip.fps, leg, use_speed=False)
+    vel = np.gradient(smooth(world, clip.fps), axis=0)  # metres per frame
+    joints = np.stack([legs[:, 2], legs[:, 3]], axis=-1)  # (2, 2) ankle, toe per leg
+    weight = planted.astype(float)
+    foot_vel = vel[:, joints]  # (F, 2, 2, 3)
+    total = weight.sum(axis=(1, 2))
+    body = -(foot_vel * weight[..., None]).sum(axis=(1, 2)) / np.maximum(total, 1.0)[:, None]
+    body[:, 1] = 0.0
+    known = total > 0
+    if not known.any():
+        return clip
+    f = np.arange(clip.num_frames)
+    for c in (0, 2):
+        body[:, c] = np.interp(f, f[known], body[known, c])
+    body = smooth(body, clip.fps)
+    offset = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (body[1:] + body[:-1]), axis=0)])
+    trans = clip.local_translations()
+    roots = np.flatnonzero(clip.skeleton.parents < 0)
+    trans[:, roots] += offset[:, None]
+    return with_channels(clip, np.array(clip.rotations), trans)
