@@ -36,7 +36,9 @@ REASONS = ("too-short", "no-walking", "running", "non-humanoid")
 # A window slower than this (leg lengths per second) is stepping on the spot, not walking.
 MIN_WALK_SPEED = 0.12
 # Loops shorter than this are tiled before looking for two steps.
-SHORT_LOOP_S = 6.0
+SHORT_LOOP_S = 3.0
+# A span shorter than this cannot hold two steps even of a brisk walk.
+SHORT_SPAN_S = 1.5
 
 __all__ = ["REASONS", "PrepareError", "PrepareOptions", "PrepareReport", "PrepareResult", "RigMapping", "prepare"]
 
@@ -151,7 +153,7 @@ def prepare(clip: Clip, options: PrepareOptions | None = None) -> PrepareResult:
     tiled = 0
     period = inplace.loop_period(work)
     if period is not None and work.duration < SHORT_LOOP_S:
-        tiled = int(np.ceil(SHORT_LOOP_S / (period / work.fps)))
+        tiled = int(np.ceil(SHORT_LOOP_S / (period / work.fps))) + 1
         work = inplace.tile(work, period, tiled)
     world = work.world()[1]
     in_place = inplace.is_in_place(world[:, found.pelvis], work.fps, leg_m)
@@ -170,6 +172,13 @@ def prepare(clip: Clip, options: PrepareOptions | None = None) -> PrepareResult:
     stances = contacts.stances(stance)
     limit = _window_limit(options.window, work, tiled)
     cands = window.candidates(stances, pelvis_path, work.rotations, work.fps, limit)
+    if in_place and not cands.windows and cands.with_flight:
+        # A stylised cycle in place may lift both feet off any floor; take the lower foot as down.
+        stance = contacts.lower_foot_stance(world, leg_rows, work.fps, leg_m)
+        planted &= stance[..., None]
+        stances = contacts.stances(stance)
+        cands = window.candidates(stances, pelvis_path, work.rotations, work.fps, limit)
+        warnings.append("both feet leave the floor together in this in-place cycle; stance taken as the lower foot")
     walking = [w for w in cands.windows if w.speed >= MIN_WALK_SPEED * leg_m]
     if not walking:
         raise _why_not(cands, stances, work, leg_m, limit)
@@ -277,12 +286,16 @@ def _why_not(
             "running",
             f"a flight phase{where}: both feet leave the ground between steps ({cands.with_flight} times); only walks can be used",
         )
-    legs_down = [s.leg for s in stances if limit is None or limit[0] <= s.start <= limit[1]]
+    # Initial contacts: stances that begin inside the span (not already under way at its start).
+    lo = limit[0] if limit is not None else 0
+    legs_down = [s.leg for s in stances if lo < s.start and (limit is None or s.start <= limit[1])]
     alternations = sum(1 for a, b in itertools.pairwise(legs_down) if a != b)
-    if alternations >= 1:
+    span = (limit[1] - limit[0] if limit is not None else clip.num_frames - 1) / clip.fps
+    if span < SHORT_SPAN_S or alternations >= 1:
         return PrepareError(
             "too-short",
-            f"{len(legs_down)} foot contacts{where}; two steps need three alternating initial contacts with the other foot down at each",
+            f"{span:.2f} s with {len(legs_down)} initial contact(s){where}; two steps need three alternating initial contacts"
+            " with the other foot down at each",
         )
     return PrepareError("no-walking", f"no alternating steps{where}: the feet do not take turns on the ground")
 

@@ -186,6 +186,10 @@ class _LegFrame:
     travel: Array
 
 
+def _unit(v: Array) -> Array:
+    return v / max(float(np.linalg.norm(v)), 1e-12)
+
+
 def _within_reach(point: Array, centers: Array, radius: float) -> Array:
     """``point`` moved (by cyclic projection) into every ball of ``radius`` about ``centers``, when it can be."""
     for _ in range(200):
@@ -207,21 +211,25 @@ def _pins(planted: Bool, ref_ankle: Array, ref_toe: Array, ref_travel: Array, le
         frames = np.arange(a, b, dtype=np.int64)
         ankle = _hull(frames, planted[frames % n, 0])
         toe = _hull(frames, planted[frames % n, 1])
-        pa = _unwrapped(ref_ankle, ankle, ref_travel).mean(axis=0) if len(ankle) else np.zeros(3)
+        # The ankle is stillest while the whole foot is flat: pin it where it is then.
+        flat = np.intersect1d(ankle, toe)
+        pa = _unwrapped(ref_ankle, flat if len(flat) else ankle, ref_travel).mean(axis=0) if len(ankle) else np.zeros(3)
         pt = _unwrapped(ref_toe, toe, ref_travel).mean(axis=0) if len(toe) else np.zeros(3)
         if leg is not None:
+            # The toe is the foot's last pivot, when the leg is most stretched: pin it first, where
+            # the leg reaches it while only the toe is down, then the ankle one foot bone from it.
             slack = leg.reach * (1.0 - 1e-4)
             hips = _unwrapped(np.concatenate([leg.hip_p, leg.hip_p[:1] + leg.travel]), frames, leg.travel)
-            if len(ankle):
-                pa = _within_reach(pa, hips[np.isin(frames, ankle)], slack)
             only_toe = np.isin(frames, toe) & ~np.isin(frames, ankle)
             if only_toe.any():
-                # While only the toe is down the ankle hangs one foot bone behind it.
                 feet = quat.rotate(leg.ankle_q[frames[only_toe] % n], leg.toe_offset)
                 pt = _within_reach(pt, hips[only_toe] + feet, slack)
             if len(ankle) and len(toe):
-                d = pt - pa
-                pt = pa + d / max(float(np.linalg.norm(d)), 1e-12) * float(np.linalg.norm(leg.toe_offset))
+                pa = pt + _unit(pa - pt) * float(np.linalg.norm(leg.toe_offset))
+            if len(ankle):
+                pa = _within_reach(pa, hips[np.isin(frames, ankle)], slack)
+                if len(toe):
+                    pt = pa + _unit(pt - pa) * float(np.linalg.norm(leg.toe_offset))
         pins.append(_Pin(ankle, toe, pa, pt))
     return pins
 
@@ -252,6 +260,31 @@ def _corrections(leg: _LegFrame, pins: list[_Pin], fade: int) -> tuple[Array, Ar
             dp[f % n] = pin.toe_target - quat.rotate(q, leg.toe_offset) - _unwrapped(leg.ankle_p, np.array([f]), leg.travel)[0]
             dp_known[f % n] = True
     return fill_periodic(dp_known, dp, fade), dr
+
+
+def _release(mask: Bool, pins: list[_Pin], far: Bool) -> None:
+    """Unpin frames the leg cannot reach, keeping each contact one interval: a far frame with the
+    ankle pinned lets the heel go; a far frame with only the toe pinned ends the toe contact there
+    (or starts it after, for a toe that lands before the heel)."""
+    n = len(mask)
+    for pin in pins:
+        ankle = set((pin.ankle % n).tolist())
+        for f in pin.toe if len(pin.toe) else pin.ankle:
+            i = int(f % n)
+            if not far[i]:
+                continue
+            if i in ankle:
+                mask[i, 0] = False
+            elif len(pin.ankle) and f > pin.ankle[-1]:
+                mask[pin.toe[pin.toe >= f] % n, 1] = False
+                break
+            elif len(pin.ankle):
+                mask[pin.toe[pin.toe <= f] % n, 1] = False
+            else:
+                mask[i, 1] = False
+        for f in pin.ankle:
+            if far[f % n]:
+                mask[f % n, 0] = False
 
 
 def clean_contacts(clip: Clip, legs: NDArray[np.int64], planted: Bool, reference: Clip | None = None) -> Cleaning:
@@ -297,7 +330,7 @@ def clean_contacts(clip: Clip, legs: NDArray[np.int64], planted: Bool, reference
             far = pinned & (np.linalg.norm(leg.ankle_p[:n] + dp - leg.hip_p, axis=-1) > leg.reach * (1.0 - 1e-6))
             if not far.any():
                 break
-            mask[far] = False
+            _release(mask, pins, far)
         for pin in pins:
             contacts[pin.ankle % n, k, 0] = True
             contacts[pin.toe % n, k, 1] = True

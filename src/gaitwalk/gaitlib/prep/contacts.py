@@ -26,13 +26,15 @@ ENTER_HEIGHT = 0.025
 LEAVE_HEIGHT = 0.04
 ENTER_SPEED = 0.3  # leg lengths per second
 LEAVE_SPEED = 0.5
+RISE_SPEED = 0.12
 MIN_CONTACT_S = 0.06
 MIN_GAP_S = 0.05
-SMOOTH_S = 0.025
+SMOOTH_S = 0.04
 FLOOR_QUANTILE = 5.0
 FLOOR_S = 2.0
 TOUCH_HEIGHT = 0.025
 TOUCH_SPEED = 1.5
+LOWER_MARGIN = 0.03
 
 
 def smooth(positions: Array, fps: float) -> Array:
@@ -98,9 +100,12 @@ def joint_contacts(positions: Array, fps: float, leg: float, use_speed: bool = T
     """
     p = smooth(positions, fps)
     height = p[:, 1] - floor_heights(p[:, 1], fps)
-    speed = np.linalg.norm(np.gradient(p, axis=0), axis=-1) * fps if use_speed else np.zeros(len(p))
-    enter = (height < ENTER_HEIGHT * leg) & (speed < ENTER_SPEED * leg)
-    stay = (height < LEAVE_HEIGHT * leg) & (speed < LEAVE_SPEED * leg)
+    vel = np.gradient(p, axis=0) * fps
+    speed = np.linalg.norm(vel, axis=-1) if use_speed else np.zeros(len(p))
+    # A joint that rises is leaving the floor (the heel coming up at heel-off), however slowly.
+    still = (speed < LEAVE_SPEED * leg) & (vel[:, 1] < RISE_SPEED * leg)
+    enter = (height < ENTER_HEIGHT * leg) & (speed < ENTER_SPEED * leg) & still
+    stay = (height < LEAVE_HEIGHT * leg) & still
     planted = clean_runs(hysteresis(enter, stay), max(2, round(MIN_CONTACT_S * fps)), max(1, round(MIN_GAP_S * fps)))
     return planted, (height < TOUCH_HEIGHT * leg) & (speed < TOUCH_SPEED * leg)
 
@@ -124,6 +129,25 @@ def foot_contacts(world: Array, legs: NDArray[np.int64], fps: float, leg: float,
             if on[a:b].any():
                 stance[a:b, k] = True
     return planted, stance
+
+
+def lower_foot_stance(world: Array, legs: NDArray[np.int64], fps: float, leg: float) -> Bool:
+    """(F, 2) stance as "the lower foot, or both when they are within LOWER_MARGIN of each other".
+
+    For stylised walks in place whose feet lift together off any floor height: a walk always has
+    a foot down, and the lower one is the best guess of which.
+    """
+    heights = np.empty((world.shape[0], 2))
+    for k in range(2):
+        per_joint = []
+        for joint in (legs[k, 2], legs[k, 3]):
+            h = smooth(world[:, joint, 1], fps)
+            per_joint.append(h - floor_heights(h, fps))
+        heights[:, k] = np.minimum(*per_joint)
+    stance = heights <= heights[:, ::-1] + LOWER_MARGIN * leg
+    for k in range(2):
+        stance[:, k] = clean_runs(stance[:, k], max(2, round(MIN_CONTACT_S * fps)), max(1, round(MIN_GAP_S * fps)))
+    return stance
 
 
 @dataclass(frozen=True)

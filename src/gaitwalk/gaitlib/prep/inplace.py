@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.prep.canonicalize import with_channels
-from gaitwalk.gaitlib.prep.contacts import foot_contacts, smooth
+from gaitwalk.gaitlib.prep.contacts import foot_contacts
 from gaitwalk.gaitlib.skeleton import Clip
 
 Array = NDArray[np.float64]
@@ -38,6 +38,8 @@ def loop_period(clip: Clip) -> int | None:
     rot = clip.rotations
     step = float(np.median([_pose_distance(rot[i], rot[i + 1]) for i in range(f - 1)]))
     end = _pose_distance(rot[-1], rot[0])
+    if step < 1e-6:
+        return None  # a still pose is not a loop
     if end <= DUPLICATE_RATIO * step + 1e-6:
         return f - 1
     if end <= WRAP_RATIO * step:
@@ -70,27 +72,23 @@ def is_in_place(pelvis: Array, fps: float, leg: float) -> bool:
 
 
 def reconstruct_travel(clip: Clip, legs: NDArray[np.int64], leg: float) -> Clip:
-    """``clip`` (Y up, metres) moved so its planted feet stay put: the body travels instead.
+    """``clip`` (Y up, metres) moved at the constant velocity that keeps its planted feet still.
 
-    Contacts are judged by height alone here (the planted foot of an in-place walk slides).
+    Contacts are judged by height alone here (the planted foot of an in-place walk slides). The
+    velocity is the median of the planted joints' velocities, reversed: a treadmill cycle's feet
+    slide back at the walking speed while down, and the median ignores the frames where a low foot
+    is still landing or already rolling off.
     """
     world = clip.world()[1]
     planted, _ = foot_contacts(world, legs, clip.fps, leg, use_speed=False)
-    vel = np.gradient(smooth(world, clip.fps), axis=0)  # metres per frame
+    vel = np.gradient(world, axis=0) * clip.fps
     joints = np.stack([legs[:, 2], legs[:, 3]], axis=-1)  # (2, 2) ankle, toe per leg
-    weight = planted.astype(float)
-    foot_vel = vel[:, joints]  # (F, 2, 2, 3)
-    total = weight.sum(axis=(1, 2))
-    body = -(foot_vel * weight[..., None]).sum(axis=(1, 2)) / np.maximum(total, 1.0)[:, None]
-    body[:, 1] = 0.0
-    known = total > 0
-    if not known.any():
+    samples = -vel[:, joints][planted]  # (samples, 3)
+    if not len(samples):
         return clip
-    f = np.arange(clip.num_frames)
-    for c in (0, 2):
-        body[:, c] = np.interp(f, f[known], body[known, c])
-    body = smooth(body, clip.fps)
-    offset = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (body[1:] + body[:-1]), axis=0)])
+    body = np.median(samples, axis=0)
+    body[1] = 0.0
+    offset = np.outer(np.arange(clip.num_frames) / clip.fps, body)
     trans = clip.local_translations()
     roots = np.flatnonzero(clip.skeleton.parents < 0)
     trans[:, roots] += offset[:, None]

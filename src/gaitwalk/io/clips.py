@@ -1,0 +1,46 @@
+"""Reading an input clip by its file suffix: ``.bvh`` or ``.glb``/``.gltf``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from gaitwalk.gaitlib.skeleton import Clip
+from gaitwalk.io.errors import InputError
+
+SUFFIXES = (".bvh", ".glb", ".gltf")
+DEFAULT_GLTF_FPS = 30.0
+
+
+@dataclass(frozen=True, eq=False)
+class LoadedClip:
+    """clip: the animation in the file's own axes and units. format: ``"bvh"`` or ``"gltf"``.
+    animation: the glTF animation's name (None for BVH). asset: the glTF asset (a
+    :class:`gaitwalk.io.gltf.GltfAsset`) so exports can reuse the character; None for BVH."""
+
+    clip: Clip
+    path: Path
+    format: str
+    animation: str | None = None
+    asset: object | None = None
+
+
+def read_clip(path: str | Path, animation: str | int | None = None, fps: float | None = None) -> LoadedClip:
+    """Read ``path``. animation: glTF animation name or index; fps: glTF sampling rate (BVH has its own)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".bvh":
+        from gaitwalk.io.bvh import read_bvh
+
+        if animation is not None:
+            raise InputError(path, None, "a BVH file holds one animation; --anim is for glTF files")
+        return LoadedClip(read_bvh(path).clip, path, "bvh")
+    if suffix in (".glb", ".gltf"):
+        from gaitwalk.io.gltf import read_gltf
+
+        asset = read_gltf(path, animation=animation, fps=fps or DEFAULT_GLTF_FPS)
+        name = next((a[0] for a in asset.animations if animation in (a[0], a[1])), None)
+        if name is None and len(asset.animations) == 1:
+            name = asset.animations[0][0]
+        return LoadedClip(asset.clip, path, "gltf", name, asset)
+    raise InputError(path, None, f"unknown clip format {path.suffix or '(no suffix)'!r}; expected one of {', '.join(SUFFIXES)}")

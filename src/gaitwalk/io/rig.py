@@ -1,0 +1,86 @@
+"""Rig mapping files (YAML): which joints are the legs, for rigs whose names say nothing.
+
+.. code-block:: yaml
+
+    pelvis: Hips            # optional: default is the thighs' common ancestor
+    legs:
+      left:  {thigh: LeftUpLeg,  knee: LeftLeg,  ankle: LeftFoot,  toe: LeftToeBase}
+      right: {thigh: RightUpLeg, knee: RightLeg, ankle: RightFoot, toe: RightToeBase}
+
+Unknown keys and missing entries raise :class:`InputError` naming the key (``legs.left.knee``);
+:func:`check_rig` names a joint the clip does not have.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from gaitwalk.gaitlib.prep.legs import ROLES, RigMapping
+from gaitwalk.gaitlib.skeleton import Skeleton
+from gaitwalk.io.errors import InputError
+
+
+def load_rig(path: str | Path) -> RigMapping:
+    """Read a rig mapping file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(path, None, f"cannot read file: {getattr(e, 'strerror', None) or e}") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        raise InputError(
+            path, f"line {mark.line + 1}" if mark is not None else None, f"invalid YAML: {getattr(e, 'problem', None) or e}"
+        ) from None
+    return parse_rig(doc, path)
+
+
+def parse_rig(doc: Any, path: str | Path | None = None) -> RigMapping:
+    """A rig mapping from an already-parsed YAML document."""
+    top = _mapping(doc, path, "(top level)", {"legs", "pelvis"}, required={"legs"})
+    legs = _mapping(top["legs"], path, "legs", {"left", "right"}, required={"left", "right"})
+    sides = []
+    for side in ("left", "right"):
+        leg = _mapping(legs[side], path, f"legs.{side}", set(ROLES), required=set(ROLES))
+        sides.append(tuple(_name(leg[role], path, f"legs.{side}.{role}") for role in ROLES))
+    pelvis = _name(top["pelvis"], path, "pelvis") if top.get("pelvis") is not None else None
+    return RigMapping(left=sides[0], right=sides[1], pelvis=pelvis)  # type: ignore[arg-type]
+
+
+def check_rig(rig: RigMapping, skeleton: Skeleton, path: str | Path | None = None, clip_name: str = "the clip") -> None:
+    """InputError naming the key of the first joint ``skeleton`` does not have."""
+    entries = [
+        (f"legs.{side}.{role}", name)
+        for side, names in (("left", rig.left), ("right", rig.right))
+        for role, name in zip(ROLES, names, strict=True)
+    ]
+    if rig.pelvis is not None:
+        entries.append(("pelvis", rig.pelvis))
+    for key, name in entries:
+        if name not in skeleton.names:
+            raise InputError(path, key, f"no joint named {name!r} in {clip_name}")
+
+
+def _mapping(value: Any, path: str | Path | None, key: str, allowed: set[str], required: set[str]) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise InputError(path, key, f"expected a mapping, got {type(value).__name__}")
+    unknown = sorted(str(k) for k in value if k not in allowed)
+    if unknown:
+        prefix = "" if key == "(top level)" else key + "."
+        raise InputError(path, prefix + unknown[0], f"unknown key (allowed: {', '.join(sorted(allowed))})")
+    missing = sorted(required - set(value))
+    if missing:
+        prefix = "" if key == "(top level)" else key + "."
+        raise InputError(path, prefix + missing[0], "missing")
+    return value
+
+
+def _name(value: Any, path: str | Path | None, key: str) -> str:
+    if not isinstance(value, str) or not value:
+        raise InputError(path, key, f"expected a joint name, got {value!r}")
+    return value

@@ -1,0 +1,156 @@
+"""Clips for the ``prepare`` tests, made from the bundled walk by transformations whose effect on
+what ``prepare`` must report is known exactly (a rotation, a unit, a heading, removed travel)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from gaitwalk.gaitlib import quat
+from gaitwalk.gaitlib.prep.axes import Placement, place
+from gaitwalk.gaitlib.skeleton import Clip, Skeleton
+from gaitwalk.io.bvh import read_bvh
+
+BUNDLED = Path(__file__).resolve().parents[1] / "src" / "gaitwalk" / "data" / "walk.bvh"
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+CMU_UNIT = 0.0254 / 0.45
+
+# The bundled walk's own numbers (examples/make_bundled_walk.py): 1.3 m/s, left IC at frame 0.
+BUNDLED_SPEED = 1.3
+
+# Leg joint names of each convention, MotionBuilder order (thigh, knee, ankle, toe), left side.
+CONVENTIONS = {
+    "MotionBuilder/CMU": ("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"),
+    "Mixamo": ("mixamorig:LeftUpLeg", "mixamorig:LeftLeg", "mixamorig:LeftFoot", "mixamorig:LeftToeBase"),
+    "3ds Max": ("LeftHip", "LeftKnee", "LeftAnkle", "LeftToe"),
+    "Unreal": ("thigh_l", "calf_l", "foot_l", "ball_l"),
+    "Blender": ("thigh.L", "shin.L", "foot.L", "toe.L"),
+    "Bandai": ("UpperLeg_L", "LowerLeg_L", "Foot_L", "Toes_L"),
+    "LAFAN": ("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToe"),
+}
+_MB = ("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase")
+
+
+def right_names(left: tuple[str, ...]) -> tuple[str, ...]:
+    """The right-side names of a convention's left-side names."""
+    swaps = (("Left", "Right"), ("_l", "_r"), (".L", ".R"), ("_L", "_R"))
+    out = []
+    for n in left:
+        for a, b in swaps:
+            if a in n:
+                n = n.replace(a, b)
+                break
+        out.append(n)
+    return tuple(out)
+
+
+def bundled() -> Clip:
+    return read_bvh(BUNDLED).clip
+
+
+def renamed(clip: Clip, mapping: dict[str, str]) -> Clip:
+    skel = clip.skeleton
+    names = tuple(mapping.get(n, n) for n in skel.names)
+    return Clip(
+        Skeleton(names, skel.parents, skel.rest_offsets, skel.rest_rotations),
+        clip.fps,
+        clip.rotations,
+        clip.root_translation,
+        clip.joint_translations,
+    )
+
+
+def with_convention(clip: Clip, convention: str) -> Clip:
+    left = CONVENTIONS[convention]
+    mapping = dict(zip(_MB, left, strict=True)) | dict(zip(right_names(_MB), right_names(left), strict=True))
+    if convention == "Mixamo":
+        mapping |= {n: "mixamorig:" + n for n in clip.skeleton.names if n not in mapping}
+    return renamed(clip, mapping)
+
+
+def meaningless(clip: Clip) -> Clip:
+    """Every joint renamed ``j07`` and so on: no name says anything."""
+    return renamed(clip, {n: f"j{i:02d}" for i, n in enumerate(clip.skeleton.names)})
+
+
+FILE_FROM_OURS = {"y": quat.identity(), "z": quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), np.pi / 2)}
+
+
+def in_file_space(clip: Clip, up: str = "y", unit: float = 1.0, heading_deg: float = 0.0) -> Clip:
+    """``clip`` (ours: Y up, metres, walking +Z) as a file would hold it: ``up`` axis, ``unit`` metres
+    per file unit, walking ``heading_deg`` about the up axis from the file's forward."""
+    turn = quat.about_y(np.radians(heading_deg))
+    return place(clip, Placement(quat.mul(FILE_FROM_OURS[up], turn), 1.0 / unit, np.zeros(3)))
+
+
+def file_direction(up: str, heading_deg: float) -> np.ndarray:
+    """Where ``in_file_space`` sends the walking direction +Z."""
+    return quat.rotate(quat.mul(FILE_FROM_OURS[up], quat.about_y(np.radians(heading_deg))), np.array([0.0, 0.0, 1.0]))
+
+
+def in_place(clip: Clip) -> Clip:
+    """The root's horizontal travel removed (its straight-line part; the sway stays)."""
+    root = np.array(clip.root_translation)
+    t = np.arange(clip.num_frames) / max(clip.num_frames - 1, 1)
+    root[:, [0, 2]] -= np.outer(t, root[-1, [0, 2]] - root[0, [0, 2]])
+    return Clip(clip.skeleton, clip.fps, clip.rotations, root, None)
+
+
+def cycles(clip: Clip, count: int) -> Clip:
+    """``count`` loops of a clip whose last frame is its first advanced: one long straight walk."""
+    period = clip.num_frames - 1
+    travel = clip.root_translation[-1] - clip.root_translation[0]
+    rot = np.concatenate([clip.rotations[:period]] * count + [clip.rotations[:1]])
+    root = np.concatenate(
+        [clip.root_translation[:period] + i * travel for i in range(count)] + [clip.root_translation[:1] + count * travel]
+    )
+    return Clip(clip.skeleton, clip.fps, rot, root)
+
+
+def hold(clip: Clip, before_s: float, after_s: float) -> Clip:
+    """The first pose held ``before_s`` seconds before the clip, the last ``after_s`` after it: standing."""
+    a, b = round(before_s * clip.fps), round(after_s * clip.fps)
+    rot = np.concatenate([np.repeat(clip.rotations[:1], a, 0), clip.rotations, np.repeat(clip.rotations[-1:], b, 0)])
+    root = np.concatenate([np.repeat(clip.root_translation[:1], a, 0), clip.root_translation, np.repeat(clip.root_translation[-1:], b, 0)])
+    return Clip(clip.skeleton, clip.fps, rot, root)
+
+
+def noisy(clip: Clip, rotation_deg: float = 0.1, position_m: float = 0.001, seed: int = 0) -> Clip:
+    rng = np.random.default_rng(seed)
+    noise = quat.from_rotvec(rng.normal(0.0, np.radians(rotation_deg), (*clip.rotations.shape[:-1], 3)))
+    root = clip.root_translation + rng.normal(0.0, position_m, clip.root_translation.shape)
+    return Clip(clip.skeleton, clip.fps, quat.mul(noise, clip.rotations), root)
+
+
+def running(clip: Clip, lift: float = 0.12) -> Clip:
+    """The body lifted through each double support, so both feet are off the ground: a flight phase.
+
+    The bundled walk's double supports are around 0.075 s and 0.625 s of its 1.1 s loop.
+    """
+    t = np.arange(clip.num_frames) / clip.fps % 1.1
+    bump = np.zeros_like(t)
+    for centre in (0.075, 0.625, 1.175):
+        bump = np.maximum(bump, np.clip(1.0 - ((t - centre) / 0.14) ** 2, 0.0, None))
+    root = np.array(clip.root_translation)
+    root[:, 1] += lift * bump
+    return Clip(clip.skeleton, clip.fps, clip.rotations, root)
+
+
+def standing(clip: Clip, seconds: float = 3.0) -> Clip:
+    """The first pose held still for ``seconds``."""
+    n = round(seconds * clip.fps)
+    return Clip(clip.skeleton, clip.fps, np.repeat(clip.rotations[:1], n, 0), np.repeat(clip.root_translation[:1], n, 0))
+
+
+def snake(frames: int = 120) -> Clip:
+    """A single chain of joints wiggling along: no legs at all."""
+    j = 8
+    offsets = np.zeros((j, 3))
+    offsets[1:, 2] = 0.2
+    skel = Skeleton(tuple(f"seg{i}" for i in range(j)), np.arange(-1, j - 1), offsets, quat.identity((j,)))
+    t = np.arange(frames) / 60.0
+    angles = 0.3 * np.sin(2 * np.pi * (t[:, None] - np.arange(j) / j))
+    rot = quat.from_axis_angle(np.array([0.0, 1.0, 0.0]), angles)
+    root = np.stack([np.zeros(frames), np.full(frames, 0.1), 0.5 * t], axis=-1)
+    return Clip(skel, 60.0, rot, root)

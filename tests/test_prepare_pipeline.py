@@ -1,0 +1,190 @@
+"""``prepare`` end to end on the bundled walk and transformed copies of it.
+
+The oracles: the transformations themselves (a Z-up file must report +Z up; a file in inches the
+unit ``in``; a walk turned by 90° its heading), the bundled walk's authored speed, FK of the result
+(planted joints constant, first and last frames equal), and the two-bone IK evaluated afresh.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gaitwalk.gaitlib import quat
+from gaitwalk.gaitlib.canonical import ANKLE, FORWARD, KNEE, THIGH, TOE, CanonicalClip
+from gaitwalk.gaitlib.ik import two_bone_ik
+from gaitwalk.gaitlib.prep import PrepareError, PrepareOptions, prepare
+from gaitwalk.gaitlib.prep.canonicalize import cyclic_runs
+from gaitwalk.gaitlib.skeleton import Clip
+from prepare_clips import (
+    BUNDLED_SPEED,
+    CMU_UNIT,
+    bundled,
+    cycles,
+    file_direction,
+    hold,
+    in_file_space,
+    in_place,
+    noisy,
+    running,
+    snake,
+    standing,
+)
+
+
+def planted_spread(canon: CanonicalClip) -> float:
+    """Largest movement (m) of a planted ankle or toe over one contact, across the seam too."""
+    pos = canon.world[1]
+    n = canon.clip.num_frames - 1
+    travel = pos[n, canon.legs[0, THIGH]] - pos[0, canon.legs[0, THIGH]]
+    worst = 0.0
+    for k in range(2):
+        for c, joint in enumerate((canon.legs[k, ANKLE], canon.legs[k, TOE])):
+            assert canon.contacts[:, k, c].any(), f"leg {k} joint {c} never planted"
+            for a, b in cyclic_runs(canon.contacts[:n, k, c]):
+                f = np.arange(a, b)
+                p = pos[f % n, joint] + (f // n)[:, None] * travel
+                worst = max(worst, float(np.ptp(p, axis=0).max()))
+    return worst
+
+
+def check_canonical(canon: CanonicalClip) -> None:
+    """The contract of a canonical clip, checked from FK and the IK afresh."""
+    clip = canon.clip
+    n = clip.num_frames - 1
+    # Loop: every local rotation equal, the pelvis advanced along +Z only.
+    np.testing.assert_allclose(np.abs(np.sum(clip.rotations[0] * clip.rotations[n], axis=-1)), 1.0, atol=1e-12)
+    root = canon.root_position
+    np.testing.assert_allclose(root[n] - root[0], [0.0, 0.0, canon.cycle_travel], atol=1e-9)
+    assert canon.cycle_travel > 0.3
+    # Planted joints do not move (the contract says exactly; allow float rounding).
+    assert planted_spread(canon) < 1e-9
+    # Events ordered, pelvis extremes inside their steps (CanonicalClip checks too), DS a fraction.
+    assert np.all(np.diff(canon.events, axis=1) > 0)
+    assert np.all((canon.double_support > 0.0) & (canon.double_support < 0.5))
+    # The analytic IK with the clip's own targets and swivels reproduces its legs.
+    rot, pos = canon.world
+    trans = clip.local_translations()
+    for k in range(2):
+        thigh, knee, ankle = (int(j) for j in canon.legs[k, [THIGH, KNEE, ANKLE]])
+        thigh_w, knee_w = two_bone_ik(
+            pos[:, thigh], pos[:, ankle], canon.swivel[:, k], FORWARD, rot[:, thigh], rot[:, knee], trans[0, knee], trans[0, ankle]
+        )
+        knee_p = pos[:, thigh] + quat.rotate(thigh_w, trans[0, knee])
+        ankle_p = knee_p + quat.rotate(knee_w, trans[0, ankle])
+        assert np.max(np.linalg.norm(knee_p - pos[:, knee], axis=-1)) < 0.5e-3
+        assert np.max(np.linalg.norm(ankle_p - pos[:, ankle], axis=-1)) < 0.5e-3
+        assert np.degrees(np.max(quat.angle(quat.mul(quat.inv(thigh_w), rot[:, thigh])))) < 0.1
+        assert np.degrees(np.max(quat.angle(quat.mul(quat.inv(knee_w), rot[:, knee])))) < 0.1
+
+
+@pytest.fixture(scope="module")
+def walk() -> Clip:
+    return bundled()
+
+
+def test_bundled_walk_prepares_to_its_own_gait(walk: Clip) -> None:
+    result = prepare(walk)
+    canon, report = result.canonical, result.report
+    check_canonical(canon)
+    # Leg 0 is whichever foot starts the chosen window; the canonical legs say the same.
+    assert canon.clip.skeleton.names[canon.legs[0, THIGH]] == report.joints[report.leg0]["thigh"]
+    assert report.method == "names (MotionBuilder/CMU)"
+    assert report.joints["left"] == {"thigh": "LeftUpLeg", "knee": "LeftLeg", "ankle": "LeftFoot", "toe": "LeftToeBase"}
+    assert report.up_axis == "+Y" and report.unit == "m"
+    assert report.speed == pytest.approx(BUNDLED_SPEED, rel=0.01)
+    # Against the clip itself: two steps cover the travel, each step length is speed × step time.
+    assert report.stride_length == pytest.approx(sum(report.step_lengths), rel=1e-9)
+    assert report.stride_length == pytest.approx(walk.root_translation[-1, 2] - walk.root_translation[0, 2], rel=0.01)
+    for length, duration in zip(report.step_lengths, report.step_durations, strict=True):
+        assert length == pytest.approx(report.speed * duration, rel=0.05)
+    assert 0.1 < min(report.double_support) and max(report.double_support) < 0.35
+    assert report.ik_position_error_mm < 0.5 and report.ik_rotation_error_deg < 0.1
+
+
+def test_seam_is_c1(walk: Clip) -> None:
+    clip = prepare(noisy(cycles(walk, 4), seed=3)).canonical.clip
+    n = clip.num_frames - 1
+    rot = clip.rotations
+    w_start = quat.to_rotvec(quat.mul(rot[1], quat.inv(rot[0])))
+    w_end = quat.to_rotvec(quat.mul(rot[n], quat.inv(rot[n - 1])))
+    typical = np.median(np.linalg.norm(quat.to_rotvec(quat.mul(rot[1:], quat.inv(rot[:-1]))), axis=-1))
+    # Without closure the noisy take's seam jumps by the noise; closed, the velocities match.
+    assert np.max(np.linalg.norm(w_end - w_start, axis=-1)) < 2.0 * typical + np.radians(0.5)
+
+
+@pytest.mark.parametrize(
+    ("up", "unit", "unit_name", "heading"),
+    [
+        ("y", 1.0, "m", 0.0),
+        ("z", 1.0, "m", 0.0),
+        ("y", 0.01, "cm", 0.0),
+        ("y", 0.0254, "in", 0.0),
+        ("z", CMU_UNIT, "cmu", 0.0),
+        ("y", 1.0, "m", 90.0),
+        ("y", 1.0, "m", 180.0),
+        ("z", 0.01, "cm", 270.0),
+        ("z", 0.0254, "in", 135.0),
+    ],
+)
+def test_axes_units_and_direction_are_inferred(walk: Clip, up: str, unit: float, unit_name: str, heading: float) -> None:
+    result = prepare(in_file_space(walk, up, unit, heading))
+    report = result.report
+    assert report.up_axis == f"+{up.upper()}"
+    assert report.unit == unit_name and report.scale == pytest.approx(unit)
+    np.testing.assert_allclose(report.direction, file_direction(up, heading), atol=0.02)
+    assert report.speed == pytest.approx(BUNDLED_SPEED, rel=0.01)
+    assert report.leg_length == pytest.approx(prepare(walk).report.leg_length, rel=1e-9)
+    check_canonical(result.canonical)
+
+
+def test_overrides_win_over_inference(walk: Clip) -> None:
+    report = prepare(in_file_space(walk, "z", 0.01), PrepareOptions(up="z", scale="cm")).report
+    assert not report.up_inferred and not report.scale_inferred and report.unit == "cm"
+    # A deliberately wrong unit is obeyed (the legs come out ten times longer).
+    wrong = prepare(in_file_space(walk, "y", 0.01), PrepareOptions(scale=0.1)).report
+    assert wrong.leg_length == pytest.approx(10.0 * prepare(walk).report.leg_length, rel=1e-6)
+
+
+def test_in_place_walk_gets_its_travel_from_the_feet(walk: Clip) -> None:
+    clip = in_place(cycles(walk, 3))
+    assert abs(clip.root_translation[-1, 2] - clip.root_translation[0, 2]) < 1e-9
+    result = prepare(clip)
+    assert result.report.in_place
+    assert result.report.speed == pytest.approx(BUNDLED_SPEED, rel=0.05)
+    check_canonical(result.canonical)
+
+
+def test_long_take_standing_at_both_ends_picks_the_walk(walk: Clip) -> None:
+    take = noisy(hold(cycles(walk, 5), 1.5, 1.5), seed=1)
+    result = prepare(take)
+    start, end = result.report.window_seconds
+    assert 1.5 + 0.3 < start and end < take.duration - 1.5 - 0.3
+    assert result.report.speed == pytest.approx(BUNDLED_SPEED, rel=0.03)
+    check_canonical(result.canonical)
+
+
+def test_window_option_restricts_the_search(walk: Clip) -> None:
+    take = cycles(walk, 5)
+    report = prepare(take, PrepareOptions(window=(3.0, 5.0))).report
+    assert 3.0 - 1e-9 <= report.window_seconds[0] and report.window_seconds[1] <= 5.0 + 1e-9
+    with pytest.raises(PrepareError) as err:
+        prepare(take, PrepareOptions(window=(3.0, 3.4)))
+    assert err.value.reason == "too-short"
+
+
+@pytest.mark.parametrize(
+    ("make", "reason"),
+    [
+        (lambda w: Clip(w.skeleton, w.fps, w.rotations[:25], w.root_translation[:25]), "too-short"),
+        (lambda w: standing(w), "no-walking"),
+        (lambda w: running(cycles(w, 4)), "running"),
+        (lambda w: snake(), "non-humanoid"),
+    ],
+    ids=["too-short", "no-walking", "running", "non-humanoid"],
+)
+def test_unusable_clips_are_rejected_with_their_reason(walk: Clip, make, reason: str) -> None:
+    with pytest.raises(PrepareError) as err:
+        prepare(make(walk))
+    assert err.value.reason == reason
+    assert str(err.value).startswith(reason + ": ")
