@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from gaitwalk import __version__
+from gaitwalk.cli.curves import curves_command, diff_command
 from gaitwalk.cli.synth import synth_command
 
 app = typer.Typer(
@@ -34,6 +35,8 @@ def _root(
 
 
 app.command("synth")(synth_command)
+app.command("curves")(curves_command)
+app.command("diff")(diff_command)
 
 
 def main() -> None:
