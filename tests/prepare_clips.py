@@ -8,7 +8,10 @@ from pathlib import Path
 import numpy as np
 
 from gaitwalk.gaitlib import quat
+from gaitwalk.gaitlib.canonical import ANKLE, FORWARD, KNEE, THIGH, TOE, CanonicalClip
+from gaitwalk.gaitlib.ik import two_bone_ik
 from gaitwalk.gaitlib.prep.axes import Placement, place
+from gaitwalk.gaitlib.prep.canonicalize import cyclic_runs
 from gaitwalk.gaitlib.skeleton import Clip, Skeleton
 from gaitwalk.io.bvh import read_bvh
 
@@ -154,3 +157,49 @@ def snake(frames: int = 120) -> Clip:
     rot = quat.from_axis_angle(np.array([0.0, 1.0, 0.0]), angles)
     root = np.stack([np.zeros(frames), np.full(frames, 0.1), 0.5 * t], axis=-1)
     return Clip(skel, 60.0, rot, root)
+
+
+def planted_spread(canon: CanonicalClip) -> float:
+    """Largest movement (m) of a planted ankle or toe over one contact, across the seam too."""
+    pos = canon.world[1]
+    n = canon.clip.num_frames - 1
+    travel = pos[n, canon.legs[0, THIGH]] - pos[0, canon.legs[0, THIGH]]
+    worst = 0.0
+    for k in range(2):
+        assert canon.contacts[:, k].any(), f"leg {k} never planted"
+        for c, joint in enumerate((canon.legs[k, ANKLE], canon.legs[k, TOE])):
+            for a, b in cyclic_runs(canon.contacts[:n, k, c]):
+                f = np.arange(a, b)
+                p = pos[f % n, joint] + (f // n)[:, None] * travel
+                worst = max(worst, float(np.ptp(p, axis=0).max()))
+    return worst
+
+
+def check_canonical(canon: CanonicalClip) -> None:
+    """The contract of a canonical clip, checked from FK and the IK afresh."""
+    clip = canon.clip
+    n = clip.num_frames - 1
+    # Loop: every local rotation equal, the pelvis advanced along +Z only.
+    np.testing.assert_allclose(np.abs(np.sum(clip.rotations[0] * clip.rotations[n], axis=-1)), 1.0, atol=1e-12)
+    root = canon.root_position
+    np.testing.assert_allclose(root[n] - root[0], [0.0, 0.0, canon.cycle_travel], atol=1e-9)
+    assert canon.cycle_travel > 0.3
+    # Planted joints do not move (the contract says exactly; allow float rounding).
+    assert planted_spread(canon) < 1e-9
+    # Events ordered, pelvis extremes inside their steps (CanonicalClip checks too), DS a fraction.
+    assert np.all(np.diff(canon.events, axis=1) > 0)
+    assert np.all((canon.double_support > 0.0) & (canon.double_support < 0.5))
+    # The analytic IK with the clip's own targets and swivels reproduces its legs.
+    rot, pos = canon.world
+    trans = clip.local_translations()
+    for k in range(2):
+        thigh, knee, ankle = (int(j) for j in canon.legs[k, [THIGH, KNEE, ANKLE]])
+        thigh_w, knee_w = two_bone_ik(
+            pos[:, thigh], pos[:, ankle], canon.swivel[:, k], FORWARD, rot[:, thigh], rot[:, knee], trans[0, knee], trans[0, ankle]
+        )
+        knee_p = pos[:, thigh] + quat.rotate(thigh_w, trans[0, knee])
+        ankle_p = knee_p + quat.rotate(knee_w, trans[0, ankle])
+        assert np.max(np.linalg.norm(knee_p - pos[:, knee], axis=-1)) < 0.5e-3
+        assert np.max(np.linalg.norm(ankle_p - pos[:, ankle], axis=-1)) < 0.5e-3
+        assert np.degrees(np.max(quat.angle(quat.mul(quat.inv(thigh_w), rot[:, thigh])))) < 0.1
+        assert np.degrees(np.max(quat.angle(quat.mul(quat.inv(knee_w), rot[:, knee])))) < 0.1

@@ -40,7 +40,7 @@ def prepare_command(
 
       gaitwalk prepare take.bvh --window 4:7 --scale cm --up y -o take.npz
 
-      gaitwalk prepare odd_rig.fbx.bvh --rig legs.yaml -o odd.npz
+      gaitwalk prepare odd_rig.bvh --rig legs.yaml -o odd.npz
     """
     import numpy as np
 
@@ -56,7 +56,7 @@ def prepare_command(
         mapping = load_rig(rig)
         check_rig(mapping, loaded.clip.skeleton, rig, clip.name)
     try:
-        options = PrepareOptions(rig=mapping, up=up, scale=_scale(scale), window=_window(window))
+        options = PrepareOptions(rig=mapping, up=_up(up), scale=_scale(scale), window=_window(window))
         result = prepare(loaded.clip, options)
     except PrepareError as e:
         raise fail(f"{clip}: cannot prepare: {e}") from None
@@ -76,6 +76,18 @@ def prepare_command(
         typer.echo(json.dumps({"output": str(output), **report}, indent=2, default=lambda v: np.asarray(v).tolist()))
     else:
         _print_report(clip, output, report)
+
+
+def _up(text: str | None) -> str | None:
+    if text is None:
+        return None
+    from gaitwalk.gaitlib.prep.axes import parse_axis
+
+    try:
+        parse_axis(text)
+    except ValueError as e:
+        raise fail(f"--up: {e}") from None
+    return text
 
 
 def _scale(text: str | None) -> float | str | None:

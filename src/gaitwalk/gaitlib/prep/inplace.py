@@ -48,18 +48,18 @@ def loop_period(clip: Clip) -> int | None:
 
 
 def tile(clip: Clip, period: int, repeats: int) -> Clip:
-    """``repeats`` periods of a loop one after another; horizontal root travel accumulates."""
+    """``repeats`` periods of a loop one after another; horizontal travel accumulates."""
     rot = np.array(clip.rotations[:period])
     trans = clip.local_translations()
-    roots = np.flatnonzero(clip.skeleton.parents < 0)
     # Travel of one period: to the frame after the period's last (the next period's first).
     if period < clip.num_frames:
         per = trans[period] - trans[0]
     else:
         per = trans[-1] + (trans[-1] - trans[-2]) - trans[0]
+    # Whichever joints carry the travel (the root, or a pelvis under a static helper root) advance
+    # by it each period; in a loop every other joint's change over a period is nil anyway.
     per[:, 1] = 0.0
-    shift = np.zeros_like(per)
-    shift[roots] = per[roots]
+    shift = per
     rots = np.concatenate([rot] * repeats + [rot[:1]])
     trs = np.concatenate([trans[:period] + i * shift for i in range(repeats)] + [trans[:1] + repeats * shift])
     return with_channels(clip, quat.unroll(rots, axis=0), trs)

@@ -1,0 +1,74 @@
+"""``prepare`` on the real third-party clips in ../shared/data (skipped when the folder is absent).
+
+The oracles are the clips themselves and their README: the units and axes it states, travel
+measured from the take's own pelvis, and step length = speed × step duration.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitwalk.gaitlib.prep import prepare
+from gaitwalk.io.clips import read_clip
+from prepare_clips import DATA, check_canonical
+
+pytestmark = pytest.mark.skipif(not DATA.exists(), reason="../shared/data not present")
+
+# file, unit, in place, leg names (thigh of the left leg), pelvis
+CLIPS = [
+    ("bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh", "cmu", False, "LeftHip", "Hips"),
+    ("bvh/bandai1_walk_normal_001.bvh", "cm", False, "UpperLeg_L", "Hips"),
+    ("bvh/bandai1_walk_tired_001.bvh", "cm", False, "UpperLeg_L", "Hips"),
+    ("gltf/CesiumMan.glb", "m", True, "leg_joint_L_1", "Skeleton_torso_joint_1"),
+    ("gltf/bandai1_walk_normal_001_blender_skeleton_only.glb", "cm", False, "UpperLeg_L", "Hips"),
+]
+
+
+@pytest.fixture(scope="module", params=CLIPS, ids=[Path(c[0]).stem for c in CLIPS])
+def prepared(request):
+    name, unit, in_place, thigh, pelvis = request.param
+    loaded = read_clip(DATA / name)
+    return loaded, prepare(loaded.clip), (unit, in_place, thigh, pelvis)
+
+
+def test_real_clip_prepares_to_a_valid_canonical_clip(prepared) -> None:
+    _, result, _ = prepared
+    check_canonical(result.canonical)
+
+
+def test_real_clip_report_is_plausible(prepared) -> None:
+    loaded, result, (unit, in_place, thigh, pelvis) = prepared
+    r = result.report
+    assert r.up_axis == "+Y" and r.unit == unit and r.in_place == in_place
+    assert r.joints["left"]["thigh"] == thigh and r.joints["pelvis"] == pelvis
+    assert 0.5 < r.speed < 1.8
+    assert 50 < r.cadence < 130  # CesiumMan's cycle is a slow 60 steps/min
+    assert 0.02 < min(r.double_support) and max(r.double_support) < 0.35
+    # Each step's length against its duration at the mean speed (CMU's stylised steps differ by 15%).
+    for length, duration in zip(r.step_lengths, r.step_durations, strict=True):
+        assert length == pytest.approx(r.speed * duration, rel=0.2)
+    if not in_place:
+        # Against the take itself: the pelvis's own travel over the chosen window, in metres.
+        pos = loaded.clip.world()[1][:, loaded.clip.skeleton.index(pelvis)]
+        a, b = r.window_frames
+        travel = np.linalg.norm((pos[b] - pos[a])[[0, 2]]) * r.scale
+        assert r.stride_length == pytest.approx(travel, rel=0.02)
+
+
+def test_cmu_window_is_inside_the_walk() -> None:
+    """CMU 131_01 stands, steps about oddly, walks from about 4.2 s to 6 s, then stands: find the walk."""
+    r = prepare(read_clip(DATA / "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh").clip).report
+    assert 4.0 < r.window_seconds[0] and r.window_seconds[1] < 6.5
+    assert r.direction[2] > 0.95  # walks +Z in the file
+
+
+def test_bandai_gltf_agrees_with_its_bvh() -> None:
+    """The Blender-exported glb is the same take as the BVH: the same axes, unit and gait."""
+    a = prepare(read_clip(DATA / "bvh/bandai1_walk_normal_001.bvh").clip).report
+    b = prepare(read_clip(DATA / "gltf/bandai1_walk_normal_001_blender_skeleton_only.glb").clip).report
+    assert (a.up_axis, a.unit) == (b.up_axis, b.unit)
+    assert b.speed == pytest.approx(a.speed, rel=0.05)
+    assert b.cadence == pytest.approx(a.cadence, rel=0.08)
