@@ -1,7 +1,7 @@
 """Run the Node.js oracles in tests/js (the Khronos glTF validator, three.js's GLTFLoader).
 
 node_modules is taken from $GAITWALK_NODE_MODULES when set, else ./node_modules at the repo root,
-else /tmp/npmtools/node_modules; tests skip cleanly when node or the package is missing.
+tests skip cleanly when node or the package is missing.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ JS = Path(__file__).resolve().parent / "js"
 def node_modules(package: str) -> Path | None:
     """The node_modules folder that holds ``package``, or None."""
     env = os.environ.get("GAITWALK_NODE_MODULES")
-    candidates = [Path(env)] if env else [REPO / "node_modules", Path("/tmp/npmtools/node_modules")]
+    candidates = [Path(env)] if env else [REPO / "node_modules"]
     return next((c for c in candidates if (c / package / "package.json").is_file()), None)
 
 

@@ -6,6 +6,9 @@ import typer
 
 from gaitwalk import __version__
 from gaitwalk.cli.curves import curves_command, diff_command
+from gaitwalk.cli.plot import plot_command
+from gaitwalk.cli.prepare import prepare_command
+from gaitwalk.cli.preview import preview_command
 from gaitwalk.cli.synth import synth_command
 
 app = typer.Typer(
@@ -34,7 +37,10 @@ def _root(
     """
 
 
+app.command("prepare")(prepare_command)
 app.command("synth")(synth_command)
+app.command("preview")(preview_command)
+app.command("plot")(plot_command)
 app.command("curves")(curves_command)
 app.command("diff")(diff_command)
 

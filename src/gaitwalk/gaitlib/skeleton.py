@@ -161,6 +161,18 @@ class Clip:
         """World rotations (F, J, 4) and positions (F, J, 3) of every joint on every frame."""
         return forward_kinematics(self.skeleton.parents, self.rotations, self.local_translations())
 
+    def without_travel(self) -> Clip:
+        """The clip played in place, as engines with root motion want it: the topmost joint whose
+        translation moves on the ground keeps its first frame's x and z; its vertical bob stays."""
+        local = self.local_translations()
+        moving = np.ptp(local[:, :, [0, 2]], axis=0).max(axis=1) > 1e-9
+        if not np.any(moving):
+            return self
+        joint = int(np.argmax(moving))
+        local[:, joint, 0] = local[0, joint, 0]
+        local[:, joint, 2] = local[0, joint, 2]
+        return Clip(self.skeleton, self.fps, self.rotations, local[:, 0], local if self.joint_translations is not None or joint else None)
+
 
 def forward_kinematics(parents: NDArray[np.int64], local_rotations: Array, local_translations: Array) -> tuple[Array, Array]:
     """World rotations and positions from local ones.

@@ -132,6 +132,7 @@ class GaitModel:
     end_offset: Array  # (2, 2) clip pelvis minus its constant-velocity line at T_OC (x, z)
     line_x: Array  # (2,) lateral position of the clip's line of travel in step space
     duration_ratio: Array  # (2,) clip step duration over the mean step duration
+    length_ratio: Array  # (2,) clip step length over speed x step duration: an uneven clip keeps its unevenness
     double_support_shift: Array  # (2,)
     flexion_ratio: Array  # (2, 3) support foot pitch at T_IC, T_OC over its toe-off pitch; swing foot at T_OC over its toe-off
     flexion_at_clip: Array  # (2,) what the warps compare F_FF(l) with: F_FF(L_k), or the clip's own
@@ -140,7 +141,7 @@ class GaitModel:
     nadir_at_clip: Array
     ancestors_world: tuple[Array, Array]  # world rotation, position of the pelvis's parent (static)
     hip_chain: tuple[int, ...]  # joints from the pelvis (exclusive) to the thigh parents, in order
-    leg_reach: Array  # (2,) hip-to-ankle distance a leg may reach: a little short of straight
+    leg_reach: Array  # (2, 2) per leg: the clip's longest hip-ankle distance, and the most we allow
 
     @property
     def num_joints(self) -> int:
@@ -277,6 +278,7 @@ def build_model(canon: CanonicalClip, profile: GaitProfile) -> GaitModel:
         end_offset=end_offset,
         line_x=line_x - anchors[:, 0],
         duration_ratio=durations / mean_duration,
+        length_ratio=lengths / (canon.speed * durations),
         double_support_shift=ds - ds.mean(),
         flexion_ratio=flexion_ratio,
         flexion_at_clip=at_clip[0],
@@ -289,15 +291,15 @@ def build_model(canon: CanonicalClip, profile: GaitProfile) -> GaitModel:
     )
 
 
-def _leg_reach(canon: CanonicalClip, leg: int) -> float:
-    """The longest hip–ankle distance the clip itself uses (it never straightens the knee further),
-    capped just short of the bones' full length."""
+def _leg_reach(canon: CanonicalClip, leg: int) -> tuple[float, float]:
+    """The longest hip–ankle distance the clip itself uses, and the longest we let the leg take:
+    a centimetre more, but never the last half millimetre of a straight knee."""
     skel = canon.clip.skeleton
     thigh, knee, ankle = (int(j) for j in canon.legs[leg, :3])
     full = float(np.linalg.norm(skel.rest_offsets[knee]) + np.linalg.norm(skel.rest_offsets[ankle]))
     pos = canon.world[1]
     used = float(np.max(np.linalg.norm(pos[:, ankle] - pos[:, thigh], axis=-1)))
-    return min(max(used, 0.98 * full), 0.999 * full)
+    return used, max(min(used + _REACH_SOFTNESS, full - 5e-4), used + 1e-4)
 
 
 def _nonzero(x: float) -> float:
@@ -460,7 +462,7 @@ def _steady(model: GaitModel, speed: Array, step: IntArray) -> _Gait:
     freq = profile.step_frequency(speed)
     ds = profile.double_support(freq) + model.double_support_shift[step]
     duration = model.duration_ratio[step] / freq
-    return _Gait(duration, ds, speed * duration)
+    return _Gait(duration, ds, speed * duration * model.length_ratio[step])
 
 
 def _steady_tau(model: GaitModel, speed: Array, step: IntArray) -> tuple[Array, Array, Array]:
@@ -971,8 +973,12 @@ def pose_of(model: GaitModel, state: CrowdState, switched: NDArray[np.bool_] | N
     headings[rows, support], headings[rows, swing] = state.heading, swing_heading
 
     rotations, translations = _solve_skeleton(model, ch, root_world, root_rot_world, ankles, ankle_rots, headings)
-    frame = np.clip(np.rint(t_clip * model.canon.clip.fps).astype(np.int64), 0, model.canon.clip.num_frames - 1)
-    contacts = model.canon.contacts[frame]
+    # Planted only where the clip is planted on both frames around the sampled time.
+    s = t_clip * model.canon.clip.fps
+    last = model.canon.clip.num_frames - 1
+    below = np.clip(np.floor(s + 1e-9).astype(np.int64), 0, last)
+    above = np.clip(np.ceil(s - 1e-9).astype(np.int64), 0, last)
+    contacts = model.canon.contacts[below] & model.canon.contacts[above]
     return Pose(
         rotations=rotations,
         translations=translations,
@@ -1040,19 +1046,26 @@ def _solve_skeleton(
     return rotations, translations
 
 
-_REACH_SOFTNESS = 0.005  # m: the pelvis starts to give way this far before a leg is straight
+_REACH_SOFTNESS = 0.01  # m of extra reach past the clip's own over which the pelvis gives way
 
 
 def _reach_drop(hips: Array, ankles: Array, reach: Array) -> Array:
     """How far (N,) to lower the pelvis so both legs reach their ankles: warps that lengthen the
-    step would otherwise straighten a leg past its length and pull a planted foot. A C1 soft
-    ramp keeps the pelvis trajectory smooth where the lowering starts."""
+    step would otherwise straighten a leg past its length and pull a planted foot.
+
+    ``reach`` (2, 2) holds per leg the longest hip–ankle distance the clip itself uses and the
+    longest the leg may take. Up to the first nothing changes (so the clip comes back exactly);
+    beyond it the distance is eased, C1, toward the second, and the pelvis drops to match.
+    """
     delta = hips - ankles
-    horizontal = np.minimum(delta[..., 0] ** 2 + delta[..., 2] ** 2, reach**2 * 0.999)
-    allowed = np.sqrt(reach**2 - horizontal)
-    excess = np.max(delta[..., 1] - allowed, axis=-1)
-    eps = _REACH_SOFTNESS
-    return np.where(excess <= -eps, 0.0, np.where(excess >= eps, excess, (excess + eps) ** 2 / (4.0 * eps)))
+    horizontal2 = delta[..., 0] ** 2 + delta[..., 2] ** 2
+    dist = np.sqrt(horizontal2 + delta[..., 1] ** 2)
+    start, limit = reach[:, 0], reach[:, 1]
+    span = limit - start
+    eased = start + span * (1.0 - np.exp(-np.maximum(dist - start, 0.0) / span))
+    wanted = np.where(dist > start, eased, dist)
+    vertical = np.sqrt(np.maximum(wanted**2 - horizontal2, 0.0))
+    return np.maximum(np.max(delta[..., 1] - vertical, axis=-1), 0.0)
 
 
 # --- the public, stateful wrappers ---------------------------------------------------------------

@@ -1,0 +1,75 @@
+"""The library API in a few calls: what the ``gaitwalk`` command does, for games and DCC scripts.
+
+>>> from gaitwalk.api import load_model, load_trajectory, synthesize_trajectory
+>>> model = load_model()                        # the bundled walk and the default profile
+>>> result = synthesize_trajectory(model, load_trajectory(), fps=30)
+>>> result.clip.num_frames > 0
+True
+
+For interactive use, drive :class:`gaitwalk.gaitlib.walker.Walker` (or ``Crowd``) frame by frame:
+``Walker(model).update(dt, (vx, vz))`` returns the pose, seeing only the velocity so far.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from gaitwalk.gaitlib.canonical import CanonicalClip
+from gaitwalk.gaitlib.synthesize import Synthesis, synthesize
+from gaitwalk.gaitlib.walker import GaitModel, build_model
+from gaitwalk.io.errors import InputError
+
+if TYPE_CHECKING:
+    from gaitwalk.gaitlib.trajectory import Trajectory
+
+CANONICAL_SUFFIX = ".npz"
+
+
+def bundled_clip_path() -> Path:
+    """Our own keyframed walk, shipped with the package (see examples/make_bundled_walk.py)."""
+    return Path(str(resources.files("gaitwalk") / "data" / "walk.bvh"))
+
+
+def load_canonical_clip(path: str | Path | None = None, animation: str | int | None = None) -> tuple[CanonicalClip, object | None]:
+    """A canonical clip from a ``prepare`` output (``.npz``) or any raw clip (prepared here)."""
+    from gaitwalk.gaitlib.prep import PrepareError, prepare
+    from gaitwalk.io.canonical_file import load_canonical
+    from gaitwalk.io.clips import read_clip
+
+    path = bundled_clip_path() if path is None else Path(path)
+    if path.suffix.lower() == CANONICAL_SUFFIX:
+        return load_canonical(path), None
+    loaded = read_clip(path, animation=animation)
+    try:
+        return prepare(loaded.clip).canonical, loaded.asset
+    except PrepareError as exc:
+        raise InputError(path, None, f"cannot prepare this clip: {exc}") from None
+
+
+def load_model(clip: str | Path | None = None, profile: str | Path | None = None, animation: str | int | None = None) -> GaitModel:
+    """The gait model for a clip (default: the bundled walk) and a profile (default: bundled)."""
+    from gaitwalk.io.profile_file import load_profile
+
+    return build_model(load_canonical_clip(clip, animation)[0], load_profile(profile))
+
+
+def default_trajectory_path() -> Path:
+    return Path(str(resources.files("gaitwalk") / "data" / "default_trajectory.yaml"))
+
+
+def load_trajectory(path: str | Path | None = None) -> Trajectory:
+    """A trajectory file (CSV or YAML/JSON segments); ``None`` reads the bundled default path."""
+    from gaitwalk.io.trajectory_file import load_trajectory as load
+
+    return load(default_trajectory_path() if path is None else path)
+
+
+def synthesize_trajectory(model: GaitModel, trajectory: Trajectory, fps: float = 30.0) -> Synthesis:
+    """Walk one character along ``trajectory``, fed frame by frame through the online walker."""
+    velocities = trajectory.frame_velocities(fps)
+    start = np.asarray(trajectory.start, dtype=np.float64)
+    return synthesize(model, velocities[None], fps, start[None], np.array([trajectory.start_heading]))[0]

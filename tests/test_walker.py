@@ -1,0 +1,229 @@
+"""The synthesizer against what the paper promises (issue 4), measured on joint positions.
+
+The model is the bundled walk prepared by ``prepare`` with the default profile. Each test feeds the
+online walker per-frame velocities and measures FK of the poses it returns.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from gaitwalk.api import bundled_clip_path
+from gaitwalk.gaitlib.hermite import evaluate
+from gaitwalk.gaitlib.prep import prepare
+from gaitwalk.gaitlib.synthesize import Synthesis, synthesize
+from gaitwalk.gaitlib.walker import (
+    ROOT_RY,
+    ROOT_Z,
+    SWING_X,
+    SWING_Z,
+    TAU,
+    Crowd,
+    GaitModel,
+    Walker,
+    build_model,
+    initial_state,
+)
+from gaitwalk.io.bvh import read_bvh
+from gaitwalk.io.profile_file import load_profile
+from walk_metrics import contact_runs, planted_drift, second_differences
+
+FPS = 60.0
+MM = 1e-3
+
+
+@pytest.fixture(scope="module")
+def model() -> GaitModel:
+    canon = prepare(read_bvh(bundled_clip_path()).clip).canonical
+    return build_model(canon, load_profile())
+
+
+def heading_velocities(speeds: np.ndarray, headings: np.ndarray) -> np.ndarray:
+    return np.stack((speeds * np.sin(headings), speeds * np.cos(headings)), axis=-1)
+
+
+def walk(model: GaitModel, speeds, headings=None) -> Synthesis:
+    speeds = np.asarray(speeds, dtype=np.float64)
+    headings = np.zeros_like(speeds) if headings is None else np.asarray(headings, dtype=np.float64)
+    vel = heading_velocities(speeds, headings)
+    return synthesize(model, vel[None], FPS, np.zeros((1, 2)), headings[:1])[0]
+
+
+def seconds(t: float) -> int:
+    return round(t * FPS)
+
+
+def test_clip_speed_reproduces_the_clip(model: GaitModel) -> None:
+    """At the clip's own speed every warp is the identity: the clip comes back, frame for frame."""
+    canon = model.canon
+    result = walk(model, np.full(seconds(3.0), canon.speed))
+    clip_fps = canon.clip.fps
+    assert clip_fps == FPS
+    pos = result.clip.world()[1]
+    ref = canon.world[1]
+    period = canon.clip.num_frames - 1
+    offset = pos[0, canon.pelvis] - ref[0, canon.pelvis]
+    for f in range(0, result.driven_frames, 7):
+        lap, i = divmod(f, period)
+        expected = ref[i] + np.array([0.0, 0.0, lap * canon.cycle_travel]) + offset
+        assert np.abs(pos[f] - expected).max() < 5e-5  # a straight knee makes the swivel ill-conditioned
+
+
+@pytest.mark.parametrize("speed", [0.5, 0.8, 1.1, 1.3, 1.6, 2.0])
+def test_no_foot_skate_at_every_speed(model: GaitModel, speed: float) -> None:
+    result = walk(model, np.full(seconds(8.0), speed))
+    assert planted_drift(result, model.canon.legs) < 1.0 * MM
+    # It really walks at that speed: the pelvis covers the distance the input asks for.
+    travel = result.root[result.driven_frames, 2] - result.root[0, 2]
+    assert travel == pytest.approx(speed * result.driven_frames / FPS, abs=0.05)
+
+
+def pelvis_error_at_loop_ends(result: Synthesis) -> tuple[np.ndarray, float]:
+    """Pelvis-to-ideal ground distance at the end of every second step (where step 1 hands over
+    to step 0 again, closing the clip's loop), and the worst anywhere."""
+    err = np.linalg.norm(result.root[:, [0, 2]] - result.ideal, axis=1)
+    loop_ends = np.nonzero((result.step[1:] == 0) & (result.step[:-1] == 1))[0] + 1
+    return err[loop_ends[loop_ends <= result.driven_frames]], float(err.max())
+
+
+CASES = {
+    "circle of 1.5 m at 1 m/s": lambda t: (np.full_like(t, 1.0), t / 1.5),
+    "90 degree corner": lambda t: (np.full_like(t, 1.3), np.where(t < 4.0, 0.0, np.pi / 2)),
+    "S-curve": lambda t: (np.full_like(t, 1.2), 0.8 * np.sin(2 * np.pi * t / 5.0)),
+    "0.5 to 2.0 m/s mid-stride": lambda t: (np.where(t < 3.3, 0.5, 2.0), np.zeros_like(t)),
+    "2.0 to 0.5 m/s mid-stride": lambda t: (np.where(t < 3.3, 2.0, 0.5), np.zeros_like(t)),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_paths_skate_free_and_faithful(model: GaitModel, case: str) -> None:
+    t = np.arange(seconds(10.0)) / FPS
+    speeds, headings = CASES[case](t)
+    result = walk(model, speeds, headings)
+    assert planted_drift(result, model.canon.legs) < 1.0 * MM
+    ends, worst = pelvis_error_at_loop_ends(result)
+    quarter_stride = 0.25 * 2.0 * model.profile.step_length(np.array(speeds.max()))
+    assert worst < quarter_stride
+    # Every second step the pelvis meets the ideal position; a sharp corner may take one extra loop.
+    tolerance_misses = 1 if "corner" in case else 0
+    assert len(ends) >= 4
+    assert np.sum(ends > 0.01) <= tolerance_misses, ends
+
+
+@pytest.mark.parametrize("low, high", [(0.5, 2.0), (2.0, 0.5), (1.0, 1.6)])
+def test_no_pops_at_replans(model: GaitModel, low: float, high: float) -> None:
+    """A sudden speed change anywhere in the stride: second differences stay within 3x steady walking."""
+    steady = max(second_differences(walk(model, np.full(seconds(6.0), v)).clip.world()[1])[seconds(2.0) :].max() for v in (low, high))
+    for change_at in (3.0, 3.1, 3.2, 3.35):
+        t = np.arange(seconds(6.0)) / FPS
+        result = walk(model, np.where(t < change_at, low, high))
+        around = second_differences(result.clip.world()[1])[seconds(change_at) - 3 : seconds(change_at) + seconds(1.2)]
+        assert around.max() <= 3.0 * steady
+
+
+def test_online_past_does_not_depend_on_future(model: GaitModel) -> None:
+    t = np.arange(seconds(6.0)) / FPS
+    k = seconds(2.7)
+    base = heading_velocities(np.full_like(t, 1.2), np.zeros_like(t))
+    other = base.copy()
+    other[k:] = heading_velocities(np.full(len(t) - k, 1.9), np.full(len(t) - k, 1.0))
+    a = Walker(model, speed=1.2)
+    b = Walker(model, speed=1.2)
+    for f in range(len(t)):
+        pa = a.update(1.0 / FPS, base[f])
+        pb = b.update(1.0 / FPS, other[f])
+        if f < k:
+            assert np.array_equal(pa.rotations, pb.rotations) and np.array_equal(pa.translations, pb.translations)
+    assert not np.allclose(pa.translations, pb.translations)
+
+
+def test_steady_state_constraints_of_tables_2_and_3(model: GaitModel) -> None:
+    """A fresh step at a steady speed carries Table 2's constraints."""
+    speed = 1.7
+    state = initial_state(model, np.zeros((1, 2)), np.zeros(1), np.array([speed]))
+    canon = model.canon
+    profile = model.profile
+    f = profile.step_frequency(speed) * canon.step_durations.mean() / canon.step_durations[0]
+    ds = profile.double_support(profile.step_frequency(speed)) + model.double_support_shift[0]
+    duration = 1.0 / f
+    ev = canon.events[0]
+
+    def value(curve: int, w: float) -> float:
+        return float(evaluate(state.knot_t[0, curve], state.knot_x[0, curve], state.knot_dx[0, curve], np.array(w))[0])
+
+    # Time warp: (0, T_IC), (DS / f, T_OT), (1 / f, T_OC).
+    assert value(TAU, 0.0) == pytest.approx(ev[0], abs=1e-9)
+    assert value(TAU, ds * duration) == pytest.approx(ev[1], abs=1e-9)
+    assert value(TAU, duration) == pytest.approx(ev[3], abs=1e-6)
+    # Monotone over the whole step.
+    w = np.linspace(0.0, duration, 400)
+    tau = evaluate(state.knot_t[0, TAU], state.knot_x[0, TAU], state.knot_dx[0, TAU], w)[0]
+    assert np.all(np.diff(tau) > 0.0)
+    # The clip's own step-length unevenness is kept: l_k = v / f_k scaled by L_k / (V / f_clip_k).
+    length = speed * duration * model.length_ratio[0]
+    gamma = length - model.step_length[0]
+    # root.tz: (T_IC, (beta_W - 1) Gamma, 0), (T_OC, beta_P Gamma, 0).
+    assert value(ROOT_Z, 0.0) == pytest.approx((model.beta_w[0] - 1.0) * gamma, abs=1e-9)
+    assert value(ROOT_Z, duration) == pytest.approx(model.beta_p[0] * gamma, abs=2e-3)
+    # swing.tz ends at Gamma, swing.tx at 0; root.ry's scale is F_PS(l) / F_PS(L).
+    assert value(SWING_Z, duration) == pytest.approx(gamma, abs=5e-3)
+    assert value(SWING_X, duration) == pytest.approx(0.0, abs=1e-9)
+    scale = profile.pelvic_swivel(np.array(length)) / profile.pelvic_swivel(model.step_length[0])
+    assert value(ROOT_RY, duration) == pytest.approx(float(scale), rel=2e-2)
+
+
+def test_crowd_equals_separate_walkers(model: GaitModel) -> None:
+    rng = np.random.default_rng(7)
+    n = 5
+    frames = seconds(4.0)
+    speeds = rng.uniform(0.6, 1.9, size=(n, 1)) + 0.2 * np.sin(np.arange(frames) / 20.0 + rng.uniform(0, 6, size=(n, 1)))
+    headings = np.cumsum(rng.normal(0.0, 0.01, size=(n, frames)), axis=1)
+    vel = heading_velocities(speeds, headings)
+    starts = rng.uniform(-5, 5, size=(n, 2))
+    crowd = Crowd(model, starts, headings[:, 0], np.linalg.norm(vel[:, 0], axis=1))
+    walkers = [Walker(model, starts[i], headings[i, 0], float(np.linalg.norm(vel[i, 0]))) for i in range(n)]
+    for f in range(frames):
+        group = crowd.update(1.0 / FPS, vel[:, f])
+        for i, walker in enumerate(walkers):
+            single = walker.update(1.0 / FPS, vel[i, f])
+            assert np.abs(group.rotations[i] - single.rotations).max() < 1e-9
+            assert np.abs(group.translations[i] - single.translations).max() < 1e-9
+
+
+def test_ends_with_both_feet_on_the_ground(model: GaitModel) -> None:
+    """When the input runs out the walker finishes its step: the last frame is an initial contact."""
+    result = walk(model, np.full(seconds(2.3), 1.4))
+    assert result.clip.num_frames > result.driven_frames + 1
+    pos = result.clip.world()[1]
+    canon = model.canon
+    legs = canon.legs[:, 2:]
+    # Each foot touches down where a planted ankle or toe joint of the clip sits.
+    planted = np.array([[np.median(canon.world[1][canon.contacts[:, leg, c], legs[leg, c], 1]) for c in range(2)] for leg in range(2)])
+    above = pos[-1, legs.ravel(), 1].reshape(2, 2) - planted
+    assert np.all(above.min(axis=1) < 0.01), above
+
+
+velocity_sequences = st.lists(
+    st.tuples(st.floats(0.5, 2.0), st.floats(-0.6, 0.6), st.integers(5, 90)),
+    min_size=2,
+    max_size=6,
+)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(velocity_sequences)
+def test_random_velocity_sequences(model: GaitModel, segments: list[tuple[float, float, int]]) -> None:
+    """Random piecewise speeds and turn rates within the limits keep every promise."""
+    speeds = np.concatenate([np.full(n, v) for v, _, n in segments])
+    rates = np.concatenate([np.full(n, r) for _, r, n in segments])
+    headings = np.cumsum(rates) / FPS
+    result = walk(model, speeds, headings)
+    pos = result.clip.world()[1]
+    assert np.all(np.isfinite(pos))
+    assert planted_drift(result, model.canon.legs, pos) < 1.0 * MM
+    err = np.linalg.norm(result.root[:, [0, 2]] - result.ideal, axis=1)
+    assert err.max() < 0.25 * 2.0 * model.profile.step_length(np.array(2.0))
+    assert len(contact_runs(result.contacts[:, 0, 1])) >= 1
