@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from gaitwalk import __version__
+from gaitwalk.cli.check import check_command
 from gaitwalk.cli.curves import curves_command, diff_command
 from gaitwalk.cli.plot import plot_command
 from gaitwalk.cli.prepare import prepare_command
@@ -39,6 +40,7 @@ def _root(
 
 app.command("prepare")(prepare_command)
 app.command("synth")(synth_command)
+app.command("check")(check_command)
 app.command("preview")(preview_command)
 app.command("plot")(plot_command)
 app.command("curves")(curves_command)
