@@ -1,0 +1,323 @@
+"""Trajectory files: the path a character walks, as a CSV of samples or a YAML/JSON list of segments.
+
+Units are metres and seconds; the ground is x/z (Y is up); headings and angles are degrees, with
+0 walking along +Z and the heading increasing toward +X (a left turn; the character faces +Z with
+its left at +X). :func:`load_trajectory` picks the reader by suffix.
+
+CSV (``.csv``)
+--------------
+A header line names the columns, then one row per sample::
+
+    # a comment line; blank lines are skipped and '#' starts a comment anywhere
+    t, x, z          # positions (m) at times (s), or
+    t, vx, vz        # velocities (m/s) at times (s)
+
+Columns may come in any order and may be padded with spaces; an extra ``y`` (or ``vy``) column
+is read and ignored. Times must increase strictly and there must be at least two rows. A position
+file gets its velocities by finite differences; a velocity file starts at (0, 0) and is integrated
+(trapezoid). Implied speeds above :data:`MAX_SPEED` (10 m/s) are refused as a teleport or a unit
+mistake, naming the line. Files over :data:`MAX_CSV_BYTES` or :data:`MAX_ROWS` rows are refused
+without reading them whole.
+
+YAML / JSON (``.yaml``, ``.yml``, ``.json``; JSON is read as YAML)
+-----------------------------------------------------------------
+::
+
+    format: gaitwalk-trajectory   # optional; if present it must say this
+    version: 1                    # optional; if present it must be 1
+    name: corner                  # optional
+    description: ...              # optional
+    start: [0, 0]                 # optional (x, z) in metres, default [0, 0]
+    heading: 0                    # optional degrees, default 0 (+Z)
+    segments:                     # walked in order; position, heading and speed carry over
+      - straight: {length: 5, speed: 1.3}           # or duration: seconds instead of length
+      - arc: {angle: 90, radius: 1.5, speed: 1.0}   # angle > 0 turns left, < 0 right
+      - arc: {angle: -45, turn_rate: 30}            # or turn_rate in deg/s instead of radius
+      - ramp: {duration: 3, from: 0.5, to: 2.0}     # speed changes linearly along a straight line
+      - waypoints: {points: [[2, 8], [6, 8]], speed: 1.2}   # straight legs, sharp corners
+
+Each segment is a one-key mapping naming its kind. ``speed`` (and a ramp's ``from``) may be left
+out to keep the speed the path is at; the first segment must give it. Waypoints are world (x, z)
+points visited from wherever the path is. Every problem names its line and key path
+(``segments[2].arc.radius``). The bundled default (``gaitwalk synth`` without ``--trajectory``) is
+``gaitwalk/data/default_trajectory.yaml``, identical to ``configs/trajectories/default.yaml``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from array import array
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from gaitwalk.gaitlib.trajectory import Arc, Segment, SegmentError, SpeedRamp, Straight, Trajectory, Waypoints
+from gaitwalk.io.errors import InputError
+from gaitwalk.io.yamlfile import YamlDocument, load_yaml, parse_yaml
+
+VERSION = 1
+MAX_SPEED = 10.0  # m/s: faster than any walker; a bigger jump between rows is a teleport or a unit mistake
+MAX_ROWS = 10_000_000
+MAX_CSV_BYTES = 256 * 1024 * 1024
+_YAML_SUFFIXES = {".yaml", ".yml", ".json"}
+_POSITION_COLUMNS = {"x", "y", "z"}
+_VELOCITY_COLUMNS = {"vx", "vy", "vz"}
+_EXPONENT = re.compile(r"[-+]?(\d+(\.\d*)?|\.\d+)[eE][-+]?\d+\Z")
+_SPEED_KEYS = {"speed", "from", "to"}
+_TOP_KEYS = {"format", "version", "name", "description", "start", "heading", "segments"}
+
+# File keys of each segment kind → the library's field names.
+_SEGMENT_FIELDS: dict[str, tuple[type, dict[str, str], set[str]]] = {
+    # kind: (class, {file key: field}, required file keys)
+    "straight": (Straight, {"length": "length", "duration": "duration", "speed": "speed"}, set()),
+    "arc": (Arc, {"angle": "angle_deg", "radius": "radius", "turn_rate": "turn_rate_deg_s", "speed": "speed"}, {"angle"}),
+    "ramp": (SpeedRamp, {"duration": "duration", "from": "from_speed", "to": "to_speed"}, {"duration", "to"}),
+    "waypoints": (Waypoints, {"points": "points", "speed": "speed"}, {"points"}),
+}
+
+
+def load_trajectory(path: str | Path) -> Trajectory:
+    """Read a trajectory file (``.csv``, ``.yaml``, ``.yml`` or ``.json``); ``InputError`` on bad input."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        return _load_csv(path)
+    if suffix in _YAML_SUFFIXES:
+        return trajectory_from_document(load_yaml(path))
+    raise InputError(path, None, f"unknown trajectory file type {path.suffix!r} (expected .csv, .yaml, .yml or .json)")
+
+
+def parse_trajectory(text: str, kind: Literal["csv", "yaml"], source: str = "<string>") -> Trajectory:
+    """Read a trajectory from text: ``kind`` ``"csv"`` or ``"yaml"`` (which also reads JSON)."""
+    if kind == "csv":
+        return _csv_rows(text.splitlines(), source)
+    return trajectory_from_document(parse_yaml(text, source))
+
+
+# --- CSV -----------------------------------------------------------------------------------------
+
+
+def _load_csv(path: Path) -> Trajectory:
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise InputError(path, None, f"cannot read: {exc.strerror}") from None
+    if size > MAX_CSV_BYTES:
+        raise InputError(path, None, f"file is {size} bytes; the limit is {MAX_CSV_BYTES}")
+    try:
+        # utf-8-sig: spreadsheets often start a CSV with a byte-order mark.
+        with path.open(encoding="utf-8-sig", newline="") as handle:
+            return _csv_rows(handle, str(path))
+    except UnicodeDecodeError as exc:
+        raise InputError(path, None, f"cannot read as UTF-8 text: {exc.reason} at byte {exc.start}") from None
+    except OSError as exc:
+        raise InputError(path, None, f"cannot read: {exc.strerror}") from None
+
+
+def _csv_rows(lines: Iterable[str], source: str) -> Trajectory:
+    """Parse CSV lines as they stream in, so a file over the row limit is refused at that row."""
+    columns: list[str] | None = None
+    header_line = 0
+    t, a, b = array("d"), array("d"), array("d")  # time and the two ground columns, compactly
+    lines_of: list[int] = []
+    picks: tuple[int, int, int] = (0, 0, 0)
+    for number, raw in enumerate(lines, start=1):
+        text = raw.split("#", 1)[0].strip()
+        if not text:
+            continue
+        fields = [f.strip() for f in text.split(",")]
+        if columns is None:
+            columns, picks = _header(fields, source, number)
+            header_line = number
+            continue
+        if len(t) >= MAX_ROWS:
+            raise InputError(source, f"line {number}", f"more than {MAX_ROWS} rows: too many for a trajectory")
+        if len(fields) != len(columns):
+            raise InputError(source, f"line {number}", f"expected {len(columns)} values ({', '.join(columns)}), got {len(fields)}")
+        values = [_csv_number(source, number, name, field) for name, field in zip(columns, fields, strict=True)]
+        t.append(values[picks[0]])
+        a.append(values[picks[1]])
+        b.append(values[picks[2]])
+        lines_of.append(number)
+    if columns is None:
+        raise InputError(source, None, "empty file: expected a header line naming the columns (t,x,z or t,vx,vz)")
+    if len(t) < 2:
+        raise InputError(source, f"line {header_line}", f"a trajectory needs at least 2 rows, found {len(t)}")
+    times = np.frombuffer(t, dtype=np.float64)
+    ground = np.stack((np.frombuffer(a, dtype=np.float64), np.frombuffer(b, dtype=np.float64)), axis=1)
+    line_numbers = np.asarray(lines_of)
+    steps = np.diff(times)
+    if np.any(steps <= 0.0):
+        i = int(np.argmax(steps <= 0.0)) + 1
+        raise InputError(
+            source, f"line {line_numbers[i]}", f"time {times[i]:g} does not increase (line {line_numbers[i - 1]} has {times[i - 1]:g})"
+        )
+    velocities = "vx" in columns
+    if velocities:
+        speed = np.linalg.norm(ground, axis=1)
+        if np.any(speed > MAX_SPEED):
+            i = int(np.argmax(speed > MAX_SPEED))
+            raise InputError(source, f"line {line_numbers[i]}", f"speed {speed[i]:.3g} m/s is above the {MAX_SPEED:g} m/s limit")
+        return Trajectory.from_velocities(times, ground)
+    speed = np.linalg.norm(np.diff(ground, axis=0), axis=1) / steps
+    if np.any(speed > MAX_SPEED):
+        i = int(np.argmax(speed > MAX_SPEED)) + 1
+        jump = float(np.linalg.norm(ground[i] - ground[i - 1]))
+        raise InputError(
+            source,
+            f"line {line_numbers[i]}",
+            f"moves {jump:.3g} m in {steps[i - 1]:.3g} s ({speed[i - 1]:.3g} m/s, above the {MAX_SPEED:g} m/s limit): "
+            "a teleport, or not metres and seconds",
+        )
+    return Trajectory.from_positions(times, ground)
+
+
+def _header(fields: list[str], source: str, number: int) -> tuple[list[str], tuple[int, int, int]]:
+    """Column names and the indices of (t, x-ish, z-ish)."""
+    names = [f.lower() for f in fields]
+    where = f"line {number}"
+    if all(_is_number(f) for f in fields):
+        raise InputError(source, where, "no header: the first line must name the columns (t,x,z or t,vx,vz)")
+    known = {"t"} | _POSITION_COLUMNS | _VELOCITY_COLUMNS
+    for name in names:
+        if name not in known:
+            raise InputError(source, where, f"unknown column {name!r} (expected t,x,z with an optional y, or t,vx,vz with an optional vy)")
+        if names.count(name) > 1:
+            raise InputError(source, where, f"column {name!r} appears twice")
+    has_p, has_v = bool(_POSITION_COLUMNS & set(names)), bool(_VELOCITY_COLUMNS & set(names))
+    if has_p and has_v:
+        raise InputError(source, where, "both position (x, z) and velocity (vx, vz) columns: give one or the other")
+    if not (has_p or has_v):
+        raise InputError(source, where, "no position (x, z) or velocity (vx, vz) columns")
+    need = ("t", "x", "z") if has_p else ("t", "vx", "vz")
+    for name in need:
+        if name not in names:
+            raise InputError(source, where, f"missing column {name!r} (expected {','.join(need)})")
+    return names, (names.index(need[0]), names.index(need[1]), names.index(need[2]))
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _csv_number(source: str, number: int, column: str, text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        problem = f"empty value in column {column!r}" if not text else f"{text!r} in column {column!r} is not a number"
+        raise InputError(source, f"line {number}", problem) from None
+    if not math.isfinite(value):
+        raise InputError(source, f"line {number}", f"{text!r} in column {column!r} is not a finite number")
+    return value
+
+
+# --- YAML / JSON ---------------------------------------------------------------------------------
+
+
+def trajectory_from_document(doc: YamlDocument) -> Trajectory:
+    """The trajectory a parsed segment document describes; ``InputError`` naming the line and key."""
+    data = doc.data
+    if not isinstance(data, dict):
+        raise doc.error("", "a trajectory document must be a mapping with 'segments'")
+    unknown = sorted(set(data) - _TOP_KEYS)
+    if unknown:
+        raise doc.error(unknown[0], f"unknown key {unknown[0]!r} (expected one of {', '.join(sorted(_TOP_KEYS))})")
+    if data.get("format", "gaitwalk-trajectory") != "gaitwalk-trajectory":
+        raise doc.error("format", f"expected 'gaitwalk-trajectory', got {data['format']!r}")
+    version = data.get("version", VERSION)
+    if version != VERSION:
+        raise doc.error("version", f"unsupported trajectory version {version!r} (this gaitwalk reads version {VERSION})")
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            raise doc.error(key, "expected a string")
+    start = _point(doc, "start", data.get("start", [0.0, 0.0]))
+    heading = _number(doc, "heading", data.get("heading", 0.0))
+    raw = data.get("segments")
+    if not isinstance(raw, list) or not raw:
+        raise doc.error("segments" if "segments" in data else "", "expected 'segments': a non-empty list of segments")
+    segments = [_segment(doc, f"segments[{i}]", spec) for i, spec in enumerate(raw)]
+    try:
+        return Trajectory.from_segments(segments, start, heading)
+    except SegmentError as exc:
+        raise doc.error(_key_path(raw, exc), exc.problem) from None
+
+
+def _segment(doc: YamlDocument, where: str, spec: Any) -> Segment:
+    kinds = ", ".join(_SEGMENT_FIELDS)
+    if not isinstance(spec, dict) or len(spec) != 1:
+        raise doc.error(where, f"each segment is a one-key mapping naming its kind ({kinds})")
+    ((kind, body),) = spec.items()
+    if kind not in _SEGMENT_FIELDS:
+        raise doc.error(f"{where}.{kind}", f"unknown segment kind {kind!r} (expected one of {kinds})")
+    cls, fields, required = _SEGMENT_FIELDS[kind]
+    where = f"{where}.{kind}"
+    if not isinstance(body, dict):
+        raise doc.error(where, f"expected a mapping of {', '.join(fields)}")
+    for key in body:
+        if key not in fields:
+            raise doc.error(f"{where}.{key}", f"unknown key {key!r} for {kind} (expected {', '.join(fields)})")
+    missing = sorted(required - set(body))
+    if missing:
+        raise doc.error(where, f"missing key {missing[0]!r}")
+    args: dict[str, Any] = {}
+    for key, value in body.items():
+        if key == "points":
+            args["points"] = [_point(doc, f"{where}.points[{i}]", p) for i, p in enumerate(_list(doc, f"{where}.points", value))]
+            continue
+        args[fields[key]] = number = _number(doc, f"{where}.{key}", value)
+        if key in _SPEED_KEYS and number > MAX_SPEED:
+            raise doc.error(f"{where}.{key}", f"{number:g} m/s is above the {MAX_SPEED:g} m/s limit")
+    try:
+        segment: Segment = cls(**args)
+    except SegmentError as exc:
+        file_key = next((k for k, f in fields.items() if f == exc.field), None)
+        raise doc.error(f"{where}.{file_key}" if file_key else where, _file_words(exc.problem, fields)) from None
+    return segment
+
+
+def _key_path(raw: list[Any], exc: SegmentError) -> str:
+    """The document key path of a :class:`SegmentError` raised while laying out the segments."""
+    if exc.index is None:
+        return "segments"
+    kind = next(iter(raw[exc.index]))
+    where = f"segments[{exc.index}].{kind}"
+    file_key = next((k for k, f in _SEGMENT_FIELDS[kind][1].items() if f == exc.field), None)
+    return f"{where}.{file_key}" if file_key else where
+
+
+def _file_words(problem: str, fields: dict[str, str]) -> str:
+    """Say the file's key names (``turn_rate``) rather than the library's (``turn_rate_deg_s``)."""
+    for key, field in fields.items():
+        problem = problem.replace(repr(field), repr(key))
+    return problem
+
+
+def _list(doc: YamlDocument, path: str, value: Any) -> list[Any]:
+    if not isinstance(value, list) or not value:
+        raise doc.error(path, "expected a non-empty list")
+    return value
+
+
+def _point(doc: YamlDocument, path: str, value: Any) -> tuple[float, float]:
+    if not (isinstance(value, list) and len(value) == 2):
+        raise doc.error(path, f"expected [x, z] in metres, got {value!r}")
+    return _number(doc, f"{path}[0]", value[0]), _number(doc, f"{path}[1]", value[1])
+
+
+def _number(doc: YamlDocument, path: str, value: Any) -> float:
+    if isinstance(value, str) and _EXPONENT.match(value):
+        value = float(value)  # YAML 1.1 reads 1e-3 (no dot) as a string; JSON and YAML 1.2 say number
+    try:
+        number = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
+    except OverflowError:  # a huge YAML integer
+        number = math.inf
+    if not math.isfinite(number):
+        raise doc.error(path, f"expected a finite number, got {value!r}")
+    return number
