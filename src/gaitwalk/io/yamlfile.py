@@ -49,6 +49,10 @@ def load_yaml(path: str | Path) -> YamlDocument:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(path, None, f"cannot read as UTF-8 text: {exc}") from None
+    if path.suffix.lower() == ".json":
+        # JSON allows tabs between tokens, YAML does not; in valid JSON a raw tab can only sit
+        # between tokens, so a space means the same (and keeps every line number).
+        text = text.replace("\t", " ")
     return parse_yaml(text, str(path))
 
 
