@@ -103,13 +103,16 @@ class GaitProfile:
 
 
 def anchor(profile: GaitProfile, clip_speed: float, clip_step_frequency: float, clip_double_support: float) -> GaitProfile:
-    """The profile whose timing passes through the clip's own step frequency and double support."""
+    """The profile whose timing passes through the clip's own step frequency and double support.
+
+    Both are scaled, not shifted, so they keep their shape and stay positive whatever the clip.
+    """
     freq = profile.step_frequency
     ratio = clip_step_frequency / float(freq(clip_speed))
     ds = profile.double_support
-    shift = clip_double_support - float(ds(clip_step_frequency))
+    ds_ratio = clip_double_support / float(ds(clip_step_frequency))
     return replace(
         profile,
         step_frequency=Hermite(freq.t, freq.x * ratio, freq.dx * ratio),
-        double_support=Hermite(ds.t, ds.x + shift, ds.dx),
+        double_support=Hermite(ds.t, ds.x * ds_ratio, ds.dx * ds_ratio),
     )

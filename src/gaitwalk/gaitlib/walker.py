@@ -52,7 +52,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gaitwalk.gaitlib import quat
-from gaitwalk.gaitlib.canonical import THIGH, CanonicalClip
+from gaitwalk.gaitlib.canonical import THIGH, TOE, CanonicalClip
 from gaitwalk.gaitlib.hermite import evaluate
 from gaitwalk.gaitlib.ik import two_bone_ik
 from gaitwalk.gaitlib.profile import GaitProfile, anchor
@@ -141,6 +141,7 @@ class GaitModel:
     nadir_at_clip: Array
     ancestors_world: tuple[Array, Array]  # world rotation, position of the pelvis's parent (static)
     hip_chain: tuple[int, ...]  # joints from the pelvis (exclusive) to the thigh parents, in order
+    toe_offset: Array  # (2, 3) each toe joint's offset in its ankle's frame
     leg_reach: Array  # (2, 2) per leg: the clip's longest hip-ankle distance, and the most we allow
 
     @property
@@ -287,6 +288,7 @@ def build_model(canon: CanonicalClip, profile: GaitProfile) -> GaitModel:
         nadir_at_clip=at_clip[3],
         ancestors_world=ancestors,
         hip_chain=tuple(chain),
+        toe_offset=skel.rest_offsets[canon.legs[:, TOE]],
         leg_reach=np.array([_leg_reach(canon, leg) for leg in range(2)]),
     )
 
@@ -322,16 +324,28 @@ class _Channels:
     swivel: Array  # (N, 2)
 
 
-def _split(rows: Array, j: int) -> _Channels:
+def _sample(model: GaitModel, t_clip: Array) -> _Channels:
+    """The clip's channels at clip times ``t_clip`` (N,).
+
+    Each foot's orientation is aimed, by the smallest rotation, at the sampled toe: channel by
+    channel interpolation keeps the ankle and toe positions of a planted foot exactly still, but
+    not the orientation that joins them, which would let the toe joint drift between frames.
+    """
+    rows = model.sampler(t_clip)
     n = rows.shape[0]
+    j = model.num_joints
     b = 4 * j
+    ankle_pos = rows[:, b + 7 : b + 13].reshape(n, 2, 3)
+    ankle_rot = quat.normalize(rows[:, b + 13 : b + 21].reshape(n, 2, 4))
+    toe_pos = rows[:, b + 21 : b + 27].reshape(n, 2, 3)
+    ankle_rot = quat.mul(quat.between(quat.rotate(ankle_rot, model.toe_offset), toe_pos - ankle_pos), ankle_rot)
     return _Channels(
         rotations=quat.normalize(rows[:, :b].reshape(n, j, 4)),
         root_pos=rows[:, b : b + 3],
         root_rot=quat.normalize(rows[:, b + 3 : b + 7]),
-        ankle_pos=rows[:, b + 7 : b + 13].reshape(n, 2, 3),
-        ankle_rot=quat.normalize(rows[:, b + 13 : b + 21].reshape(n, 2, 4)),
-        toe_pos=rows[:, b + 21 : b + 27].reshape(n, 2, 3),
+        ankle_pos=ankle_pos,
+        ankle_rot=ankle_rot,
+        toe_pos=toe_pos,
         swivel=rows[:, b + 27 : b + 29],
     )
 
@@ -626,7 +640,7 @@ def _plan(model: GaitModel, now: _Now) -> tuple[Array, Array, Array]:
         held = _trailing_foot(
             model, k, ev[:, 1] + dt_clip, now.trailing_origin, now.trailing_heading, flex_ot + flex_ot_slope * dt_clip / tau_rate_ot, swing
         )[0]
-        clip_ankle = _split(model.sampler(ev[:, 1] + dt_clip), model.num_joints).ankle_pos[rows, swing] - model.anchor[k]
+        clip_ankle = _sample(model, ev[:, 1] + dt_clip).ankle_pos[rows, swing] - model.anchor[k]
         offsets.append(_yaw_vec(-now.heading, held - _ground(now.origin)) - clip_ankle)
     offset_ot = offsets[0]
     offset_slope = (offsets[1] - offsets[0]) / eps * tau_rate_ot[:, None]
@@ -701,7 +715,7 @@ def _trailing_foot(
 ) -> tuple[Array, Array, Array]:
     """World ankle position, rotation and toe position of the trailing foot (held in the previous
     step's frame, rolling on its toe) at clip times ``t_clip``."""
-    ch = _split(model.sampler(t_clip), model.num_joints)
+    ch = _sample(model, t_clip)
     rows = np.arange(step.shape[0])
     base = model.trailing_anchor[step]
     ankle = ch.ankle_pos[rows, leg] - base
@@ -916,7 +930,7 @@ def pose_of(model: GaitModel, state: CrowdState, switched: NDArray[np.bool_] | N
     value, _ = _evaluate_all(state.knot_t, state.knot_x, state.knot_dx, state.time)
     ev = model.events[k]
     t_clip = np.clip(value[:, TAU], ev[:, 0], ev[:, 3])
-    ch = _split(model.sampler(t_clip), model.num_joints)
+    ch = _sample(model, t_clip)
     place = _ground(state.origin)
     anchor_k = model.anchor[k]
 
