@@ -59,7 +59,7 @@ def test_skating_ratio_counts_frames_where_a_low_foot_slides_fast(speed: float, 
     x[30:60] = speed * np.arange(30) / fps  # slides on the floor for 30 of 100 frames
     x[60:] = x[59]
     foot = np.stack((x, np.zeros(frames), np.zeros(frames)), axis=-1)
-    feet = np.stack((foot, foot + [0.0, 0.0, 0.2]), axis=1)[:, None]  # one foot: (ankle, toe)
+    feet = np.stack((foot, foot + np.array([0.0, 0.0, 0.2])), axis=1)[:, None]  # one foot: (ankle, toe)
     assert feet.shape == (frames, 1, 2, 3)
     # Central differences give the slide's two end frames half its speed: 28 frames above 0.5 m/s at
     # 0.6 m/s, all 30 at 1.2 m/s, none at 0.4 m/s.
@@ -101,7 +101,7 @@ def test_path_error_offset_speed_and_heading() -> None:
     fps = 30.0
     t = np.arange(150) / fps
     ideal = np.stack((np.zeros_like(t), 1.2 * t), axis=-1)
-    shifted = Q.path_error(ideal + [0.1, 0.0], ideal, fps)
+    shifted = Q.path_error(ideal + np.array([0.1, 0.0]), ideal, fps)
     assert (shifted.rms_m, shifted.max_m) == pytest.approx((0.1, 0.1))
     assert shifted.heading_max_deg == pytest.approx(0.0, abs=1e-9)
     assert shifted.speed_max == pytest.approx(0.0, abs=1e-9)

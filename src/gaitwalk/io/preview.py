@@ -266,10 +266,10 @@ def render_animation(
 def _write_gif(path: Path, images: list[NDArray[np.uint8]], rate: float) -> None:
     from PIL import Image
 
-    # One palette for the whole animation keeps colours from flickering between frames.
-    first = Image.fromarray(images[0]).quantize(colors=128, method=Image.Quantize.MEDIANCUT)
-    rest = [Image.fromarray(im).quantize(palette=first, dither=Image.Dither.NONE) for im in images[1:]]
-    first.save(path, format="GIF", save_all=True, append_images=rest, duration=round(1000.0 / rate), loop=0)
+    # One palette for the whole animation (the first frame's) keeps colours from flickering.
+    palette = Image.fromarray(images[0]).quantize(colors=128, method=Image.Quantize.MEDIANCUT)
+    frames = [Image.fromarray(im).quantize(palette=palette, dither=Image.Dither.NONE) for im in images]
+    frames[0].save(path, format="GIF", save_all=True, append_images=frames[1:], duration=round(1000.0 / rate), loop=0)
 
 
 def _write_mp4(ffmpeg: str, path: Path, images: list[NDArray[np.uint8]], rate: float) -> None:
