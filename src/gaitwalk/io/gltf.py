@@ -43,6 +43,9 @@ Array = NDArray[np.float64]
 
 MAX_FILE_BYTES = 512 * 2**20
 MAX_DATA_URI_BYTES = 256 * 2**20
+# Resampled frames x joints: the reader holds a 4x4 world matrix for each (640 MB at this limit),
+# so key times far apart (a corrupt time accessor) are refused before anything is allocated.
+MAX_FRAME_JOINTS = 5_000_000
 
 COMPONENT_TYPES: dict[int, np.dtype] = {
     5120: np.dtype("<i1"),
@@ -152,7 +155,7 @@ def load_document(path: Path) -> tuple[pygltflib.GLTF2, tuple[bytes, ...]]:
     try:
         doc = pygltflib.GLTF2.from_json(json.dumps(raw), infer_missing=True)
     except Exception as e:  # pygltflib raises whatever its decoder meets; all of it is bad input here
-        raise InputError(path, None, f"malformed glTF ({type(e).__name__}: {e})") from e
+        raise InputError(path, _decode_failure(raw), f"malformed glTF ({type(e).__name__}: {e})") from e
     buffers = []
     for i, buf in enumerate(doc.buffers):
         where = f"/buffers/{i}"
@@ -167,6 +170,30 @@ def load_document(path: Path) -> tuple[pygltflib.GLTF2, tuple[bytes, ...]]:
             raise InputError(path, where, f"byteLength {length} but {len(blob)} bytes of data")
         buffers.append(blob)
     return doc, tuple(buffers)
+
+
+def _decode_failure(raw: dict[str, object]) -> str | None:
+    """The JSON pointer of the value pygltflib cannot decode (``/accessors/0/count``), found by
+    decoding the top-level arrays' items and then their keys one at a time; None if not found."""
+
+    def fails(key: str, value: object) -> bool:
+        try:
+            pygltflib.GLTF2.from_json(json.dumps({key: value}), infer_missing=True)
+        except Exception:
+            return True
+        return False
+
+    for key, value in raw.items():
+        if not fails(key, value):
+            continue
+        if not isinstance(value, list):
+            return f"/{key}"
+        for i, item in enumerate(value):
+            if fails(key, [item]):
+                field = next((k for k in item if fails(key, [{k: item[k]}])), None) if isinstance(item, dict) else None
+                return f"/{key}/{i}" + (f"/{field}" if field is not None else "")
+        return f"/{key}"
+    return None
 
 
 def _split_glb(path: Path, data: bytes) -> tuple[bytes, bytes | None]:
@@ -621,6 +648,12 @@ def _read(path: Path, doc: pygltflib.GLTF2, buffers: tuple[bytes, ...], animatio
     t0 = min(ch.times[0] for ch in channels)
     t1 = max(ch.times[-1] for ch in channels)
     frames = round((t1 - t0) * fps) + 1
+    if frames * len(joint_nodes) > MAX_FRAME_JOINTS:
+        raise InputError(
+            path,
+            f"/animations/{chosen.index}",
+            f"{t1 - t0:.6g} s at {fps:g} fps is {frames} frames x {len(joint_nodes)} joints; refusing more than {MAX_FRAME_JOINTS}",
+        )
     times = t0 + np.arange(frames) / fps
 
     rest_t, rest_r, rest_s, matrices = node_trs(doc, path)
