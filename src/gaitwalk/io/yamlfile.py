@@ -16,6 +16,7 @@ import yaml
 from gaitwalk.io.errors import InputError
 
 MAX_DOCUMENT_BYTES = 16 * 1024 * 1024
+MAX_ALIAS_EXPANSION = 100_000  # values built again because an alias re-uses them
 
 
 @dataclass(frozen=True)
@@ -64,36 +65,65 @@ def parse_yaml(text: str, source: str = "<string>") -> YamlDocument:
         where = f"line {mark.line + 1}" if mark is not None else None
         problem = getattr(exc, "problem", None) or str(exc)
         raise InputError(source, where, f"not valid YAML: {problem}") from None
-    lines: dict[str, int] = {}
+    except RecursionError:  # PyYAML composes recursively: a few hundred nested brackets
+        raise InputError(source, None, "nesting too deep") from None
     if node is None:
-        return YamlDocument(source, None, lines)
+        return YamlDocument(source, None, {})
+    converter = _Converter(source)
     try:
-        data = _convert(node, "", lines, source)
+        data = converter.convert(node, "")
     except RecursionError:
         raise InputError(source, None, "nesting too deep") from None
-    return YamlDocument(source, data, lines)
+    return YamlDocument(source, data, converter.lines)
 
 
-def _convert(node: yaml.Node, path: str, lines: dict[str, int], source: str) -> Any:
-    lines.setdefault(path, node.start_mark.line + 1)
-    if isinstance(node, yaml.MappingNode):
-        out: dict[str, Any] = {}
-        for key_node, value_node in node.value:
-            if not isinstance(key_node, yaml.ScalarNode):
-                raise InputError(source, f"line {key_node.start_mark.line + 1}", "mapping keys must be plain names")
-            key = str(key_node.value)
-            child = f"{path}.{key}" if path else key
-            if key in out:
-                raise InputError(source, f"line {key_node.start_mark.line + 1}", f"duplicate key {child!r}")
-            lines[child] = key_node.start_mark.line + 1
-            out[key] = _convert(value_node, child, lines, source)
-        return out
-    if isinstance(node, yaml.SequenceNode):
-        return [_convert(item, f"{path}[{i}]", lines, source) for i, item in enumerate(node.value)]
-    try:
-        return _scalar(node)
-    except yaml.YAMLError as exc:
-        raise InputError(source, f"line {node.start_mark.line + 1}", f"bad value: {exc}") from None
+class _Converter:
+    """Node graph → plain values. PyYAML's composer shares an anchored node among its aliases, so
+    values are built per use: the count of re-used nodes is capped (a "billion laughs" document
+    of a few lines would otherwise expand to 10^9 values) and an alias inside its own anchor
+    (a recursive structure) is refused."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.lines: dict[str, int] = {}
+        self.seen: set[int] = set()  # ids of the nodes converted so far
+        self.active: set[int] = set()  # ids of the collections being converted (the current branch)
+        self.reused = 0
+
+    def error(self, node: yaml.Node, problem: str) -> InputError:
+        return InputError(self.source, f"line {node.start_mark.line + 1}", problem)
+
+    def convert(self, node: yaml.Node, path: str) -> Any:
+        if id(node) in self.seen:
+            self.reused += 1
+            if self.reused > MAX_ALIAS_EXPANSION:
+                raise self.error(node, f"aliases expand to more than {MAX_ALIAS_EXPANSION} extra values (a YAML bomb?)")
+        self.seen.add(id(node))
+        self.lines.setdefault(path, node.start_mark.line + 1)
+        if not isinstance(node, yaml.CollectionNode):
+            try:
+                return _scalar(node)
+            except yaml.YAMLError as exc:
+                raise self.error(node, f"bad value: {exc}") from None
+        if id(node) in self.active:
+            raise self.error(node, "an alias refers to the collection it is inside (a recursive structure)")
+        self.active.add(id(node))
+        try:
+            if isinstance(node, yaml.SequenceNode):
+                return [self.convert(item, f"{path}[{i}]") for i, item in enumerate(node.value)]
+            out: dict[str, Any] = {}
+            for key_node, value_node in node.value:
+                if not isinstance(key_node, yaml.ScalarNode):
+                    raise self.error(key_node, "mapping keys must be plain names")
+                key = str(key_node.value)
+                child = f"{path}.{key}" if path else key
+                if key in out:
+                    raise self.error(key_node, f"duplicate key {child!r}")
+                self.lines[child] = key_node.start_mark.line + 1
+                out[key] = self.convert(value_node, child)
+            return out
+        finally:
+            self.active.discard(id(node))
 
 
 def _scalar(node: yaml.Node) -> Any:
