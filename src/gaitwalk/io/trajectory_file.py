@@ -17,7 +17,7 @@ is read and ignored. Times must increase strictly and there must be at least two
 file gets its velocities by finite differences; a velocity file starts at (0, 0) and is integrated
 (trapezoid). Implied speeds above :data:`MAX_SPEED` (10 m/s) are refused as a teleport or a unit
 mistake, naming the line. Files over :data:`MAX_CSV_BYTES` or :data:`MAX_ROWS` rows are refused
-without reading them whole.
+without reading them whole, and so are paths longer than ten hours.
 
 YAML / JSON (``.yaml``, ``.yml``, ``.json``; JSON is read as YAML)
 -----------------------------------------------------------------
@@ -54,7 +54,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from gaitwalk.gaitlib.trajectory import Arc, Segment, SegmentError, SpeedRamp, Straight, Trajectory, Waypoints
+from gaitwalk.gaitlib.trajectory import MAX_DURATION, Arc, Segment, SegmentError, SpeedRamp, Straight, Trajectory, Waypoints
 from gaitwalk.io.errors import InputError
 from gaitwalk.io.yamlfile import YamlDocument, load_yaml, parse_yaml
 
@@ -154,6 +154,11 @@ def _csv_rows(lines: Iterable[str], source: str) -> Trajectory:
         i = int(np.argmax(steps <= 0.0)) + 1
         raise InputError(
             source, f"line {line_numbers[i]}", f"time {times[i]:g} does not increase (line {line_numbers[i - 1]} has {times[i - 1]:g})"
+        )
+    # The same limit as a segment path: synthesis allocates every frame of the duration.
+    if times[-1] - times[0] > MAX_DURATION:
+        raise InputError(
+            source, f"line {line_numbers[-1]}", f"the path is {times[-1] - times[0]:.0f} s long; the limit is {MAX_DURATION:.0f} s"
         )
     velocities = "vx" in columns
     if velocities:
