@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from nodetools import validate
 from typer.testing import CliRunner
 
 from gaitwalk.api import load_trajectory
@@ -14,6 +13,7 @@ from gaitwalk.cli.app import app
 from gaitwalk.io.bvh import read_bvh
 from gaitwalk.io.gltf import read_gltf
 from gaitwalk.io.usd import read_usd
+from nodetools import validate
 
 runner = CliRunner()
 

@@ -6,13 +6,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from walk_metrics import planted_drift
 
 from gaitwalk.api import load_canonical_clip
 from gaitwalk.gaitlib.synthesize import synthesize
 from gaitwalk.gaitlib.walker import build_model
 from gaitwalk.io.errors import InputError
 from gaitwalk.io.profile_file import load_profile, parse_profile
+from walk_metrics import planted_drift
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 STYLES = ("brisk", "heavy", "bouncy")
