@@ -13,31 +13,19 @@ Unknown keys and missing entries raise :class:`InputError` naming the key (``leg
 
 from __future__ import annotations
 
+import reprlib
 from pathlib import Path
 from typing import Any
-
-import yaml
 
 from gaitwalk.gaitlib.prep.legs import ROLES, RigMapping
 from gaitwalk.gaitlib.skeleton import Skeleton
 from gaitwalk.io.errors import InputError
+from gaitwalk.io.yamlfile import load_yaml
 
 
 def load_rig(path: str | Path) -> RigMapping:
-    """Read a rig mapping file."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(path, None, f"cannot read file: {getattr(e, 'strerror', None) or e}") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        raise InputError(
-            path, f"line {mark.line + 1}" if mark is not None else None, f"invalid YAML: {getattr(e, 'problem', None) or e}"
-        ) from None
-    return parse_rig(doc, path)
+    """Read a rig mapping file (through :func:`load_yaml`: its size limit, alias cap and duplicate keys)."""
+    return parse_rig(load_yaml(path).data, path)
 
 
 def parse_rig(doc: Any, path: str | Path | None = None) -> RigMapping:
@@ -82,5 +70,5 @@ def _mapping(value: Any, path: str | Path | None, key: str, allowed: set[str], r
 
 def _name(value: Any, path: str | Path | None, key: str) -> str:
     if not isinstance(value, str) or not value:
-        raise InputError(path, key, f"expected a joint name, got {value!r}")
+        raise InputError(path, key, f"expected a joint name, got {reprlib.repr(value)}")
     return value
