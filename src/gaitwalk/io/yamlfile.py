@@ -7,6 +7,7 @@ plus a map from key paths (``functions.step_frequency.knots[2]``) to line number
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,15 +42,19 @@ def load_yaml(path: str | Path) -> YamlDocument:
     """Read a YAML or JSON file safely; ``InputError`` for unreadable or malformed files."""
     path = Path(path)
     try:
-        size = path.stat().st_size
+        with path.open("rb") as handle:
+            # A regular file says its size; a pipe or a device does not, so read one byte past the limit.
+            size = os.fstat(handle.fileno()).st_size
+            data = handle.read(MAX_DOCUMENT_BYTES + 1) if size <= MAX_DOCUMENT_BYTES else b""
     except OSError as exc:
-        raise InputError(path, None, f"cannot read: {exc.strerror}") from None
-    if size > MAX_DOCUMENT_BYTES:
-        raise InputError(path, None, f"file is {size} bytes; the limit is {MAX_DOCUMENT_BYTES}")
+        raise InputError(path, None, f"cannot read: {exc.strerror or exc}") from None
+    if max(size, len(data)) > MAX_DOCUMENT_BYTES:
+        raise InputError(path, None, f"file is over the {MAX_DOCUMENT_BYTES}-byte limit")
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(path, None, f"cannot read as UTF-8 text: {exc}") from None
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise InputError(path, f"line {line}", f"not UTF-8 text (byte 0x{data[exc.start]:02x})") from None
     if path.suffix.lower() == ".json":
         # JSON allows tabs between tokens, YAML does not; in valid JSON a raw tab can only sit
         # between tokens, so a space means the same (and keeps every line number).
