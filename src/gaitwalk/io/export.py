@@ -40,4 +40,3 @@ def write_clip(clip: Clip, path: str | Path, *, in_place: bool = False, name: st
         from gaitwalk.io.usd import write_usd
 
         write_usd(clip, path, name=name)
-
