@@ -48,9 +48,9 @@ from __future__ import annotations
 import math
 import re
 from array import array
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, TextIO
 
 import numpy as np
 
@@ -62,6 +62,7 @@ VERSION = 1
 MAX_SPEED = 10.0  # m/s: faster than any walker; a bigger jump between rows is a teleport or a unit mistake
 MAX_ROWS = 10_000_000
 MAX_CSV_BYTES = 256 * 1024 * 1024
+MAX_LINE_CHARS = 65_536
 _YAML_SUFFIXES = {".yaml", ".yml", ".json"}
 _POSITION_COLUMNS = {"x", "y", "z"}
 _VELOCITY_COLUMNS = {"vx", "vy", "vz"}
@@ -110,11 +111,22 @@ def _load_csv(path: Path) -> Trajectory:
     try:
         # utf-8-sig: spreadsheets often start a CSV with a byte-order mark.
         with path.open(encoding="utf-8-sig", newline="") as handle:
-            return _csv_rows(handle, str(path))
+            return _csv_rows(_bounded_lines(handle, str(path)), str(path))
     except UnicodeDecodeError as exc:
         raise InputError(path, None, f"cannot read as UTF-8 text: {exc.reason} at byte {exc.start}") from None
     except OSError as exc:
         raise InputError(path, None, f"cannot read: {exc.strerror}") from None
+
+
+def _bounded_lines(handle: TextIO, source: str) -> Iterator[str]:
+    """The lines of ``handle``, refusing one longer than :data:`MAX_LINE_CHARS` before it is read
+    whole (``/dev/zero`` or a binary file passed as a CSV is one endless line)."""
+    number = 0
+    while line := handle.readline(MAX_LINE_CHARS + 1):
+        number += 1
+        if len(line) > MAX_LINE_CHARS:
+            raise InputError(source, f"line {number}", f"longer than {MAX_LINE_CHARS} characters: not a trajectory CSV")
+        yield line
 
 
 def _csv_rows(lines: Iterable[str], source: str) -> Trajectory:
