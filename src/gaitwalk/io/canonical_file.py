@@ -10,10 +10,12 @@ raises :class:`InputError` naming the field.
 from __future__ import annotations
 
 import json
+import math
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -24,6 +26,7 @@ from gaitwalk.io.errors import InputError
 
 FORMAT = "gaitwalk-canonical"
 VERSION = 1
+MAX_UNPACKED_BYTES = 512 * 2**20
 
 # name: (dtype kind, shape with symbolic sizes F frames, J joints).
 _ARRAYS: dict[str, tuple[str, tuple[str | int, ...]]] = {
@@ -101,13 +104,7 @@ def _json_default(value: object) -> object:
 def read_canonical(path: str | Path) -> CanonicalFile:
     """Read and validate a canonical-clip file; any problem raises :class:`InputError` naming the field."""
     path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            data = {name: npz[name] for name in npz.files}
-    except OSError as e:
-        raise InputError(path, None, f"cannot read file: {e.strerror or e}") from None
-    except (zipfile.BadZipFile, EOFError, ValueError, KeyError) as e:
-        raise InputError(path, None, f"not a gaitwalk canonical-clip file (.npz): {e}") from None
+    data = _load_arrays(path)
     header = _header(path, data)
     sizes: dict[str, int] = {}
     for name, (kind, shape) in {**_ARRAYS, **(_OPTIONAL if header["joint_translations"] else {})}.items():
@@ -125,6 +122,45 @@ def read_canonical(path: str | Path) -> CanonicalFile:
         field, _, problem = str(e).partition(": ")
         raise InputError(path, field if problem else None, problem or str(e)) from None
     return CanonicalFile(canon, header)
+
+
+def _load_arrays(path: Path) -> dict[str, np.ndarray]:
+    """Every array of the ``.npz`` archive; each entry's declared shape is checked against the bytes
+    it holds before anything is allocated (a corrupt header must not ask for terabytes)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            infos = archive.infolist()
+            total = sum(info.file_size for info in infos)
+            if total > MAX_UNPACKED_BYTES:
+                raise InputError(path, None, f"the archive unpacks to {total} bytes; the limit is {MAX_UNPACKED_BYTES}")
+            data = {}
+            for info in infos:
+                name = info.filename.removesuffix(".npy")
+                try:
+                    with archive.open(info) as entry:
+                        data[name] = _read_entry(path, name, entry, info.file_size)
+                except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, NotImplementedError, RuntimeError) as e:
+                    raise InputError(path, name, f"unreadable array: {e}") from None
+            return data
+    except OSError as e:
+        raise InputError(path, None, f"cannot read file: {e.strerror or e}") from None
+    except zipfile.BadZipFile as e:
+        raise InputError(path, None, f"not a gaitwalk canonical-clip file (.npz): {e}") from None
+
+
+def _read_entry(path: Path, name: str, entry: IO[bytes], size: int) -> np.ndarray:
+    version = np.lib.format.read_magic(entry)
+    if version not in ((1, 0), (2, 0)):
+        raise InputError(path, name, f"unsupported .npy format version {version}")
+    read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+    shape, _, dtype = read_header(entry)
+    if dtype.hasobject:
+        raise InputError(path, name, "holds Python objects; a canonical clip holds plain arrays only")
+    declared = math.prod(shape) * dtype.itemsize
+    if declared > size:
+        raise InputError(path, name, f"declares shape {shape} of {dtype} ({declared} bytes) but the entry holds {size} bytes")
+    entry.seek(0)
+    return np.lib.format.read_array(entry, allow_pickle=False)
 
 
 def load_canonical(path: str | Path) -> CanonicalClip:
