@@ -1,0 +1,4 @@
+defaults:
+  output: a.glb
+jobs:
+  - output: b.glb

@@ -1,0 +1,3 @@
+jobs:
+  - output: a.glb
+    in_place: maybe

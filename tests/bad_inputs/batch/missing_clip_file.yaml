@@ -1,0 +1,3 @@
+jobs:
+  - output: a.glb
+    clip: no_such_clip.bvh

@@ -1,0 +1,2 @@
+- clip: walk.bvh
+  output: a.glb

@@ -1,0 +1,2 @@
+jobs:
+  - output: a.fbx

@@ -1,0 +1,2 @@
+- step_frequency
+- double_support

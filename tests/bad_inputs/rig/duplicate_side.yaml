@@ -1,0 +1,5 @@
+pelvis: Hips
+legs:
+  left:  {thigh: LeftUpLeg,  knee: LeftLeg,  ankle: LeftFoot,  toe: LeftToeBase}
+  right: {thigh: RightUpLeg, knee: RightLeg, ankle: RightFoot, toe: RightToeBase}
+  left: {thigh: a, knee: b, ankle: c, toe: d}

@@ -1,0 +1,1 @@
+legs: [LeftUpLeg, RightUpLeg]

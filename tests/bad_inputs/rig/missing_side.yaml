@@ -1,0 +1,3 @@
+pelvis: Hips
+legs:
+  left:  {thigh: LeftUpLeg,  knee: LeftLeg,  ankle: LeftFoot,  toe: LeftToeBase}

@@ -1,0 +1,2 @@
+format: gaitwalk-trajectory
+start: [0, 0]
