@@ -65,6 +65,10 @@ ELEMENT_TYPES: dict[str, tuple[int, int]] = {
     "MAT3": (3, 3),
     "MAT4": (4, 4),
 }
+_OBJECT_ARRAYS = (
+    "accessors", "animations", "buffers", "bufferViews", "cameras", "images", "materials", "meshes", "nodes", "samplers", "scenes",
+    "skins", "textures",
+)  # fmt: skip
 _PATH_WIDTH = {"translation": 3, "rotation": 4, "scale": 3}
 _INTERPOLATIONS = ("LINEAR", "STEP", "CUBICSPLINE")
 # Relative to the skeleton's size: translations that move less than this are not "animated".
@@ -149,9 +153,20 @@ def load_document(path: Path) -> tuple[pygltflib.GLTF2, tuple[bytes, ...]]:
         raise InputError(path, f"line {e.lineno}", f"invalid JSON: {e.msg}") from e
     if not isinstance(raw, dict):
         raise InputError(path, "/", "a glTF document must be a JSON object")
-    version = str((raw.get("asset") or {}).get("version", ""))
+    asset = raw.get("asset")
+    if not isinstance(asset, dict):
+        raise InputError(path, "/asset", "missing or not an object (it names the glTF version)")
+    version = str(asset.get("version", ""))
     if not version.startswith("2."):
         raise InputError(path, "/asset/version", f"only glTF 2.x is supported, got {version!r}")
+    # pygltflib keeps a null or scalar where an array of objects belongs, and the code below iterates them.
+    for key in _OBJECT_ARRAYS:
+        items = raw.get(key, [])
+        if not isinstance(items, list):
+            raise InputError(path, f"/{key}", f"must be an array, got {type(items).__name__}")
+        bad = next((i for i, item in enumerate(items) if not isinstance(item, dict)), None)
+        if bad is not None:
+            raise InputError(path, f"/{key}/{bad}", f"must be an object, got {type(items[bad]).__name__}")
     try:
         doc = pygltflib.GLTF2.from_json(json.dumps(raw), infer_missing=True)
     except Exception as e:  # pygltflib raises whatever its decoder meets; all of it is bad input here
