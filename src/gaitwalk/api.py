@@ -12,9 +12,10 @@ For interactive use, drive :class:`gaitwalk.gaitlib.walker.Walker` (or ``Crowd``
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -24,7 +25,9 @@ from gaitwalk.gaitlib.walker import GaitModel, build_model
 from gaitwalk.io.errors import InputError
 
 if TYPE_CHECKING:
+    from gaitwalk.gaitlib.prep.axes import Placement
     from gaitwalk.gaitlib.trajectory import Trajectory
+    from gaitwalk.io.gltf import GltfAsset
 
 CANONICAL_SUFFIX = ".npz"
 
@@ -34,7 +37,21 @@ def bundled_clip_path() -> Path:
     return Path(str(resources.files("gaitwalk") / "data" / "walk.bvh"))
 
 
-def load_canonical_clip(path: str | Path | None = None, animation: str | int | None = None) -> tuple[CanonicalClip, object | None]:
+@dataclass(frozen=True, eq=False)
+class Source:
+    """A clip ready to synthesise from, and what exports need to land back on the user's character.
+
+    canonical: the canonical clip. asset: the glTF character the clip came from
+    (a :class:`gaitwalk.io.gltf.GltfAsset`; None for BVH and ``.npz`` inputs). placement: the map
+    ``prepare`` took the file's space into ours with (None for ``.npz`` inputs, already canonical).
+    """
+
+    canonical: CanonicalClip
+    asset: GltfAsset | None = None
+    placement: Placement | None = None
+
+
+def load_source(path: str | Path | None = None, animation: str | int | None = None) -> Source:
     """A canonical clip from a ``prepare`` output (``.npz``) or any raw clip (prepared here)."""
     from gaitwalk.gaitlib.prep import PrepareError, prepare
     from gaitwalk.io.canonical_file import load_canonical
@@ -42,12 +59,19 @@ def load_canonical_clip(path: str | Path | None = None, animation: str | int | N
 
     path = bundled_clip_path() if path is None else Path(path)
     if path.suffix.lower() == CANONICAL_SUFFIX:
-        return load_canonical(path), None
+        return Source(load_canonical(path))
     loaded = read_clip(path, animation=animation)
     try:
-        return prepare(loaded.clip).canonical, loaded.asset
+        result = prepare(loaded.clip)
     except PrepareError as exc:
         raise InputError(path, None, f"cannot prepare this clip: {exc}") from None
+    return Source(result.canonical, cast("GltfAsset | None", loaded.asset), result.placement)
+
+
+def load_canonical_clip(path: str | Path | None = None, animation: str | int | None = None) -> tuple[CanonicalClip, GltfAsset | None]:
+    """The canonical clip of :func:`load_source` and the glTF asset it came from (or None)."""
+    source = load_source(path, animation)
+    return source.canonical, source.asset
 
 
 def load_model(clip: str | Path | None = None, profile: str | Path | None = None, animation: str | int | None = None) -> GaitModel:

@@ -4,6 +4,7 @@ never replaces an existing output with a broken one."""
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import tempfile
 from collections.abc import Iterator
@@ -19,7 +20,7 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=target.parent)
+    fd, tmp = tempfile.mkstemp(prefix=_temporary_prefix(target), suffix=target.suffix, dir=target.parent)
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -32,6 +33,25 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
+
+
+def _temporary_prefix(target: Path) -> str:
+    return f".{target.stem}."
+
+
+def remove_temporaries(target: str | Path) -> list[Path]:
+    """Remove the temporary files :func:`atomic_path` left beside ``target`` when its process was
+    killed mid-write (nothing can unwind then); returns what was removed."""
+    target = Path(target)
+    prefix = _temporary_prefix(target)
+    if not target.parent.is_dir():
+        return []
+    # mkstemp's names are the prefix, 8 random characters and the suffix.
+    stale = [p for p in target.parent.glob(f"{glob.escape(prefix)}????????{glob.escape(target.suffix)}") if p.is_file()]
+    for p in stale:
+        with contextlib.suppress(FileNotFoundError):
+            p.unlink()
+    return stale
 
 
 def write_bytes_atomic(target: str | Path, data: bytes) -> None:

@@ -68,7 +68,7 @@ def glb_bytes(clip: Clip, *, asset: GltfAsset | None = None, animation_name: str
     topmost travelling joint (its vertical bob stays), as many engines want.
     """
     if in_place:
-        clip = _in_place(clip)
+        clip = without_travel(clip)
     binary = _Binary()
     doc = _skeleton_document(clip, binary, animation_name) if asset is None else _character_document(clip, asset, binary, animation_name)
     return _glb(doc, bytes(binary.data))
@@ -150,8 +150,11 @@ def _animation(binary: _Binary, name: str, clip: Clip, nodes: list[int], rotatio
     return {"name": name, "channels": channels, "samplers": samplers}
 
 
-def _in_place(clip: Clip) -> Clip:
-    """``clip`` with the horizontal (XZ) travel of its topmost travelling joint held at frame 0."""
+def without_travel(clip: Clip) -> Clip:
+    """``clip`` with the world horizontal (XZ) travel of its topmost travelling joint held at frame 0.
+
+    Held in world space, so a travelling pelvis under a tilted static root stays put too (holding
+    its local X and Z would let its bob leak into the ground plane through the tilt)."""
     skeleton = clip.skeleton
     rot, pos = clip.world()
     size = float(np.ptp(skeleton.rest_pose()[1], axis=0).max()) or 1.0

@@ -56,6 +56,8 @@ class SkinnedMesh:
     face_vertex_counts: (P,) vertices per face; face_vertex_indices: (sum of counts,) point indices.
     joint_indices: (V, k) skeleton joint index per influence; joint_weights: (V, k), rows summing
     to 1. normals: optional (V, 3) per-point normals. name: the Mesh prim's name.
+    bind_rotations (J, 4) xyzw and bind_positions (J, 3): optional skeleton-space pose of every joint
+    the points were bound in (the Skeleton's bindTransforms); without them, the rest pose.
     """
 
     points: NDArray[np.float64]
@@ -65,6 +67,8 @@ class SkinnedMesh:
     joint_weights: NDArray[np.float64]
     normals: NDArray[np.float64] | None = field(default=None)
     name: str = "Mesh"
+    bind_rotations: NDArray[np.float64] | None = field(default=None)
+    bind_positions: NDArray[np.float64] | None = field(default=None)
 
     def __post_init__(self) -> None:
         points = np.asarray(self.points, dtype=np.float64)
@@ -93,6 +97,15 @@ class SkinnedMesh:
             if normals.shape != (v, 3):
                 raise ValueError(f"normals: expected ({v}, 3), got {normals.shape}")
             object.__setattr__(self, "normals", normals)
+        if (self.bind_rotations is None) != (self.bind_positions is None):
+            raise ValueError("bind_rotations/bind_positions: give both or neither")
+        if self.bind_rotations is not None and self.bind_positions is not None:
+            bind_rot = quat.normalize(np.asarray(self.bind_rotations, dtype=np.float64))
+            bind_pos = np.asarray(self.bind_positions, dtype=np.float64)
+            if bind_rot.ndim != 2 or bind_rot.shape[1] != 4 or bind_pos.shape != (bind_rot.shape[0], 3):
+                raise ValueError(f"bind_rotations/bind_positions: expected (J, 4) and (J, 3), got {bind_rot.shape} and {bind_pos.shape}")
+            object.__setattr__(self, "bind_rotations", bind_rot)
+            object.__setattr__(self, "bind_positions", bind_pos)
         if not Sdf.Path.IsValidIdentifier(self.name):
             raise ValueError(f"name: {self.name!r} is not a valid USD prim name")
 
@@ -187,6 +200,10 @@ def _author_character(stage: Usd.Stage, root_path: Sdf.Path, skeleton: Skeleton,
     anim = UsdSkel.Animation.Define(stage, root_path.AppendChild("Animation"))
     tokens = _joint_tokens(skeleton)
     world_rot, world_pos = skeleton.rest_pose()
+    if mesh is not None and mesh.bind_rotations is not None and mesh.bind_positions is not None:
+        if len(mesh.bind_rotations) != skeleton.num_joints:
+            raise ValueError(f"mesh {mesh.name!r}: bind pose of {len(mesh.bind_rotations)} joints for {skeleton.num_joints} joints")
+        world_rot, world_pos = mesh.bind_rotations, mesh.bind_positions
     skel.CreateJointsAttr(tokens)
     skel.CreateJointNamesAttr(Vt.TokenArray(list(skeleton.names)))
     skel.CreateBindTransformsAttr(Vt.Matrix4dArray.FromNumpy(_matrices(world_rot, world_pos)))
