@@ -7,6 +7,7 @@ documented example. Every problem is reported with its line and key path.
 from __future__ import annotations
 
 import math
+import reprlib
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -86,9 +87,13 @@ def profile_from_document(doc: YamlDocument) -> GaitProfile:
 
 
 def _number(doc: YamlDocument, path: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise doc.error(path, f"expected a finite number, got {value!r}")
-    return float(value)
+    try:
+        number = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
+    except OverflowError:  # an integer too large for a float
+        number = math.inf
+    if not math.isfinite(number):
+        raise doc.error(path, f"expected a finite number, got {reprlib.repr(value)}")
+    return number
 
 
 def _curve(doc: YamlDocument, key: str, spec: Any) -> Hermite:
