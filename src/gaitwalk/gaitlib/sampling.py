@@ -7,6 +7,9 @@ clip comes back exactly), are C1, and are constant wherever two frames are equal
 clip holds still, a planted foot, stays still between frames too (a Catmull–Rom spline would let it
 drift near the ends of the hold). The loop is seamless: neighbours past the last frame wrap to the
 first, advanced by the cycle's travel.
+
+Sampling is compiled (numba): :func:`segment` and :func:`channel` are the scalar form the walker's
+kernel calls per channel, and :class:`LoopSampler` loops them over batches.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
@@ -47,28 +51,62 @@ class LoopSampler:
 
     def __call__(self, t: ArrayLike) -> Array:
         """Channels (..., C) at clip times ``t`` (...,) in seconds; times wrap around the loop."""
-        p0, p1, m0, m1, u = self._segment(t)
-        u2 = u * u
-        u3 = u2 * u
-        return (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * p1 + (u3 - u2) * m1
+        return self._rows(t, False)
 
     def derivative(self, t: ArrayLike) -> Array:
         """Time derivative (per second) of the sampled channels at ``t``."""
-        p0, p1, m0, m1, u = self._segment(t)
-        u2 = u * u
-        d = (6 * u2 - 6 * u) * p0 + (3 * u2 - 4 * u + 1) * m0 + (-6 * u2 + 6 * u) * p1 + (3 * u2 - 2 * u) * m1
-        return d * self.fps
+        return self._rows(t, True)
 
-    def _segment(self, t: ArrayLike) -> tuple[Array, Array, Array, Array, Array]:
-        s = np.asarray(t, dtype=np.float64) * self.fps
-        i = np.floor(s).astype(np.int64)
-        u = (s - i)[..., None]
-        laps, j = np.divmod(i, self.period)
-        nxt = j + 1
-        wrap = nxt == self.period
-        nxt = np.where(wrap, 0, nxt)
-        base = laps[..., None] * self.period_shift
-        slopes = self.slopes
-        p0 = self.values[j] + base
-        p1 = self.values[nxt] + base + wrap[..., None] * self.period_shift
-        return p0, p1, slopes[j], slopes[nxt], u
+    def _rows(self, t: ArrayLike, derivative: bool) -> Array:
+        times = np.asarray(t, dtype=np.float64)
+        out = np.empty((times.size, self.values.shape[1]))
+        _sample_rows(self.values, self.slopes, self.period_shift, self.fps, np.ascontiguousarray(times.reshape(-1)), derivative, out)
+        return out.reshape((*times.shape, self.values.shape[1]))
+
+
+@njit(cache=True, nogil=True)
+def segment(period: int, fps: float, t: float) -> tuple[int, int, float, float, float]:
+    """Where clip time ``t`` falls: frame ``j``, the next frame ``nxt`` (wrapping), the loop
+    shift factors of both (laps completed at ``j`` and at ``nxt``) and the fraction ``u``."""
+    s = t * fps
+    if not abs(s) < 1e12:  # NaN or absurd: sample frame 0 rather than index outside the arrays
+        s = 0.0
+    i = np.floor(s)
+    u = s - i
+    laps = np.floor(i / period)
+    j = min(max(int(i - laps * period), 0), period - 1)
+    nxt = j + 1
+    laps_next = laps
+    if nxt == period:
+        nxt = 0
+        laps_next = laps + 1.0
+    return j, nxt, laps, laps_next, u
+
+
+@njit(cache=True, nogil=True)
+def channel(values: Array, slopes: Array, shift: Array, seg: tuple[int, int, float, float, float], c: int) -> float:
+    """Channel ``c`` at the clip time whose :func:`segment` is ``seg``."""
+    j, nxt, laps, laps_next, u = seg
+    p0 = values[j, c] + laps * shift[c]
+    p1 = values[nxt, c] + laps_next * shift[c]
+    u2 = u * u
+    u3 = u2 * u
+    return (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * slopes[j, c] + (-2 * u3 + 3 * u2) * p1 + (u3 - u2) * slopes[nxt, c]
+
+
+@njit(cache=True, nogil=True)
+def _sample_rows(values: Array, slopes: Array, shift: Array, fps: float, t: Array, derivative: bool, out: Array) -> None:
+    period = values.shape[0]
+    for r in range(t.shape[0]):
+        seg = segment(period, fps, t[r])
+        if not derivative:
+            for c in range(values.shape[1]):
+                out[r, c] = channel(values, slopes, shift, seg, c)
+            continue
+        j, nxt, laps, laps_next, u = seg
+        u2 = u * u
+        for c in range(values.shape[1]):
+            p0 = values[j, c] + laps * shift[c]
+            p1 = values[nxt, c] + laps_next * shift[c]
+            d = (6 * u2 - 6 * u) * p0 + (3 * u2 - 4 * u + 1) * slopes[j, c] + (-6 * u2 + 6 * u) * p1 + (3 * u2 - 2 * u) * slopes[nxt, c]
+            out[r, c] = d * fps

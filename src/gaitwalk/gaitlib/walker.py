@@ -46,17 +46,23 @@ knee's swivel angle, and the lean spring's steady angle is the inverted pendulum
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+import itertools
+import math
+import os
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.canonical import THIGH, TOE, CanonicalClip
-from gaitwalk.gaitlib.hermite import evaluate
-from gaitwalk.gaitlib.ik import two_bone_ik
-from gaitwalk.gaitlib.profile import GaitProfile, anchor
-from gaitwalk.gaitlib.sampling import LoopSampler
+from gaitwalk.gaitlib.hermite import invert, value_slope
+from gaitwalk.gaitlib.profile import GAIT_FUNCTIONS, GaitProfile, anchor
+from gaitwalk.gaitlib.sampling import LoopSampler, channel, segment
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -69,41 +75,16 @@ KNOTS = 6
 NUM_CURVES = 13
 _MIN_GAP = 1e-3  # seconds between two knots of a re-planned curve
 _EPS_CHANGE = 1e-9
-_UP = np.array([0.0, 1.0, 0.0])
+_REACH_SOFTNESS = 0.01  # m of extra reach past the clip's own over which the pelvis gives way
+# Gait functions as the kernel indexes them (GAIT_FUNCTIONS order).
+_FREQ, _DS, _FLEXION, _SWIVEL, _APEX, _NADIR = range(6)
+# Crowds at least this large spread their walkers over the cores, one thread per core; smaller
+# ones are not worth the threads' start-up (measured: benchmarks/bench_crowd.py).
+PARALLEL_MIN_WALKERS = 2000
 
 
-# --- small vector helpers ------------------------------------------------------------------------
-
-
-def _yaw_vec(angle: Array, v: Array) -> Array:
-    """Rotate vectors (..., 3) about +Y by ``angle`` (...,): +Z turns toward +X."""
-    c, s = np.cos(angle), np.sin(angle)
-    out = np.array(v, dtype=np.float64)
-    out[..., 0] = c * v[..., 0] + s * v[..., 2]
-    out[..., 2] = -s * v[..., 0] + c * v[..., 2]
-    return out
-
-
-def _wrap(angle: Array) -> Array:
-    return (angle + np.pi) % (2.0 * np.pi) - np.pi
-
-
-def _ground(p: Array) -> Array:
-    """Lift (..., 2) ground points (x, z) to (..., 3)."""
-    return np.stack((p[..., 0], np.zeros(p.shape[:-1]), p[..., 1]), axis=-1)
-
-
-def _flex(ankle: Array, rotation: Array, toe: Array, delta: Array, toe_pivot: NDArray[np.bool_]) -> tuple[Array, Array, Array]:
-    """Pitch a rigid foot by ``delta`` about its lateral axis, pivoting on the toe where
-    ``toe_pivot`` and on the ankle elsewhere, so the joint in contact stays where it is."""
-    forward = toe - ankle
-    axis = np.cross(_UP, forward)
-    axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
-    q = quat.from_axis_angle(axis, delta)
-    about_toe = toe + quat.rotate(q, ankle - toe)
-    about_ankle = ankle + quat.rotate(q, toe - ankle)
-    pivot = toe_pivot[..., None]
-    return np.where(pivot, about_toe, ankle), quat.mul(q, rotation), np.where(pivot, toe, about_ankle)
+def _threads() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 # --- the shared model ----------------------------------------------------------------------------
@@ -143,6 +124,7 @@ class GaitModel:
     hip_chain: tuple[int, ...]  # joints from the pelvis (exclusive) to the thigh parents, in order
     toe_offset: Array  # (2, 3) each toe joint's offset in its ankle's frame
     leg_reach: Array  # (2, 2) per leg: the clip's longest hip-ankle distance, and the most we allow
+    kernel: _KernelModel  # all of the above, as the compiled kernel reads it
 
     @property
     def num_joints(self) -> int:
@@ -261,7 +243,7 @@ def build_model(canon: CanonicalClip, profile: GaitProfile) -> GaitModel:
             joint = int(skel.parents[joint])
         chain.extend(p for p in reversed(path) if p not in chain)
 
-    return GaitModel(
+    parts: dict[str, Any] = dict(
         canon=canon,
         profile=anchored,
         sampler=sampler,
@@ -291,6 +273,7 @@ def build_model(canon: CanonicalClip, profile: GaitProfile) -> GaitModel:
         toe_offset=skel.rest_offsets[canon.legs[:, TOE]],
         leg_reach=np.array([_leg_reach(canon, leg) for leg in range(2)]),
     )
+    return GaitModel(**parts, kernel=_kernel_model(parts))
 
 
 def _leg_reach(canon: CanonicalClip, leg: int) -> tuple[float, float]:
@@ -308,54 +291,140 @@ def _nonzero(x: float) -> float:
     return x if abs(x) > 1e-6 else 1e-6
 
 
-# --- channels of a sampled clip ----------------------------------------------------------------
+class _KernelModel(NamedTuple):
+    """The model's constants as the kernel reads them: contiguous arrays and plain numbers."""
+
+    values: Array  # sampler channels (P, C)
+    slopes: Array
+    shift: Array
+    fps: float
+    period: int
+    joints: int
+    events: Array
+    foot_flat: Array
+    extremes: Array
+    is_apex: NDArray[np.bool_]
+    step_length: Array
+    beta_p: Array
+    beta_w: Array
+    anchor: Array
+    next_anchor: Array
+    trailing_anchor: Array
+    root_end: Array
+    end_offset: Array
+    line_x: Array
+    duration_ratio: Array
+    length_ratio: Array
+    ds_shift: Array
+    flexion_ratio: Array
+    flexion_at_clip: Array
+    swivel_at_clip: Array
+    apex_at_clip: Array
+    nadir_at_clip: Array
+    anc_rot: Array  # (4,)
+    anc_pos: Array  # (3,)
+    hip_chain: IntArray
+    parents: IntArray
+    rest_offsets: Array
+    root_t0: Array  # (3,) the clip's root translation at frame 0
+    root0: Array  # (3,) the clip's pelvis world position at frame 0
+    legs: IntArray
+    pelvis: int
+    toe_offset: Array
+    leg_reach: Array
+    contacts: NDArray[np.bool_]
+    clip_fps: float
+    num_frames: int
+    speed_lo: float
+    speed_hi: float
+    lean_stiffness: float
+    max_turn: float
+    gait_t: Array  # (6, K) the gait functions' knots, padded; gait_k (6,) knots in use
+    gait_x: Array
+    gait_dx: Array
+    gait_k: IntArray
 
 
-@dataclass(frozen=True)
-class _Channels:
-    """Views into sampled channel rows (N, C)."""
+def _kernel_model(parts: dict[str, Any]) -> _KernelModel:
+    canon: CanonicalClip = parts["canon"]
+    profile: GaitProfile = parts["profile"]
+    skel = canon.clip.skeleton
+    sampler: LoopSampler = parts["sampler"]
+    curves = [getattr(profile, name) for name in GAIT_FUNCTIONS]
+    width = max(c.t.size for c in curves)
+    gait = np.zeros((3, 6, width))
+    for g, c in enumerate(curves):
+        gait[:, g, : c.t.size] = (c.t, c.x, c.dx)
 
-    rotations: Array  # (N, J, 4)
-    root_pos: Array
-    root_rot: Array
-    ankle_pos: Array  # (N, 2, 3)
-    ankle_rot: Array  # (N, 2, 4)
-    toe_pos: Array  # (N, 2, 3)
-    swivel: Array  # (N, 2)
+    def f64(a: Any) -> Array:
+        return np.ascontiguousarray(a, dtype=np.float64)
 
-
-def _sample(model: GaitModel, t_clip: Array) -> _Channels:
-    """The clip's channels at clip times ``t_clip`` (N,).
-
-    Each foot's orientation is aimed, by the smallest rotation, at the sampled toe: channel by
-    channel interpolation keeps the ankle and toe positions of a planted foot exactly still, but
-    not the orientation that joins them, which would let the toe joint drift between frames.
-    """
-    rows = model.sampler(t_clip)
-    n = rows.shape[0]
-    j = model.num_joints
-    b = 4 * j
-    ankle_pos = rows[:, b + 7 : b + 13].reshape(n, 2, 3)
-    ankle_rot = quat.normalize(rows[:, b + 13 : b + 21].reshape(n, 2, 4))
-    toe_pos = rows[:, b + 21 : b + 27].reshape(n, 2, 3)
-    ankle_rot = quat.mul(quat.between(quat.rotate(ankle_rot, model.toe_offset), toe_pos - ankle_pos), ankle_rot)
-    return _Channels(
-        rotations=quat.normalize(rows[:, :b].reshape(n, j, 4)),
-        root_pos=rows[:, b : b + 3],
-        root_rot=quat.normalize(rows[:, b + 3 : b + 7]),
-        ankle_pos=ankle_pos,
-        ankle_rot=ankle_rot,
-        toe_pos=toe_pos,
-        swivel=rows[:, b + 27 : b + 29],
+    return _KernelModel(
+        values=f64(sampler.values),
+        slopes=f64(sampler.slopes),
+        shift=f64(sampler.period_shift),
+        fps=float(sampler.fps),
+        period=sampler.period,
+        joints=skel.num_joints,
+        **{
+            name: f64(parts[key])
+            for name, key in (
+                ("events", "events"),
+                ("foot_flat", "foot_flat"),
+                ("extremes", "extremes"),
+                ("step_length", "step_length"),
+                ("beta_p", "beta_p"),
+                ("beta_w", "beta_w"),
+                ("anchor", "anchor"),
+                ("next_anchor", "next_anchor"),
+                ("trailing_anchor", "trailing_anchor"),
+                ("root_end", "root_end"),
+                ("end_offset", "end_offset"),
+                ("line_x", "line_x"),
+                ("duration_ratio", "duration_ratio"),
+                ("length_ratio", "length_ratio"),
+                ("ds_shift", "double_support_shift"),
+                ("flexion_ratio", "flexion_ratio"),
+                ("flexion_at_clip", "flexion_at_clip"),
+                ("swivel_at_clip", "swivel_at_clip"),
+                ("apex_at_clip", "apex_at_clip"),
+                ("nadir_at_clip", "nadir_at_clip"),
+                ("toe_offset", "toe_offset"),
+                ("leg_reach", "leg_reach"),
+            )
+        },
+        is_apex=np.ascontiguousarray(parts["extreme_is_apex"], dtype=np.bool_),
+        anc_rot=f64(parts["ancestors_world"][0]),
+        anc_pos=f64(parts["ancestors_world"][1]),
+        hip_chain=np.array(parts["hip_chain"], dtype=np.int64),
+        parents=np.ascontiguousarray(skel.parents, dtype=np.int64),
+        rest_offsets=f64(skel.rest_offsets),
+        root_t0=f64(canon.clip.root_translation[0]),
+        root0=f64(canon.root_position[0]),
+        legs=np.ascontiguousarray(canon.legs, dtype=np.int64),
+        pelvis=int(canon.pelvis),
+        contacts=np.ascontiguousarray(canon.contacts, dtype=np.bool_),
+        clip_fps=float(canon.clip.fps),
+        num_frames=int(canon.clip.num_frames),
+        speed_lo=float(profile.speed_range[0]),
+        speed_hi=float(profile.speed_range[1]),
+        lean_stiffness=float(profile.lean_stiffness),
+        max_turn=float(profile.max_turn_per_step),
+        gait_t=f64(gait[0]),
+        gait_x=f64(gait[1]),
+        gait_dx=f64(gait[2]),
+        gait_k=np.array([c.t.size for c in curves], dtype=np.int64),
     )
 
 
 # --- walker state --------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True, eq=False)
-class CrowdState:
-    """The state of N walkers, every field an array over walkers (about 2 KB per walker)."""
+class CrowdState(NamedTuple):
+    """The state of N walkers, every field an array over walkers (about 2 KB per walker).
+
+    A :class:`Crowd` updates its state's arrays in place; :func:`advance` works on a copy.
+    """
 
     step: IntArray  # (N,) 0 or 1
     time: Array  # (N,) world seconds since the current step began
@@ -379,7 +448,21 @@ class CrowdState:
         return int(self.step.shape[0])
 
     def nbytes_per_walker(self) -> float:
-        return sum(getattr(self, f.name).nbytes for f in fields(self)) / self.size
+        return sum(a.nbytes for a in self) / self.size
+
+    def copy(self) -> CrowdState:
+        return CrowdState(*(a.copy() for a in self))
+
+    @staticmethod
+    def empty(n: int) -> CrowdState:
+        def f(*shape: int) -> Array:
+            return np.zeros((n, *shape))
+
+        knots = (NUM_CURVES, KNOTS)
+        return CrowdState(
+            np.zeros(n, dtype=np.int64), f(), f(2), f(), f(2), f(), f(*knots), f(*knots), f(*knots),
+            f(2), f(), f(), f(), f(), f(), np.zeros(n, dtype=np.bool_),
+        )  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -400,689 +483,118 @@ class Pose:
     switched: NDArray[np.bool_]
 
 
-# --- Hermite curves over walkers -----------------------------------------------------------------
-
-
-def _pack(candidates: list[tuple[Array, Array, Array, NDArray[np.bool_]]]) -> tuple[Array, Array, Array]:
-    """Knot arrays (M, KNOTS) from candidate knots listed in time order, keeping the valid ones.
-
-    Knots closer than _MIN_GAP to the previous one are pushed later; unused trailing slots
-    continue the curve's last tangent, so evaluating past the last knot is the same either way.
-    """
-    t = np.stack([c[0] for c in candidates], axis=1)
-    x = np.stack([c[1] for c in candidates], axis=1)
-    dx = np.stack([c[2] for c in candidates], axis=1)
-    valid = np.stack([c[3] for c in candidates], axis=1)
-    order = np.argsort(~valid, axis=1, kind="stable")
-    t, x, dx = (np.take_along_axis(a, order, axis=1) for a in (t, x, dx))
-    count = valid.sum(axis=1)
-    m = t.shape[0]
-    out_t = np.empty((m, KNOTS))
-    out_x = np.empty((m, KNOTS))
-    out_dx = np.empty((m, KNOTS))
-    width = t.shape[1]
-    out_t[:, :width] = t
-    out_x[:, :width] = x
-    out_dx[:, :width] = dx
-    rows = np.arange(m)
-    for i in range(1, KNOTS):
-        used = i < count
-        prev_t = out_t[:, i - 1]
-        if i < width:
-            out_t[:, i] = np.where(used, np.maximum(out_t[:, i], prev_t + _MIN_GAP), prev_t + 1.0)
-        else:
-            out_t[:, i] = prev_t + 1.0
-        last = count - 1
-        pad_x = out_x[rows, last] + out_dx[rows, last] * (out_t[:, i] - out_t[rows, last])
-        out_x[:, i] = np.where(used, out_x[:, i], pad_x)
-        out_dx[:, i] = np.where(used, out_dx[:, i], out_dx[rows, last])
-    return out_t, out_x, out_dx
-
-
-def _invert(t: Array, x: Array, dx: Array, target: Array, iterations: int = 40) -> Array:
-    """World times at which monotone curves (M, K) reach ``target`` (M,), by bisection."""
-    lo = t[:, 0].copy()
-    hi = t[:, -1].copy()
-    # Past the last knot the curve is a line: widen until it covers the target.
-    hi_val = evaluate(t, x, dx, hi)[0]
-    slope = np.maximum(dx[:, -1], 1e-6)
-    hi = np.where(hi_val < target, hi + (target - hi_val) / slope + 1e-6, hi)
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        below = evaluate(t, x, dx, mid)[0] < target
-        lo = np.where(below, mid, lo)
-        hi = np.where(below, hi, mid)
-    return 0.5 * (lo + hi)
-
-
-def _harmonic(a: Array, b: Array) -> Array:
-    return 2.0 * a * b / np.maximum(a + b, 1e-12)
-
-
-# --- planning ------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class _Gait:
-    """Steady-state gait quantities at a speed, for a step (arrays over walkers)."""
-
-    duration: Array
-    double_support: Array
-    length: Array
-
-
-def _steady(model: GaitModel, speed: Array, step: IntArray) -> _Gait:
-    profile = model.profile
-    freq = profile.step_frequency(speed)
-    ds = profile.double_support(freq) + model.double_support_shift[step]
-    duration = model.duration_ratio[step] / freq
-    return _Gait(duration, ds, speed * duration * model.length_ratio[step])
-
-
-def _steady_tau(model: GaitModel, speed: Array, step: IntArray) -> tuple[Array, Array, Array]:
-    """Table 2's time warp for a fresh step at ``speed``: knots (M, 3) in (world, clip, slope)."""
-    gait = _steady(model, speed, step)
-    nxt = _steady(model, speed, 1 - step)
-    ev = model.events[step]
-    ev_next = model.events[1 - step]
-    w_ot = gait.double_support * gait.duration
-    first = (ev[:, 1] - ev[:, 0]) / w_ot
-    last = (ev[:, 3] - ev[:, 1]) / (gait.duration - w_ot)
-    next_first = (ev_next[:, 1] - ev_next[:, 0]) / (nxt.double_support * nxt.duration)
-    prev_last = (ev_next[:, 3] - ev_next[:, 1]) / (nxt.duration * (1.0 - nxt.double_support))
-    t = np.stack((np.zeros_like(w_ot), w_ot, gait.duration), axis=1)
-    x = ev[:, [0, 1, 3]]
-    dx = np.stack((_harmonic(prev_last, first), _harmonic(first, last), _harmonic(last, next_first)), axis=1)
-    return t, x, dx
-
-
-@dataclass(frozen=True)
-class _Now:
-    """What a plan starts from, for M walkers: the step, the time within it, every curve's value
-    and slope now, and the walker's placement and input."""
-
-    step: IntArray
-    time: Array
-    value: Array  # (M, NUM_CURVES)
-    slope: Array
-    origin: Array
-    heading: Array
-    trailing_origin: Array
-    trailing_heading: Array
-    trailing_flex: tuple[Array, Array, Array]  # FLEX_TRAILING knots (M, K)
-    ideal: Array
-    velocity: Array  # (M, 2) clamped
-    speed: Array
-    target_heading: Array
-    lean: Array
-    retime: NDArray[np.bool_]  # (M,) re-plan the time warp (the speed changed)
-    tau: tuple[Array, Array, Array]  # the current time warp's knots
-
-
-def _plan(model: GaitModel, now: _Now) -> tuple[Array, Array, Array]:
-    """New knots (M, NUM_CURVES, KNOTS) for every curve from the current configuration."""
-    k = now.step
-    m = k.shape[0]
-    ev = model.events[k]
-    w_c = now.time
-    t_c = now.value[:, TAU]
-    rate = np.maximum(now.slope[:, TAU], 1e-3)
-    gait = _steady(model, now.speed, k)
-    nxt = _steady(model, now.speed, 1 - k)
-    length_clip = model.step_length[k]
-
-    # Time warp (Tables 2 and 4, equation 1).
-    st_t, st_x, st_dx = _steady_tau(model, now.speed, k)
-    w_steady_c = _invert(st_t, st_x, st_dx, t_c)
-    w_steady_ot = st_t[:, 1]
-    before_ot = t_c < ev[:, 1] - 1e-9
-    before_fa = t_c < ev[:, 2]
-    root_clip_z_now = model.sampler(t_c)[:, 4 * model.num_joints + 2] - model.anchor[k, 2]
-    root_now = root_clip_z_now + now.value[:, ROOT_Z]
-    root_goal = model.root_end[k, 2] + model.beta_p[k] * (gait.length - length_clip)
-    remaining_distance = np.maximum(root_goal - root_now, 0.0) / np.maximum(now.speed, 1e-6)
-    remaining_steady = st_t[:, 2] - w_steady_c
-    remaining = np.where(before_fa, remaining_distance, remaining_steady)
-    # Keep the re-planned step within reach of the steady one: the heuristic is a heuristic.
-    remaining = np.clip(remaining, 0.5 * remaining_steady, 2.0 * remaining_steady + _MIN_GAP)
-    w_oc_new = w_c + np.maximum(remaining, 2 * _MIN_GAP)
-    w_ot_new = np.clip(w_steady_ot + (w_c - w_steady_c), w_c + _MIN_GAP, w_oc_new - _MIN_GAP)
-    # Monotone: the pinned current rate must stay within 3x each segment's secant.
-    span_next = np.where(before_ot, ev[:, 1], ev[:, 3]) - t_c
-    limit = w_c + 3.0 * span_next / rate
-    w_first = np.minimum(np.where(before_ot, w_ot_new, w_oc_new), limit)
-    w_ot_new = np.where(before_ot, w_first, w_ot_new)
-    w_oc_new = np.where(before_ot, np.maximum(w_oc_new, w_ot_new + _MIN_GAP), w_first)
-    sec_1 = (np.where(before_ot, ev[:, 1], ev[:, 3]) - t_c) / (np.where(before_ot, w_ot_new, w_oc_new) - w_c)
-    sec_2 = (ev[:, 3] - ev[:, 1]) / np.maximum(w_oc_new - w_ot_new, _MIN_GAP)
-    end_slope = st_dx[:, 2]
-    ot_slope = np.clip(_harmonic(sec_1, sec_2), 0.0, 3.0 * np.minimum(sec_1, sec_2))
-    end_slope = np.clip(end_slope, 0.0, 3.0 * np.where(before_ot, sec_2, sec_1))
-    retimed = _pack(
-        [
-            (w_c, t_c, rate, np.ones(m, dtype=bool)),
-            (w_ot_new, ev[:, 1], ot_slope, before_ot),
-            (w_oc_new, ev[:, 3], end_slope, np.ones(m, dtype=bool)),
-        ]
-    )
-    tau = tuple(np.where(now.retime[:, None], new, old) for new, old in zip(retimed, now.tau, strict=True))
-    tau_t, tau_x, tau_dx = tau
-    w_oc = _invert(tau_t, tau_x, tau_dx, ev[:, 3] - 1e-9)
-    w_ot = np.where(before_ot, _invert(tau_t, tau_x, tau_dx, ev[:, 1]), w_c)
-    flat = model.foot_flat[k]
-    before_flat = t_c < flat[:, 0]
-    before_heel_off = t_c < flat[:, 1]
-    w_flat = np.where(before_flat, _invert(tau_t, tau_x, tau_dx, flat[:, 0]), w_c)
-    w_heel_off = np.where(before_heel_off, _invert(tau_t, tau_x, tau_dx, flat[:, 1]), w_c)
-    w_remaining = w_oc - w_c
-
-    # Where the pelvis must be at the end of the step: the ideal position then, plus the clip's
-    # own offset from its line of travel (zero every second step).
-    ideal_end = now.ideal + now.velocity * w_remaining[:, None]
-    off = model.end_offset[k]
-    target_world = ideal_end + np.stack(
-        (
-            np.cos(now.target_heading) * off[:, 0] + np.sin(now.target_heading) * off[:, 1],
-            -np.sin(now.target_heading) * off[:, 0] + np.cos(now.target_heading) * off[:, 1],
-        ),
-        axis=1,
-    )
-    max_turn = model.profile.max_turn_per_step
-    alpha_end = np.clip(_wrap(now.target_heading - now.heading), -max_turn, max_turn)
-    local = _yaw_vec(-(now.heading + alpha_end), _ground(target_world - now.origin))
-    root_target_z = local[:, 2]
-    # The lean swings the pelvis about the line of travel on the ground; place the line so the
-    # leaning pelvis, not the upright one, meets the target.
-    lean_shift = model.root_end[k, 1] * np.sin(now.lean)
-    lateral = local[:, 0] - model.root_end[k, 0] - lean_shift
-    landing = np.clip(root_target_z / model.beta_p[k], 0.5 * gait.length, 1.5 * gait.length)
-    root_z_end = root_target_z - model.root_end[k, 2]
-
-    profile = model.profile
-    flex_gain = profile.foot_flexion(landing) - model.flexion_at_clip[k]
-    swivel_scale = profile.pelvic_swivel(landing) / np.maximum(model.swivel_at_clip[k], 1e-9)
-    apex = profile.hip_apex(landing) - model.apex_at_clip[k]
-    nadir = profile.hip_nadir(landing) - model.nadir_at_clip[k]
-
-    always = np.ones(m, dtype=bool)
-    zeros = np.zeros(m)
-
-    def from_now(curve: int) -> tuple[Array, Array, Array, NDArray[np.bool_]]:
-        return (w_c, now.value[:, curve], now.slope[:, curve], always)
-
-    # Pelvis height: nadir and apex, then the value at T_OC from extending them periodically.
-    ext = model.extremes[k]
-    is_apex = model.extreme_is_apex[k]
-    ext_values = np.where(is_apex, apex[:, None], nadir[:, None])
-    before_ext = t_c[:, None] < ext
-    w_ext = np.stack([np.where(before_ext[:, i], _invert(tau_t, tau_x, tau_dx, ext[:, i]), w_c) for i in range(2)], axis=1)
-    next_ext = model.extremes[1 - k][:, 0]
-    next_tau = _steady_tau(model, now.speed, 1 - k)
-    w_next_ext = w_oc + _invert(*next_tau, next_ext)
-    next_is_apex = model.extreme_is_apex[1 - k][:, 0]
-    next_value = np.where(next_is_apex, apex, nadir)
-    y_end, y_end_slope = evaluate(
-        np.stack((w_ext[:, 1], np.maximum(w_next_ext, w_ext[:, 1] + _MIN_GAP)), axis=1),
-        np.stack((ext_values[:, 1], next_value), axis=1),
-        np.zeros((m, 2)),
-        w_oc,
-    )
-
-    # The swing foot from lift-off: start where the trailing foot really is then, moving as it
-    # moves then (a finite difference over a short clip-time step ``eps``), for C1.
-    swing = 1 - k
-    rows = np.arange(m)
-    flex_ot, flex_ot_slope = _curve_at(now.trailing_flex, w_ot)
-    tau_rate_ot = np.maximum(evaluate(tau_t, tau_x, tau_dx, w_ot)[1], 1e-3)
-    eps = 1e-3
-    offsets = []
-    for dt_clip in (0.0, eps):
-        held = _trailing_foot(
-            model, k, ev[:, 1] + dt_clip, now.trailing_origin, now.trailing_heading, flex_ot + flex_ot_slope * dt_clip / tau_rate_ot, swing
-        )[0]
-        clip_ankle = _sample(model, ev[:, 1] + dt_clip).ankle_pos[rows, swing] - model.anchor[k]
-        offsets.append(_yaw_vec(-now.heading, held - _ground(now.origin)) - clip_ankle)
-    offset_ot = offsets[0]
-    offset_slope = (offsets[1] - offsets[0]) / eps * tau_rate_ot[:, None]
-    yaw_ot = _wrap(now.trailing_heading - now.heading)
-    end_swing = np.stack((zeros, zeros, landing - length_clip), axis=1)
-
-    def swing_curve(curve: int, start: Array, start_slope: Array, end: Array) -> list[tuple[Array, Array, Array, NDArray[np.bool_]]]:
-        return [
-            (
-                np.where(before_ot, w_ot, w_c),
-                np.where(before_ot, start, now.value[:, curve]),
-                np.where(before_ot, start_slope, now.slope[:, curve]),
-                always,
-            ),
-            (w_oc, end, zeros, always),
-        ]
-
-    def turn_curve(curve: int, end: Array) -> list[tuple[Array, Array, Array, NDArray[np.bool_]]]:
-        return swing_curve(curve, zeros, zeros, end)
-
-    ratio = model.flexion_ratio[k]
-    w_support_toe_off = w_oc + nxt.double_support * nxt.duration
-    curves = [
-        (TAU, None),
-        (ROOT_Z, [from_now(ROOT_Z), (w_oc, root_z_end, zeros, always)]),
-        (
-            ROOT_Y,
-            [
-                from_now(ROOT_Y),
-                (w_ext[:, 0], ext_values[:, 0], zeros, before_ext[:, 0]),
-                (w_ext[:, 1], ext_values[:, 1], zeros, before_ext[:, 1]),
-                (w_oc, y_end, y_end_slope, always),
-            ],
-        ),
-        (ROOT_RY, [from_now(ROOT_RY), (w_oc, swivel_scale, zeros, always)]),
-        (SWING_X, swing_curve(SWING_X, offset_ot[:, 0], offset_slope[:, 0], end_swing[:, 0])),
-        (SWING_Y, swing_curve(SWING_Y, offset_ot[:, 1], offset_slope[:, 1], end_swing[:, 1])),
-        (SWING_Z, swing_curve(SWING_Z, offset_ot[:, 2], offset_slope[:, 2], end_swing[:, 2])),
-        (SWING_YAW, swing_curve(SWING_YAW, yaw_ot, zeros, zeros)),
-        (TURN_ALPHA, turn_curve(TURN_ALPHA, alpha_end)),
-        (TURN_D, turn_curve(TURN_D, lateral)),
-        (
-            FLEX_SUPPORT,
-            [
-                from_now(FLEX_SUPPORT),
-                (w_flat, zeros, zeros, before_flat),
-                (w_heel_off, zeros, zeros, before_heel_off),
-                (w_oc, flex_gain * ratio[:, 1], zeros, always),
-                (w_support_toe_off, flex_gain, zeros, always),
-            ],
-        ),
-        (FLEX_SWING, swing_curve(FLEX_SWING, flex_ot, flex_ot_slope, flex_gain * ratio[:, 2])),
-    ]
-    out_t = np.empty((m, NUM_CURVES, KNOTS))
-    out_x = np.empty_like(out_t)
-    out_dx = np.empty_like(out_t)
-    out_t[:, TAU], out_x[:, TAU], out_dx[:, TAU] = tau
-    for curve, candidates in curves:
-        if candidates is not None:
-            out_t[:, curve], out_x[:, curve], out_dx[:, curve] = _pack(candidates)
-    out_t[:, FLEX_TRAILING], out_x[:, FLEX_TRAILING], out_dx[:, FLEX_TRAILING] = now.trailing_flex
-    return out_t, out_x, out_dx
-
-
-def _curve_at(knots: tuple[Array, Array, Array], s: Array) -> tuple[Array, Array]:
-    """Value and slope of per-walker curves ``knots`` (M, K) at ``s`` (M,)."""
-    return evaluate(knots[0], knots[1], knots[2], s)
-
-
-def _trailing_foot(
-    model: GaitModel, step: IntArray, t_clip: Array, origin: Array, heading: Array, flex: Array, leg: IntArray
-) -> tuple[Array, Array, Array]:
-    """World ankle position, rotation and toe position of the trailing foot (held in the previous
-    step's frame, rolling on its toe) at clip times ``t_clip``."""
-    ch = _sample(model, t_clip)
-    rows = np.arange(step.shape[0])
-    base = model.trailing_anchor[step]
-    ankle = ch.ankle_pos[rows, leg] - base
-    toe = ch.toe_pos[rows, leg] - base
-    ankle, rot, toe = _flex(ankle, ch.ankle_rot[rows, leg], toe, flex, np.ones(step.shape, dtype=bool))
-    place = _ground(origin)
-    return place + _yaw_vec(heading, ankle), quat.mul(quat.about_y(heading), rot), place + _yaw_vec(heading, toe)
-
-
-# --- the engine ----------------------------------------------------------------------------------
-
-
-def _velocity_input(model: GaitModel, velocity: Array, previous_heading: Array) -> tuple[Array, Array, Array, NDArray[np.bool_]]:
-    raw = np.linalg.norm(velocity, axis=1)
-    speed = model.profile.clamp_speed(raw)
-    heading = np.where(raw > 1e-9, np.arctan2(velocity[:, 0], velocity[:, 1]), previous_heading)
-    clamped_velocity = speed[:, None] * np.stack((np.sin(heading), np.cos(heading)), axis=1)
-    out_of_range = (raw < model.profile.speed_range[0] - 1e-9) | (raw > model.profile.speed_range[1] + 1e-9)
-    return speed, heading, clamped_velocity, out_of_range
+# --- the public API ------------------------------------------------------------------------------
 
 
 def initial_state(model: GaitModel, positions: ArrayLike, headings: ArrayLike, speeds: ArrayLike) -> CrowdState:
     """Walkers in steady-state walking at the start of step 0, pelvis over ``positions`` (N, 2)."""
-    positions = np.atleast_2d(np.asarray(positions, dtype=np.float64))
+    positions = np.ascontiguousarray(np.atleast_2d(np.asarray(positions, dtype=np.float64)))
     n = positions.shape[0]
-    heading = np.broadcast_to(np.asarray(headings, dtype=np.float64), (n,)).copy()
-    speed = model.profile.clamp_speed(np.broadcast_to(np.asarray(speeds, dtype=np.float64), (n,)).copy())
-    step = np.zeros(n, dtype=np.int64)
-    gait = _steady(model, speed, step)
-    prev = _steady(model, speed, 1 - step)
-    length_clip = model.step_length[0]
-    root_z = (model.beta_w[0] - 1.0) * (gait.length - length_clip)
-    root_clip = model.canon.root_position[0] - model.anchor[0]
-    origin = (
-        positions
-        - _yaw_vec(heading, np.tile([root_clip[0], 0.0, root_clip[2]], (n, 1)) + np.stack((np.zeros(n), np.zeros(n), root_z), 1))[:, [0, 2]]
-    )
-    # The virtual previous step: the trailing foot one steady step length behind.
-    trailing_shift = (
-        model.anchor[0] - model.trailing_anchor[0] + np.stack((np.zeros(n), np.zeros(n), prev.length - model.step_length[1]), 1)
-    )
-    trailing_origin = origin - _yaw_vec(heading, trailing_shift)[:, [0, 2]]
-    profile = model.profile
-    flex_prev = profile.foot_flexion(prev.length) - model.flexion_at_clip[1]
-    flex_now = profile.foot_flexion(gait.length) - model.flexion_at_clip[0]
-    trailing_flex = _pack(
-        [
-            (np.zeros(n), flex_prev * model.flexion_ratio[1, 1], np.zeros(n), np.ones(n, dtype=bool)),
-            (gait.double_support * gait.duration, flex_prev, np.zeros(n), np.ones(n, dtype=bool)),
-        ]
-    )
-    tau = _steady_tau(model, speed, step)
-    value = np.zeros((n, NUM_CURVES))
-    slope = np.zeros((n, NUM_CURVES))
-    value[:, TAU] = model.events[0, 0]
-    slope[:, TAU] = tau[2][:, 0]
-    value[:, ROOT_Z] = root_z
-    value[:, ROOT_RY] = profile.pelvic_swivel(gait.length) / np.maximum(model.swivel_at_clip[0], 1e-9)
-    value[:, FLEX_SUPPORT] = flex_now * model.flexion_ratio[0, 0]
-    tau_packed = _pack([(tau[0][:, i], tau[1][:, i], tau[2][:, i], np.ones(n, dtype=bool)) for i in range(3)])
-    velocity = speed[:, None] * np.stack((np.sin(heading), np.cos(heading)), axis=1)
-    now = _Now(
-        step=step, time=np.zeros(n), value=value, slope=slope, origin=origin, heading=heading,
-        trailing_origin=trailing_origin, trailing_heading=heading.copy(), trailing_flex=trailing_flex,
-        ideal=positions.copy(), velocity=velocity, speed=speed, target_heading=heading, lean=np.zeros(n),
-        retime=np.zeros(n, dtype=bool), tau=tau_packed,
-    )  # fmt: skip
-    knot_t, knot_x, knot_dx = _plan(model, now)
-    # The pelvis height offset at T_IC: the value the periodic extension gives at T_OC.
-    knot_x[:, ROOT_Y, 0] = knot_x[:, ROOT_Y, :][np.arange(n), _last_valid(knot_t[:, ROOT_Y])]
-    return CrowdState(
-        step=step,
-        time=np.zeros(n),
-        origin=origin,
-        heading=heading,
-        trailing_origin=trailing_origin,
-        trailing_heading=heading.copy(),
-        knot_t=knot_t,
-        knot_x=knot_x,
-        knot_dx=knot_dx,
-        ideal=positions.copy(),
-        plan_speed=speed,
-        plan_heading=heading.copy(),
-        velocity_heading=heading.copy(),
-        lean=np.zeros(n),
-        lean_rate=np.zeros(n),
-        clamped=np.zeros(n, dtype=bool),
-    )
+    if positions.shape != (n, 2) or n == 0:
+        raise ValueError(f"positions: expected shape (N, 2) with N >= 1, got {positions.shape}")
+    heading = np.ascontiguousarray(np.broadcast_to(np.asarray(headings, dtype=np.float64), (n,)))
+    speed = np.ascontiguousarray(np.broadcast_to(np.asarray(speeds, dtype=np.float64), (n,)))
+    if not (np.all(np.isfinite(positions)) and np.all(np.isfinite(heading)) and np.all(np.isfinite(speed))):
+        raise ValueError("positions, headings and speeds must be finite")
+    state = CrowdState.empty(n)
+    _initial_kernel(model.kernel, positions, heading, speed, state)
+    return state
 
 
-def _last_valid(knot_t: Array) -> IntArray:
-    """Index of the last real knot: padding knots sit exactly 1 s apart after it."""
-    gaps = np.diff(knot_t, axis=1)
-    is_pad = np.isclose(gaps, 1.0, rtol=0.0, atol=1e-12)
-    first_pad = np.where(is_pad.any(axis=1), np.argmax(is_pad, axis=1), KNOTS - 1)
-    return first_pad
+def _frames_input(velocity: ArrayLike, n: int, dt: float) -> Array:
+    v = np.ascontiguousarray(np.asarray(velocity, dtype=np.float64).reshape(-1, 2))
+    if v.shape[0] != n:
+        raise ValueError(f"velocity: expected one (vx, vz) per walker, shape ({n}, 2), got {np.shape(velocity)}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError("velocity: every component must be finite")
+    if not (dt > 0.0 and math.isfinite(dt)):
+        raise ValueError(f"dt: must be a positive number of seconds, got {dt!r}")
+    return v
 
 
-def _evaluate_all(state_t: Array, state_x: Array, state_dx: Array, w: Array) -> tuple[Array, Array]:
-    return evaluate(state_t, state_x, state_dx, np.broadcast_to(w[:, None], state_t.shape[:2]))
+def _new_pose(model: GaitModel, n: int) -> tuple[Array, Array, NDArray[np.bool_], Array, NDArray[np.bool_]]:
+    j = model.num_joints
+    return np.empty((n, j, 4)), np.empty((n, j, 3)), np.empty((n, 2, 2), dtype=np.bool_), np.empty((n, 3)), np.zeros(n, dtype=np.bool_)
+
+
+def advance_in_place(model: GaitModel, state: CrowdState, dt: float, velocity: ArrayLike) -> Pose:
+    """Advance every walker of ``state`` (updated in place) by ``dt`` seconds under ground
+    velocities ``velocity`` (N, 2) (x, z), and return their poses."""
+    n = state.size
+    v = _frames_input(velocity, n, float(dt))
+    rot, trans, contacts, root, switched = _new_pose(model, n)
+    threads = _threads() if n >= PARALLEL_MIN_WALKERS else 1
+    _over_walkers(_frame, n, threads, model.kernel, state, float(dt), v, rot, trans, contacts, root, switched)
+    return Pose(rot, trans, contacts, state.ideal.copy(), root, state.step.copy(), switched)
 
 
 def advance(model: GaitModel, state: CrowdState, dt: float, velocity: ArrayLike) -> tuple[CrowdState, Pose]:
-    """Advance every walker by ``dt`` seconds under ground velocities ``velocity`` (N, 2) (x, z)."""
-    velocity = np.atleast_2d(np.asarray(velocity, dtype=np.float64))
-    speed, heading, clamped_velocity, out_of_range = _velocity_input(model, velocity, state.velocity_heading)
-
-    # Lean: a critically damped spring driven by the centripetal acceleration (section 4.4).
-    turn_rate = _wrap(heading - state.velocity_heading) / dt
-    target = np.arctan(speed * turn_rate / GRAVITY)
-    omega = np.sqrt(model.profile.lean_stiffness)
-    err = state.lean - target
-    j = state.lean_rate + omega * err
-    decay = np.exp(-omega * dt)
-    lean = target + (err + j * dt) * decay
-    lean_rate = (state.lean_rate - j * omega * dt) * decay
-
-    ideal = state.ideal + clamped_velocity * dt
-    time = state.time + dt
-    knot_t, knot_x, knot_dx = state.knot_t.copy(), state.knot_x.copy(), state.knot_dx.copy()
-    step = state.step.copy()
-    origin, head = state.origin.copy(), state.heading.copy()
-    trailing_origin, trailing_heading = state.trailing_origin.copy(), state.trailing_heading.copy()
-    plan_speed, plan_heading = state.plan_speed.copy(), state.plan_heading.copy()
-
-    # Step switch where the time warp has reached T_OC.
-    end_w = _invert(knot_t[:, TAU], knot_x[:, TAU], knot_dx[:, TAU], model.events[step, 3] - 1e-9)
-    switched = time >= end_w
-    if np.any(switched):
-        idx = np.nonzero(switched)[0]
-        k = step[idx]
-        value, slope = _evaluate_all(knot_t[idx], knot_x[idx], knot_dx[idx], end_w[idx])
-        alpha = value[:, TURN_ALPHA]
-        shift = model.next_anchor[k] - model.anchor[k] + np.stack((value[:, TURN_D], np.zeros(idx.size), value[:, SWING_Z]), axis=1)
-        new_origin = origin[idx] + _yaw_vec(head[idx], _yaw_vec(alpha, shift))[:, [0, 2]]
-        new_heading = head[idx] + alpha
-        new_k = 1 - k
-        carried = np.zeros((idx.size, NUM_CURVES))
-        carried_slope = np.zeros((idx.size, NUM_CURVES))
-        carried[:, TAU] = model.events[new_k, 0]
-        carried_slope[:, TAU] = slope[:, TAU]
-        carried[:, ROOT_Z] = value[:, ROOT_Z] - value[:, SWING_Z]
-        for curve in (ROOT_Y, ROOT_RY):
-            carried[:, curve] = value[:, curve]
-            carried_slope[:, curve] = slope[:, curve]
-        carried[:, FLEX_SUPPORT] = value[:, FLEX_SWING]
-        carried_slope[:, FLEX_SUPPORT] = slope[:, FLEX_SWING]
-        trailing_flex = (knot_t[idx, FLEX_SUPPORT] - end_w[idx, None], knot_x[idx, FLEX_SUPPORT], knot_dx[idx, FLEX_SUPPORT])
-        remainder = time[idx] - end_w[idx]
-        tau_fresh = _steady_tau(model, speed[idx], new_k)
-        tau_fresh[2][:, 0] = slope[:, TAU]
-        tau_packed = _pack([(tau_fresh[0][:, i], tau_fresh[1][:, i], tau_fresh[2][:, i], np.ones(idx.size, dtype=bool)) for i in range(3)])
-        now = _Now(
-            step=new_k, time=np.zeros(idx.size), value=carried, slope=carried_slope, origin=new_origin, heading=new_heading,
-            trailing_origin=origin[idx], trailing_heading=head[idx], trailing_flex=trailing_flex,
-            ideal=ideal[idx] - clamped_velocity[idx] * remainder[:, None], velocity=clamped_velocity[idx], speed=speed[idx],
-            target_heading=heading[idx], lean=lean[idx], retime=np.zeros(idx.size, dtype=bool), tau=tau_packed,
-        )  # fmt: skip
-        kt, kx, kdx = _plan(model, now)
-        knot_t[idx], knot_x[idx], knot_dx[idx] = kt, kx, kdx
-        step[idx] = new_k
-        trailing_origin[idx], trailing_heading[idx] = origin[idx], head[idx]
-        origin[idx], head[idx] = new_origin, new_heading
-        time[idx] = remainder
-        plan_speed[idx], plan_heading[idx] = speed[idx], heading[idx]
-
-    # Re-plan where the input changed (Table 4).
-    changed = (~switched) & ((np.abs(speed - plan_speed) > _EPS_CHANGE) | (np.abs(_wrap(heading - plan_heading)) > _EPS_CHANGE))
-    if np.any(changed):
-        idx = np.nonzero(changed)[0]
-        value, slope = _evaluate_all(knot_t[idx], knot_x[idx], knot_dx[idx], time[idx])
-        value[:, TAU] = np.minimum(value[:, TAU], model.events[step[idx], 3] - 1e-6)
-        trailing_flex = (knot_t[idx, FLEX_TRAILING], knot_x[idx, FLEX_TRAILING], knot_dx[idx, FLEX_TRAILING])
-        tau_now = (knot_t[idx, TAU], knot_x[idx, TAU], knot_dx[idx, TAU])
-        now = _Now(
-            step=step[idx], time=time[idx], value=value, slope=slope, origin=origin[idx], heading=head[idx],
-            trailing_origin=trailing_origin[idx], trailing_heading=trailing_heading[idx], trailing_flex=trailing_flex,
-            ideal=ideal[idx], velocity=clamped_velocity[idx], speed=speed[idx], target_heading=heading[idx], lean=lean[idx],
-            retime=np.abs(speed[idx] - plan_speed[idx]) > _EPS_CHANGE, tau=tau_now,
-        )  # fmt: skip
-        kt, kx, kdx = _plan(model, now)
-        knot_t[idx], knot_x[idx], knot_dx[idx] = kt, kx, kdx
-        plan_speed[idx], plan_heading[idx] = speed[idx], heading[idx]
-
-    new_state = CrowdState(
-        step=step,
-        time=time,
-        origin=origin,
-        heading=head,
-        trailing_origin=trailing_origin,
-        trailing_heading=trailing_heading,
-        knot_t=knot_t,
-        knot_x=knot_x,
-        knot_dx=knot_dx,
-        ideal=ideal,
-        plan_speed=plan_speed,
-        plan_heading=plan_heading,
-        velocity_heading=heading,
-        lean=lean,
-        lean_rate=lean_rate,
-        clamped=out_of_range,
-    )
-    return new_state, pose_of(model, new_state, switched)
+    """Advance every walker by ``dt`` seconds under ground velocities ``velocity`` (N, 2) (x, z);
+    ``state`` is left as it was (see :func:`advance_in_place`)."""
+    new = state.copy()
+    return new, advance_in_place(model, new, dt, velocity)
 
 
 def pose_of(model: GaitModel, state: CrowdState, switched: NDArray[np.bool_] | None = None) -> Pose:
     """The pose of every walker in ``state``: warps, turning, lean and IK (sections 4.2–4.5)."""
     n = state.size
-    rows = np.arange(n)
-    k = state.step
-    support, swing = k, 1 - k
-    value, _ = _evaluate_all(state.knot_t, state.knot_x, state.knot_dx, state.time)
-    ev = model.events[k]
-    t_clip = np.clip(value[:, TAU], ev[:, 0], ev[:, 3])
-    ch = _sample(model, t_clip)
-    place = _ground(state.origin)
-    anchor_k = model.anchor[k]
-
-    # Root: warps (Table 1), then lean about the line of travel, then the turn (equation 2).
-    root = ch.root_pos - anchor_k
-    root[:, 1] += value[:, ROOT_Y]
-    root[:, 2] += value[:, ROOT_Z]
-    yaw = quat.heading(ch.root_rot)
-    root_rot = quat.mul(quat.about_y((value[:, ROOT_RY] - 1.0) * yaw), ch.root_rot)
-    lean_q = quat.from_axis_angle(np.array([0.0, 0.0, 1.0]), -state.lean)
-    axis_point = np.stack((model.line_x[k], np.zeros(n), root[:, 2]), axis=1)
-    root = axis_point + quat.rotate(lean_q, root - axis_point)
-    root_rot = quat.mul(lean_q, root_rot)
-    alpha = value[:, TURN_ALPHA]
-    turned = np.array(root)
-    turned[:, 0] += value[:, TURN_D]
-    root_world = place + _yaw_vec(state.heading, _yaw_vec(alpha, turned))
-    root_rot_world = quat.mul(quat.about_y(state.heading + alpha), root_rot)
-
-    # Support foot: planted in step space, pitched by its flexion about the joint in contact.
-    flat = model.foot_flat[k]
-    s_ankle, s_rot, _ = _flex(
-        ch.ankle_pos[rows, support] - anchor_k,
-        ch.ankle_rot[rows, support],
-        ch.toe_pos[rows, support] - anchor_k,
-        value[:, FLEX_SUPPORT],
-        t_clip > flat[:, 1],
-    )
-    support_ankle = place + _yaw_vec(state.heading, s_ankle)
-    support_rot = quat.mul(quat.about_y(state.heading), s_rot)
-
-    # Swing foot: the trailing foot until lift-off, then the warped, turned clip foot (equation 3).
-    lifted = t_clip >= ev[:, 1]
-    trail_ankle, trail_rot, _ = _trailing_foot(
-        model, k, t_clip, state.trailing_origin, state.trailing_heading, value[:, FLEX_TRAILING], swing
-    )
-    w_ankle = ch.ankle_pos[rows, swing] - anchor_k + np.stack((value[:, SWING_X], value[:, SWING_Y], value[:, SWING_Z]), axis=1)
-    forward = ch.toe_pos[rows, swing] - ch.ankle_pos[rows, swing]
-    axis = np.cross(_UP, forward)
-    axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
-    w_rot = quat.mul(
-        quat.about_y(value[:, SWING_YAW]), quat.mul(quat.from_axis_angle(axis, value[:, FLEX_SWING]), ch.ankle_rot[rows, swing])
-    )
-    w_ankle[:, 0] += value[:, TURN_D]
-    swing_ankle = np.where(lifted[:, None], place + _yaw_vec(state.heading, _yaw_vec(alpha, w_ankle)), trail_ankle)
-    swing_rot = np.where(lifted[:, None], quat.mul(quat.about_y(state.heading + alpha), w_rot), trail_rot)
-    swing_heading = np.where(lifted, state.heading + alpha, state.trailing_heading)
-
-    ankles = np.empty((n, 2, 3))
-    ankle_rots = np.empty((n, 2, 4))
-    ankles[rows, support], ankles[rows, swing] = support_ankle, swing_ankle
-    ankle_rots[rows, support], ankle_rots[rows, swing] = support_rot, swing_rot
-    headings = np.empty((n, 2))
-    headings[rows, support], headings[rows, swing] = state.heading, swing_heading
-
-    rotations, translations = _solve_skeleton(model, ch, root_world, root_rot_world, ankles, ankle_rots, headings)
-    # Planted only where the clip is planted on both frames around the sampled time.
-    s = t_clip * model.canon.clip.fps
-    last = model.canon.clip.num_frames - 1
-    below = np.clip(np.floor(s + 1e-9).astype(np.int64), 0, last)
-    above = np.clip(np.ceil(s - 1e-9).astype(np.int64), 0, last)
-    contacts = model.canon.contacts[below] & model.canon.contacts[above]
-    return Pose(
-        rotations=rotations,
-        translations=translations,
-        contacts=contacts,
-        ideal=state.ideal,
-        root=root_world,
-        step=k,
-        switched=np.zeros(n, dtype=bool) if switched is None else switched,
-    )
+    rot, trans, contacts, root, flags = _new_pose(model, n)
+    _pose_kernel(model.kernel, state, rot, trans, contacts, root)
+    return Pose(rot, trans, contacts, state.ideal.copy(), root, state.step.copy(), flags if switched is None else switched)
 
 
-def _solve_skeleton(
-    model: GaitModel, ch: _Channels, root_pos: Array, root_rot: Array, ankles: Array, ankle_rots: Array, headings: Array
-) -> tuple[Array, Array]:
-    """Local rotations and translations of the whole skeleton: the clip's upper body under the
-    synthesised root, and the legs by two-bone IK to the ankle targets (section 4.5)."""
-    skel = model.canon.clip.skeleton
-    n = root_pos.shape[0]
-    pelvis = model.canon.pelvis
-    rotations = np.array(ch.rotations)
-    translations = np.broadcast_to(skel.rest_offsets, (n, skel.num_joints, 3)).copy()
-    translations[:, 0] = model.canon.clip.root_translation[0]
-    # World transforms from the pelvis down to the thighs' parents.
-    world_rot = {pelvis: root_rot}
-    world_pos = {pelvis: np.zeros_like(root_pos)}
-    for j in model.hip_chain:
-        p = int(skel.parents[j])
-        world_rot[j] = quat.mul(world_rot[p], rotations[:, j])
-        world_pos[j] = world_pos[p] + quat.rotate(world_rot[p], translations[:, j])
-    legs = [tuple(int(x) for x in leg) for leg in model.canon.legs]
-    hips = np.stack(
-        [
-            world_pos[int(skel.parents[leg[THIGH]])] + quat.rotate(world_rot[int(skel.parents[leg[THIGH]])], translations[:, leg[THIGH]])
-            for leg in legs
-        ],
-        axis=1,
-    )
-    hips += root_pos[:, None]
-    drop = _reach_drop(hips, ankles, model.leg_reach)
-    root_pos = root_pos - drop[:, None] * _UP
-    hips[..., 1] -= drop[:, None]
-    anc_rot, anc_pos = model.ancestors_world
-    anc_inv = quat.inv(anc_rot)
-    rotations[:, pelvis] = quat.mul(anc_inv, root_rot)
-    translations[:, pelvis] = quat.rotate(anc_inv, root_pos - anc_pos)
-    forward = np.zeros((n, 3))
-    for leg_index, (thigh, knee, ankle_j, _toe) in enumerate(legs):
-        parent_rot = world_rot[int(skel.parents[thigh])]
-        thigh_ref = quat.mul(parent_rot, rotations[:, thigh])
-        knee_ref = quat.mul(thigh_ref, rotations[:, knee])
-        forward[:, 0], forward[:, 2] = np.sin(headings[:, leg_index]), np.cos(headings[:, leg_index])
-        thigh_w, knee_w = two_bone_ik(
-            hips[:, leg_index],
-            ankles[:, leg_index],
-            ch.swivel[:, leg_index],
-            forward,
-            thigh_ref,
-            knee_ref,
-            skel.rest_offsets[knee],
-            skel.rest_offsets[ankle_j],
-        )
-        rotations[:, thigh] = quat.mul(quat.inv(parent_rot), thigh_w)
-        rotations[:, knee] = quat.mul(quat.inv(thigh_w), knee_w)
-        rotations[:, ankle_j] = quat.mul(quat.inv(knee_w), ankle_rots[:, leg_index])
-    return rotations, translations
+@dataclass(frozen=True, eq=False)
+class Run:
+    """N walkers driven through whole velocity sequences (see :func:`run`), per walker and frame.
 
-
-_REACH_SOFTNESS = 0.01  # m of extra reach past the clip's own over which the pelvis gives way
-
-
-def _reach_drop(hips: Array, ankles: Array, reach: Array) -> Array:
-    """How far (N,) to lower the pelvis so both legs reach their ankles: warps that lengthen the
-    step would otherwise straighten a leg past its length and pull a planted foot.
-
-    ``reach`` (2, 2) holds per leg the longest hip–ankle distance the clip itself uses and the
-    longest the leg may take. Up to the first nothing changes (so the clip comes back exactly);
-    beyond it the distance is eased, C1, toward the second, and the pelvis drops to match.
+    rotations (N, T, J, 4), translations (N, T, J, 3), contacts (N, T, 2, 2), ideal (N, T, 2),
+    root (N, T, 3), step (N, T); clamped_frames and steps (N,) count clamped inputs and initial
+    contacts made. Frame 0 is the start; frames past a walker's finish repeat its last pose.
     """
-    delta = hips - ankles
-    horizontal2 = delta[..., 0] ** 2 + delta[..., 2] ** 2
-    dist = np.sqrt(horizontal2 + delta[..., 1] ** 2)
-    start, limit = reach[:, 0], reach[:, 1]
-    span = limit - start
-    eased = start + span * (1.0 - np.exp(-np.maximum(dist - start, 0.0) / span))
-    wanted = np.where(dist > start, eased, dist)
-    vertical = np.sqrt(np.maximum(wanted**2 - horizontal2, 0.0))
-    return np.maximum(np.max(delta[..., 1] - vertical, axis=-1), 0.0)
+
+    rotations: Array
+    translations: Array
+    contacts: NDArray[np.bool_]
+    ideal: Array
+    root: Array
+    step: IntArray
+    clamped_frames: IntArray
+    steps: IntArray
 
 
-# --- the public, stateful wrappers ---------------------------------------------------------------
+def run(model: GaitModel, state: CrowdState, dt: float, velocities: ArrayLike, finish_frames: int) -> Run:
+    """Drive the walkers of ``state`` (updated in place) frame by frame through ``velocities``
+    (N, F, 2), each frame the same online update as :meth:`Crowd.update`; then, for up to
+    ``finish_frames`` more, hold each walker's last velocity until its next initial contact (both
+    feet on the ground) and hold its pose from there. Walkers run in parallel over the cores.
+    """
+    v = np.ascontiguousarray(np.asarray(velocities, dtype=np.float64))
+    n = state.size
+    if v.ndim != 3 or v.shape[0] != n or v.shape[2] != 2 or v.shape[1] == 0:
+        raise ValueError(f"velocities: expected shape ({n}, F, 2) with F >= 1, got {v.shape}")
+    _frames_input(v[:, 0], n, float(dt))
+    if not np.all(np.isfinite(v)):
+        raise ValueError("velocities: every component must be finite")
+    total = v.shape[1] + 1 + max(int(finish_frames), 0)
+    j = model.num_joints
+    out = Run(
+        rotations=np.empty((n, total, j, 4)),
+        translations=np.empty((n, total, j, 3)),
+        contacts=np.empty((n, total, 2, 2), dtype=np.bool_),
+        ideal=np.empty((n, total, 2)),
+        root=np.empty((n, total, 3)),
+        step=np.empty((n, total), dtype=np.int64),
+        clamped_frames=np.zeros(n, dtype=np.int64),
+        steps=np.zeros(n, dtype=np.int64),
+    )
+    extra = np.zeros(n, dtype=np.int64)
+    _over_walkers(_run, n, _threads(), model.kernel, state, float(dt), v, out.rotations, out.translations, out.contacts, out.ideal,
+                  out.root, out.step, out.clamped_frames, out.steps, extra)  # fmt: skip
+    used = v.shape[1] + 1 + int(extra.max())
+    return Run(
+        out.rotations[:, :used], out.translations[:, :used], out.contacts[:, :used], out.ideal[:, :used], out.root[:, :used],
+        out.step[:, :used], out.clamped_frames, out.steps,
+    )  # fmt: skip
 
 
 class Crowd:
@@ -1095,8 +607,7 @@ class Crowd:
         self.state = initial_state(model, positions, headings, start)
 
     def update(self, dt: float, velocities: ArrayLike) -> Pose:
-        self.state, pose = advance(self.model, self.state, dt, velocities)
-        return pose
+        return advance_in_place(self.model, self.state, dt, velocities)
 
     def pose(self) -> Pose:
         return pose_of(self.model, self.state)
@@ -1116,11 +627,847 @@ class Walker:
         return self._crowd.state
 
     def update(self, dt: float, velocity: ArrayLike) -> Pose:
-        return _single(self._crowd.update(dt, np.asarray(velocity, dtype=np.float64)[None]))
+        return _single(self._crowd.update(dt, velocity))
 
     def pose(self) -> Pose:
         return _single(self._crowd.pose())
 
 
 def _single(pose: Pose) -> Pose:
-    return Pose(*(getattr(pose, f.name)[0] for f in fields(pose)))
+    return Pose(pose.rotations[0], pose.translations[0], pose.contacts[0], pose.ideal[0], pose.root[0], pose.step[0], pose.switched[0])
+
+
+# --- the compiled kernel -------------------------------------------------------------------------
+#
+# One walker's frame over scalars: vectors are 3-tuples and quaternions xyzw 4-tuples (quat.py's
+# conventions: mul(a, b) applies b first), so the per-walker code allocates almost nothing.
+# ``K`` is the model's _KernelModel, ``S`` a CrowdState and ``i`` the walker.
+
+_jit = njit(cache=True, nogil=True)
+# Helpers that take the model or the state are inlined into their callers: passed by value, the
+# tuples of arrays would be flattened into hundreds of arguments at every call.
+_inline = njit(cache=True, nogil=True, inline="always")
+
+V3 = tuple[float, float, float]
+Q4 = tuple[float, float, float, float]
+
+
+@_jit
+def _add(a: V3, b: V3) -> V3:
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@_jit
+def _sub(a: V3, b: V3) -> V3:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+@_jit
+def _scale(a: V3, s: float) -> V3:
+    return (a[0] * s, a[1] * s, a[2] * s)
+
+
+@_jit
+def _dot(a: V3, b: V3) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@_jit
+def _cross(a: V3, b: V3) -> V3:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@_jit
+def _norm(a: V3) -> float:
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+@_jit
+def _unit(a: V3) -> V3:
+    n = max(_norm(a), 1e-12)
+    return (a[0] / n, a[1] / n, a[2] / n)
+
+
+@_jit
+def _row3(a: Array, i: int) -> V3:
+    return (a[i, 0], a[i, 1], a[i, 2])
+
+
+@_jit
+def _row4(a: Array, i: int) -> Q4:
+    return (a[i, 0], a[i, 1], a[i, 2], a[i, 3])
+
+
+@_jit
+def _qmul(a: Q4, b: Q4) -> Q4:
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    )
+
+
+@_jit
+def _qinv(q: Q4) -> Q4:
+    return (-q[0], -q[1], -q[2], q[3])
+
+
+@_jit
+def _qrot(q: Q4, v: V3) -> V3:
+    u = (q[0], q[1], q[2])
+    t = _scale(_cross(u, v), 2.0)
+    return _add(_add(v, _scale(t, q[3])), _cross(u, t))
+
+
+@_jit
+def _qnormalize(q: Q4) -> Q4:
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
+
+
+@_jit
+def _qaxis(axis: V3, angle: float) -> Q4:
+    s = math.sin(0.5 * angle)
+    return (axis[0] * s, axis[1] * s, axis[2] * s, math.cos(0.5 * angle))
+
+
+@_jit
+def _qabout_y(angle: float) -> Q4:
+    return (0.0, math.sin(0.5 * angle), 0.0, math.cos(0.5 * angle))
+
+
+@_jit
+def _qheading(q: Q4) -> float:
+    f = _qrot(q, (0.0, 0.0, 1.0))
+    return math.atan2(f[0], f[2])
+
+
+@_jit
+def _qbetween(u: V3, v: V3) -> Q4:
+    """Shortest rotation taking direction ``u`` onto direction ``v`` (quat.between)."""
+    u = _scale(u, 1.0 / _norm(u))
+    v = _scale(v, 1.0 / _norm(v))
+    c = _cross(u, v)
+    d = _dot(u, v)
+    if 1.0 + d < 1e-9:
+        p = _cross(u, (1.0, 0.0, 0.0) if abs(u[0]) < 0.9 else (0.0, 1.0, 0.0))
+        return _qnormalize((p[0], p[1], p[2], 0.0))
+    return _qnormalize((c[0], c[1], c[2], 1.0 + d))
+
+
+@_jit
+def _yaw(angle: float, v: V3) -> V3:
+    """Rotate ``v`` about +Y by ``angle``: +Z turns toward +X."""
+    c, s = math.cos(angle), math.sin(angle)
+    return (c * v[0] + s * v[2], v[1], -s * v[0] + c * v[2])
+
+
+@_jit
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@_jit
+def _harmonic(a: float, b: float) -> float:
+    return 2.0 * a * b / max(a + b, 1e-12)
+
+
+@_inline
+def _ch(K: _KernelModel, seg: Any, c: int) -> float:
+    return channel(K.values, K.slopes, K.shift, seg, c)
+
+
+@_inline
+def _seg(K: _KernelModel, t_clip: float) -> Any:
+    return segment(K.period, K.fps, t_clip)
+
+
+@_inline
+def _gait(K: _KernelModel, g: int, s: float) -> float:
+    return value_slope(K.gait_t[g], K.gait_x[g], K.gait_dx[g], K.gait_k[g], s)[0]
+
+
+# --- the clip's feet -----------------------------------------------------------------------------
+
+
+@_inline
+def _foot(K: _KernelModel, seg: Any, leg: int) -> tuple[V3, Q4, V3]:
+    """The clip's ankle position, orientation and toe position of ``leg`` at ``seg``.
+
+    The orientation is aimed, by the smallest rotation, at the sampled toe: channel by channel
+    interpolation keeps the ankle and toe positions of a planted foot exactly still, but not the
+    orientation that joins them, which would let the toe joint drift between frames.
+    """
+    b = 4 * K.joints
+    ankle = (_ch(K, seg, b + 7 + 3 * leg), _ch(K, seg, b + 8 + 3 * leg), _ch(K, seg, b + 9 + 3 * leg))
+    r = 4 * leg
+    rot = _qnormalize((_ch(K, seg, b + 13 + r), _ch(K, seg, b + 14 + r), _ch(K, seg, b + 15 + r), _ch(K, seg, b + 16 + r)))
+    toe = (_ch(K, seg, b + 21 + 3 * leg), _ch(K, seg, b + 22 + 3 * leg), _ch(K, seg, b + 23 + 3 * leg))
+    aim = _qbetween(_qrot(rot, _row3(K.toe_offset, leg)), _sub(toe, ankle))
+    return ankle, _qmul(aim, rot), toe
+
+
+@_jit
+def _flex(ankle: V3, rotation: Q4, toe: V3, delta: float, toe_pivot: bool) -> tuple[V3, Q4, V3]:
+    """Pitch a rigid foot by ``delta`` about its lateral axis, pivoting on the toe where
+    ``toe_pivot`` and on the ankle elsewhere, so the joint in contact stays where it is."""
+    q = _qaxis(_unit(_cross((0.0, 1.0, 0.0), _sub(toe, ankle))), delta)
+    rot = _qmul(q, rotation)
+    if toe_pivot:
+        return _add(toe, _qrot(q, _sub(ankle, toe))), rot, toe
+    return ankle, rot, _add(ankle, _qrot(q, _sub(toe, ankle)))
+
+
+@_inline
+def _trailing_foot(
+    K: _KernelModel, step: int, seg: Any, origin: tuple[float, float], heading: float, flex: float, leg: int
+) -> tuple[V3, Q4, V3]:
+    """World ankle position, rotation and toe position of the trailing foot (held in the previous
+    step's frame, rolling on its toe) at the clip time of ``seg``."""
+    ankle, rot, toe = _foot(K, seg, leg)
+    base = _row3(K.trailing_anchor, step)
+    ankle, rot, toe = _flex(_sub(ankle, base), rot, _sub(toe, base), flex, True)
+    place = (origin[0], 0.0, origin[1])
+    return _add(place, _yaw(heading, ankle)), _qmul(_qabout_y(heading), rot), _add(place, _yaw(heading, toe))
+
+
+# --- knots ---------------------------------------------------------------------------------------
+
+
+@_jit
+def _put(cand: Array, i: int, t: float, x: float, dx: float, valid: bool) -> None:
+    cand[0, i], cand[1, i], cand[2, i], cand[3, i] = t, x, dx, 1.0 if valid else 0.0
+
+
+@_jit
+def _pack(cand: Array, width: int, out_t: Array, out_x: Array, out_dx: Array) -> None:
+    """Knots (KNOTS,) from ``width`` candidate knots in time order (``cand`` rows t, x, dx,
+    valid), keeping the valid ones.
+
+    Knots closer than _MIN_GAP to the previous one are pushed later; unused trailing slots
+    continue the curve's last tangent, so evaluating past the last knot is the same either way.
+    """
+    count = 0
+    for valid_pass in (True, False):
+        for c in range(width):
+            if (cand[3, c] > 0.5) == valid_pass:
+                out_t[count], out_x[count], out_dx[count] = cand[0, c], cand[1, c], cand[2, c]
+                count += 1
+        if valid_pass:
+            used = count
+    last = used - 1
+    for i in range(1, KNOTS):
+        prev = out_t[i - 1]
+        if i < used:
+            out_t[i] = max(out_t[i], prev + _MIN_GAP)
+        else:
+            out_t[i] = prev + 1.0
+            out_x[i] = out_x[last] + out_dx[last] * (out_t[i] - out_t[last])
+            out_dx[i] = out_dx[last]
+
+
+@_jit
+def _last_valid(knot_t: Array) -> int:
+    """Index of the last real knot: padding knots sit exactly 1 s apart after it."""
+    for g in range(KNOTS - 1):
+        if abs(knot_t[g + 1] - knot_t[g] - 1.0) <= 1e-12:
+            return g
+    return KNOTS - 1
+
+
+# --- planning ------------------------------------------------------------------------------------
+
+
+@_inline
+def _steady(K: _KernelModel, speed: float, step: int) -> tuple[float, float, float]:
+    """Steady-state step duration, double-support fraction and step length at ``speed``."""
+    freq = _gait(K, _FREQ, speed)
+    ds = _gait(K, _DS, freq) + K.ds_shift[step]
+    duration = K.duration_ratio[step] / freq
+    return duration, ds, speed * duration * K.length_ratio[step]
+
+
+@_inline
+def _steady_tau(K: _KernelModel, speed: float, step: int) -> tuple[V3, V3, V3]:
+    """Table 2's time warp for a fresh step at ``speed``: knots (world, clip, slope)."""
+    duration, ds, _ = _steady(K, speed, step)
+    next_duration, next_ds, _ = _steady(K, speed, 1 - step)
+    ev = K.events
+    w_ot = ds * duration
+    first = (ev[step, 1] - ev[step, 0]) / w_ot
+    last = (ev[step, 3] - ev[step, 1]) / (duration - w_ot)
+    next_first = (ev[1 - step, 1] - ev[1 - step, 0]) / (next_ds * next_duration)
+    prev_last = (ev[1 - step, 3] - ev[1 - step, 1]) / (next_duration * (1.0 - next_ds))
+    return (
+        (0.0, w_ot, duration),
+        (ev[step, 0], ev[step, 1], ev[step, 3]),
+        (_harmonic(prev_last, first), _harmonic(first, last), _harmonic(last, next_first)),
+    )
+
+
+@_inline
+def _swing_offset(
+    K: _KernelModel, k: int, t_clip: float, trailing_origin: tuple[float, float], trailing_heading: float, flex: float,
+    origin: tuple[float, float], heading: float,
+) -> V3:  # fmt: skip
+    """Where the trailing foot really is at clip time ``t_clip``, as an offset of the swing
+    ankle from the clip's in the current step space."""
+    seg = _seg(K, t_clip)
+    held = _trailing_foot(K, k, seg, trailing_origin, trailing_heading, flex, 1 - k)[0]
+    b = 4 * K.joints + 7 + 3 * (1 - k)
+    clip_ankle = _sub((_ch(K, seg, b), _ch(K, seg, b + 1), _ch(K, seg, b + 2)), _row3(K.anchor, k))
+    return _sub(_yaw(-heading, _sub(held, (origin[0], 0.0, origin[1]))), clip_ankle)
+
+
+@_jit
+def _swing_curve(
+    cand: Array, out: Array, curve: int, before_ot: bool, w_ot: float, w_c: float, w_oc: float, start: float, start_slope: float,
+    end: float, value: Array, slope: Array,
+) -> None:  # fmt: skip
+    """A swing curve: from lift-off (or now, once lifted) to ``end`` at landing, flat there."""
+    if before_ot:
+        _put(cand, 0, w_ot, start, start_slope, True)
+    else:
+        _put(cand, 0, w_c, value[curve], slope[curve], True)
+    _put(cand, 1, w_oc, end, 0.0, True)
+    _pack(cand, 2, out[0, curve], out[1, curve], out[2, curve])
+
+
+@_jit
+def _plan(
+    K: _KernelModel, k: int, w_c: float, value: Array, slope: Array, origin: tuple[float, float], heading: float,
+    trailing_origin: tuple[float, float], trailing_heading: float, trailing_flex: Array, ideal: tuple[float, float],
+    velocity: tuple[float, float], speed: float, target_heading: float, lean: float, retime: bool, tau_now: Array, out: Array,
+) -> None:  # fmt: skip
+    """New knots ``out`` (3, NUM_CURVES, KNOTS) (t, x, dx) for every curve from the current
+    configuration: step ``k`` at ``w_c``, every curve's ``value`` and ``slope`` now, the walker's
+    placement and input. ``retime`` re-plans the time warp (the speed changed); otherwise
+    ``tau_now`` (3, KNOTS) is kept. ``trailing_flex`` (3, KNOTS) is the trailing foot's flexion."""
+    ev = K.events
+    cand = np.empty((4, 5))
+    t_c = value[TAU]
+    rate = max(slope[TAU], 1e-3)
+    length = _steady(K, speed, k)[2]
+    next_duration, next_ds, _ = _steady(K, speed, 1 - k)
+    length_clip = K.step_length[k]
+    ev_ot, ev_fa, ev_oc = ev[k, 1], ev[k, 2], ev[k, 3]
+
+    # Time warp (Tables 2 and 4, equation 1).
+    st_t, st_x, st_dx = _steady_tau(K, speed, k)
+    w_steady_c = invert(st_t, st_x, st_dx, 3, t_c)
+    before_ot = t_c < ev_ot - 1e-9
+    remaining_steady = st_t[2] - w_steady_c
+    if t_c < ev_fa:
+        root_now = _ch(K, _seg(K, t_c), 4 * K.joints + 2) - K.anchor[k, 2] + value[ROOT_Z]
+        root_goal = K.root_end[k, 2] + K.beta_p[k] * (length - length_clip)
+        remaining = max(root_goal - root_now, 0.0) / max(speed, 1e-6)
+    else:
+        remaining = remaining_steady
+    # Keep the re-planned step within reach of the steady one: the heuristic is a heuristic.
+    remaining = min(max(remaining, 0.5 * remaining_steady), 2.0 * remaining_steady + _MIN_GAP)
+    w_oc_new = w_c + max(remaining, 2 * _MIN_GAP)
+    w_ot_new = min(max(st_t[1] + (w_c - w_steady_c), w_c + _MIN_GAP), w_oc_new - _MIN_GAP)
+    # Monotone: the pinned current rate must stay within 3x each segment's secant.
+    if before_ot:
+        w_ot_new = min(w_ot_new, w_c + 3.0 * (ev_ot - t_c) / rate)
+        w_oc_new = max(w_oc_new, w_ot_new + _MIN_GAP)
+        sec_1 = (ev_ot - t_c) / (w_ot_new - w_c)
+    else:
+        w_oc_new = min(w_oc_new, w_c + 3.0 * (ev_oc - t_c) / rate)
+        sec_1 = (ev_oc - t_c) / (w_oc_new - w_c)
+    sec_2 = (ev_oc - ev_ot) / max(w_oc_new - w_ot_new, _MIN_GAP)
+    ot_slope = min(max(_harmonic(sec_1, sec_2), 0.0), 3.0 * min(sec_1, sec_2))
+    end_slope = min(max(st_dx[2], 0.0), 3.0 * (sec_2 if before_ot else sec_1))
+    if retime:
+        _put(cand, 0, w_c, t_c, rate, True)
+        _put(cand, 1, w_ot_new, ev_ot, ot_slope, before_ot)
+        _put(cand, 2, w_oc_new, ev_oc, end_slope, True)
+        _pack(cand, 3, out[0, TAU], out[1, TAU], out[2, TAU])
+    else:
+        out[:, TAU] = tau_now
+    tau_t, tau_x, tau_dx = out[0, TAU], out[1, TAU], out[2, TAU]
+    w_oc = invert(tau_t, tau_x, tau_dx, KNOTS, ev_oc - 1e-9)
+    w_ot = invert(tau_t, tau_x, tau_dx, KNOTS, ev_ot) if before_ot else w_c
+    flat_from, flat_to = K.foot_flat[k, 0], K.foot_flat[k, 1]
+    before_flat = t_c < flat_from
+    before_heel_off = t_c < flat_to
+    w_flat = invert(tau_t, tau_x, tau_dx, KNOTS, flat_from) if before_flat else w_c
+    w_heel_off = invert(tau_t, tau_x, tau_dx, KNOTS, flat_to) if before_heel_off else w_c
+    w_remaining = w_oc - w_c
+
+    # Where the pelvis must be at the end of the step: the ideal position then, plus the clip's
+    # own offset from its line of travel (zero every second step).
+    off_x, off_z = K.end_offset[k, 0], K.end_offset[k, 1]
+    c, s = math.cos(target_heading), math.sin(target_heading)
+    target_x = ideal[0] + velocity[0] * w_remaining + (c * off_x + s * off_z)
+    target_z = ideal[1] + velocity[1] * w_remaining + (-s * off_x + c * off_z)
+    alpha_end = min(max(_wrap(target_heading - heading), -K.max_turn), K.max_turn)
+    local = _yaw(-(heading + alpha_end), (target_x - origin[0], 0.0, target_z - origin[1]))
+    root_target_z = local[2]
+    # The lean swings the pelvis about the line of travel on the ground; place the line so the
+    # leaning pelvis, not the upright one, meets the target.
+    lateral = local[0] - K.root_end[k, 0] - K.root_end[k, 1] * math.sin(lean)
+    landing = min(max(root_target_z / K.beta_p[k], 0.5 * length), 1.5 * length)
+    root_z_end = root_target_z - K.root_end[k, 2]
+    flex_gain = _gait(K, _FLEXION, landing) - K.flexion_at_clip[k]
+    swivel_scale = _gait(K, _SWIVEL, landing) / max(K.swivel_at_clip[k], 1e-9)
+    apex = _gait(K, _APEX, landing) - K.apex_at_clip[k]
+    nadir = _gait(K, _NADIR, landing) - K.nadir_at_clip[k]
+
+    # Pelvis height: nadir and apex, then the value at T_OC from extending them periodically.
+    ext_0, ext_1 = K.extremes[k, 0], K.extremes[k, 1]
+    ext_value_0 = apex if K.is_apex[k, 0] else nadir
+    ext_value_1 = apex if K.is_apex[k, 1] else nadir
+    before_ext_0, before_ext_1 = t_c < ext_0, t_c < ext_1
+    w_ext_0 = invert(tau_t, tau_x, tau_dx, KNOTS, ext_0) if before_ext_0 else w_c
+    w_ext_1 = invert(tau_t, tau_x, tau_dx, KNOTS, ext_1) if before_ext_1 else w_c
+    nt_t, nt_x, nt_dx = _steady_tau(K, speed, 1 - k)
+    w_next_ext = w_oc + invert(nt_t, nt_x, nt_dx, 3, K.extremes[1 - k, 0])
+    next_value = apex if K.is_apex[1 - k, 0] else nadir
+    y_end, y_end_slope = value_slope((w_ext_1, max(w_next_ext, w_ext_1 + _MIN_GAP)), (ext_value_1, next_value), (0.0, 0.0), 2, w_oc)
+
+    # The swing foot from lift-off: start where the trailing foot really is then, moving as it
+    # moves then (a finite difference over a short clip-time step ``eps``), for C1.
+    # Once lifted, the swing curves start from their own value and slope now instead.
+    flex_ot, flex_ot_slope = value_slope(trailing_flex[0], trailing_flex[1], trailing_flex[2], KNOTS, w_ot)
+    offset_ot = offset_slope = (0.0, 0.0, 0.0)
+    if before_ot:
+        tau_rate_ot = max(value_slope(tau_t, tau_x, tau_dx, KNOTS, w_ot)[1], 1e-3)
+        eps = 1e-3
+        offset_ot = _swing_offset(K, k, ev_ot, trailing_origin, trailing_heading, flex_ot, origin, heading)
+        offset_eps = _swing_offset(
+            K, k, ev_ot + eps, trailing_origin, trailing_heading, flex_ot + flex_ot_slope * eps / tau_rate_ot, origin, heading
+        )
+        offset_slope = _scale(_sub(offset_eps, offset_ot), tau_rate_ot / eps)
+    yaw_ot = _wrap(trailing_heading - heading)
+
+    _put(cand, 0, w_c, value[ROOT_Z], slope[ROOT_Z], True)
+    _put(cand, 1, w_oc, root_z_end, 0.0, True)
+    _pack(cand, 2, out[0, ROOT_Z], out[1, ROOT_Z], out[2, ROOT_Z])
+    _put(cand, 0, w_c, value[ROOT_Y], slope[ROOT_Y], True)
+    _put(cand, 1, w_ext_0, ext_value_0, 0.0, before_ext_0)
+    _put(cand, 2, w_ext_1, ext_value_1, 0.0, before_ext_1)
+    _put(cand, 3, w_oc, y_end, y_end_slope, True)
+    _pack(cand, 4, out[0, ROOT_Y], out[1, ROOT_Y], out[2, ROOT_Y])
+    _put(cand, 0, w_c, value[ROOT_RY], slope[ROOT_RY], True)
+    _put(cand, 1, w_oc, swivel_scale, 0.0, True)
+    _pack(cand, 2, out[0, ROOT_RY], out[1, ROOT_RY], out[2, ROOT_RY])
+    ends = (0.0, 0.0, landing - length_clip)
+    for axis in range(3):
+        _swing_curve(cand, out, SWING_X + axis, before_ot, w_ot, w_c, w_oc, offset_ot[axis], offset_slope[axis], ends[axis], value, slope)
+    _swing_curve(cand, out, SWING_YAW, before_ot, w_ot, w_c, w_oc, yaw_ot, 0.0, 0.0, value, slope)
+    _swing_curve(cand, out, TURN_ALPHA, before_ot, w_ot, w_c, w_oc, 0.0, 0.0, alpha_end, value, slope)
+    _swing_curve(cand, out, TURN_D, before_ot, w_ot, w_c, w_oc, 0.0, 0.0, lateral, value, slope)
+    _put(cand, 0, w_c, value[FLEX_SUPPORT], slope[FLEX_SUPPORT], True)
+    _put(cand, 1, w_flat, 0.0, 0.0, before_flat)
+    _put(cand, 2, w_heel_off, 0.0, 0.0, before_heel_off)
+    _put(cand, 3, w_oc, flex_gain * K.flexion_ratio[k, 1], 0.0, True)
+    _put(cand, 4, w_oc + next_ds * next_duration, flex_gain, 0.0, True)
+    _pack(cand, 5, out[0, FLEX_SUPPORT], out[1, FLEX_SUPPORT], out[2, FLEX_SUPPORT])
+    _swing_curve(cand, out, FLEX_SWING, before_ot, w_ot, w_c, w_oc, flex_ot, flex_ot_slope, flex_gain * K.flexion_ratio[k, 2], value, slope)
+    out[:, FLEX_TRAILING] = trailing_flex
+
+
+@_inline
+def _store_plan(S: CrowdState, i: int, out: Array) -> None:
+    S.knot_t[i] = out[0]
+    S.knot_x[i] = out[1]
+    S.knot_dx[i] = out[2]
+
+
+@_inline
+def _curves_at(S: CrowdState, i: int, w: float, value: Array, slope: Array) -> None:
+    for c in range(NUM_CURVES):
+        value[c], slope[c] = value_slope(S.knot_t[i, c], S.knot_x[i, c], S.knot_dx[i, c], KNOTS, w)
+
+
+# --- one walker's frame --------------------------------------------------------------------------
+
+
+@_jit
+def _initial_one(K: _KernelModel, S: CrowdState, i: int, px: float, pz: float, heading: float, start_speed: float) -> None:
+    """Walker ``i`` in steady-state walking at the start of step 0, pelvis over (px, pz)."""
+    speed = min(max(start_speed, K.speed_lo), K.speed_hi)
+    duration, ds, length = _steady(K, speed, 0)
+    _, _, prev_length = _steady(K, speed, 1)
+    root_z = (K.beta_w[0] - 1.0) * (length - K.step_length[0])
+    root_clip = _sub((K.root0[0], K.root0[1], K.root0[2]), _row3(K.anchor, 0))
+    o = _yaw(heading, (root_clip[0] + 0.0, 0.0, root_clip[2] + root_z))
+    origin = (px - o[0], pz - o[2])
+    # The virtual previous step: the trailing foot one steady step length behind.
+    shift = _sub(_row3(K.anchor, 0), _row3(K.trailing_anchor, 0))
+    shift = _yaw(heading, (shift[0], shift[1], shift[2] + (prev_length - K.step_length[1])))
+    trailing_origin = (origin[0] - shift[0], origin[1] - shift[2])
+    flex_prev = _gait(K, _FLEXION, prev_length) - K.flexion_at_clip[1]
+    flex_now = _gait(K, _FLEXION, length) - K.flexion_at_clip[0]
+    cand = np.empty((4, 5))
+    trailing_flex = np.empty((3, KNOTS))
+    _put(cand, 0, 0.0, flex_prev * K.flexion_ratio[1, 1], 0.0, True)
+    _put(cand, 1, ds * duration, flex_prev, 0.0, True)
+    _pack(cand, 2, trailing_flex[0], trailing_flex[1], trailing_flex[2])
+    st_t, st_x, st_dx = _steady_tau(K, speed, 0)
+    tau = np.empty((3, KNOTS))
+    for j in range(3):
+        _put(cand, j, st_t[j], st_x[j], st_dx[j], True)
+    _pack(cand, 3, tau[0], tau[1], tau[2])
+    value = np.zeros(NUM_CURVES)
+    slope = np.zeros(NUM_CURVES)
+    value[TAU] = K.events[0, 0]
+    slope[TAU] = st_dx[0]
+    value[ROOT_Z] = root_z
+    value[ROOT_RY] = _gait(K, _SWIVEL, length) / max(K.swivel_at_clip[0], 1e-9)
+    value[FLEX_SUPPORT] = flex_now * K.flexion_ratio[0, 0]
+    velocity = (speed * math.sin(heading), speed * math.cos(heading))
+    out = np.empty((3, NUM_CURVES, KNOTS))
+    _plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, trailing_flex, (px, pz), velocity, speed, heading, 0.0,
+          False, tau, out)  # fmt: skip
+    # The pelvis height offset at T_IC: the value the periodic extension gives at T_OC.
+    out[1, ROOT_Y, 0] = out[1, ROOT_Y, _last_valid(out[0, ROOT_Y])]
+    _store_plan(S, i, out)
+    S.step[i] = 0
+    S.time[i] = 0.0
+    S.origin[i, 0], S.origin[i, 1] = origin
+    S.heading[i] = heading
+    S.trailing_origin[i, 0], S.trailing_origin[i, 1] = trailing_origin
+    S.trailing_heading[i] = heading
+    S.ideal[i, 0], S.ideal[i, 1] = px, pz
+    S.plan_speed[i] = speed
+    S.plan_heading[i] = heading
+    S.velocity_heading[i] = heading
+    S.lean[i] = 0.0
+    S.lean_rate[i] = 0.0
+    S.clamped[i] = False
+
+
+@_jit
+def _advance_one(K: _KernelModel, S: CrowdState, i: int, dt: float, vx: float, vz: float) -> bool:
+    """Advance walker ``i`` by ``dt`` under ground velocity (vx, vz); True where a step began."""
+    raw = math.sqrt(vx * vx + vz * vz)
+    speed = min(max(raw, K.speed_lo), K.speed_hi)
+    heading = math.atan2(vx, vz) if raw > 1e-9 else S.velocity_heading[i]
+    vel = (speed * math.sin(heading), speed * math.cos(heading))
+
+    # Lean: a critically damped spring driven by the centripetal acceleration (section 4.4).
+    target = math.atan(speed * (_wrap(heading - S.velocity_heading[i]) / dt) / GRAVITY)
+    omega = math.sqrt(K.lean_stiffness)
+    err = S.lean[i] - target
+    j = S.lean_rate[i] + omega * err
+    decay = math.exp(-omega * dt)
+    lean = target + (err + j * dt) * decay
+    S.lean_rate[i] = (S.lean_rate[i] - j * omega * dt) * decay
+    S.lean[i] = lean
+    S.clamped[i] = raw < K.speed_lo - 1e-9 or raw > K.speed_hi + 1e-9
+    S.velocity_heading[i] = heading
+
+    S.ideal[i, 0] += vel[0] * dt
+    S.ideal[i, 1] += vel[1] * dt
+    time = S.time[i] + dt
+    k = S.step[i]
+    ev = K.events
+    # Step switch where the time warp has reached T_OC.
+    end_w = invert(S.knot_t[i, TAU], S.knot_x[i, TAU], S.knot_dx[i, TAU], KNOTS, ev[k, 3] - 1e-9)
+    switched = time >= end_w
+    retime = abs(speed - S.plan_speed[i]) > _EPS_CHANGE
+    if not (switched or retime or abs(_wrap(heading - S.plan_heading[i])) > _EPS_CHANGE):
+        S.time[i] = time
+        return False
+    value = np.empty(NUM_CURVES)
+    slope = np.empty(NUM_CURVES)
+    trailing_flex = np.empty((3, KNOTS))
+    tau = np.empty((3, KNOTS))
+    out = np.empty((3, NUM_CURVES, KNOTS))
+    origin = (S.origin[i, 0], S.origin[i, 1])
+    head = S.heading[i]
+    if switched:
+        _curves_at(S, i, end_w, value, slope)
+        alpha = value[TURN_ALPHA]
+        shift = _sub(_row3(K.next_anchor, k), _row3(K.anchor, k))
+        moved = _yaw(head, _yaw(alpha, (shift[0] + value[TURN_D], shift[1], shift[2] + value[SWING_Z])))
+        new_origin = (origin[0] + moved[0], origin[1] + moved[2])
+        new_k = 1 - k
+        # The landing foot becomes the support foot: carry the pelvis and flexion curves over.
+        carried = np.zeros(NUM_CURVES)
+        carried_slope = np.zeros(NUM_CURVES)
+        carried[TAU] = ev[new_k, 0]
+        carried_slope[TAU] = slope[TAU]
+        carried[ROOT_Z] = value[ROOT_Z] - value[SWING_Z]
+        for curve in (ROOT_Y, ROOT_RY):
+            carried[curve] = value[curve]
+            carried_slope[curve] = slope[curve]
+        carried[FLEX_SUPPORT] = value[FLEX_SWING]
+        carried_slope[FLEX_SUPPORT] = slope[FLEX_SWING]
+        for a in range(KNOTS):
+            trailing_flex[0, a] = S.knot_t[i, FLEX_SUPPORT, a] - end_w
+        trailing_flex[1] = S.knot_x[i, FLEX_SUPPORT]
+        trailing_flex[2] = S.knot_dx[i, FLEX_SUPPORT]
+        remainder = time - end_w
+        st_t, st_x, st_dx = _steady_tau(K, speed, new_k)
+        cand = np.empty((4, 5))
+        _put(cand, 0, st_t[0], st_x[0], slope[TAU], True)
+        for a in range(1, 3):
+            _put(cand, a, st_t[a], st_x[a], st_dx[a], True)
+        _pack(cand, 3, tau[0], tau[1], tau[2])
+        ideal = (S.ideal[i, 0] - vel[0] * remainder, S.ideal[i, 1] - vel[1] * remainder)
+        _plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, trailing_flex, ideal, vel, speed, heading,
+              lean, False, tau, out)  # fmt: skip
+        S.step[i] = new_k
+        S.trailing_origin[i, 0], S.trailing_origin[i, 1] = origin
+        S.trailing_heading[i] = head
+        S.origin[i, 0], S.origin[i, 1] = new_origin
+        S.heading[i] = head + alpha
+        S.time[i] = remainder
+    else:
+        # Re-plan from now (Table 4): the input changed.
+        _curves_at(S, i, time, value, slope)
+        value[TAU] = min(value[TAU], ev[k, 3] - 1e-6)
+        trailing_flex[0] = S.knot_t[i, FLEX_TRAILING]
+        trailing_flex[1] = S.knot_x[i, FLEX_TRAILING]
+        trailing_flex[2] = S.knot_dx[i, FLEX_TRAILING]
+        tau[0] = S.knot_t[i, TAU]
+        tau[1] = S.knot_x[i, TAU]
+        tau[2] = S.knot_dx[i, TAU]
+        trailing = (S.trailing_origin[i, 0], S.trailing_origin[i, 1])
+        ideal = (S.ideal[i, 0], S.ideal[i, 1])
+        _plan(K, k, time, value, slope, origin, head, trailing, S.trailing_heading[i], trailing_flex, ideal, vel, speed, heading, lean,
+              retime, tau, out)  # fmt: skip
+        S.time[i] = time
+    _store_plan(S, i, out)
+    S.plan_speed[i] = speed
+    S.plan_heading[i] = heading
+    return switched
+
+
+@_jit
+def _pose_one(K: _KernelModel, S: CrowdState, i: int, rot: Array, trans: Array, contacts: Array, root_out: Array) -> None:
+    """Walker ``i``'s pose: warps, turning, lean and IK (sections 4.2–4.5), into ``rot`` (J, 4),
+    ``trans`` (J, 3), ``contacts`` (2, 2) and ``root_out`` (3,) (the pelvis before any drop)."""
+    k = S.step[i]
+    value = np.empty(NUM_CURVES)
+    for c in range(NUM_CURVES):
+        value[c] = value_slope(S.knot_t[i, c], S.knot_x[i, c], S.knot_dx[i, c], KNOTS, S.time[i])[0]
+    ev = K.events
+    t_clip = min(max(value[TAU], ev[k, 0]), ev[k, 3])
+    seg = _seg(K, t_clip)
+    heading = S.heading[i]
+    place = (S.origin[i, 0], 0.0, S.origin[i, 1])
+    anchor_k = _row3(K.anchor, k)
+    b = 4 * K.joints
+
+    # Root: warps (Table 1), then lean about the line of travel, then the turn (equation 2).
+    root = _sub((_ch(K, seg, b), _ch(K, seg, b + 1), _ch(K, seg, b + 2)), anchor_k)
+    root = (root[0], root[1] + value[ROOT_Y], root[2] + value[ROOT_Z])
+    clip_rot = _qnormalize((_ch(K, seg, b + 3), _ch(K, seg, b + 4), _ch(K, seg, b + 5), _ch(K, seg, b + 6)))
+    root_rot = _qmul(_qabout_y((value[ROOT_RY] - 1.0) * _qheading(clip_rot)), clip_rot)
+    lean_q = _qaxis((0.0, 0.0, 1.0), -S.lean[i])
+    axis_point = (K.line_x[k], 0.0, root[2])
+    root = _add(axis_point, _qrot(lean_q, _sub(root, axis_point)))
+    root_rot = _qmul(lean_q, root_rot)
+    alpha = value[TURN_ALPHA]
+    root_world = _add(place, _yaw(heading, _yaw(alpha, (root[0] + value[TURN_D], root[1], root[2]))))
+    root_rot_world = _qmul(_qabout_y(heading + alpha), root_rot)
+
+    # Support foot: planted in step space, pitched by its flexion about the joint in contact.
+    ankle, rot_s, toe = _foot(K, seg, k)
+    s_ankle, s_rot, _ = _flex(_sub(ankle, anchor_k), rot_s, _sub(toe, anchor_k), value[FLEX_SUPPORT], t_clip > K.foot_flat[k, 1])
+    support_ankle = _add(place, _yaw(heading, s_ankle))
+    support_rot = _qmul(_qabout_y(heading), s_rot)
+
+    # Swing foot: the trailing foot until lift-off, then the warped, turned clip foot (equation 3).
+    swing = 1 - k
+    if t_clip >= ev[k, 1]:
+        ankle, rot_w, toe = _foot(K, seg, swing)
+        w_ankle = _sub(ankle, anchor_k)
+        w_ankle = (w_ankle[0] + value[SWING_X] + value[TURN_D], w_ankle[1] + value[SWING_Y], w_ankle[2] + value[SWING_Z])
+        axis = _unit(_cross((0.0, 1.0, 0.0), _sub(toe, ankle)))
+        w_rot = _qmul(_qabout_y(value[SWING_YAW]), _qmul(_qaxis(axis, value[FLEX_SWING]), rot_w))
+        swing_ankle = _add(place, _yaw(heading, _yaw(alpha, w_ankle)))
+        swing_rot = _qmul(_qabout_y(heading + alpha), w_rot)
+        swing_heading = heading + alpha
+    else:
+        trailing = (S.trailing_origin[i, 0], S.trailing_origin[i, 1])
+        swing_ankle, swing_rot, _ = _trailing_foot(K, k, seg, trailing, S.trailing_heading[i], value[FLEX_TRAILING], swing)
+        swing_heading = S.trailing_heading[i]
+    if k == 0:
+        ankles, ankle_rots, headings = (support_ankle, swing_ankle), (support_rot, swing_rot), (heading, swing_heading)
+    else:
+        ankles, ankle_rots, headings = (swing_ankle, support_ankle), (swing_rot, support_rot), (swing_heading, heading)
+    _solve_skeleton(K, seg, root_world, root_rot_world, ankles, ankle_rots, headings, rot, trans)
+    root_out[0], root_out[1], root_out[2] = root_world
+    # Planted only where the clip is planted on both frames around the sampled time.
+    s = t_clip * K.clip_fps
+    last = K.num_frames - 1
+    s = min(max(s, 0.0), float(last)) if s == s else 0.0
+    below = min(max(math.floor(s + 1e-9), 0), last)
+    above = min(max(math.ceil(s - 1e-9), 0), last)
+    for leg in range(2):
+        for joint in range(2):
+            contacts[leg, joint] = K.contacts[below, leg, joint] and K.contacts[above, leg, joint]
+
+
+@_jit
+def _solve_skeleton(
+    K: _KernelModel, seg: Any, root_pos: V3, root_rot: Q4, ankles: tuple[V3, V3], ankle_rots: tuple[Q4, Q4], headings: tuple[float, float],
+    rot: Array, trans: Array,
+) -> None:  # fmt: skip
+    """Local rotations and translations of the whole skeleton: the clip's upper body under the
+    synthesised root, and the legs by two-bone IK to the ankle targets (section 4.5)."""
+    n = K.joints
+    for j in range(n):
+        q = _qnormalize((_ch(K, seg, 4 * j), _ch(K, seg, 4 * j + 1), _ch(K, seg, 4 * j + 2), _ch(K, seg, 4 * j + 3)))
+        rot[j, 0], rot[j, 1], rot[j, 2], rot[j, 3] = q
+        trans[j, 0], trans[j, 1], trans[j, 2] = K.rest_offsets[j, 0], K.rest_offsets[j, 1], K.rest_offsets[j, 2]
+    trans[0, 0], trans[0, 1], trans[0, 2] = K.root_t0[0], K.root_t0[1], K.root_t0[2]
+    # World transforms from the pelvis down to the thighs' parents.
+    pelvis = K.pelvis
+    world_rot = np.empty((n, 4))
+    world_pos = np.empty((n, 3))
+    world_rot[pelvis, 0], world_rot[pelvis, 1], world_rot[pelvis, 2], world_rot[pelvis, 3] = root_rot
+    world_pos[pelvis, 0], world_pos[pelvis, 1], world_pos[pelvis, 2] = 0.0, 0.0, 0.0
+    for j in K.hip_chain:
+        p = K.parents[j]
+        parent_rot = _row4(world_rot, p)
+        world_rot[j, 0], world_rot[j, 1], world_rot[j, 2], world_rot[j, 3] = _qmul(parent_rot, _row4(rot, j))
+        world_pos[j, 0], world_pos[j, 1], world_pos[j, 2] = _add(_row3(world_pos, p), _qrot(parent_rot, _row3(trans, j)))
+    hips = (_hip(K, 0, world_rot, world_pos, trans, root_pos), _hip(K, 1, world_rot, world_pos, trans, root_pos))
+    drop = _reach_drop(hips, ankles, K.leg_reach)
+    root_pos = (root_pos[0], root_pos[1] - drop, root_pos[2])
+    anc_inv = _qinv((K.anc_rot[0], K.anc_rot[1], K.anc_rot[2], K.anc_rot[3]))
+    rot[pelvis, 0], rot[pelvis, 1], rot[pelvis, 2], rot[pelvis, 3] = _qmul(anc_inv, root_rot)
+    trans[pelvis, 0], trans[pelvis, 1], trans[pelvis, 2] = _qrot(anc_inv, _sub(root_pos, (K.anc_pos[0], K.anc_pos[1], K.anc_pos[2])))
+    for leg in range(2):
+        thigh, knee, ankle = K.legs[leg, 0], K.legs[leg, 1], K.legs[leg, 2]
+        parent_rot = _row4(world_rot, K.parents[thigh])
+        thigh_ref = _qmul(parent_rot, _row4(rot, thigh))
+        knee_ref = _qmul(thigh_ref, _row4(rot, knee))
+        hip = hips[leg]
+        forward = (math.sin(headings[leg]), 0.0, math.cos(headings[leg]))
+        swivel = _ch(K, seg, 4 * n + 27 + leg)
+        thigh_w, knee_w = _two_bone_ik(
+            (hip[0], hip[1] - drop, hip[2]), ankles[leg], swivel, forward, thigh_ref, knee_ref,
+            _row3(K.rest_offsets, knee), _row3(K.rest_offsets, ankle),
+        )  # fmt: skip
+        rot[thigh, 0], rot[thigh, 1], rot[thigh, 2], rot[thigh, 3] = _qmul(_qinv(parent_rot), thigh_w)
+        rot[knee, 0], rot[knee, 1], rot[knee, 2], rot[knee, 3] = _qmul(_qinv(thigh_w), knee_w)
+        rot[ankle, 0], rot[ankle, 1], rot[ankle, 2], rot[ankle, 3] = _qmul(_qinv(knee_w), ankle_rots[leg])
+
+
+@_inline
+def _hip(K: _KernelModel, leg: int, world_rot: Array, world_pos: Array, trans: Array, root_pos: V3) -> V3:
+    thigh = K.legs[leg, 0]
+    p = K.parents[thigh]
+    return _add(_add(_row3(world_pos, p), _qrot(_row4(world_rot, p), _row3(trans, thigh))), root_pos)
+
+
+@_jit
+def _two_bone_ik(
+    hip: V3, target: V3, swivel: float, forward: V3, thigh_ref: Q4, knee_ref: Q4, knee_offset: V3, ankle_offset: V3
+) -> tuple[Q4, Q4]:
+    """World rotations of thigh and knee that put the ankle at ``target`` with the given swivel:
+    gaitlib.ik.two_bone_ik for one leg (its docstring has the conventions)."""
+    thigh_length, shin_length = _norm(knee_offset), _norm(ankle_offset)
+    u = _sub(target, hip)
+    dist = _norm(u)
+    d = max(dist, 1e-12)
+    axis = (u[0] / d, u[1] / d, u[2] / d)
+    reach = min(max(dist, abs(thigh_length - shin_length) + 1e-9), (thigh_length + shin_length) * (1.0 - 1e-9))
+    cos_hip = min(max((thigh_length**2 + reach**2 - shin_length**2) / (2.0 * thigh_length * reach), -1.0), 1.0)
+    sin_hip = math.sqrt(1.0 - cos_hip**2)
+    ref = _unit(_sub(forward, _scale(axis, _dot(forward, axis))))
+    side = _cross(axis, ref)
+    bend = _add(_scale(ref, math.cos(swivel)), _scale(side, math.sin(swivel)))
+    knee = _add(hip, _scale(_add(_scale(axis, cos_hip), _scale(bend, sin_hip)), thigh_length))
+    ankle = _add(hip, _scale(axis, reach))
+    thigh = _qmul(_qbetween(_qrot(thigh_ref, knee_offset), _sub(knee, hip)), thigh_ref)
+    # Keep the reference's knee local rotation, then swing the shin onto the solved direction.
+    knee_carried = _qmul(thigh, _qmul(_qinv(thigh_ref), knee_ref))
+    knee_rot = _qmul(_qbetween(_qrot(knee_carried, ankle_offset), _sub(ankle, knee)), knee_carried)
+    return thigh, knee_rot
+
+
+@_jit
+def _reach_drop(hips: tuple[V3, V3], ankles: tuple[V3, V3], reach: Array) -> float:
+    """How far to lower the pelvis so both legs reach their ankles: warps that lengthen the step
+    would otherwise straighten a leg past its length and pull a planted foot.
+
+    ``reach`` (2, 2) holds per leg the longest hip–ankle distance the clip itself uses and the
+    longest the leg may take. Up to the first nothing changes (so the clip comes back exactly);
+    beyond it the distance is eased, C1, toward the second, and the pelvis drops to match.
+    """
+    drop = 0.0
+    for leg in range(2):
+        delta = _sub(hips[leg], ankles[leg])
+        horizontal2 = delta[0] ** 2 + delta[2] ** 2
+        dist = math.sqrt(horizontal2 + delta[1] ** 2)
+        start, limit = reach[leg, 0], reach[leg, 1]
+        span = limit - start
+        wanted = start + span * (1.0 - math.exp(-max(dist - start, 0.0) / span)) if dist > start else dist
+        drop = max(drop, delta[1] - math.sqrt(max(wanted**2 - horizontal2, 0.0)))
+    return drop
+
+
+# --- loops over walkers --------------------------------------------------------------------------
+
+
+@_jit
+def _initial_kernel(K: _KernelModel, positions: Array, headings: Array, speeds: Array, S: CrowdState) -> None:
+    for i in range(positions.shape[0]):
+        _initial_one(K, S, i, positions[i, 0], positions[i, 1], headings[i], speeds[i])
+
+
+@_jit
+def _pose_kernel(K: _KernelModel, S: CrowdState, rot: Array, trans: Array, contacts: NDArray[np.bool_], root: Array) -> None:
+    for i in range(rot.shape[0]):
+        _pose_one(K, S, i, rot[i], trans[i], contacts[i], root[i])
+
+
+@_jit
+def _frame(
+    K: _KernelModel, S: CrowdState, lo: int, hi: int, dt: float, v: Array, rot: Array, trans: Array, contacts: Array, root: Array,
+    switched: Array,
+) -> None:  # fmt: skip
+    for i in range(lo, hi):
+        switched[i] = _advance_one(K, S, i, dt, v[i, 0], v[i, 1])
+        _pose_one(K, S, i, rot[i], trans[i], contacts[i], root[i])
+
+
+@_jit
+def _run(
+    K: _KernelModel, S: CrowdState, lo: int, hi: int, dt: float, v: Array, rot: Array, trans: Array, contacts: Array, ideal: Array,
+    root: Array, step: Array, clamped: Array, steps: Array, extra: Array,
+) -> None:  # fmt: skip
+    frames = v.shape[1]
+    for i in range(lo, hi):
+        _pose_one(K, S, i, rot[i, 0], trans[i, 0], contacts[i, 0], root[i, 0])
+        ideal[i, 0], step[i, 0] = S.ideal[i], S.step[i]
+        done = False
+        for f in range(1, rot.shape[1]):
+            if done:  # finished: hold the pose where both feet came down
+                rot[i, f], trans[i, f], contacts[i, f] = rot[i, f - 1], trans[i, f - 1], contacts[i, f - 1]
+                ideal[i, f], root[i, f], step[i, f] = ideal[i, f - 1], root[i, f - 1], step[i, f - 1]
+                continue
+            g = min(f - 1, frames - 1)
+            switched = _advance_one(K, S, i, dt, v[i, g, 0], v[i, g, 1])
+            _pose_one(K, S, i, rot[i, f], trans[i, f], contacts[i, f], root[i, f])
+            ideal[i, f], step[i, f] = S.ideal[i], S.step[i]
+            if f <= frames:
+                clamped[i] += S.clamped[i]
+            else:
+                extra[i] = f - frames
+            steps[i] += switched
+            done = switched and f > frames
+
+
+def _over_walkers(kernel: Callable[..., None], n: int, threads: int, *args: Any) -> None:
+    """Call ``kernel(K, S, lo, hi, *rest)`` over walker ranges: directly for one range, else one
+    thread per range (the kernels release the GIL, and walkers never touch each other's state)."""
+    threads = max(1, min(threads, n))
+    if threads == 1:
+        kernel(args[0], args[1], 0, n, *args[2:])
+        return
+    bounds = [n * t // threads for t in range(threads + 1)]
+    with ThreadPoolExecutor(threads) as pool:
+        for job in [pool.submit(kernel, args[0], args[1], lo, hi, *args[2:]) for lo, hi in itertools.pairwise(bounds)]:
+            job.result()
