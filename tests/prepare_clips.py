@@ -203,3 +203,31 @@ def check_canonical(canon: CanonicalClip) -> None:
         assert np.max(np.linalg.norm(ankle_p - pos[:, ankle], axis=-1)) < 0.5e-3
         assert np.degrees(np.max(quat.angle(quat.mul(quat.inv(thigh_w), rot[:, thigh])))) < 0.1
         assert np.degrees(np.max(quat.angle(quat.mul(quat.inv(knee_w), rot[:, knee])))) < 0.1
+
+
+def ik_style(clip: Clip) -> Clip:
+    """``clip`` rigged the IK way: each foot re-parented to the root (its world motion kept, so its
+    local channels are the root-relative ones) with its toe, and the shins left as leaves."""
+    skel = clip.skeleton
+    rot, pos = clip.world()
+    trans = clip.local_translations()
+    rotations = np.array(clip.rotations)
+    parents = np.array(skel.parents)
+    rest_offsets = np.array(skel.rest_offsets)
+    rest_rotations = np.array(skel.rest_rotations)
+    for side in ("Left", "Right"):
+        foot = skel.index(f"{side}Foot")
+        parents[foot] = 0
+        inv = quat.inv(rot[:, 0])
+        rotations[:, foot] = quat.mul(inv, rot[:, foot])
+        trans[:, foot] = quat.rotate(inv, pos[:, foot] - pos[:, 0])
+        rest_offsets[foot] = trans[0, foot]
+        rest_rotations[foot] = rotations[0, foot]
+    ik = Skeleton(skel.names, parents, rest_offsets, rest_rotations)
+    return Clip(ik, clip.fps, rotations, trans[:, 0], trans)
+
+
+def every_other_frame(clip: Clip) -> Clip:
+    """``clip`` at half its frame rate (the bundled walk's 60 fps → 30 fps, as the Bandai takes)."""
+    jt = clip.joint_translations[::2] if clip.joint_translations is not None else None
+    return Clip(clip.skeleton, clip.fps / 2.0, clip.rotations[::2], clip.root_translation[::2], jt)

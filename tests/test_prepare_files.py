@@ -62,9 +62,29 @@ def _header(path: Path) -> dict:
 
 
 def test_wrong_version_names_the_field(saved: Path) -> None:
-    header = _header(saved) | {"version": 2}
+    header = _header(saved) | {"version": 3}
     _rewrite(saved, header=np.array(json.dumps(header)))
-    with pytest.raises(InputError, match=r"header\.version.*version 2 is not supported"):
+    with pytest.raises(InputError, match=r"header\.version.*version 3 is not supported"):
+        load_canonical(saved)
+
+
+def test_version_1_files_still_load_without_virtual_joints(saved: Path) -> None:
+    """Version 2 added the ``virtual`` array; a version 1 file (without it) loads with none."""
+    assert _header(saved)["version"] == 2
+    with np.load(saved, allow_pickle=False) as npz:
+        data = {name: npz[name] for name in npz.files}
+    assert data["virtual"].shape == (0, 2)
+    del data["virtual"]
+    data["header"] = np.array(json.dumps(_header(saved) | {"version": 1}))
+    with open(saved, "wb") as fh:
+        np.savez(fh, **data)
+    canon = load_canonical(saved)
+    assert canon.virtual.shape == (0, 2)
+    # A version 2 file must hold the array.
+    data["header"] = np.array(json.dumps(_header(saved) | {"version": 2}))
+    with open(saved, "wb") as fh:
+        np.savez(fh, **data)
+    with pytest.raises(InputError, match=r"virtual: missing array"):
         load_canonical(saved)
 
 

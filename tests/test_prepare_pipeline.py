@@ -56,14 +56,31 @@ def test_bundled_walk_prepares_to_its_own_gait(walk: Clip) -> None:
 
 
 def test_seam_is_c1(walk: Clip) -> None:
+    """A noisy take's loop: across the seam the angular velocity changes no more than it does from
+    any frame to the next inside the clip (before closure it jumps by the noise)."""
     clip = prepare(noisy(cycles(walk, 4), seed=3)).canonical.clip
-    n = clip.num_frames - 1
     rot = clip.rotations
-    w_start = quat.to_rotvec(quat.mul(rot[1], quat.inv(rot[0])))
-    w_end = quat.to_rotvec(quat.mul(rot[n], quat.inv(rot[n - 1])))
-    typical = np.median(np.linalg.norm(quat.to_rotvec(quat.mul(rot[1:], quat.inv(rot[:-1]))), axis=-1))
-    # Without closure the noisy take's seam jumps by the noise; closed, the velocities match.
-    assert np.max(np.linalg.norm(w_end - w_start, axis=-1)) < 2.0 * typical + np.radians(0.5)
+    w = quat.to_rotvec(quat.mul(rot[1:], quat.inv(rot[:-1])))  # (n, J, 3): frame i to i + 1
+    inside = np.linalg.norm(np.diff(w, axis=0), axis=-1).max(axis=0)
+    seam = np.linalg.norm(w[0] - w[-1], axis=-1)
+    assert np.all(seam <= inside + 1e-12)
+
+
+def test_closing_a_periodic_walk_changes_nothing(walk: Clip) -> None:
+    """The bundled walk loops exactly, so closing its loop must not bend it: away from the legs
+    (which pinning may touch) every joint turns as in the source, at the same sub-frame times."""
+    result = prepare(walk)
+    canon = result.canonical
+    fps = walk.fps
+    start = result.report.window_seconds[0] * fps % (walk.num_frames - 1)
+    times = (start + np.arange(canon.clip.num_frames) * fps / canon.clip.fps) % (walk.num_frames - 1)
+    i = np.floor(times).astype(int)
+    u = times - i
+    src = quat.slerp(walk.rotations[i], walk.rotations[i + 1], u[:, None])
+    legs = set(canon.legs.ravel().tolist())
+    others = [j for j in range(1, walk.skeleton.num_joints) if j not in legs]
+    diff = np.degrees(quat.angle(quat.mul(quat.inv(src[:, others]), canon.clip.rotations[:, others])))
+    assert diff.max() < 0.05
 
 
 @pytest.mark.parametrize(

@@ -65,6 +65,41 @@ def test_cmu_window_is_inside_the_walk() -> None:
     assert r.direction[2] > 0.95  # walks +Z in the file
 
 
+def test_robot_ik_rig_prepares_with_virtual_feet() -> None:
+    """RobotExpressive's feet hang off the root (an IK rig) and have no toe joints: the legs get
+    virtual ankles and toes, the original feet follow the virtual ankles exactly, and the cartoon
+    walk in place (a bouncy cycle: both feet leave the floor between steps) gets its travel back."""
+    from gaitwalk.gaitlib.canonical import to_character
+
+    loaded = read_clip(DATA / "gltf/RobotExpressive.glb", animation="Walking")
+    result = prepare(loaded.clip)
+    canon, r = result.canonical, result.report
+    check_canonical(canon)
+    assert r.method.startswith("names (IK-style") and r.in_place
+    names = canon.clip.skeleton.names
+    assert {names[int(d)] for _, d in canon.virtual if d >= 0} == {"Foot.L", "Foot.R"}
+    pos = canon.world[1]
+    for v, d in canon.virtual[canon.virtual[:, 1] >= 0]:
+        np.testing.assert_allclose(pos[:, d], pos[:, v], atol=1e-9)
+    character = to_character(canon.clip, canon.virtual)
+    assert character.skeleton.names == loaded.clip.skeleton.names
+    # Against the take: the cycle's own duration, two steps of about equal length.
+    assert canon.duration == pytest.approx(29 / 30, abs=1.5 / 30)
+    assert r.step_lengths[0] == pytest.approx(r.step_lengths[1], rel=0.1)
+    assert 0.02 < min(r.double_support) and max(r.double_support) < 0.35
+
+
+def test_contacts_are_one_interval_per_joint_and_stance(prepared) -> None:
+    """Each planted ankle and toe is one interval over the loop (a stance across the seam, like CMU's
+    right foot, is not split by a small lift)."""
+    from gaitwalk.gaitlib.prep.canonicalize import cyclic_runs
+
+    canon = prepared[1].canonical
+    for k in range(2):
+        for c in range(2):
+            assert len(cyclic_runs(canon.contacts[:-1, k, c])) == 1
+
+
 def test_bandai_gltf_agrees_with_its_bvh() -> None:
     """The Blender-exported glb is the same take as the BVH: the same axes, unit and gait."""
     a = prepare(read_clip(DATA / "bvh/bandai1_walk_normal_001.bvh").clip).report

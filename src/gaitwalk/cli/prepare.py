@@ -22,7 +22,10 @@ def prepare_command(
         None, "--scale", help="Metres per file unit, or m, cm, mm, in, cmu; inferred from the legs if omitted."
     ),
     window: str | None = typer.Option(
-        None, "--window", help="START:END seconds of the take to look for the two steps in (either may be empty)."
+        None,
+        "--window",
+        help="START:END seconds of the take to look for the two steps in (either may be empty). Ignored for a short loop"
+        " (under 3 s), which is tiled first: any two steps of a loop are the same two steps.",
     ),
     fps: float | None = typer.Option(None, "--fps", help="Sampling rate for glTF animations (default 30)."),
     json_out: bool = typer.Option(False, "--json", help="Print the report as JSON instead of a table."),

@@ -14,13 +14,14 @@ Event times are seconds from the first frame. Per step ``k`` the events row is
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.ik import swivel_angle
-from gaitwalk.gaitlib.skeleton import Clip
+from gaitwalk.gaitlib.skeleton import Clip, Skeleton
 
 Array = NDArray[np.float64]
 
@@ -40,6 +41,11 @@ class CanonicalClip:
     per-step ``[T_IC, T_OT, T_FA, T_OC]``. pelvis_extremes: (2, 2) per-step ``[t_min, t_max]``.
     contacts: (F, 2, 2) bool, ``[frame, leg, (ankle, toe)]``: where that joint is planted; the clip
     guarantees a planted joint does not move.
+    virtual: (V, 2) rows ``(joint, driven)``: joints that are not the character's own (the virtual
+    ankle and toe prepare adds to an IK-style leg whose foot hangs off the root), and the original
+    joint each one drives (its world transform is the virtual joint's on every frame) or -1.
+    Virtual joints have only virtual children; :func:`to_character` turns motion on this skeleton
+    back into motion of the character's own joints.
     """
 
     clip: Clip
@@ -48,6 +54,7 @@ class CanonicalClip:
     events: Array
     pelvis_extremes: Array
     contacts: NDArray[np.bool_]
+    virtual: NDArray[np.int64] = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
 
     def __post_init__(self) -> None:
         skel = self.clip.skeleton
@@ -75,7 +82,15 @@ class CanonicalClip:
         for k in range(2):
             if not (events[k, 0] < extremes[k, 0] < events[k, 3] and events[k, 0] < extremes[k, 1] < events[k, 3]):
                 raise ValueError(f"pelvis_extremes: step {k} nadir/apex must lie inside the step")
-        for name, value in (("legs", legs), ("events", events), ("pelvis_extremes", extremes), ("contacts", contacts)):
+        virtual = np.asarray(self.virtual, dtype=np.int64).reshape(-1, 2) if np.size(self.virtual) else np.zeros((0, 2), dtype=np.int64)
+        _check_virtual(skel.parents, virtual)
+        for name, value in (
+            ("legs", legs),
+            ("events", events),
+            ("pelvis_extremes", extremes),
+            ("contacts", contacts),
+            ("virtual", virtual),
+        ):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
 
@@ -183,3 +198,83 @@ class CanonicalClip:
         i = np.minimum(np.floor(s).astype(np.int64), self.clip.num_frames - 2)
         u = (s - i).reshape(s.shape + (1,) * (values.ndim - 1))
         return (1.0 - u) * values[i] + u * values[i + 1]
+
+
+def _check_virtual(parents: NDArray[np.int64], virtual: NDArray[np.int64]) -> None:
+    """ValueError naming ``virtual`` unless its rows are virtual joints with only virtual children,
+    each driving a distinct original joint (or -1) that is not its own ancestor."""
+    j = len(parents)
+    if virtual.ndim != 2 or virtual.shape[1] != 2:
+        raise ValueError(f"virtual: expected shape (V, 2), got {virtual.shape}")
+    joints, driven = virtual[:, 0], virtual[:, 1]
+    if len(joints) and (joints.min() < 0 or joints.max() >= j or len(set(joints.tolist())) != len(joints)):
+        raise ValueError(f"virtual: joints must be distinct indices below {j}, got {joints.tolist()}")
+    real = driven[driven >= 0]
+    if len(real) and (real.max() >= j or len(set(real.tolist())) != len(real) or np.isin(real, joints).any() or driven.min() < -1):
+        raise ValueError(f"virtual: driven joints must be distinct original joints or -1, got {driven.tolist()}")
+    is_virtual = np.zeros(j, dtype=bool)
+    is_virtual[joints] = True
+    for child in range(j):
+        p = int(parents[child])
+        if p >= 0 and is_virtual[p] and not is_virtual[child]:
+            raise ValueError(f"virtual: joint {p} is virtual but its child {child} is not")
+    for v, d in virtual:
+        a = int(parents[v])
+        while a >= 0 and d >= 0:
+            if a == d:
+                raise ValueError(f"virtual: joint {v} drives its own ancestor {d}")
+            a = int(parents[a])
+
+
+def drive_originals(clip: Clip, virtual: ArrayLike) -> Clip:
+    """``clip`` with each driven original joint's local channels set so its world transform is its
+    virtual joint's on every frame (the rest of the skeleton keeps its local channels)."""
+    virtual = np.asarray(virtual, dtype=np.int64).reshape(-1, 2)
+    pairs = [(int(v), int(d)) for v, d in virtual if d >= 0]
+    if not pairs:
+        return clip
+    rot, pos = clip.world()
+    local_rot = np.array(clip.rotations)
+    local_trans = clip.local_translations()
+    parents = clip.skeleton.parents
+    # New world transforms in hierarchy order: a driven joint takes its virtual joint's; anything
+    # else follows its (possibly moved) parent with its own local channels.
+    new_rot, new_pos = np.array(rot), np.array(pos)
+    source = dict((d, v) for v, d in pairs)
+    for j in range(clip.skeleton.num_joints):
+        p = int(parents[j])
+        if j in source:
+            new_rot[:, j], new_pos[:, j] = rot[:, source[j]], pos[:, source[j]]
+            if p >= 0:
+                inv = quat.inv(new_rot[:, p])
+                local_rot[:, j] = quat.mul(inv, new_rot[:, j])
+                local_trans[:, j] = quat.rotate(inv, new_pos[:, j] - new_pos[:, p])
+            else:
+                local_rot[:, j], local_trans[:, j] = new_rot[:, j], new_pos[:, j]
+        elif p >= 0:
+            new_rot[:, j] = quat.mul(new_rot[:, p], local_rot[:, j])
+            new_pos[:, j] = new_pos[:, p] + quat.rotate(new_rot[:, p], local_trans[:, j])
+    return Clip(clip.skeleton, clip.fps, quat.normalize(local_rot), local_trans[:, 0], local_trans)
+
+
+def strip_virtual(clip: Clip, virtual: ArrayLike) -> Clip:
+    """``clip`` without its virtual joints (they only ever parent virtual joints, so nothing moves)."""
+    virtual = np.asarray(virtual, dtype=np.int64).reshape(-1, 2)
+    if not len(virtual):
+        return clip
+    skel = clip.skeleton
+    keep = np.setdiff1d(np.arange(skel.num_joints), virtual[:, 0])
+    remap = np.full(skel.num_joints, -1, dtype=np.int64)
+    remap[keep] = np.arange(len(keep))
+    parents = np.where(skel.parents[keep] >= 0, remap[skel.parents[keep]], -1)
+    skeleton = Skeleton(tuple(skel.names[int(j)] for j in keep), parents, skel.rest_offsets[keep], skel.rest_rotations[keep])
+    jt = clip.joint_translations[:, keep] if clip.joint_translations is not None else None
+    root = clip.local_translations()[:, keep[0]] if jt is None else jt[:, 0]
+    return Clip(skeleton, clip.fps, clip.rotations[:, keep], root, jt)
+
+
+def to_character(clip: Clip, virtual: ArrayLike) -> Clip:
+    """Motion on a canonical skeleton (a :class:`CanonicalClip`'s, or a synthesis of it) as motion
+    of the character's own joints: the driven joints follow their virtual joints, which are dropped.
+    The identity when the clip has no virtual joints."""
+    return strip_virtual(drive_originals(clip, virtual), virtual)

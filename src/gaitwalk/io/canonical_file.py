@@ -1,8 +1,9 @@
 """The canonical-clip file (``.npz``): what ``gaitwalk prepare`` writes and ``gaitwalk synth`` reads.
 
 A NumPy ``.npz`` archive (read with ``allow_pickle=False``: it holds plain arrays only) with a
-JSON ``header`` entry, ``{"format": "gaitwalk-canonical", "version": 1, ...}``, and the arrays of
-the skeleton, the motion and the gait events. docs/canonical-format.md documents every field.
+JSON ``header`` entry, ``{"format": "gaitwalk-canonical", "version": 2, ...}``, and the arrays of
+the skeleton, the motion and the gait events. Version 2 added the ``virtual`` array (virtual joints
+of IK-style legs); version 1 files still load, with no virtual joints. docs/canonical-format.md documents every field.
 Loading validates the header, every array's dtype and shape, and the clip's own invariants, and
 raises :class:`InputError` naming the field.
 """
@@ -25,7 +26,8 @@ from gaitwalk.io.atomic import atomic_path
 from gaitwalk.io.errors import InputError
 
 FORMAT = "gaitwalk-canonical"
-VERSION = 1
+VERSION = 2
+READABLE_VERSIONS = (1, 2)
 MAX_UNPACKED_BYTES = 512 * 2**20
 
 # name: (dtype kind, shape with symbolic sizes F frames, J joints).
@@ -42,6 +44,8 @@ _ARRAYS: dict[str, tuple[str, tuple[str | int, ...]]] = {
     "contacts": ("b", ("F", 2, 2)),
 }
 _OPTIONAL = {"joint_translations": ("f", ("F", "J", 3))}
+# Arrays a version added: (version, name, kind, shape); older files go without them.
+_SINCE: dict[str, tuple[int, str, tuple[str | int, ...]]] = {"virtual": (2, "i", ("V", 2))}
 
 
 @dataclass(frozen=True)
@@ -84,6 +88,7 @@ def save_canonical(
         "events": canon.events,
         "pelvis_extremes": canon.pelvis_extremes,
         "contacts": canon.contacts,
+        "virtual": np.asarray(canon.virtual, dtype=np.int64).reshape(-1, 2),
     }
     if clip.joint_translations is not None:
         arrays["joint_translations"] = clip.joint_translations
@@ -107,7 +112,8 @@ def read_canonical(path: str | Path) -> CanonicalFile:
     data = _load_arrays(path)
     header = _header(path, data)
     sizes: dict[str, int] = {}
-    for name, (kind, shape) in {**_ARRAYS, **(_OPTIONAL if header["joint_translations"] else {})}.items():
+    since = {name: (kind, shape) for name, (version, kind, shape) in _SINCE.items() if header["version"] >= version}
+    for name, (kind, shape) in {**_ARRAYS, **(_OPTIONAL if header["joint_translations"] else {}), **since}.items():
         if name not in data:
             raise InputError(path, name, "missing array")
         _check_array(path, name, data[name], kind, shape, sizes)
@@ -117,7 +123,10 @@ def read_canonical(path: str | Path) -> CanonicalFile:
     try:
         skel = Skeleton(tuple(str(n) for n in data["names"]), data["parents"], data["rest_offsets"], data["rest_rotations"])
         clip = Clip(skel, float(header["fps"]), data["rotations"], data["root_translation"], data.get("joint_translations"))
-        canon = CanonicalClip(clip, int(header["pelvis"]), data["legs"], data["events"], data["pelvis_extremes"], data["contacts"])
+        virtual = data.get("virtual", np.zeros((0, 2), dtype=np.int64))
+        canon = CanonicalClip(
+            clip, int(header["pelvis"]), data["legs"], data["events"], data["pelvis_extremes"], data["contacts"], virtual.astype(np.int64)
+        )
     except ValueError as e:
         field, _, problem = str(e).partition(": ")
         raise InputError(path, field if problem else None, problem or str(e)) from None
@@ -180,10 +189,10 @@ def _header(path: Path, data: dict[str, np.ndarray]) -> dict[str, Any]:
         raise InputError(
             path, "header.format", f"expected {FORMAT!r}, got {header.get('format') if isinstance(header, dict) else header!r}"
         )
-    if header.get("version") != VERSION:
-        raise InputError(
-            path, "header.version", f"version {header.get('version')!r} is not supported (this gaitwalk reads version {VERSION})"
-        )
+    version = header.get("version")
+    if isinstance(version, bool) or version not in READABLE_VERSIONS:
+        readable = " and ".join(str(v) for v in READABLE_VERSIONS)
+        raise InputError(path, "header.version", f"version {version!r} is not supported (this gaitwalk reads versions {readable})")
     fps = header.get("fps")
     if not isinstance(fps, (int, float)) or isinstance(fps, bool) or not np.isfinite(fps) or fps <= 0:
         raise InputError(path, "header.fps", f"must be a positive number, got {fps!r}")

@@ -7,8 +7,11 @@
       left:  {thigh: LeftUpLeg,  knee: LeftLeg,  ankle: LeftFoot,  toe: LeftToeBase}
       right: {thigh: RightUpLeg, knee: RightLeg, ankle: RightFoot, toe: RightToeBase}
 
-Unknown keys and missing entries raise :class:`InputError` naming the key (``legs.left.knee``);
-:func:`check_rig` names a joint the clip does not have.
+An IK-style rig (feet parented to the root, placed by IK targets, the shins leaves) names its
+feet as the ankles and may leave the toe out (``toe: null``) when its feet have no toe joint; it
+gets virtual ankle and toe joints (docs/canonical-format.md). Unknown keys and missing entries
+raise :class:`InputError` naming the key (``legs.left.knee``); :func:`check_rig` names a joint the
+clip does not have.
 """
 
 from __future__ import annotations
@@ -34,8 +37,11 @@ def parse_rig(doc: Any, path: str | Path | None = None) -> RigMapping:
     legs = _mapping(top["legs"], path, "legs", {"left", "right"}, required={"left", "right"})
     sides = []
     for side in ("left", "right"):
-        leg = _mapping(legs[side], path, f"legs.{side}", set(ROLES), required=set(ROLES))
-        sides.append(tuple(_name(leg[role], path, f"legs.{side}.{role}") for role in ROLES))
+        leg = _mapping(legs[side], path, f"legs.{side}", set(ROLES), required=set(ROLES) - {"toe"})
+        # The toe may be left out (or null) for an IK-style foot, which then gets a virtual toe.
+        sides.append(
+            tuple(None if role == "toe" and leg.get(role) is None else _name(leg[role], path, f"legs.{side}.{role}") for role in ROLES)
+        )
     pelvis = _name(top["pelvis"], path, "pelvis") if top.get("pelvis") is not None else None
     return RigMapping(left=sides[0], right=sides[1], pelvis=pelvis)  # type: ignore[arg-type]
 
@@ -46,6 +52,7 @@ def check_rig(rig: RigMapping, skeleton: Skeleton, path: str | Path | None = Non
         (f"legs.{side}.{role}", name)
         for side, names in (("left", rig.left), ("right", rig.right))
         for role, name in zip(ROLES, names, strict=True)
+        if name is not None
     ]
     if rig.pelvis is not None:
         entries.append(("pelvis", rig.pelvis))

@@ -16,16 +16,16 @@ Clips that cannot make a canonical clip raise :class:`PrepareError` with a ``rea
 from __future__ import annotations
 
 import itertools
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from gaitwalk.gaitlib import quat
-from gaitwalk.gaitlib.canonical import ANKLE, FORWARD, KNEE, THIGH, CanonicalClip
+from gaitwalk.gaitlib.canonical import ANKLE, FORWARD, KNEE, THIGH, CanonicalClip, drive_originals
 from gaitwalk.gaitlib.ik import two_bone_ik
-from gaitwalk.gaitlib.prep import axes, canonicalize, contacts, inplace, legs, window
+from gaitwalk.gaitlib.prep import axes, canonicalize, contacts, inplace, legs, virtual, window
 from gaitwalk.gaitlib.prep.axes import Placement
 from gaitwalk.gaitlib.prep.legs import LegError, RigMapping
 from gaitwalk.gaitlib.skeleton import Clip
@@ -55,7 +55,8 @@ class PrepareError(ValueError):
 class PrepareOptions:
     """rig: explicit leg joints (always wins). up: the file's up axis (``y``, ``z``, ``-z``...).
     scale: metres per file unit, or a unit name (``m``, ``cm``, ``mm``, ``in``, ``cmu``).
-    window: ``(start, end)`` seconds of the take to look for the two steps in (either may be None)."""
+    window: ``(start, end)`` seconds of the take to look for the two steps in (either may be None);
+    ignored for a loop shorter than SHORT_LOOP_S, which is tiled (any two steps of a loop are the same)."""
 
     rig: RigMapping | None = None
     up: str | None = None
@@ -147,6 +148,21 @@ def prepare(clip: Clip, options: PrepareOptions | None = None) -> PrepareResult:
     else:
         scale, unit = float(options.scale), f"{float(options.scale):g} m/unit"
     leg_m = length * scale
+    drives = np.zeros((0, 2), dtype=np.int64)
+    if found.detached:
+        # Feet off the root (an IK rig): the legs get virtual ankles and toes the feet follow.
+        attached = virtual.attach_feet(clip, found.legs, up)
+        clip, drives = attached.clip, attached.virtual
+        found = replace(found, legs=attached.legs)
+        skel = clip.skeleton
+        length = axes.leg_length(skel, found.legs)
+        leg_m = length * scale
+        names = skel.names
+        warnings.append(
+            "IK-style legs (the feet are not children of the shins): virtual ankle and toe joints "
+            + ", ".join(f"{names[v]} (drives {names[d]})" if d >= 0 else names[v] for v, d in drives)
+            + " were added; exports must drive the feet from them (gaitwalk.gaitlib.canonical.to_character)"
+        )
     placement = Placement(axes.up_rotation(up), scale, np.zeros(3))
     work = axes.place(clip, placement)
 
@@ -168,17 +184,17 @@ def prepare(clip: Clip, options: PrepareOptions | None = None) -> PrepareResult:
         forward = travel / max(float(np.linalg.norm(travel)), 1e-12)
         leg_rows = legs.order_by_side(found.legs, world[:, found.legs[:, THIGH]], np.cross([0.0, 1.0, 0.0], forward))
 
-    planted, stance = contacts.foot_contacts(world, leg_rows, work.fps, leg_m)
-    stances = contacts.stances(stance)
+    stances = contacts.foot_stances(world, leg_rows, work.fps, leg_m)
     limit = _window_limit(options.window, work, tiled)
     cands = window.candidates(stances, pelvis_path, work.rotations, work.fps, limit)
     if in_place and not cands.windows and cands.with_flight:
-        # A stylised cycle in place may lift both feet off any floor; take the lower foot as down.
-        stance = contacts.lower_foot_stance(world, leg_rows, work.fps, leg_m)
-        planted &= stance[..., None]
-        stances = contacts.stances(stance)
+        # A stylised cycle in place may lift both feet off any floor: a foot is down while it
+        # moves back relative to the body.
+        stances = contacts.relative_stances(world, leg_rows, found.pelvis, work.fps, leg_m)
         cands = window.candidates(stances, pelvis_path, work.rotations, work.fps, limit)
-        warnings.append("both feet leave the floor together in this in-place cycle; stance taken as the lower foot")
+        warnings.append(
+            "both feet leave the floor together in this in-place cycle; a foot is taken as down while it moves back relative to the body"
+        )
     walking = [w for w in cands.windows if w.speed >= MIN_WALK_SPEED * leg_m]
     if not walking:
         raise _why_not(cands, stances, work, leg_m, limit)
@@ -197,14 +213,19 @@ def prepare(clip: Clip, options: PrepareOptions | None = None) -> PrepareResult:
 
     order = np.array([leg0, 1 - leg0])
     canon_legs = leg_rows[order]
-    sub = canonicalize.rigid_legs(canonicalize.sub_clip(work, chosen.start, chosen.end), canon_legs)
-    window_planted = planted[chosen.start : chosen.end + 1][:, order]
+    # The two steps resampled so frame 0 and the last frame are leg 0's sub-frame ICs exactly.
+    s0, s1, s2 = chosen.stances
+    frames = max(4, round(s2.ic - s0.ic))
+    per_frame = frames / (s2.ic - s0.ic)
+    sub = canonicalize.rigid_legs(canonicalize.resample(work, s0.ic, s2.ic, frames), canon_legs)
+    window_planted = canonicalize.window_contacts((s0, s1), s0.ic, s2.ic, frames)
     raw_slides = canonicalize.stance_slides(sub, canon_legs, window_planted)
     closure = canonicalize.close_loop(sub, found.pelvis)
     cleaned = canonicalize.clean_contacts(closure.clip, canon_legs, window_planted, reference=sub)
-    toe_offs = (chosen.toe_offs[0] - chosen.start, chosen.toe_offs[1] - chosen.start)
-    events = canonicalize.gait_events(cleaned.clip, found.pelvis, canon_legs, chosen.mid - chosen.start, toe_offs)
-    canon = canonicalize.build(cleaned.clip, found.pelvis, canon_legs, cleaned.contacts, events)
+    # Step 0's OT is leg 1's toe-off after the seam (its stance runs across it), step 1's leg 0's own.
+    toe_offs = ((s1.toe_off - s2.ic) * per_frame, (s0.toe_off - s0.ic) * per_frame)
+    events = canonicalize.gait_events(cleaned.clip, found.pelvis, canon_legs, (s1.ic - s0.ic) * per_frame, toe_offs)
+    canon = canonicalize.build(drive_originals(cleaned.clip, drives), found.pelvis, canon_legs, cleaned.contacts, events, drives)
 
     ik_mm, ik_deg = ik_reproduction_error(canon)
     slides = [{"leg": _side(int(order[k])), "ankle_mm": a, "toe_mm": t} for k, a, t in raw_slides]
@@ -234,7 +255,7 @@ def prepare(clip: Clip, options: PrepareOptions | None = None) -> PrepareResult:
         in_place=in_place,
         tiled=tiled,
         window_frames=[chosen.start, chosen.end],
-        window_seconds=[chosen.start / work.fps, chosen.end / work.fps],
+        window_seconds=[s0.ic / work.fps, s2.ic / work.fps],
         candidates=len(walking),
         leg0=_side(leg0),
         events=canon.events.tolist(),

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.canonical import ANKLE, FORWARD, KNEE, TOE, CanonicalClip
 from gaitwalk.gaitlib.ik import swivel_angle, two_bone_ik
-from gaitwalk.gaitlib.prep.contacts import intervals
+from gaitwalk.gaitlib.prep.contacts import Stance, intervals
 from gaitwalk.gaitlib.skeleton import Clip
 
 Array = NDArray[np.float64]
@@ -34,10 +34,31 @@ Ints = NDArray[np.int64]
 FADE_S = 0.12  # how far outside a contact its correction fades out
 
 
-def sub_clip(clip: Clip, start: int, end: int) -> Clip:
-    """Frames ``start..end`` inclusive."""
-    jt = clip.joint_translations[start : end + 1] if clip.joint_translations is not None else None
-    return Clip(clip.skeleton, clip.fps, clip.rotations[start : end + 1], clip.root_translation[start : end + 1], jt)
+def resample(clip: Clip, start: float, end: float, frames: int) -> Clip:
+    """``frames + 1`` evenly spaced frames from (sub-)frame ``start`` to ``end`` inclusive: local
+    rotations slerped and translations interpolated between the frames around each time. The
+    result's frame rate makes its duration the span's, so events keep their times."""
+    t = np.linspace(start, end, frames + 1)
+    i = np.clip(np.floor(t).astype(np.int64), 0, clip.num_frames - 2)
+    u = np.clip(t - i, 0.0, 1.0)
+    rot = quat.unroll(np.array(clip.rotations), axis=0)
+    trans = clip.local_translations()
+    rotations = quat.slerp(rot[i], rot[i + 1], u[:, None])
+    translations = (1.0 - u)[:, None, None] * trans[i] + u[:, None, None] * trans[i + 1]
+    fps = clip.fps * frames / (end - start)
+    jt = translations if clip.joint_translations is not None or int(np.sum(clip.skeleton.parents < 0)) > 1 else None
+    return Clip(clip.skeleton, fps, quat.normalize(rotations), translations[:, 0], jt)
+
+
+def window_contacts(stances: tuple[Stance, Stance], start: float, end: float, frames: int) -> Bool:
+    """(frames + 1, 2, 2) planted masks of leg 0's and leg 1's stances on the periodic timeline of
+    ``resample(clip, start, end, frames)``: a stance across the seam is planted on both sides."""
+    t = np.linspace(start, end, frames + 1)
+    period = end - start
+    out = np.zeros((frames + 1, 2, 2), dtype=bool)
+    for k, stance in enumerate(stances):
+        out[:, k] = stance.planted(t) | stance.planted(t + period) | stance.planted(t - period)
+    return out
 
 
 def with_channels(clip: Clip, rotations: Array, translations: Array) -> Clip:
@@ -92,10 +113,16 @@ def close_loop(clip: Clip, pelvis: int) -> Closure:
         forward = FORWARD if p < 0 else quat.rotate(quat.inv(world_rot[0, p]), FORWARD)
         expected[j] = (trans[n, j] - trans[0, j]) @ forward * forward
     residual_t = trans[n] - trans[0] - expected
-    trans = trans - _seam_correction(residual_t, (trans[n] - trans[n - 1]) - (trans[1] - trans[0]), n)
+    # Velocities at the seam by second-order one-sided differences: a first-order one mistakes the
+    # curvature of a perfectly periodic motion (a foot decelerating into its heel strike) for a
+    # mismatch, and its correction bends the whole clip.
+    v_end_t = (3.0 * trans[n] - 4.0 * trans[n - 1] + trans[n - 2]) / 2.0
+    v_start_t = (-3.0 * trans[0] + 4.0 * trans[1] - trans[2]) / 2.0
+    trans = trans - _seam_correction(residual_t, v_end_t - v_start_t, n)
     residual_r = quat.to_rotvec(quat.mul(rot[n], quat.inv(rot[0])))
-    mismatch_r = quat.to_rotvec(quat.mul(rot[n], quat.inv(rot[n - 1]))) - quat.to_rotvec(quat.mul(rot[1], quat.inv(rot[0])))
-    rot = quat.mul(quat.from_rotvec(-_seam_correction(residual_r, mismatch_r, n)), rot)
+    v_end_r = (-4.0 * quat.to_rotvec(quat.mul(rot[n - 1], quat.inv(rot[n]))) + quat.to_rotvec(quat.mul(rot[n - 2], quat.inv(rot[n])))) / 2.0
+    v_start_r = (4.0 * quat.to_rotvec(quat.mul(rot[1], quat.inv(rot[0]))) - quat.to_rotvec(quat.mul(rot[2], quat.inv(rot[0])))) / 2.0
+    rot = quat.mul(quat.from_rotvec(-_seam_correction(residual_r, v_end_r - v_start_r, n)), rot)
     # Exactly equal at the seam, not merely to rounding.
     rot[n] = rot[0]
     trans[n] = trans[0] + expected
@@ -397,12 +424,13 @@ class Events:
     extremes: Array  # (2, 2)
 
 
-def gait_events(clip: Clip, pelvis: int, legs: NDArray[np.int64], mid: int, toe_offs: tuple[int, int]) -> Events:
-    """Events of the two steps (frames of IC/OT from the contacts, FA where the ankles pass)."""
+def gait_events(clip: Clip, pelvis: int, legs: NDArray[np.int64], mid: float, toe_offs: tuple[float, float]) -> Events:
+    """Events of the two steps from the (sub-)frames of leg 1's IC and the two toe-offs; FA where
+    the ankles pass, the pelvis extremes from its height."""
     fps = clip.fps
     n = clip.num_frames - 1
     pos = clip.world()[1]
-    ic = [0, mid, n]
+    ic = [0.0, mid, float(n)]
     events = np.zeros((2, 4))
     extremes = np.zeros((2, 2))
     for k in range(2):
@@ -410,13 +438,14 @@ def gait_events(clip: Clip, pelvis: int, legs: NDArray[np.int64], mid: int, toe_
         lo, ot, hi = ic[k], toe_offs[k], ic[k + 1]
         gap = pos[:, swing, 2] - pos[:, support, 2]
         fa = 0.5 * (ot + hi)
-        for f in range(ot, hi):
-            if gap[f] < 0.0 <= gap[f + 1]:
+        for f in range(int(np.floor(ot)), int(np.ceil(hi))):
+            if gap[f] < 0.0 <= gap[f + 1] and f + 1 > ot:
                 fa = f + gap[f] / (gap[f] - gap[f + 1])
                 break
         events[k] = np.array([lo, ot, min(max(fa, ot + 0.25), hi - 0.25), hi]) / fps
-        height = pos[lo + 1 : hi, pelvis, 1]
-        extremes[k] = [(lo + 1 + _peak(-height)) / fps, (lo + 1 + _peak(height)) / fps]
+        first, last = int(np.floor(lo)) + 1, int(np.ceil(hi))
+        height = pos[first:last, pelvis, 1]
+        extremes[k] = [(first + _peak(-height)) / fps, (first + _peak(height)) / fps]
     return Events(events, extremes)
 
 
@@ -431,5 +460,13 @@ def _peak(values: Array) -> float:
     return float(i)
 
 
-def build(clip: Clip, pelvis: int, legs: NDArray[np.int64], contacts: Bool, events: Events) -> CanonicalClip:
-    return CanonicalClip(clip=clip, pelvis=pelvis, legs=legs, events=events.events, pelvis_extremes=events.extremes, contacts=contacts)
+def build(clip: Clip, pelvis: int, legs: NDArray[np.int64], contacts: Bool, events: Events, virtual: Ints | None = None) -> CanonicalClip:
+    return CanonicalClip(
+        clip=clip,
+        pelvis=pelvis,
+        legs=legs,
+        events=events.events,
+        pelvis_extremes=events.extremes,
+        contacts=contacts,
+        virtual=np.zeros((0, 2), dtype=np.int64) if virtual is None else virtual,
+    )

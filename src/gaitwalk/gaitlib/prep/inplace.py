@@ -3,13 +3,15 @@
 Many glTF walk cycles are one loop of a stride, too short to hold three initial contacts, and do
 not travel: the body stays over the origin while the feet slide back under it. A loop is tiled
 (one period after another) and an in-place walk gets its travel back from the planted feet: while a
-foot is down it should not move, so the body moves by minus the planted foot's velocity.
+foot is down it should not move, so the body moves by minus the planted foot's velocity, frame by
+frame.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import gaussian_filter1d
 
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.prep.canonicalize import with_channels
@@ -24,6 +26,8 @@ DUPLICATE_RATIO = 0.1
 WRAP_RATIO = 2.5
 # Mean pelvis speed (leg lengths per second) under which a clip with stepping feet walks in place.
 IN_PLACE_SPEED = 0.08
+# The rebuilt travel velocity is smoothed over this long (s): the body does not jolt at each contact.
+TRAVEL_SMOOTH_S = 0.03
 
 
 def _pose_distance(a: Array, b: Array) -> float:
@@ -72,23 +76,36 @@ def is_in_place(pelvis: Array, fps: float, leg: float) -> bool:
 
 
 def reconstruct_travel(clip: Clip, legs: NDArray[np.int64], leg: float) -> Clip:
-    """``clip`` (Y up, metres) moved at the constant velocity that keeps its planted feet still.
+    """``clip`` (Y up, metres) moved so that its planted feet stay where they land.
 
-    Contacts are judged by height alone here (the planted foot of an in-place walk slides). The
-    velocity is the median of the planted joints' velocities, reversed: a treadmill cycle's feet
-    slide back at the walking speed while down, and the median ignores the frames where a low foot
-    is still landing or already rolling off.
+    Contacts are judged by height alone here (the planted foot of an in-place walk slides back under
+    the body). On every frame with a foot down the body moves by minus the velocity of the planted
+    joint sliding back fastest; in between (both feet up in a stylised cycle) it is interpolated.
+    A treadmill cycle whose feet ease in and out of their slide so keeps them still, rather than
+    sliding against a constant travel.
     """
     world = clip.world()[1]
     planted, _ = foot_contacts(world, legs, clip.fps, leg, use_speed=False)
     vel = np.gradient(world, axis=0) * clip.fps
     joints = np.stack([legs[:, 2], legs[:, 3]], axis=-1)  # (2, 2) ankle, toe per leg
-    samples = -vel[:, joints][planted]  # (samples, 3)
-    if not len(samples):
+    feet = -vel[:, joints]  # (F, 2, 2, 3)
+    known = planted.reshape(len(world), -1).any(axis=1)
+    if not known.any():
         return clip
-    body = np.median(samples, axis=0)
-    body[1] = 0.0
-    offset = np.outer(np.arange(clip.num_frames) / clip.fps, body)
+    # Of the joints down on a frame, the one sliding back fastest along the overall travel is the
+    # one stuck to the floor: a heel rolling onto the sole or a rising heel slides back slower.
+    overall = np.median(feet[planted], axis=0) * np.array([1.0, 0.0, 1.0])
+    direction = overall / max(float(np.linalg.norm(overall)), 1e-12)
+    body = np.zeros((len(world), 3))
+    for f in np.flatnonzero(known):
+        down = feet[f][planted[f]]
+        body[f] = down[int(np.argmax(down @ direction))]
+    frames = np.arange(len(world))
+    for c in (0, 2):
+        body[:, c] = np.interp(frames, frames[known], body[known, c])
+    body[:, 1] = 0.0
+    body = gaussian_filter1d(body, TRAVEL_SMOOTH_S * clip.fps, axis=0, mode="nearest")
+    offset = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (body[1:] + body[:-1]), axis=0) / clip.fps])
     trans = clip.local_translations()
     roots = np.flatnonzero(clip.skeleton.parents < 0)
     trans[:, roots] += offset[:, None]

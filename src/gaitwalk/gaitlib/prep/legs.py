@@ -1,7 +1,8 @@
 """Finding the legs: pelvis, thigh, knee, ankle and toe of each leg.
 
-Three ways, in order of authority: an explicit :class:`RigMapping` (always wins), the joint names
-(the common conventions below), and the skeleton's shape (two unbranched chains from one joint,
+Four ways, in order of authority: an explicit :class:`RigMapping` (always wins), the joint names
+(the common conventions below), the names of an IK-style rig (thigh → knee chains whose knees are
+leaves, feet parented elsewhere), and the skeleton's shape (two unbranched chains from one joint,
 whose two longest consecutive bones are thigh and shin). Names give the side; the shape does not,
 so :func:`find_legs` may return the legs unsided and :func:`order_by_side` sorts them once the
 body's up and forward directions are known.
@@ -45,22 +46,29 @@ class LegError(ValueError):
 
 @dataclass(frozen=True)
 class RigMapping:
-    """Joint names of the legs given by the user: ``(thigh, knee, ankle, toe)`` per side."""
+    """Joint names of the legs given by the user: ``(thigh, knee, ankle, toe)`` per side. The toe
+    may be None for an IK-style foot (not under the knee, whose knee is a leaf)."""
 
-    left: tuple[str, str, str, str]
-    right: tuple[str, str, str, str]
+    left: tuple[str, str, str, str | None]
+    right: tuple[str, str, str, str | None]
     pelvis: str | None = None
 
 
 @dataclass(frozen=True)
 class LegJoints:
     """pelvis: IK root joint. legs: (2, 4) joint indices ``(thigh, knee, ankle, toe)``, row 0 left
-    and row 1 right when ``sided``. method: how they were found (for the report)."""
+    and row 1 right when ``sided``. method: how they were found (for the report).
+
+    detached: an IK-style rig, whose feet are not children of the shins (a foot parented to the
+    root and placed by an IK target, the shin a leaf): ``legs[:, 2]`` are those feet, ``legs[:, 3]``
+    their toe children or -1, and :func:`gaitwalk.gaitlib.prep.virtual.attach_feet` gives the legs
+    virtual ankle and toe joints before anything else reads them."""
 
     pelvis: int
     legs: NDArray[np.int64]
     method: str
     sided: bool
+    detached: bool = False
 
 
 def _strip_namespace(name: str) -> str:
@@ -112,6 +120,32 @@ def find_by_names(skeleton: Skeleton) -> tuple[NDArray[np.int64], str] | None:
     if any(_strip_namespace(n) != n and n.lower().startswith("mixamorig") for n in skeleton.names):
         label = "Mixamo"
     return legs, label
+
+
+def find_detached_by_names(skeleton: Skeleton) -> NDArray[np.int64] | None:
+    """Legs (2, 4) of an IK-style rig by names: per side a thigh → knee chain whose knee is a leaf,
+    and a foot of that side elsewhere in the hierarchy (its toe child, or -1)."""
+    by_role: dict[tuple[str, str], list[int]] = {}
+    for j, name in enumerate(skeleton.names):
+        side, word = split_side(name)
+        for role, options in _ROLE_WORDS.items():
+            if side is not None and word in options:
+                by_role.setdefault((side, role), []).append(j)
+    legs = np.full((2, 4), -1, dtype=np.int64)
+    for s, side in enumerate("LR"):
+        pairs = [
+            (t, k)
+            for t in by_role.get((side, "thigh"), [])
+            for k in by_role.get((side, "knee"), [])
+            if skeleton.parents[k] == t and not skeleton.children(k)
+        ]
+        shin = set(j for pair in pairs for j in pair)
+        feet = [f for f in by_role.get((side, "ankle"), []) if f not in shin and not set(_ancestors(skeleton, f)) & shin]
+        if not pairs or not feet:
+            return None
+        toes = [t for t in by_role.get((side, "toe"), []) if skeleton.parents[t] == feet[0]]
+        legs[s] = [*pairs[0], feet[0], toes[0] if toes else -1]
+    return legs
 
 
 def _chain_from_candidates(skeleton: Skeleton, candidates: list[list[int]]) -> list[int] | None:
@@ -204,12 +238,18 @@ def from_rig(skeleton: Skeleton, rig: RigMapping) -> tuple[int | None, NDArray[n
         except KeyError:
             raise LegError(f"rig {key}: no joint named {name!r} in the clip") from None
 
-    legs = np.zeros((2, 4), dtype=np.int64)
+    legs = np.full((2, 4), -1, dtype=np.int64)
     for s, (side, names) in enumerate((("left", rig.left), ("right", rig.right))):
         for r, (role, name) in enumerate(zip(ROLES, names, strict=True)):
+            if name is None:
+                continue  # only the toe may be None: an IK-style foot without one gets a virtual toe
             legs[s, r] = index(name, f"legs.{side}.{role}")
-            if r and skeleton.parents[legs[s, r]] != legs[s, r - 1]:
+            # The foot of an IK-style rig may hang anywhere but inside the leg (see LegJoints.detached).
+            ik_foot = role == "ankle" and not skeleton.children(int(legs[s, 1]))
+            if r and skeleton.parents[legs[s, r]] != legs[s, r - 1] and not ik_foot:
                 raise LegError(f"rig legs.{side}.{role}: {name!r} is not a child of {names[r - 1]!r}")
+        if legs[s, 3] < 0 and skeleton.parents[legs[s, 2]] == legs[s, 1]:
+            raise LegError(f"rig legs.{side}.toe: missing (only an IK-style foot, not under the knee, may go without one)")
     pelvis = index(rig.pelvis, "pelvis") if rig.pelvis is not None else None
     return pelvis, legs
 
@@ -217,16 +257,23 @@ def from_rig(skeleton: Skeleton, rig: RigMapping) -> tuple[int | None, NDArray[n
 def find_legs(skeleton: Skeleton, rig: RigMapping | None = None) -> LegJoints:
     """The pelvis and legs of ``skeleton``: rig mapping, else names, else shape (unsided)."""
     pelvis: int | None = None
+    detached = False
     if rig is not None:
         pelvis, legs = from_rig(skeleton, rig)
         method, sided = "rig mapping", True
+        detached = bool(np.any(skeleton.parents[legs[:, 2]] != legs[:, 1]))
     elif (named := find_by_names(skeleton)) is not None:
         legs, label = named
         method, sided = f"names ({label})", True
+    elif (ik_legs := find_detached_by_names(skeleton)) is not None:
+        legs, method, sided, detached = ik_legs, "names (IK-style legs: feet not under the shins)", True, True
     elif (shaped := find_by_shape(skeleton)) is not None:
         legs, method, sided = shaped, "geometry (unnamed chains)", False
     else:
-        raise LegError("non-humanoid rig: no two legs (thigh, knee, ankle, toe chains) found; give a --rig mapping")
+        raise LegError(
+            "non-humanoid rig: no two legs found (thigh → knee → ankle → toe chains, or thigh → knee with a separately"
+            " parented foot); give a --rig mapping"
+        )
     ancestor = common_ancestor(skeleton, int(legs[0, 0]), int(legs[1, 0]))
     if ancestor is None:
         raise LegError("non-humanoid rig: the two legs have no common ancestor (pelvis)")
@@ -234,9 +281,10 @@ def find_legs(skeleton: Skeleton, rig: RigMapping | None = None) -> LegJoints:
         pelvis = ancestor
     elif pelvis not in _ancestors(skeleton, int(legs[0, 0])) or pelvis not in _ancestors(skeleton, int(legs[1, 0])):
         raise LegError(f"rig pelvis: {skeleton.names[pelvis]!r} is not an ancestor of both thighs")
-    if len(set(legs.ravel().tolist())) != 8:
+    used = [j for j in legs.ravel().tolist() if j >= 0]
+    if len(set(used)) != len(used):
         raise LegError("non-humanoid rig: the two legs share joints")
-    return LegJoints(pelvis=int(pelvis), legs=legs, method=method, sided=sided)
+    return LegJoints(pelvis=int(pelvis), legs=legs, method=method, sided=sided, detached=detached)
 
 
 def _ancestors(skeleton: Skeleton, j: int) -> list[int]:

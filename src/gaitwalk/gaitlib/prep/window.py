@@ -1,7 +1,8 @@
 """Choosing the two-step window of a take: three alternating initial contacts, steady and straight.
 
 A candidate is a stance of leg ``a``, the next of leg ``b`` and the next of leg ``a`` again, with
-double support at both contacts (the other foot still down when a foot lands, so no flight). Each
+double support at both contacts (the other foot still down when a foot lands, so no flight); event
+times are sub-frame. Each
 is scored on how steady (the two steps' speeds alike), how fast (a take's starts and stops are
 slower than its walk), how straight (the two steps' headings alike) and how periodic (first and
 last poses alike, which the loop closure then has little to spread) it is; the lowest score wins.
@@ -9,7 +10,7 @@ last poses alike, which the loop closure then has little to spread) it is; the l
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,15 +23,29 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class Window:
-    """Frames of the three ICs (leg0, leg1, leg0) and of the two toe-offs inside (leg1's, then leg0's)."""
+    """The three stances whose ICs bound two steps (leg0, leg1, leg0), their frames rounded
+    (start, mid, end), and the toe-off of the stance under way at the first IC (leg 1's)."""
 
-    start: int
-    mid: int
-    end: int
-    leg0: int
-    toe_offs: tuple[int, int]
+    stances: tuple[Stance, Stance, Stance]
+    previous_toe_off: float
     score: float
     speed: float
+
+    @property
+    def leg0(self) -> int:
+        return self.stances[0].leg
+
+    @property
+    def start(self) -> int:
+        return round(self.stances[0].ic)
+
+    @property
+    def mid(self) -> int:
+        return round(self.stances[1].ic)
+
+    @property
+    def end(self) -> int:
+        return round(self.stances[2].ic)
 
 
 @dataclass(frozen=True)
@@ -47,28 +62,27 @@ def candidates(stances: list[Stance], pelvis: Array, rotations: Array, fps: floa
     by_leg = [[s for s in stances if s.leg == k] for k in range(2)]
     for s0 in stances:
         a, b = s0.leg, 1 - s0.leg
-        s1 = next((s for s in by_leg[b] if s.start > s0.start), None)
-        s2 = next((s for s in by_leg[a] if s1 is not None and s.start > s1.start), None)
-        if s1 is None or s2 is None or not (lo <= s0.start and s2.start <= hi):
+        s1 = next((s for s in by_leg[b] if s.ic > s0.ic), None)
+        s2 = next((s for s in by_leg[a] if s1 is not None and s.ic > s1.ic), None)
+        if s1 is None or s2 is None or not (lo <= s0.ic and s2.ic <= hi):
             continue
-        # The stance of b that is under way when a lands, and a's own stance, give the toe-offs.
-        prev_b = next((s for s in reversed(by_leg[b]) if s.start < s0.start), None)
+        # The stance of b under way when a lands: double support needs it to end after a lands.
+        prev_b = next((s for s in reversed(by_leg[b]) if s.ic < s0.ic), None)
         if prev_b is None:
             continue
-        if prev_b.end <= s0.start or s0.end <= s1.start or s1.end <= s2.start:
+        if prev_b.toe_off <= s0.ic or s0.toe_off <= s1.ic or s1.toe_off <= s2.ic:
             flight += 1
             continue
-        windows.append(_scored(s0.start, s1.start, s2.start, a, (prev_b.end, s0.end), pelvis, rotations, fps))
+        windows.append(_scored((s0, s1, s2), prev_b.toe_off, pelvis, rotations, fps))
     if windows:
         # Speed is judged against the take's fastest steady window: starts and stops are slower.
         top = max(w.speed for w in windows)
-        windows = [
-            Window(w.start, w.mid, w.end, w.leg0, w.toe_offs, w.score + 2.0 * (1.0 - w.speed / max(top, 1e-9)), w.speed) for w in windows
-        ]
+        windows = [replace(w, score=w.score + 2.0 * (1.0 - w.speed / max(top, 1e-9))) for w in windows]
     return Candidates(windows, flight)
 
 
-def _scored(start: int, mid: int, end: int, leg0: int, toe_offs: tuple[int, int], pelvis: Array, rotations: Array, fps: float) -> Window:
+def _scored(stances: tuple[Stance, Stance, Stance], previous_toe_off: float, pelvis: Array, rotations: Array, fps: float) -> Window:
+    start, mid, end = (round(s.ic) for s in stances)
     d0 = (pelvis[mid] - pelvis[start])[[0, 2]]
     d1 = (pelvis[end] - pelvis[mid])[[0, 2]]
     v0 = np.linalg.norm(d0) * fps / (mid - start)
@@ -77,7 +91,7 @@ def _scored(start: int, mid: int, end: int, leg0: int, toe_offs: tuple[int, int]
     steady = abs(v0 - v1) / max(0.5 * (v0 + v1), 1e-9)
     turn = float(np.arccos(np.clip(d0 @ d1 / max(np.linalg.norm(d0) * np.linalg.norm(d1), 1e-12), -1.0, 1.0)))
     residual = float(np.mean(quat.angle(quat.mul(quat.inv(rotations[start, 1:]), rotations[end, 1:])))) if rotations.shape[1] > 1 else 0.0
-    return Window(start, mid, end, leg0, toe_offs, 2.0 * steady + 2.0 * turn + residual, speed)
+    return Window(stances, previous_toe_off, 2.0 * steady + 2.0 * turn + residual, speed)
 
 
 def best(windows: list[Window]) -> Window:
