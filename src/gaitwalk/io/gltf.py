@@ -23,7 +23,6 @@ Every problem with the file raises :class:`InputError` with a JSON pointer (``/a
 from __future__ import annotations
 
 import base64
-import binascii
 import json
 import struct
 import urllib.parse
@@ -252,7 +251,7 @@ def resolve_uri(path: Path, uri: str, where: str) -> bytes:
             return urllib.parse.unquote_to_bytes(payload)
         try:
             return base64.b64decode(payload, validate=True)
-        except binascii.Error as e:
+        except ValueError as e:  # binascii.Error, or a plain ValueError for non-ASCII text
             raise InputError(path, where, f"data URI is not valid base64 ({e})") from e
     parts = urllib.parse.urlsplit(uri)
     if parts.scheme or parts.netloc:
