@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import reprlib
 import zipfile
 import zlib
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ FORMAT = "gaitwalk-canonical"
 VERSION = 2
 READABLE_VERSIONS = (1, 2)
 MAX_UNPACKED_BYTES = 512 * 2**20
+MAX_FPS = 100_000.0
 
 # name: (dtype kind, shape with symbolic sizes F frames, J joints).
 _ARRAYS: dict[str, tuple[str, tuple[str | int, ...]]] = {
@@ -194,8 +196,9 @@ def _header(path: Path, data: dict[str, np.ndarray]) -> dict[str, Any]:
         readable = " and ".join(str(v) for v in READABLE_VERSIONS)
         raise InputError(path, "header.version", f"version {version!r} is not supported (this gaitwalk reads versions {readable})")
     fps = header.get("fps")
-    if not isinstance(fps, (int, float)) or isinstance(fps, bool) or not np.isfinite(fps) or fps <= 0:
-        raise InputError(path, "header.fps", f"must be a positive number, got {fps!r}")
+    # The range test comes first: math.isfinite raises on a JSON integer too large for a float.
+    if not isinstance(fps, (int, float)) or isinstance(fps, bool) or not 0 < fps <= MAX_FPS or not math.isfinite(fps):
+        raise InputError(path, "header.fps", f"must be a positive number up to {MAX_FPS:g}, got {reprlib.repr(fps)}")
     if not isinstance(header.get("pelvis"), int) or isinstance(header.get("pelvis"), bool):
         raise InputError(path, "header.pelvis", f"must be a joint index, got {header.get('pelvis')!r}")
     if not isinstance(header.get("joint_translations"), bool):
