@@ -6,6 +6,7 @@ import typer
 
 from gaitwalk import __version__
 from gaitwalk.cli.check import check_command
+from gaitwalk.cli.crowd import crowd_command
 from gaitwalk.cli.curves import curves_command, diff_command
 from gaitwalk.cli.plot import plot_command
 from gaitwalk.cli.prepare import prepare_command
@@ -40,6 +41,7 @@ def _root(
 
 app.command("prepare")(prepare_command)
 app.command("synth")(synth_command)
+app.command("crowd")(crowd_command)
 app.command("check")(check_command)
 app.command("preview")(preview_command)
 app.command("plot")(plot_command)

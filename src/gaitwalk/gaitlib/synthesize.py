@@ -45,24 +45,29 @@ class Synthesis:
     step: NDArray[np.int64]
 
 
-def synthesize(model: GaitModel, velocities: ArrayLike, fps: float, starts: ArrayLike, headings: ArrayLike) -> list[Synthesis]:
+def synthesize(
+    model: GaitModel, velocities: ArrayLike, fps: float, starts: ArrayLike, headings: ArrayLike, frames: ArrayLike | None = None
+) -> list[Synthesis]:
     """Synthesise N walkers from per-frame ground velocities ``velocities`` (N, F, 2).
 
     Frame 0 is the starting pose (pelvis over ``starts`` (N, 2), facing ``headings`` (N,), walking
-    at the first frame's speed); frame f + 1 follows velocity f.
+    at the first frame's speed); frame f + 1 follows velocity f. All clips have one length, walkers
+    that finished early holding their last pose; with ``frames`` (N,), walker i follows only its
+    first ``frames[i]`` velocities and its clip ends where it finishes.
     """
     velocities = np.asarray(velocities, dtype=np.float64)
     if velocities.ndim != 3 or velocities.shape[2] != 2 or velocities.shape[1] == 0:
         raise ValueError(f"velocities: expected shape (N, F, 2) with F >= 1, got {velocities.shape}")
-    frames = velocities.shape[1]
     state = initial_state(model, starts, headings, np.linalg.norm(velocities[:, 0], axis=1))
-    result = run(model, state, 1.0 / fps, velocities, int(np.ceil(_MAX_FINISH_SECONDS * fps)))
-    return [_walker_synthesis(model, result, i, fps, frames) for i in range(velocities.shape[0])]
+    result = run(model, state, 1.0 / fps, velocities, int(np.ceil(_MAX_FINISH_SECONDS * fps)), frames)
+    driven = np.full(velocities.shape[0], velocities.shape[1]) if frames is None else np.asarray(frames)
+    lengths = np.full(velocities.shape[0], result.rotations.shape[1]) if frames is None else result.length
+    return [_walker_synthesis(model, result, i, fps, int(driven[i]), int(lengths[i])) for i in range(velocities.shape[0])]
 
 
-def _walker_synthesis(model: GaitModel, result: Run, i: int, fps: float, driven: int) -> Synthesis:
-    rotations = result.rotations[i]
-    translations = result.translations[i]
+def _walker_synthesis(model: GaitModel, result: Run, i: int, fps: float, driven: int, length: int) -> Synthesis:
+    rotations = result.rotations[i, :length]
+    translations = result.translations[i, :length]
     skel = model.canon.clip.skeleton
     animated = np.any(np.abs(translations - skel.rest_offsets) > 1e-9, axis=(0, 2))
     animated[0] = False
@@ -75,11 +80,11 @@ def _walker_synthesis(model: GaitModel, result: Run, i: int, fps: float, driven:
     )
     return Synthesis(
         clip=clip,
-        contacts=result.contacts[i],
-        ideal=result.ideal[i],
-        root=result.root[i],
+        contacts=result.contacts[i, :length],
+        ideal=result.ideal[i, :length],
+        root=result.root[i, :length],
         driven_frames=driven,
         clamped_frames=int(result.clamped_frames[i]),
         steps=int(result.steps[i]),
-        step=result.step[i],
+        step=result.step[i, :length],
     )

@@ -549,7 +549,8 @@ class Run:
 
     rotations (N, T, J, 4), translations (N, T, J, 3), contacts (N, T, 2, 2), ideal (N, T, 2),
     root (N, T, 3), step (N, T); clamped_frames and steps (N,) count clamped inputs and initial
-    contacts made. Frame 0 is the start; frames past a walker's finish repeat its last pose.
+    contacts made; length (N,) is each walker's own frame count (start, driven frames, finish).
+    Frame 0 is the start; frames past a walker's length repeat its last pose.
     """
 
     rotations: Array
@@ -560,22 +561,28 @@ class Run:
     step: IntArray
     clamped_frames: IntArray
     steps: IntArray
+    length: IntArray
 
 
-def run(model: GaitModel, state: CrowdState, dt: float, velocities: ArrayLike, finish_frames: int) -> Run:
+def run(model: GaitModel, state: CrowdState, dt: float, velocities: ArrayLike, finish_frames: int, frames: ArrayLike | None = None) -> Run:
     """Drive the walkers of ``state`` (updated in place) frame by frame through ``velocities``
     (N, F, 2), each frame the same online update as :meth:`Crowd.update`; then, for up to
     ``finish_frames`` more, hold each walker's last velocity until its next initial contact (both
-    feet on the ground) and hold its pose from there. Walkers run in parallel over the cores.
+    feet on the ground) and hold its pose from there. ``frames`` (N,) gives walkers inputs of
+    their own length (the first ``frames[i]`` rows of theirs; default all F). Walkers run in
+    parallel over the cores.
     """
     v = np.ascontiguousarray(np.asarray(velocities, dtype=np.float64))
     n = state.size
     if v.ndim != 3 or v.shape[0] != n or v.shape[2] != 2 or v.shape[1] == 0:
         raise ValueError(f"velocities: expected shape ({n}, F, 2) with F >= 1, got {v.shape}")
+    driven = np.full(n, v.shape[1], dtype=np.int64) if frames is None else np.ascontiguousarray(np.asarray(frames, dtype=np.int64))
+    if driven.shape != (n,) or driven.min() < 1 or driven.max() > v.shape[1]:
+        raise ValueError(f"frames: expected ({n},) counts between 1 and {v.shape[1]}")
     _frames_input(v[:, 0], n, float(dt))
-    if not np.all(np.isfinite(v)):
+    if not all(np.all(np.isfinite(v[i, : driven[i]])) for i in range(n)):
         raise ValueError("velocities: every component must be finite")
-    total = v.shape[1] + 1 + max(int(finish_frames), 0)
+    total = int(driven.max()) + 1 + max(int(finish_frames), 0)
     j = model.num_joints
     out = Run(
         rotations=np.empty((n, total, j, 4)),
@@ -586,14 +593,14 @@ def run(model: GaitModel, state: CrowdState, dt: float, velocities: ArrayLike, f
         step=np.empty((n, total), dtype=np.int64),
         clamped_frames=np.zeros(n, dtype=np.int64),
         steps=np.zeros(n, dtype=np.int64),
+        length=np.zeros(n, dtype=np.int64),
     )
-    extra = np.zeros(n, dtype=np.int64)
-    _over_walkers(_run, n, _threads(), model.kernel, state, float(dt), v, out.rotations, out.translations, out.contacts, out.ideal,
-                  out.root, out.step, out.clamped_frames, out.steps, extra)  # fmt: skip
-    used = v.shape[1] + 1 + int(extra.max())
+    _over_walkers(_run, n, _threads(), model.kernel, state, float(dt), v, driven, out.rotations, out.translations, out.contacts,
+                  out.ideal, out.root, out.step, out.clamped_frames, out.steps, out.length)  # fmt: skip
+    used = int(out.length.max())
     return Run(
         out.rotations[:, :used], out.translations[:, :used], out.contacts[:, :used], out.ideal[:, :used], out.root[:, :used],
-        out.step[:, :used], out.clamped_frames, out.steps,
+        out.step[:, :used], out.clamped_frames, out.steps, out.length,
     )  # fmt: skip
 
 
@@ -1435,29 +1442,28 @@ def _frame(
 
 @_jit
 def _run(
-    K: _KernelModel, S: CrowdState, lo: int, hi: int, dt: float, v: Array, rot: Array, trans: Array, contacts: Array, ideal: Array,
-    root: Array, step: Array, clamped: Array, steps: Array, extra: Array,
+    K: _KernelModel, S: CrowdState, lo: int, hi: int, dt: float, v: Array, driven: IntArray, rot: Array, trans: Array,
+    contacts: NDArray[np.bool_], ideal: Array, root: Array, step: IntArray, clamped: IntArray, steps: IntArray, length: IntArray,
 ) -> None:  # fmt: skip
-    frames = v.shape[1]
     for i in range(lo, hi):
+        frames = driven[i]
         _pose_one(K, S, i, rot[i, 0], trans[i, 0], contacts[i, 0], root[i, 0])
         ideal[i, 0], step[i, 0] = S.ideal[i], S.step[i]
-        done = False
+        length[i] = rot.shape[1]
         for f in range(1, rot.shape[1]):
-            if done:  # finished: hold the pose where both feet came down
+            if f >= length[i]:  # finished: hold the pose where both feet came down
                 rot[i, f], trans[i, f], contacts[i, f] = rot[i, f - 1], trans[i, f - 1], contacts[i, f - 1]
                 ideal[i, f], root[i, f], step[i, f] = ideal[i, f - 1], root[i, f - 1], step[i, f - 1]
                 continue
-            g = min(f - 1, frames - 1)
+            g = min(f, frames) - 1
             switched = _advance_one(K, S, i, dt, v[i, g, 0], v[i, g, 1])
             _pose_one(K, S, i, rot[i, f], trans[i, f], contacts[i, f], root[i, f])
             ideal[i, f], step[i, f] = S.ideal[i], S.step[i]
             if f <= frames:
                 clamped[i] += S.clamped[i]
-            else:
-                extra[i] = f - frames
             steps[i] += switched
-            done = switched and f > frames
+            if switched and f > frames:
+                length[i] = f + 1
 
 
 def _over_walkers(kernel: Callable[..., None], n: int, threads: int, *args: Any) -> None:

@@ -1,0 +1,149 @@
+"""``gaitwalk crowd``: walk one clip along every agent's path of a crowd simulation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import typer
+
+from gaitwalk.cli.common import console, err_console, guarded
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from gaitwalk.gaitlib.skeleton import Clip
+
+_USD_SUFFIXES = (".usda", ".usdc", ".usd", ".usdz")
+# Agents synthesised per batch: each batch runs over the cores and advances the progress bar.
+_BATCH = 64
+
+
+@guarded
+def crowd_command(
+    agents: Path = typer.Argument(..., help="Agents CSV: columns agent,t,x,z (an optional y is ignored), rows in any order."),
+    output: Path = typer.Option(
+        Path("crowd.usdc"), "-o", "--output", help="One USD stage (.usda, .usdc, .usd, .usdz) or a folder for one GLB per agent."
+    ),
+    clip: Path | None = typer.Option(
+        None, "--clip", help="Canonical clip from [bold]prepare[/] (.npz) or any walk clip (.bvh, .glb, .gltf). Default: the bundled walk."
+    ),
+    anim: str | None = typer.Option(None, "--anim", help="glTF animation to use, by name or index."),
+    profile: Path | None = typer.Option(None, "--profile", help="Gait profile YAML. Default: the bundled default profile."),
+    fps: float = typer.Option(30.0, "--fps", min=1.0, max=1000.0, help="Frames per second of the output."),
+    in_place: bool = typer.Option(False, "--in-place", help="Write the motion without its travel (root motion off)."),
+) -> None:
+    """Walk a clip along every agent's path of a crowd simulator's export, in one command.
+
+    Each agent starts at its first position facing its first direction of travel; agents that
+    start later than the first hold their starting pose until then, so all share one timeline.
+    A USD output holds one SkelRoot per agent (sharing one skeleton prototype); a folder output
+    gets one GLB per agent, named after the agent.
+
+    Examples:
+
+      gaitwalk crowd agents.csv -o crowd.usdc
+
+      gaitwalk crowd agents.csv -o agents/ --fps 60 --profile configs/brisk.yaml
+    """
+    import numpy as np
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from gaitwalk.api import load_canonical_clip
+    from gaitwalk.gaitlib.synthesize import synthesize
+    from gaitwalk.gaitlib.walker import build_model
+    from gaitwalk.io.agents_file import load_agents
+    from gaitwalk.io.errors import InputError
+    from gaitwalk.io.profile_file import load_profile
+
+    to_usd = output.suffix.lower() in _USD_SUFFIXES
+    if not to_usd and (output.suffix or (output.exists() and not output.is_dir())):
+        raise InputError(output, None, f"expected a USD file ({', '.join(_USD_SUFFIXES)}) or a folder for one GLB per agent")
+    crowd = load_agents(agents)
+    anim_key: str | int | None = int(anim) if anim is not None and anim.strip().isdigit() else anim
+    gait = load_profile(profile)
+    model = build_model(load_canonical_clip(clip, anim_key)[0], gait)
+
+    velocities = [a.trajectory.frame_velocities(fps) for a in crowd]
+    for agent, v in zip(crowd, velocities, strict=True):
+        if v.shape[0] == 0:
+            raise InputError(
+                agents,
+                None,
+                f"agent {agent.name!r}: its path lasts {agent.trajectory.duration:g} s, less than one frame at {fps:g} fps",
+            )
+    start = min(float(a.trajectory.times[0]) for a in crowd)
+    clips, steps, clamped = [], 0, 0
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=err_console, transient=True) as progress:
+        task = progress.add_task("walking", total=len(crowd) + (0 if to_usd else len(crowd)))
+        for lo in range(0, len(crowd), _BATCH):
+            batch = range(lo, min(lo + _BATCH, len(crowd)))
+            frames = np.array([velocities[i].shape[0] for i in batch])
+            padded = np.zeros((len(batch), int(frames.max()), 2))
+            for row, i in enumerate(batch):
+                padded[row, : frames[row]] = velocities[i]
+            starts = np.array([crowd[i].trajectory.start for i in batch])
+            headings = np.array([crowd[i].trajectory.start_heading for i in batch])
+            for i, result in zip(batch, synthesize(model, padded, fps, starts, headings, frames), strict=True):
+                delay = round((float(crowd[i].trajectory.times[0]) - start) * fps)
+                clips.append(_delayed(result.clip, delay))
+                steps += result.steps
+                clamped += result.clamped_frames
+            progress.advance(task, len(batch))
+        if to_usd:
+            from gaitwalk.io.usd import write_usd_crowd
+
+            progress.update(task, description=f"writing {output.name}")
+            write_usd_crowd(clips, [a.name for a in crowd], output, in_place=in_place)
+        else:
+            from gaitwalk.io.gltf_write import write_glb
+
+            output.mkdir(parents=True, exist_ok=True)
+            progress.update(task, description="writing")
+            for name, motion in zip(_file_names([a.name for a in crowd]), clips, strict=True):
+                write_glb(motion, output / f"{name}.glb", in_place=in_place)
+                progress.advance(task)
+    if clamped:
+        lo, hi = gait.speed_range
+        err_console.print(
+            f"[yellow]warning:[/] {clamped} agent frame(s) asked for speeds outside the profile's range {lo:g}–{hi:g} m/s and were clamped"
+        )
+    longest = max(c.num_frames for c in clips)
+    where = output if to_usd else f"{len(clips)} GLB files in {output}"
+    console.print(
+        f"wrote [bold]{where}[/]: {len(clips)} agents, {longest} frames at {fps:g} fps ({(longest - 1) / fps:.1f} s), {steps} steps",
+        soft_wrap=True,
+    )
+
+
+def _delayed(clip: Clip, frames: int) -> Clip:
+    """``clip`` starting ``frames`` later, holding its first pose until then."""
+    if frames <= 0:
+        return clip
+    import numpy as np
+
+    from gaitwalk.gaitlib.skeleton import Clip
+
+    def hold(a: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.concatenate((np.repeat(a[:1], frames, axis=0), a), axis=0)
+
+    joints = None if clip.joint_translations is None else hold(clip.joint_translations)
+    return Clip(clip.skeleton, clip.fps, hold(clip.rotations), hold(clip.root_translation), joints)
+
+
+def _file_names(names: list[str]) -> list[str]:
+    """File-system-safe, distinct file stems for agent ids (characters outside [A-Za-z0-9._-] become '_')."""
+    import re
+
+    out: list[str] = []
+    taken: set[str] = set()
+    for name in names:
+        stem = re.sub(r"[^A-Za-z0-9._-]", "_", name).strip(".") or "agent"
+        candidate, n = stem, 1
+        while candidate.lower() in taken:
+            n += 1
+            candidate = f"{stem}-{n}"
+        taken.add(candidate.lower())
+        out.append(candidate)
+    return out
