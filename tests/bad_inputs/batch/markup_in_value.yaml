@@ -1,0 +1,3 @@
+jobs:
+  - output: a.glb
+    fps: "[/x]"
