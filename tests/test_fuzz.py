@@ -360,8 +360,9 @@ def _check_trajectory(trajectory: Trajectory) -> None:
 
 
 def test_the_trajectory_seeds_are_valid() -> None:
-    for text, kind in ((TRAJECTORY_YAML, "yaml"), (POSITIONS_CSV, "csv"), (VELOCITIES_CSV, "csv")):
-        _check_trajectory(parse_trajectory(text, kind))
+    _check_trajectory(parse_trajectory(TRAJECTORY_YAML, "yaml"))
+    for text in (POSITIONS_CSV, VELOCITIES_CSV):
+        _check_trajectory(parse_trajectory(text, "csv"))
 
 
 @fuzz(1600)
