@@ -137,11 +137,6 @@ def check_case(kind: str, key: str, make: Callable[[Path], Path], tmp_path: Path
 # --- the committed corpus -------------------------------------------------------------------------
 
 COMMITTED = sorted(p.relative_to(CORPUS).as_posix() for p in CORPUS.glob("*/*") if p.is_file())
-# Cases that fail today because of a bug outside the readers, reported and awaiting its fix
-# (strict: the test starts failing, as a reminder to drop the entry, once the fix lands).
-KNOWN_BUGS = {
-    "batch/markup_in_value.yaml": "cli/synth.py run_batch prints manifest problems as rich markup: '[/x]' raises MarkupError",
-}
 
 
 def test_every_committed_case_is_documented_and_every_row_exists() -> None:
@@ -164,9 +159,7 @@ def test_the_gltf_base_is_valid(tmp_path: Path) -> None:
         assert clip.skeleton.names == ("Hips", "Knee") and clip.num_frames == 31
 
 
-@pytest.mark.parametrize(
-    "case", [pytest.param(c, marks=pytest.mark.xfail(reason=KNOWN_BUGS[c], strict=True)) if c in KNOWN_BUGS else c for c in COMMITTED]
-)
+@pytest.mark.parametrize("case", COMMITTED)
 def test_committed_case(case: str, tmp_path: Path, prepared: Path) -> None:
     kind, name = case.split("/")
 

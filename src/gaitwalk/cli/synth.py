@@ -126,8 +126,10 @@ def run_job(job: SynthJob) -> JobReport:
     """Synthesise ``job`` and write its output (atomically); InputError for bad input files."""
     import numpy as np
 
-    from gaitwalk.api import load_source, load_trajectory, synthesize_trajectory
+    from gaitwalk.api import default_trajectory_path, load_source, load_trajectory, synthesize_trajectory
+    from gaitwalk.gaitlib.canonical import to_character
     from gaitwalk.gaitlib.walker import build_model
+    from gaitwalk.io.errors import InputError
     from gaitwalk.io.export import Character, write_clip
     from gaitwalk.io.gltf import GltfAsset
     from gaitwalk.io.profile_file import load_profile
@@ -136,10 +138,16 @@ def run_job(job: SynthJob) -> JobReport:
     source = load_source(job.clip, job.anim)
     gait = load_profile(job.profile)
     model = build_model(source.canonical, gait)
-    result = synthesize_trajectory(model, load_trajectory(job.trajectory), job.fps)
+    path = load_trajectory(job.trajectory)
+    if path.duration * job.fps < 1.0:
+        where = job.trajectory or default_trajectory_path()
+        raise InputError(where, None, f"lasts {path.duration:.3g} s, less than one frame at {job.fps:g} fps")
+    result = synthesize_trajectory(model, path, job.fps)
     character = Character(source.asset, source.placement) if isinstance(source.asset, GltfAsset) and source.placement is not None else None
     name = character.asset.source.stem if character is not None else "Character"
-    write_clip(result.clip, job.output, in_place=job.in_place, name=name, character=character)
+    # IK-style rigs drive their own feet from the canonical clip's virtual ankles.
+    motion = to_character(result.clip, model.canon.virtual)
+    write_clip(motion, job.output, in_place=job.in_place, name=name, character=character)
     travel = float(np.sum(np.linalg.norm(np.diff(result.root[:, [0, 2]], axis=0), axis=1)))
     speeds = np.linalg.norm(np.diff(result.ideal, axis=0), axis=1) * job.fps
     return JobReport(
@@ -347,7 +355,7 @@ def run_batch(manifest: Path, workers: int | None = None) -> int:
         jobs = load_manifest(manifest)
     except ManifestError as e:
         for problem in e.problems:
-            err_console.print(f"[bold red]error:[/] {problem.line()}", soft_wrap=True)
+            err_console.print(f"[bold red]error:[/] {escape(problem.line())}", soft_wrap=True)
         return EXIT_BAD_INPUT
     count = min(len(jobs), workers or os.cpu_count() or 1)
     started = time.perf_counter()

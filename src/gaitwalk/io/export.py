@@ -60,10 +60,13 @@ class Character:
 
 
 def check_export_path(path: str | Path) -> Path:
-    """The output path, or an InputError when its suffix names no format we write."""
+    """The output path, or an InputError when its suffix names no format we write or a directory
+    stands in its place: checked before synthesis, so a bad path fails at once."""
     path = Path(path)
     if path.suffix.lower() not in EXPORT_SUFFIXES:
         raise InputError(path, None, f"cannot write {path.suffix or 'a file without a suffix'!r}; use one of {', '.join(EXPORT_SUFFIXES)}")
+    if path.is_dir():
+        raise InputError(path, None, "is a directory; give a file name to write")
     return path
 
 
