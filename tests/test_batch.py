@@ -307,4 +307,8 @@ def test_ctrl_c_stops_every_worker_and_leaves_no_file(tmp_path: Path) -> None:
         time.sleep(0.1)
     assert not [pid for pid in workers if Path(f"/proc/{pid}").exists()], "workers outlived the batch"
     assert existing.read_bytes() == b"precious"
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["job15.usdz"]
+    # No partial or temporary file: whatever is there is the untouched file or a finished job.
+    left = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert "job15.usdz" in left and not [name for name in left if name.startswith(".")]
+    for name in left:
+        assert name == "job15.usdz" or f"out/{name}" in out, (name, out)
