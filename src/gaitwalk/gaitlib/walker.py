@@ -75,6 +75,7 @@ KNOTS = 6
 NUM_CURVES = 13
 _MIN_GAP = 1e-3  # seconds between two knots of a re-planned curve
 _EPS_CHANGE = 1e-9
+_MAX_LATERAL = 0.4  # step lengths the pelvis's end-of-step target may lie beside the support foot
 _REACH_SOFTNESS = 0.01  # m of extra reach past the clip's own over which the pelvis gives way
 # Gait functions as the kernel indexes them (GAIT_FUNCTIONS order).
 _FREQ, _DS, _FLEXION, _SWIVEL, _APEX, _NADIR = range(6)
@@ -1013,10 +1014,15 @@ def _plan(
     target_z = ideal[1] + velocity[1] * w_remaining + (-s * off_x + c * off_z)
     alpha_end = min(max(_wrap(target_heading - heading), -K.max_turn), K.max_turn)
     local = _yaw(-(heading + alpha_end), (target_x - origin[0], 0.0, target_z - origin[1]))
-    root_target_z = local[2]
+    # A target the legs cannot reach (a reversal, a 180-degree turn in one frame) would have the IK
+    # drag a planted foot: keep the pelvis between the feet and at most _MAX_LATERAL step lengths
+    # aside (normal paths stay well inside: a 90-degree corner takes 0.26), and let the next steps
+    # catch up with the ideal position instead.
+    root_target_z = min(max(local[2], 0.0), 1.5 * K.beta_p[k] * length)
     # The lean swings the pelvis about the line of travel on the ground; place the line so the
     # leaning pelvis, not the upright one, meets the target.
     lateral = local[0] - K.root_end[k, 0] - K.root_end[k, 1] * math.sin(lean)
+    lateral = min(max(lateral, -_MAX_LATERAL * length), _MAX_LATERAL * length)
     landing = min(max(root_target_z / K.beta_p[k], 0.5 * length), 1.5 * length)
     root_z_end = root_target_z - K.root_end[k, 2]
     flex_gain = _gait(K, _FLEXION, landing) - K.flexion_at_clip[k]
@@ -1157,8 +1163,12 @@ def _advance_one(K: _KernelModel, S: CrowdState, i: int, dt: float, vx: float, v
     heading = math.atan2(vx, vz) if raw > 1e-9 else S.velocity_heading[i]
     vel = (speed * math.sin(heading), speed * math.cos(heading))
 
-    # Lean: a critically damped spring driven by the centripetal acceleration (section 4.4).
-    target = math.atan(speed * (_wrap(heading - S.velocity_heading[i]) / dt) / GRAVITY)
+    # Lean: a critically damped spring driven by the centripetal acceleration (section 4.4). The
+    # walker turns at most max_turn_per_step a step: an input heading changing faster (a reversal
+    # in one frame) is not a turn it could lean into, and would throw the hips out of reach.
+    max_rate = K.max_turn / _steady(K, speed, S.step[i])[0]
+    turn_rate = min(max(_wrap(heading - S.velocity_heading[i]) / dt, -max_rate), max_rate)
+    target = math.atan(speed * turn_rate / GRAVITY)
     omega = math.sqrt(K.lean_stiffness)
     err = S.lean[i] - target
     j = S.lean_rate[i] + omega * err
@@ -1340,7 +1350,22 @@ def _solve_skeleton(
         world_pos[j, 0], world_pos[j, 1], world_pos[j, 2] = _add(_row3(world_pos, p), _qrot(parent_rot, _row3(trans, j)))
     hips = (_hip(K, 0, world_rot, world_pos, trans, root_pos), _hip(K, 1, world_rot, world_pos, trans, root_pos))
     drop = _reach_drop(hips, ankles, K.leg_reach)
-    root_pos = (root_pos[0], root_pos[1] - drop, root_pos[2])
+    hips = ((hips[0][0], hips[0][1] - drop, hips[0][2]), (hips[1][0], hips[1][1] - drop, hips[1][2]))
+    # Still out of reach (wild input ran the pelvis ahead of a planted foot, further than lowering
+    # it can make up): pull the pelvis toward that ankle along the ground until the leg reaches, so
+    # the planted foot stays planted. Normal walking never gets here.
+    pull = (0.0, 0.0, 0.0)
+    for _ in range(2):
+        for leg in range(2):
+            hip = _add(hips[leg], pull)
+            delta = _sub(hip, ankles[leg])
+            limit = K.leg_reach[leg, 1]
+            horizontal = math.sqrt(delta[0] ** 2 + delta[2] ** 2)
+            if _norm(delta) > limit and horizontal > 0.0:
+                excess = horizontal - math.sqrt(max(limit**2 - delta[1] ** 2, 0.0))
+                pull = _sub(pull, (delta[0] * excess / horizontal, 0.0, delta[2] * excess / horizontal))
+    hips = (_add(hips[0], pull), _add(hips[1], pull))
+    root_pos = _add((root_pos[0], root_pos[1] - drop, root_pos[2]), pull)
     anc_inv = _qinv((K.anc_rot[0], K.anc_rot[1], K.anc_rot[2], K.anc_rot[3]))
     rot[pelvis, 0], rot[pelvis, 1], rot[pelvis, 2], rot[pelvis, 3] = _qmul(anc_inv, root_rot)
     trans[pelvis, 0], trans[pelvis, 1], trans[pelvis, 2] = _qrot(anc_inv, _sub(root_pos, (K.anc_pos[0], K.anc_pos[1], K.anc_pos[2])))
@@ -1349,11 +1374,10 @@ def _solve_skeleton(
         parent_rot = _row4(world_rot, K.parents[thigh])
         thigh_ref = _qmul(parent_rot, _row4(rot, thigh))
         knee_ref = _qmul(thigh_ref, _row4(rot, knee))
-        hip = hips[leg]
         forward = (math.sin(headings[leg]), 0.0, math.cos(headings[leg]))
         swivel = _ch(K, seg, 4 * n + 27 + leg)
         thigh_w, knee_w = _two_bone_ik(
-            (hip[0], hip[1] - drop, hip[2]), ankles[leg], swivel, forward, thigh_ref, knee_ref,
+            hips[leg], ankles[leg], swivel, forward, thigh_ref, knee_ref,
             _row3(K.rest_offsets, knee), _row3(K.rest_offsets, ankle),
         )  # fmt: skip
         rot[thigh, 0], rot[thigh, 1], rot[thigh, 2], rot[thigh, 3] = _qmul(_qinv(parent_rot), thigh_w)
