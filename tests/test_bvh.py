@@ -478,7 +478,7 @@ def test_read_refuses_huge_and_missing_files(tmp_path: Path) -> None:
         f.truncate(513 * 2**20)  # sparse: refused from its size, never read
     with pytest.raises(InputError, match="513 MB"):
         read_bvh(huge)
-    with pytest.raises(InputError, match="cannot read file") as info:
+    with pytest.raises(InputError, match="cannot read") as info:
         read_bvh(tmp_path / "absent.bvh")
     assert info.value.file == str(tmp_path / "absent.bvh")
     os.remove(huge)

@@ -248,7 +248,7 @@ def test_size_limits_are_checked_before_reading(tmp_path: Path, monkeypatch: pyt
     with pytest.raises(InputError, match="/buffers/0: data URI holds more than 100 bytes"):
         read_gltf(path)
     monkeypatch.setattr(gltf, "MAX_FILE_BYTES", 100)
-    with pytest.raises(InputError, match="more than the 100 this reader accepts"):
+    with pytest.raises(InputError, match="the limit is 100 bytes"):
         read_gltf(path)
 
 

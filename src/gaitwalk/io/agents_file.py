@@ -26,6 +26,7 @@ import numpy as np
 
 from gaitwalk.gaitlib.trajectory import MAX_DURATION, Trajectory
 from gaitwalk.io.errors import InputError
+from gaitwalk.io.files import check_size
 from gaitwalk.io.trajectory_file import MAX_CSV_BYTES, MAX_LINE_CHARS, MAX_ROWS, MAX_SPEED
 
 _REQUIRED = ("agent", "t", "x", "z")
@@ -45,12 +46,7 @@ def load_agents(path: str | Path) -> list[Agent]:
     path = Path(path)
     if path.suffix.lower() != ".csv":
         raise InputError(path, None, f"unknown agents file type {path.suffix!r} (expected .csv with columns agent,t,x,z)")
-    try:
-        size = path.stat().st_size
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read: {exc.strerror}") from None
-    if size > MAX_CSV_BYTES:
-        raise InputError(path, None, f"file is {size} bytes; the limit is {MAX_CSV_BYTES}")
+    check_size(path, MAX_CSV_BYTES)
     try:
         # utf-8-sig: spreadsheets often start a CSV with a byte-order mark.
         with path.open(encoding="utf-8-sig", newline="") as handle:

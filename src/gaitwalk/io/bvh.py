@@ -19,7 +19,6 @@ Reading keeps the file's own numbers (units, axes) and maps them onto our data m
 from __future__ import annotations
 
 import itertools
-import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +31,7 @@ from scipy.spatial.transform import Rotation
 from gaitwalk.gaitlib.skeleton import Clip, Skeleton
 from gaitwalk.io.atomic import write_text_atomic
 from gaitwalk.io.errors import InputError
+from gaitwalk.io.files import read_limited
 
 # Limits checked before anything is allocated, so a corrupt or hostile header cannot exhaust memory.
 MAX_FILE_BYTES = 512 * 2**20
@@ -69,16 +69,7 @@ class BvhFile:
 def read_bvh(path: str | Path) -> BvhFile:
     """Read a BVH file; bad input raises :class:`InputError` naming the file and line."""
     path = Path(path)
-    try:
-        with path.open("rb") as handle:
-            # A regular file says its size; a pipe or a device does not, so read one byte past the limit.
-            size = os.fstat(handle.fileno()).st_size
-            data = handle.read(MAX_FILE_BYTES + 1) if size <= MAX_FILE_BYTES else b""
-    except OSError as e:
-        raise InputError(path, None, f"cannot read file: {e.strerror or e}") from None
-    size = max(size, len(data))
-    if size > MAX_FILE_BYTES:
-        raise InputError(path, None, f"file is {-(-size // 2**20)} MB; BVH files over {MAX_FILE_BYTES // 2**20} MB are refused")
+    data = read_limited(path, MAX_FILE_BYTES)
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError:

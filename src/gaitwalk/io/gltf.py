@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.skeleton import Clip, Skeleton, local_from_world
 from gaitwalk.io.errors import InputError
+from gaitwalk.io.files import read_limited
 
 Array = NDArray[np.float64]
 
@@ -139,10 +140,7 @@ def load_document(path: Path) -> tuple[pygltflib.GLTF2, tuple[bytes, ...]]:
     """Parse ``path`` and load every buffer's bytes (checked against its ``byteLength``)."""
     if not path.is_file():
         raise InputError(path, None, "no such file")
-    size = path.stat().st_size
-    if size > MAX_FILE_BYTES:
-        raise InputError(path, None, f"file is {size} bytes, more than the {MAX_FILE_BYTES} this reader accepts")
-    data = path.read_bytes()
+    data = read_limited(path, MAX_FILE_BYTES)
     text, glb_bin = _split_glb(path, data) if data[:4] == b"glTF" else (data, None)
     try:
         raw = json.loads(text.decode("utf-8-sig"))
@@ -265,9 +263,7 @@ def resolve_uri(path: Path, uri: str, where: str) -> bytes:
         raise InputError(path, where, f"refusing to load {uri!r}: it points outside the asset's folder")
     if not target.is_file():
         raise InputError(path, where, f"{uri!r} not found beside the asset")
-    if target.stat().st_size > MAX_FILE_BYTES:
-        raise InputError(path, where, f"{uri!r} is larger than {MAX_FILE_BYTES} bytes")
-    return target.read_bytes()
+    return read_limited(target, MAX_FILE_BYTES)
 
 
 def _index(value: object, count: int, file: Path, where: str, what: str) -> int:

@@ -56,6 +56,7 @@ import numpy as np
 
 from gaitwalk.gaitlib.trajectory import MAX_DURATION, Arc, Segment, SegmentError, SpeedRamp, Straight, Trajectory, Waypoints
 from gaitwalk.io.errors import InputError
+from gaitwalk.io.files import check_size
 from gaitwalk.io.yamlfile import YamlDocument, load_yaml, parse_yaml
 
 VERSION = 1
@@ -102,12 +103,7 @@ def parse_trajectory(text: str, kind: Literal["csv", "yaml"], source: str = "<st
 
 
 def _load_csv(path: Path) -> Trajectory:
-    try:
-        size = path.stat().st_size
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read: {exc.strerror}") from None
-    if size > MAX_CSV_BYTES:
-        raise InputError(path, None, f"file is {size} bytes; the limit is {MAX_CSV_BYTES}")
+    check_size(path, MAX_CSV_BYTES)
     try:
         # utf-8-sig: spreadsheets often start a CSV with a byte-order mark.
         with path.open(encoding="utf-8-sig", newline="") as handle:

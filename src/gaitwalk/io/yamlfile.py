@@ -7,7 +7,6 @@ plus a map from key paths (``functions.step_frequency.knots[2]``) to line number
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -15,6 +14,7 @@ from typing import Any
 import yaml
 
 from gaitwalk.io.errors import InputError
+from gaitwalk.io.files import read_limited
 
 MAX_DOCUMENT_BYTES = 16 * 1024 * 1024
 MAX_ALIAS_EXPANSION = 100_000  # values built again because an alias re-uses them
@@ -41,15 +41,7 @@ class YamlDocument:
 def load_yaml(path: str | Path) -> YamlDocument:
     """Read a YAML or JSON file safely; ``InputError`` for unreadable or malformed files."""
     path = Path(path)
-    try:
-        with path.open("rb") as handle:
-            # A regular file says its size; a pipe or a device does not, so read one byte past the limit.
-            size = os.fstat(handle.fileno()).st_size
-            data = handle.read(MAX_DOCUMENT_BYTES + 1) if size <= MAX_DOCUMENT_BYTES else b""
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read: {exc.strerror or exc}") from None
-    if max(size, len(data)) > MAX_DOCUMENT_BYTES:
-        raise InputError(path, None, f"file is over the {MAX_DOCUMENT_BYTES}-byte limit")
+    data = read_limited(path, MAX_DOCUMENT_BYTES)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
