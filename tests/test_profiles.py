@@ -67,7 +67,7 @@ def test_stylised_profiles_look_clearly_different(canon) -> None:
         (lambda t: t.replace("    - [0.8, 1.45, 0.692]", "    - [0.3, 1.45, 0.692]"), "step_frequency.knots[1]", "must increase"),
         (lambda t: t.replace("lean_stiffness: 30.0", "lean_stiffness: soft"), "lean_stiffness", "finite number"),
         (lambda t: t.replace("    - [0.5, 1.25, 0.667]", "    - [0.5, -1.25, 0.667]"), "step_frequency", "run backwards"),
-        (lambda t: t.replace("version: 1", "version: 7"), "version", "unsupported profile version"),
+        (lambda t: t.replace("version: 1", "version: 7"), "version", "unsupported gait profile version"),
         (lambda t: t.replace("    - [1.25, 0.249, -0.105]", "    - [1.25, 0.249]"), "double_support.knots[0]", "[x, value, slope]"),
     ],
 )

@@ -48,17 +48,7 @@ def parse_profile(text: str, source: str = "<string>") -> GaitProfile:
 
 
 def profile_from_document(doc: YamlDocument) -> GaitProfile:
-    data = doc.data
-    if not isinstance(data, dict):
-        raise doc.error("", "a gait profile must be a mapping of keys")
-    unknown = sorted(set(data) - _TOP_KEYS)
-    if unknown:
-        raise doc.error(unknown[0], f"unknown key {unknown[0]!r} (expected one of {', '.join(sorted(_TOP_KEYS))})")
-    if data.get("format", "gaitwalk-profile") != "gaitwalk-profile":
-        raise doc.error("format", f"expected 'gaitwalk-profile', got {data['format']!r}")
-    version = data.get("version", VERSION)
-    if version != VERSION:
-        raise doc.error("version", f"unsupported profile version {version!r} (this gaitwalk reads version {VERSION})")
+    data = doc.mapping("gait profile", _TOP_KEYS, format_name="gaitwalk-profile", version=VERSION)
     for key in ("speed_range", "lean_stiffness", "max_turn_per_step", *GAIT_FUNCTIONS):
         if key not in data:
             raise doc.error("", f"missing key {key!r}")

@@ -236,17 +236,7 @@ def _csv_number(source: str, number: int, column: str, text: str) -> float:
 
 def trajectory_from_document(doc: YamlDocument) -> Trajectory:
     """The trajectory a parsed segment document describes; ``InputError`` naming the line and key."""
-    data = doc.data
-    if not isinstance(data, dict):
-        raise doc.error("", "a trajectory document must be a mapping with 'segments'")
-    unknown = sorted(set(data) - _TOP_KEYS)
-    if unknown:
-        raise doc.error(unknown[0], f"unknown key {unknown[0]!r} (expected one of {', '.join(sorted(_TOP_KEYS))})")
-    if data.get("format", "gaitwalk-trajectory") != "gaitwalk-trajectory":
-        raise doc.error("format", f"expected 'gaitwalk-trajectory', got {data['format']!r}")
-    version = data.get("version", VERSION)
-    if version != VERSION:
-        raise doc.error("version", f"unsupported trajectory version {version!r} (this gaitwalk reads version {VERSION})")
+    data = doc.mapping("trajectory", _TOP_KEYS, format_name="gaitwalk-trajectory", version=VERSION)
     for key in ("name", "description"):
         if key in data and not isinstance(data[key], str):
             raise doc.error(key, "expected a string")

@@ -28,6 +28,21 @@ class YamlDocument:
     data: Any
     lines: dict[str, int]
 
+    def mapping(self, kind: str, keys: set[str], *, format_name: str, version: int) -> dict[str, Any]:
+        """The document as a mapping with only ``keys``, of ``format_name`` (when it says) and of
+        ``version`` (when it says); an InputError at the offending line otherwise."""
+        data = self.data
+        if not isinstance(data, dict):
+            raise self.error("", f"a {kind} must be a mapping of keys")
+        unknown = sorted(set(data) - keys)
+        if unknown:
+            raise self.error(unknown[0], f"unknown key {unknown[0]!r} (expected one of {', '.join(sorted(keys))})")
+        if data.get("format", format_name) != format_name:
+            raise self.error("format", f"expected {format_name!r}, got {data['format']!r}")
+        if data.get("version", version) != version:
+            raise self.error("version", f"unsupported {kind} version {data['version']!r} (this gaitwalk reads version {version})")
+        return data
+
     def error(self, path: str, problem: str) -> InputError:
         """An InputError at ``path`` (or its nearest located parent)."""
         probe = path
