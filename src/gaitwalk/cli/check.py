@@ -15,26 +15,16 @@ if TYPE_CHECKING:
     from gaitwalk.gaitlib.skeleton import Clip
 
 EXIT_THRESHOLD = 1
-USD_SUFFIXES = (".usda", ".usdc", ".usdz", ".usd")
 
 
 def read_any_clip(path: Path, anim: str | None = None, fps: float | None = None) -> Clip:
-    """A clip from BVH, glTF/GLB (via :func:`gaitwalk.io.clips.read_clip`) or USD, by suffix.
-
-    USD is dispatched here until ``read_clip`` knows it.
-    """
+    """A clip from any file gaitwalk reads (BVH, glTF/GLB, USD), with ``--anim`` as typed."""
+    from gaitwalk.io.clips import animation_key, read_clip
     from gaitwalk.io.errors import InputError
 
     if not path.is_file():
         raise InputError(path, None, "no such file")
-    if path.suffix.lower() in USD_SUFFIXES:
-        from gaitwalk.io.usd import read_usd
-
-        return read_usd(path)
-    from gaitwalk.io.clips import read_clip
-
-    key: str | int | None = int(anim) if anim is not None and anim.strip().isdigit() else anim
-    return read_clip(path, animation=key, fps=fps).clip
+    return read_clip(path, animation=animation_key(anim), fps=fps).clip
 
 
 def load_motion(path: Path, anim: str | None, fps: float | None, up: str | None, scale: str | None) -> Motion:

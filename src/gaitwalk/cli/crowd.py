@@ -60,7 +60,9 @@ def crowd_command(
     if not to_usd and (output.suffix or (output.exists() and not output.is_dir())):
         raise InputError(output, None, f"expected a USD file ({', '.join(_USD_SUFFIXES)}) or a folder for one GLB per agent")
     crowd = load_agents(agents)
-    anim_key: str | int | None = int(anim) if anim is not None and anim.strip().isdigit() else anim
+    from gaitwalk.io.clips import animation_key
+
+    anim_key = animation_key(anim)
     gait = load_profile(profile)
     model = build_model(load_canonical_clip(clip, anim_key)[0], gait)
 

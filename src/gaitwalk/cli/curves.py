@@ -36,7 +36,6 @@ if TYPE_CHECKING:
     from gaitwalk.gaitlib.curves import Comparison, Curves
 
 FORMAT_HEADER = "gaitwalk curves 1"
-_USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 _GLTF_SUFFIXES = (".glb", ".gltf")
 _CURVES_SUFFIXES = (".csv", ".json")
 _HEADER_CHANNELS = "joint,channel,frame,value"
@@ -161,17 +160,9 @@ def load_curves(path: Path, *, anim: str | None = None, fps: float | None = None
         except (OSError, UnicodeDecodeError) as e:
             raise InputError(path, None, f"cannot read file: {getattr(e, 'strerror', None) or e}") from None
         return parse_json(text, path) if suffix == ".json" else parse_csv(text, path)
-    # TODO(read_clip): io.clips.read_clip has no USD yet; this branch belongs there.
-    if suffix in _USD_SUFFIXES:
-        from gaitwalk.io.usd import read_usd
+    from gaitwalk.io.clips import animation_key, read_clip
 
-        clip = read_usd(path, skeleton_path=anim)
-    else:
-        from gaitwalk.io.clips import read_clip
-
-        key: str | int | None = int(anim) if anim is not None and anim.strip().isdigit() else anim
-        clip = read_clip(path, animation=key, fps=fps).clip
-    return channel_table(clip, source=path.name)
+    return channel_table(read_clip(path, animation=animation_key(anim), fps=fps).clip, source=path.name)
 
 
 # --- text formats ----------------------------------------------------------------------------

@@ -60,7 +60,9 @@ def _plot_profile(path: Path, output: Path, speed: float | None, clip: Path | No
         from gaitwalk.gaitlib.walker import build_model
 
         with console.status("walking a few steps to read the warp curves"):
-            key: str | int | None = int(anim) if anim is not None and anim.strip().isdigit() else anim
+            from gaitwalk.io.clips import animation_key
+
+            key = animation_key(anim)
             model = build_model(load_canonical_clip(clip, key)[0], profile)
             lo, hi = profile.speed_range
             if not lo <= speed <= hi:

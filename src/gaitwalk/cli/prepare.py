@@ -49,10 +49,10 @@ def prepare_command(
 
     from gaitwalk.gaitlib.prep import PrepareError, PrepareOptions, prepare
     from gaitwalk.io.canonical_file import save_canonical
-    from gaitwalk.io.clips import read_clip
+    from gaitwalk.io.clips import animation_key, read_clip
     from gaitwalk.io.rig import check_rig, load_rig
 
-    anim_key: str | int | None = int(anim) if anim is not None and anim.strip().isdigit() else anim
+    anim_key = animation_key(anim)
     loaded = read_clip(clip, animation=anim_key, fps=fps)
     mapping = None
     if rig is not None:

@@ -87,7 +87,9 @@ def synth_command(
     from gaitwalk.io.export import check_export_path
 
     check_export_path(output)
-    anim_key: str | int | None = int(anim) if anim is not None and anim.strip().isdigit() else anim
+    from gaitwalk.io.clips import animation_key
+
+    anim_key = animation_key(anim)
     report = run_job(SynthJob(output=output, clip=clip, anim=anim_key, profile=profile, trajectory=trajectory, fps=fps, in_place=in_place))
     if report.clamped_frames:
         err_console.print(f"[yellow]warning:[/] {report.clamped_message()}")

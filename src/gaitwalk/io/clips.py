@@ -1,4 +1,4 @@
-"""Reading an input clip by its file suffix: ``.bvh`` or ``.glb``/``.gltf``."""
+"""Reading a clip by its file suffix: ``.bvh``, ``.glb``/``.gltf`` or ``.usd``/``.usda``/``.usdc``/``.usdz``."""
 
 from __future__ import annotations
 
@@ -8,13 +8,14 @@ from pathlib import Path
 from gaitwalk.gaitlib.skeleton import Clip
 from gaitwalk.io.errors import InputError
 
-SUFFIXES = (".bvh", ".glb", ".gltf")
+USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
+SUFFIXES = (".bvh", ".glb", ".gltf", *USD_SUFFIXES)
 DEFAULT_GLTF_FPS = 30.0
 
 
 @dataclass(frozen=True, eq=False)
 class LoadedClip:
-    """clip: the animation in the file's own axes and units. format: ``"bvh"`` or ``"gltf"``.
+    """clip: the animation in the file's own axes and units. format: ``"bvh"``, ``"gltf"`` or ``"usd"``.
     animation: the glTF animation's name (None for BVH). asset: the glTF asset (a
     :class:`gaitwalk.io.gltf.GltfAsset`) so exports can reuse the character; None for BVH."""
 
@@ -25,10 +26,22 @@ class LoadedClip:
     asset: object | None = None
 
 
+def animation_key(text: str | None) -> str | int | None:
+    """A command line's ``--anim``: digits name an index, anything else a name (or a USD prim path)."""
+    return int(text) if text is not None and text.strip().isdigit() else text
+
+
 def read_clip(path: str | Path, animation: str | int | None = None, fps: float | None = None) -> LoadedClip:
-    """Read ``path``. animation: glTF animation name or index; fps: glTF sampling rate (BVH has its own)."""
+    """Read ``path``. animation: glTF animation name or index, or a USD Skeleton prim path; fps:
+    glTF sampling rate (BVH and USD have their own)."""
     path = Path(path)
     suffix = path.suffix.lower()
+    if suffix in USD_SUFFIXES:
+        from gaitwalk.io.usd import read_usd
+
+        if isinstance(animation, int):
+            raise InputError(path, None, "for USD, --anim names a Skeleton prim path, not an index")
+        return LoadedClip(read_usd(path, skeleton_path=animation), path, "usd", animation)
     if suffix == ".bvh":
         from gaitwalk.io.bvh import read_bvh
 
