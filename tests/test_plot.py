@@ -103,3 +103,16 @@ def test_cli_preview(tmp_path: Path, export: Path) -> None:
     assert _image(out).shape[1] > 900
     result = runner.invoke(app, ["preview", str(export), "-o", str(tmp_path / "walk.webm")])
     assert result.exit_code == 2 and "must end in" in result.output
+
+
+def test_prepare_plot_draws_the_contacts_it_found(tmp_path: Path) -> None:
+    from PIL import Image
+
+    from gaitwalk.api import bundled_clip_path
+
+    picture = tmp_path / "contacts.png"
+    result = runner.invoke(app, ["prepare", str(bundled_clip_path()), "-o", str(tmp_path / "walk.npz"), "--plot", str(picture)])
+    assert result.exit_code == 0, result.output
+    with Image.open(picture) as image:
+        assert image.width > 400 and image.height > 300
+        assert len(set(image.convert("RGB").getdata())) > 50

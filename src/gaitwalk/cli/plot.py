@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from gaitwalk.cli.common import console, err_console, fail, guarded
+
+if TYPE_CHECKING:
+    from gaitwalk.gaitlib.prep import PrepareReport
 
 PROFILE_SUFFIXES = (".yaml", ".yml")
 
@@ -45,7 +49,7 @@ def plot_command(
     else:
         if speed is not None or clip is not None:
             raise fail("--speed and --clip are for profiles; a clip plots its own contacts")
-        _plot_contacts(target, output, anim, up, scale)
+        plot_clip_contacts(target, output, anim, up, scale)
     console.print(f"wrote [bold]{output}[/]")
 
 
@@ -73,7 +77,11 @@ def _plot_profile(path: Path, output: Path, speed: float | None, clip: Path | No
     plot_profile(profile, output, warps, speed)
 
 
-def _plot_contacts(path: Path, output: Path, anim: str | None, up: str | None, scale: str | None) -> None:
+def plot_clip_contacts(
+    path: Path, output: Path, anim: str | None, up: str | None, scale: str | None, found: PrepareReport | None = None
+) -> None:
+    """Draw a clip's foot contacts and, from ``prepare``'s report (``found``, or a fresh run), its
+    two-step window and gait events."""
     import numpy as np
 
     from gaitwalk.cli.check import load_motion, read_any_clip
@@ -86,12 +94,14 @@ def _plot_contacts(path: Path, output: Path, anim: str | None, up: str | None, s
     leg0 = 0
     leg = 0.85
     with console.status("finding contacts and gait events"):
-        try:
-            found = prepare(read_any_clip(path, anim), PrepareOptions(up=up, scale=scale)).report
+        if found is None:
+            try:
+                found = prepare(read_any_clip(path, anim), PrepareOptions(up=up, scale=scale)).report
+            except PrepareError as exc:
+                err_console.print(f"[yellow]warning:[/] {path.name}: no gait events ({exc}); contacts only")
+        if found is not None:
             window, events, leg = (found.window_seconds[0], found.window_seconds[1]), np.array(found.events), found.leg_length
             leg0 = ("left", "right").index(found.leg0)
-        except PrepareError as exc:
-            err_console.print(f"[yellow]warning:[/] {path.name}: no gait events ({exc}); contacts only")
         legs = np.zeros((2, 4), dtype=np.int64)
         legs[:, 2:] = motion.feet
         planted, stance = foot_contacts(motion.positions, legs, motion.fps, leg)

@@ -29,6 +29,9 @@ def prepare_command(
     ),
     fps: float | None = typer.Option(None, "--fps", help="Sampling rate for glTF animations (default 30)."),
     json_out: bool = typer.Option(False, "--json", help="Print the report as JSON instead of a table."),
+    plot: Path | None = typer.Option(
+        None, "--plot", help="Also draw the contacts and gait events found, over the clip (.png, .svg, .pdf)."
+    ),
 ) -> None:
     """Turn a walking clip into the canonical clip [bold]synth[/] walks with.
 
@@ -37,7 +40,7 @@ def prepare_command(
 
     Examples:
 
-      gaitwalk prepare walk.bvh -o walk.npz
+      gaitwalk prepare walk.bvh -o walk.npz --plot contacts.png
 
       gaitwalk prepare robot.glb --anim Walking -o robot.npz --json
 
@@ -75,6 +78,10 @@ def prepare_command(
         },
     }
     save_canonical(result.canonical, output, report, extra=extra)
+    if plot is not None:
+        from gaitwalk.cli.plot import plot_clip_contacts
+
+        plot_clip_contacts(clip, plot, anim, up, scale, result.report)
     if json_out:
         typer.echo(json.dumps({"output": str(output), **report}, indent=2, default=lambda v: np.asarray(v).tolist()))
     else:
