@@ -115,4 +115,4 @@ def test_prepare_plot_draws_the_contacts_it_found(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     with Image.open(picture) as image:
         assert image.width > 400 and image.height > 300
-        assert len(set(image.convert("RGB").getdata())) > 50
+        assert len(np.unique(np.asarray(image.convert("RGB")).reshape(-1, 3), axis=0)) > 50
