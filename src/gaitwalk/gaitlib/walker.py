@@ -518,13 +518,15 @@ def _new_pose(model: GaitModel, n: int) -> tuple[Array, Array, NDArray[np.bool_]
     return np.empty((n, j, 4)), np.empty((n, j, 3)), np.empty((n, 2, 2), dtype=np.bool_), np.empty((n, 3)), np.zeros(n, dtype=np.bool_)
 
 
-def advance_in_place(model: GaitModel, state: CrowdState, dt: float, velocity: ArrayLike) -> Pose:
+def advance_in_place(model: GaitModel, state: CrowdState, dt: float, velocity: ArrayLike, threads: int | None = None) -> Pose:
     """Advance every walker of ``state`` (updated in place) by ``dt`` seconds under ground
-    velocities ``velocity`` (N, 2) (x, z), and return their poses."""
+    velocities ``velocity`` (N, 2) (x, z), and return their poses. ``threads``: how many cores to
+    spread the walkers over (default: all of them from PARALLEL_MIN_WALKERS walkers on, else 1)."""
     n = state.size
     v = _frames_input(velocity, n, float(dt))
     rot, trans, contacts, root, switched = _new_pose(model, n)
-    threads = _threads() if n >= PARALLEL_MIN_WALKERS else 1
+    if threads is None:
+        threads = _threads() if n >= PARALLEL_MIN_WALKERS else 1
     _over_walkers(_frame, n, threads, model.kernel, state, float(dt), v, rot, trans, contacts, root, switched)
     return Pose(rot, trans, contacts, state.ideal.copy(), root, state.step.copy(), switched)
 
@@ -606,16 +608,22 @@ def run(model: GaitModel, state: CrowdState, dt: float, velocities: ArrayLike, f
 
 
 class Crowd:
-    """N walkers sharing one model; ``update(dt, velocities)`` advances all of them one frame."""
+    """N walkers sharing one model; ``update(dt, velocities)`` advances all of them one frame.
 
-    def __init__(self, model: GaitModel, positions: ArrayLike, headings: ArrayLike = 0.0, speeds: ArrayLike | None = None) -> None:
+    The state's arrays are updated in place. ``threads`` as for :func:`advance_in_place`.
+    """
+
+    def __init__(
+        self, model: GaitModel, positions: ArrayLike, headings: ArrayLike = 0.0, speeds: ArrayLike | None = None, threads: int | None = None
+    ) -> None:
         self.model = model
+        self.threads = threads
         positions = np.atleast_2d(np.asarray(positions, dtype=np.float64))
         start = model.canon.speed if speeds is None else speeds
         self.state = initial_state(model, positions, headings, start)
 
     def update(self, dt: float, velocities: ArrayLike) -> Pose:
-        return advance_in_place(self.model, self.state, dt, velocities)
+        return advance_in_place(self.model, self.state, dt, velocities, self.threads)
 
     def pose(self) -> Pose:
         return pose_of(self.model, self.state)

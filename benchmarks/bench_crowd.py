@@ -1,0 +1,152 @@
+"""Per-frame cost of the synthesizer for crowds of N walkers (issue 6), against playing the clip back.
+
+For N = 1, 100, 800 and 10,000 walkers this prints, per frame and per skeleton:
+
+- the full update through the public API (``Crowd.update``: synthesis, re-planning, lean, turning
+  and IK to the local joint rotations of the whole skeleton), for walkers going straight at a
+  steady speed (no re-plans) and for walkers whose speed and heading change every frame (every
+  walker re-plans every frame: the worst case, and what a crowd simulator's output looks like);
+- the plainest baseline: playing the canonical clip back, i.e. sampling its channels at each
+  walker's clip time and FK to world transforms, vectorised over walkers;
+- the ratio of the two, the state per walker and the peak memory per walker of one update.
+
+Times are the best of several rounds of CPU time (``time.process_time``; wall time where threads
+run), so that other processes on a shared machine inflate them less. Usage::
+
+    python benchmarks/bench_crowd.py [N ...]
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import tracemalloc
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from gaitwalk.api import load_model
+from gaitwalk.gaitlib import quat
+from gaitwalk.gaitlib.skeleton import forward_kinematics
+from gaitwalk.gaitlib.walker import Crowd, GaitModel, Walker
+from machine import describe
+
+DT = 1.0 / 30.0
+
+
+def best(fn: Callable[[], object], seconds: float = 1.0, clock: Callable[[], float] = time.process_time) -> float:
+    """Best per-call time of ``fn`` over rounds of about ``seconds / 5``."""
+    fn()
+    start = time.perf_counter()
+    calls = 1
+    while time.perf_counter() - start < 0.05:
+        fn()
+        calls += 1
+    per_round = max(1, int(calls * (seconds / 5) / 0.05))
+    times = []
+    for _ in range(5):
+        t = clock()
+        for _ in range(per_round):
+            fn()
+        times.append((clock() - t) / per_round)
+    return min(times)
+
+
+def crowd_inputs(n: int, turning: bool) -> Callable[[int], np.ndarray]:
+    rng = np.random.default_rng(1)
+    base_speed = rng.uniform(0.9, 1.7, n)
+    base_heading = rng.uniform(-np.pi, np.pi, n)
+    phase = rng.uniform(0, 2 * np.pi, n)
+
+    def velocity(frame: int) -> np.ndarray:
+        if turning:
+            speed = base_speed + 0.2 * np.sin(frame * DT + phase)
+            heading = base_heading + 0.5 * np.sin(0.4 * frame * DT + phase)
+        else:
+            speed, heading = base_speed, base_heading
+        return np.stack((speed * np.sin(heading), speed * np.cos(heading)), axis=1)
+
+    return velocity
+
+
+def update_cost(model: GaitModel, n: int, turning: bool, threads: int | None) -> float:
+    crowd = Crowd(model, np.zeros((n, 2)), 0.0, np.full(n, 1.3), threads=threads)
+    velocity = crowd_inputs(n, turning)
+    frame = [0]
+
+    def step() -> None:
+        frame[0] += 1
+        crowd.update(DT, velocity(frame[0]))
+
+    for _ in range(90):  # settle into the inputs
+        step()
+    clock = time.perf_counter if threads != 1 else time.process_time
+    return best(step, 1.5, clock)
+
+
+def playback_cost(model: GaitModel, n: int) -> float:
+    """Sample the canonical clip's local rotations at each walker's clip time, then FK."""
+    canon = model.canon
+    skel = canon.clip.skeleton
+    j = skel.num_joints
+    rng = np.random.default_rng(2)
+    times = rng.uniform(0.0, canon.clip.duration, n)
+    translations = np.broadcast_to(skel.rest_offsets, (n, j, 3))
+
+    def step() -> None:
+        times[:] += DT
+        rows = model.sampler(times)
+        rotations = quat.normalize(rows[:, : 4 * j].reshape(n, j, 4))
+        forward_kinematics(skel.parents, rotations, translations)
+
+    return best(step, 1.5)
+
+
+def memory_per_walker(model: GaitModel, n: int) -> tuple[float, float]:
+    crowd = Crowd(model, np.zeros((n, 2)), 0.0, np.full(n, 1.3))
+    velocity = crowd_inputs(n, True)
+    crowd.update(DT, velocity(1))
+    tracemalloc.start()
+    pose = crowd.update(DT, velocity(2))
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    del pose
+    return crowd.state.nbytes_per_walker(), peak / n
+
+
+def main(sizes: list[int]) -> None:
+    print(describe())
+    model = load_model()
+    Walker(model).update(DT, (0.0, 1.3))  # load (or compile) the kernel before timing
+    walker = Walker(model, speed=1.3)
+    frame = [0]
+
+    def single() -> None:
+        frame[0] += 1
+        h = 0.5 * np.sin(0.4 * frame[0] * DT)
+        walker.update(DT, (1.3 * np.sin(h), 1.3 * np.cos(h)))
+
+    print(f"N = 1 through Walker.update (turning, re-plans every frame): {best(single) * 1e6:.1f} us per update\n")
+    head = f"{'N':>6} {'threads':>7} | {'steady ms':>9} {'us/skel':>7} | {'turning ms':>10} {'us/skel':>7} | "
+    head += f"{'playback ms':>11} {'us/skel':>7} | "
+    head += f"{'turning/playback':>16} | {'state B/walker':>14} {'peak B/walker':>13}"
+    print(head)
+    print("-" * len(head))
+    for n in sizes:
+        thread_counts = [1, 2] if n >= 2000 else [1]
+        playback = playback_cost(model, n)
+        state_bytes, peak = memory_per_walker(model, n)
+        for threads in thread_counts:
+            steady = update_cost(model, n, False, threads)
+            turning = update_cost(model, n, True, threads)
+            print(
+                f"{n:>6} {threads:>7} | {steady * 1e3:>9.3f} {steady / n * 1e6:>7.2f} | {turning * 1e3:>10.3f} {turning / n * 1e6:>7.2f} | "
+                f"{playback * 1e3:>11.3f} {playback / n * 1e6:>7.2f} | {turning / playback:>16.2f} | {state_bytes:>14.0f} {peak:>13.0f}"
+            )
+
+
+if __name__ == "__main__":
+    main([int(a) for a in sys.argv[1:]] or [1, 100, 800, 10_000])
