@@ -42,6 +42,27 @@ the ideal position exactly every second step and oscillates about it in between 
 Readings of the paper this module takes (see ``shared/notes/reading-the-paper.md``): F_f is the
 step frequency, l = v / F_f(v), Γ = l − L, τ maps world time to clip time, the pole value is the
 knee's swivel angle, and the lean spring's steady angle is the inverted pendulum's atan(a_c / g).
+
+Under input no walker could follow (a reversal every frame, a 180-degree turn in one frame, noise),
+the model keeps its promise about the feet and gives way on the path: the lean follows the turn
+rate the walker can take (``max_turn_per_step`` a step), the end-of-step pelvis target stays
+between the feet and within ``_MAX_LATERAL`` step lengths aside, and a pelvis still out of a planted
+leg's reach after it is lowered is pulled toward that ankle. The walker then lags the ideal
+position by a few steps at most and meets it again once the input is sane.
+
+How it runs
+-----------
+The model is one compiled kernel (numba): a walker's frame, advancing the state, re-planning and
+solving the pose, written once over scalars (vectors are tuples), and loops over walkers, serial or,
+for large crowds, over threads (the kernel releases the GIL). A crowd keeps its state as arrays over
+walkers and the kernel updates them in place; :func:`build_model` builds the constants once.
+Nothing global is accumulated: positions are only ever the frame origin and the ideal position,
+times restart at every step, so ten hours of walking are as well conditioned as ten seconds.
+
+The compiled code is cached on disk (numba ``cache=True``): the first run after an install compiles
+for about a minute, later runs load it in a fraction of a second. numba keys each cache on its own
+source file only: after editing ``hermite.py`` or ``sampling.py``, touch this file too, or the
+kernel keeps the old copies of their functions.
 """
 
 from __future__ import annotations
@@ -907,10 +928,11 @@ def _steady(K: _KernelModel, speed: float, step: int) -> tuple[float, float, flo
 
 
 @_inline
-def _steady_tau(K: _KernelModel, speed: float, step: int) -> tuple[V3, V3, V3]:
-    """Table 2's time warp for a fresh step at ``speed``: knots (world, clip, slope)."""
-    duration, ds, _ = _steady(K, speed, step)
-    next_duration, next_ds, _ = _steady(K, speed, 1 - step)
+def _steady_tau(K: _KernelModel, step: int, gait: tuple[float, float, float], next_gait: tuple[float, float, float]) -> tuple[V3, V3, V3]:
+    """Table 2's time warp for a fresh ``step`` whose steady gait (:func:`_steady`) is ``gait``
+    and the next step's ``next_gait``: knots (world, clip, slope)."""
+    duration, ds, _ = gait
+    next_duration, next_ds, _ = next_gait
     ev = K.events
     w_ot = ds * duration
     first = (ev[step, 1] - ev[step, 0]) / w_ot
@@ -966,13 +988,15 @@ def _plan(
     cand = np.empty((4, 5))
     t_c = value[TAU]
     rate = max(slope[TAU], 1e-3)
-    length = _steady(K, speed, k)[2]
-    next_duration, next_ds, _ = _steady(K, speed, 1 - k)
+    gait = _steady(K, speed, k)
+    next_gait = _steady(K, speed, 1 - k)
+    length = gait[2]
+    next_duration, next_ds, _ = next_gait
     length_clip = K.step_length[k]
     ev_ot, ev_fa, ev_oc = ev[k, 1], ev[k, 2], ev[k, 3]
 
     # Time warp (Tables 2 and 4, equation 1).
-    st_t, st_x, st_dx = _steady_tau(K, speed, k)
+    st_t, st_x, st_dx = _steady_tau(K, k, gait, next_gait)
     w_steady_c = invert(st_t, st_x, st_dx, 3, t_c)
     before_ot = t_c < ev_ot - 1e-9
     remaining_steady = st_t[2] - w_steady_c
@@ -1045,7 +1069,7 @@ def _plan(
     before_ext_0, before_ext_1 = t_c < ext_0, t_c < ext_1
     w_ext_0 = invert(tau_t, tau_x, tau_dx, KNOTS, ext_0) if before_ext_0 else w_c
     w_ext_1 = invert(tau_t, tau_x, tau_dx, KNOTS, ext_1) if before_ext_1 else w_c
-    nt_t, nt_x, nt_dx = _steady_tau(K, speed, 1 - k)
+    nt_t, nt_x, nt_dx = _steady_tau(K, 1 - k, next_gait, gait)
     w_next_ext = w_oc + invert(nt_t, nt_x, nt_dx, 3, K.extremes[1 - k, 0])
     next_value = apex if K.is_apex[1 - k, 0] else nadir
     y_end, y_end_slope = value_slope((w_ext_1, max(w_next_ext, w_ext_1 + _MIN_GAP)), (ext_value_1, next_value), (0.0, 0.0), 2, w_oc)
@@ -1112,8 +1136,10 @@ def _curves_at(S: CrowdState, i: int, w: float, value: Array, slope: Array) -> N
 def _initial_one(K: _KernelModel, S: CrowdState, i: int, px: float, pz: float, heading: float, start_speed: float) -> None:
     """Walker ``i`` in steady-state walking at the start of step 0, pelvis over (px, pz)."""
     speed = min(max(start_speed, K.speed_lo), K.speed_hi)
-    duration, ds, length = _steady(K, speed, 0)
-    _, _, prev_length = _steady(K, speed, 1)
+    gait = _steady(K, speed, 0)
+    prev_gait = _steady(K, speed, 1)
+    duration, ds, length = gait
+    prev_length = prev_gait[2]
     root_z = (K.beta_w[0] - 1.0) * (length - K.step_length[0])
     root_clip = _sub((K.root0[0], K.root0[1], K.root0[2]), _row3(K.anchor, 0))
     o = _yaw(heading, (root_clip[0] + 0.0, 0.0, root_clip[2] + root_z))
@@ -1129,7 +1155,7 @@ def _initial_one(K: _KernelModel, S: CrowdState, i: int, px: float, pz: float, h
     _put(cand, 0, 0.0, flex_prev * K.flexion_ratio[1, 1], 0.0, True)
     _put(cand, 1, ds * duration, flex_prev, 0.0, True)
     _pack(cand, 2, trailing_flex[0], trailing_flex[1], trailing_flex[2])
-    st_t, st_x, st_dx = _steady_tau(K, speed, 0)
+    st_t, st_x, st_dx = _steady_tau(K, 0, gait, prev_gait)
     tau = np.empty((3, KNOTS))
     for j in range(3):
         _put(cand, j, st_t[j], st_x[j], st_dx[j], True)
@@ -1174,7 +1200,7 @@ def _advance_one(K: _KernelModel, S: CrowdState, i: int, dt: float, vx: float, v
     # Lean: a critically damped spring driven by the centripetal acceleration (section 4.4). The
     # walker turns at most max_turn_per_step a step: an input heading changing faster (a reversal
     # in one frame) is not a turn it could lean into, and would throw the hips out of reach.
-    max_rate = K.max_turn / _steady(K, speed, S.step[i])[0]
+    max_rate = K.max_turn * _gait(K, _FREQ, speed) / K.duration_ratio[S.step[i]]  # per steady step
     turn_rate = min(max(_wrap(heading - S.velocity_heading[i]) / dt, -max_rate), max_rate)
     target = math.atan(speed * turn_rate / GRAVITY)
     omega = math.sqrt(K.lean_stiffness)
@@ -1229,7 +1255,7 @@ def _advance_one(K: _KernelModel, S: CrowdState, i: int, dt: float, vx: float, v
         trailing_flex[1] = S.knot_x[i, FLEX_SUPPORT]
         trailing_flex[2] = S.knot_dx[i, FLEX_SUPPORT]
         remainder = time - end_w
-        st_t, st_x, st_dx = _steady_tau(K, speed, new_k)
+        st_t, st_x, st_dx = _steady_tau(K, new_k, _steady(K, speed, new_k), _steady(K, speed, k))
         cand = np.empty((4, 5))
         _put(cand, 0, st_t[0], st_x[0], slope[TAU], True)
         for a in range(1, 3):
