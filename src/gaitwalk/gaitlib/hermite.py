@@ -74,7 +74,9 @@ def evaluate(t: ArrayLike, x: ArrayLike, dx: ArrayLike, s: ArrayLike) -> tuple[A
     return value.reshape(shape), slope.reshape(shape)
 
 
-@njit(cache=True, nogil=True)
+# Inlined into its callers: called across modules, each call would pass the knot arrays' full
+# descriptors, several times the cost of the arithmetic.
+@njit(cache=True, nogil=True, inline="always")
 def value_slope(t: Knots, x: Knots, dx: Knots, k: int, s: float) -> tuple[float, float]:
     """Value and slope at ``s`` of one curve: the first ``k`` knots of ``t``, ``x``, ``dx``.
 

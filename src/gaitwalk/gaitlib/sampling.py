@@ -64,7 +64,9 @@ class LoopSampler:
         return out.reshape((*times.shape, self.values.shape[1]))
 
 
-@njit(cache=True, nogil=True)
+# The scalar cores are inlined into their callers: called across modules, each call would pass
+# the arrays' full descriptors, several times the cost of the arithmetic.
+@njit(cache=True, nogil=True, inline="always")
 def segment(period: int, fps: float, t: float) -> tuple[int, int, float, float, float]:
     """Where clip time ``t`` falls: frame ``j``, the next frame ``nxt`` (wrapping), the loop
     shift factors of both (laps completed at ``j`` and at ``nxt``) and the fraction ``u``."""
@@ -83,7 +85,7 @@ def segment(period: int, fps: float, t: float) -> tuple[int, int, float, float, 
     return j, nxt, laps, laps_next, u
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def channel(values: Array, slopes: Array, shift: Array, seg: tuple[int, int, float, float, float], c: int) -> float:
     """Channel ``c`` at the clip time whose :func:`segment` is ``seg``."""
     j, nxt, laps, laps_next, u = seg

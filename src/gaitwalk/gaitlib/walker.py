@@ -681,61 +681,62 @@ def _single(pose: Pose) -> Pose:
 # ``K`` is the model's _KernelModel, ``S`` a CrowdState and ``i`` the walker.
 
 _jit = njit(cache=True, nogil=True)
-# Helpers that take the model or the state are inlined into their callers: passed by value, the
-# tuples of arrays would be flattened into hundreds of arguments at every call.
+# Small helpers, and those that take the model or the state, are inlined into their callers: as
+# calls, the tuples of arrays would be flattened into hundreds of arguments each time, and even
+# the vector helpers cost more to call than to run.
 _inline = njit(cache=True, nogil=True, inline="always")
 
 V3 = tuple[float, float, float]
 Q4 = tuple[float, float, float, float]
 
 
-@_jit
+@_inline
 def _add(a: V3, b: V3) -> V3:
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
-@_jit
+@_inline
 def _sub(a: V3, b: V3) -> V3:
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-@_jit
+@_inline
 def _scale(a: V3, s: float) -> V3:
     return (a[0] * s, a[1] * s, a[2] * s)
 
 
-@_jit
+@_inline
 def _dot(a: V3, b: V3) -> float:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@_jit
+@_inline
 def _cross(a: V3, b: V3) -> V3:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@_jit
+@_inline
 def _norm(a: V3) -> float:
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
 
-@_jit
+@_inline
 def _unit(a: V3) -> V3:
     n = max(_norm(a), 1e-12)
     return (a[0] / n, a[1] / n, a[2] / n)
 
 
-@_jit
+@_inline
 def _row3(a: Array, i: int) -> V3:
     return (a[i, 0], a[i, 1], a[i, 2])
 
 
-@_jit
+@_inline
 def _row4(a: Array, i: int) -> Q4:
     return (a[i, 0], a[i, 1], a[i, 2], a[i, 3])
 
 
-@_jit
+@_inline
 def _qmul(a: Q4, b: Q4) -> Q4:
     ax, ay, az, aw = a
     bx, by, bz, bw = b
@@ -747,42 +748,42 @@ def _qmul(a: Q4, b: Q4) -> Q4:
     )
 
 
-@_jit
+@_inline
 def _qinv(q: Q4) -> Q4:
     return (-q[0], -q[1], -q[2], q[3])
 
 
-@_jit
+@_inline
 def _qrot(q: Q4, v: V3) -> V3:
     u = (q[0], q[1], q[2])
     t = _scale(_cross(u, v), 2.0)
     return _add(_add(v, _scale(t, q[3])), _cross(u, t))
 
 
-@_jit
+@_inline
 def _qnormalize(q: Q4) -> Q4:
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
 
 
-@_jit
+@_inline
 def _qaxis(axis: V3, angle: float) -> Q4:
     s = math.sin(0.5 * angle)
     return (axis[0] * s, axis[1] * s, axis[2] * s, math.cos(0.5 * angle))
 
 
-@_jit
+@_inline
 def _qabout_y(angle: float) -> Q4:
     return (0.0, math.sin(0.5 * angle), 0.0, math.cos(0.5 * angle))
 
 
-@_jit
+@_inline
 def _qheading(q: Q4) -> float:
     f = _qrot(q, (0.0, 0.0, 1.0))
     return math.atan2(f[0], f[2])
 
 
-@_jit
+@_inline
 def _qbetween(u: V3, v: V3) -> Q4:
     """Shortest rotation taking direction ``u`` onto direction ``v`` (quat.between)."""
     u = _scale(u, 1.0 / _norm(u))
@@ -795,19 +796,19 @@ def _qbetween(u: V3, v: V3) -> Q4:
     return _qnormalize((c[0], c[1], c[2], 1.0 + d))
 
 
-@_jit
+@_inline
 def _yaw(angle: float, v: V3) -> V3:
     """Rotate ``v`` about +Y by ``angle``: +Z turns toward +X."""
     c, s = math.cos(angle), math.sin(angle)
     return (c * v[0] + s * v[2], v[1], -s * v[0] + c * v[2])
 
 
-@_jit
+@_inline
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@_jit
+@_inline
 def _harmonic(a: float, b: float) -> float:
     return 2.0 * a * b / max(a + b, 1e-12)
 
@@ -847,7 +848,7 @@ def _foot(K: _KernelModel, seg: Any, leg: int) -> tuple[V3, Q4, V3]:
     return ankle, _qmul(aim, rot), toe
 
 
-@_jit
+@_inline
 def _flex(ankle: V3, rotation: Q4, toe: V3, delta: float, toe_pivot: bool) -> tuple[V3, Q4, V3]:
     """Pitch a rigid foot by ``delta`` about its lateral axis, pivoting on the toe where
     ``toe_pivot`` and on the ankle elsewhere, so the joint in contact stays where it is."""
@@ -874,7 +875,7 @@ def _trailing_foot(
 # --- knots ---------------------------------------------------------------------------------------
 
 
-@_jit
+@_inline
 def _put(cand: Array, i: int, t: float, x: float, dx: float, valid: bool) -> None:
     cand[0, i], cand[1, i], cand[2, i], cand[3, i] = t, x, dx, 1.0 if valid else 0.0
 
@@ -1426,7 +1427,7 @@ def _hip(K: _KernelModel, leg: int, world_rot: Array, world_pos: Array, trans: A
     return _add(_add(_row3(world_pos, p), _qrot(_row4(world_rot, p), _row3(trans, thigh))), root_pos)
 
 
-@_jit
+@_inline
 def _two_bone_ik(
     hip: V3, target: V3, swivel: float, forward: V3, thigh_ref: Q4, knee_ref: Q4, knee_offset: V3, ankle_offset: V3
 ) -> tuple[Q4, Q4]:
@@ -1452,7 +1453,7 @@ def _two_bone_ik(
     return thigh, knee_rot
 
 
-@_jit
+@_inline
 def _reach_drop(hips: tuple[V3, V3], ankles: tuple[V3, V3], reach: Array) -> float:
     """How far to lower the pelvis so both legs reach their ankles: warps that lengthen the step
     would otherwise straighten a leg past its length and pull a planted foot.
