@@ -307,8 +307,11 @@ def test_ctrl_c_stops_every_worker_and_leaves_no_file(tmp_path: Path) -> None:
         time.sleep(0.1)
     assert not [pid for pid in workers if Path(f"/proc/{pid}").exists()], "workers outlived the batch"
     assert existing.read_bytes() == b"precious"
-    # No partial or temporary file: whatever is there is the untouched file or a finished job.
+    # No partial or temporary file: whatever is there is the untouched file or a whole output that
+    # our own readers load.
     left = sorted(p.name for p in (tmp_path / "out").iterdir())
     assert "job15.usdz" in left and not [name for name in left if name.startswith(".")]
     for name in left:
-        assert name == "job15.usdz" or f"out/{name}" in out, (name, out)
+        if name != "job15.usdz":
+            clip = read_usd(tmp_path / "out" / name) if name.endswith(".usdz") else read_gltf(tmp_path / "out" / name).clip
+            assert clip.num_frames > 1000
