@@ -26,7 +26,7 @@ import numpy as np
 
 from gaitwalk.gaitlib.trajectory import MAX_DURATION, Trajectory
 from gaitwalk.io.errors import InputError
-from gaitwalk.io.files import check_size
+from gaitwalk.io.files import parse_text_lines
 from gaitwalk.io.trajectory_file import MAX_CSV_BYTES, MAX_LINE_CHARS, MAX_ROWS, MAX_SPEED
 
 _REQUIRED = ("agent", "t", "x", "z")
@@ -46,24 +46,7 @@ def load_agents(path: str | Path) -> list[Agent]:
     path = Path(path)
     if path.suffix.lower() != ".csv":
         raise InputError(path, None, f"unknown agents file type {path.suffix!r} (expected .csv with columns agent,t,x,z)")
-    check_size(path, MAX_CSV_BYTES)
-    try:
-        # utf-8-sig: spreadsheets often start a CSV with a byte-order mark.
-        with path.open(encoding="utf-8-sig", newline="") as handle:
-            return parse_agents(_lines(handle, str(path)), str(path))
-    except UnicodeDecodeError as exc:
-        raise InputError(path, None, f"cannot read as UTF-8 text: {exc.reason} at byte {exc.start}") from None
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read: {exc.strerror}") from None
-
-
-def _lines(handle: object, source: str) -> Iterator[str]:
-    number = 0
-    while line := handle.readline(MAX_LINE_CHARS + 1):  # type: ignore[attr-defined]
-        number += 1
-        if len(line) > MAX_LINE_CHARS:
-            raise InputError(source, f"line {number}", f"longer than {MAX_LINE_CHARS} characters: not an agents CSV")
-        yield line
+    return parse_text_lines(path, parse_agents, max_bytes=MAX_CSV_BYTES, max_line=MAX_LINE_CHARS, kind="an agents CSV")
 
 
 def parse_agents(lines: Iterator[str] | list[str], source: str = "<string>") -> list[Agent]:

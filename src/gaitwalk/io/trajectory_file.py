@@ -48,15 +48,15 @@ from __future__ import annotations
 import math
 import re
 from array import array
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Literal, TextIO
+from typing import Any, Literal
 
 import numpy as np
 
 from gaitwalk.gaitlib.trajectory import MAX_DURATION, Arc, Segment, SegmentError, SpeedRamp, Straight, Trajectory, Waypoints
 from gaitwalk.io.errors import InputError
-from gaitwalk.io.files import check_size
+from gaitwalk.io.files import parse_text_lines
 from gaitwalk.io.yamlfile import YamlDocument, load_yaml, parse_yaml
 
 VERSION = 1
@@ -103,26 +103,7 @@ def parse_trajectory(text: str, kind: Literal["csv", "yaml"], source: str = "<st
 
 
 def _load_csv(path: Path) -> Trajectory:
-    check_size(path, MAX_CSV_BYTES)
-    try:
-        # utf-8-sig: spreadsheets often start a CSV with a byte-order mark.
-        with path.open(encoding="utf-8-sig", newline="") as handle:
-            return _csv_rows(_bounded_lines(handle, str(path)), str(path))
-    except UnicodeDecodeError as exc:
-        raise InputError(path, None, f"cannot read as UTF-8 text: {exc.reason} at byte {exc.start}") from None
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read: {exc.strerror}") from None
-
-
-def _bounded_lines(handle: TextIO, source: str) -> Iterator[str]:
-    """The lines of ``handle``, refusing one longer than :data:`MAX_LINE_CHARS` before it is read
-    whole (``/dev/zero`` or a binary file passed as a CSV is one endless line)."""
-    number = 0
-    while line := handle.readline(MAX_LINE_CHARS + 1):
-        number += 1
-        if len(line) > MAX_LINE_CHARS:
-            raise InputError(source, f"line {number}", f"longer than {MAX_LINE_CHARS} characters: not a trajectory CSV")
-        yield line
+    return parse_text_lines(path, _csv_rows, max_bytes=MAX_CSV_BYTES, max_line=MAX_LINE_CHARS, kind="a trajectory CSV")
 
 
 def _csv_rows(lines: Iterable[str], source: str) -> Trajectory:
