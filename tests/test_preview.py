@@ -78,6 +78,29 @@ def test_bad_outputs(tmp_path: Path, walk: Motion) -> None:
         with pytest.raises(PreviewError, match="ffmpeg"):
             render_preview(walk, tmp_path / "walk.mp4")
         assert not (tmp_path / "walk.mp4").exists()
-    else:
-        render_preview(walk, tmp_path / "walk.mp4")
-        assert (tmp_path / "walk.mp4").stat().st_size > 1000
+
+
+@pytest.mark.skipif(shutil.which("ffprobe") is None, reason="MP4 previews need ffmpeg (ffprobe reads them back)")
+def test_mp4_has_every_frame(tmp_path: Path, walk: Motion) -> None:
+    import subprocess
+
+    frames = render_preview(walk, tmp_path / "walk.mp4", fps=10)
+    probe = subprocess.run(
+        [
+            "ffprobe",
+            "-v",
+            "error",
+            "-count_frames",
+            "-show_entries",
+            "stream=nb_read_frames,width,height",
+            "-of",
+            "csv=p=0",
+            str(tmp_path / "walk.mp4"),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    width, height, count = (int(v) for v in probe.stdout.strip().split(","))
+    assert count == frames > 10
+    assert width > 400 and height > 200
