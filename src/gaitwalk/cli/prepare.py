@@ -62,7 +62,7 @@ def prepare_command(
         mapping = load_rig(rig)
         check_rig(mapping, loaded.clip.skeleton, rig, clip.name)
     try:
-        options = PrepareOptions(rig=mapping, up=_up(up), scale=_scale(scale), window=_window(window))
+        options = PrepareOptions(rig=mapping, up=_checked(up, "--up"), scale=_checked(scale, "--scale"), window=_window(window))
         result = prepare(loaded.clip, options)
     except PrepareError as e:
         raise fail(f"{clip}: cannot prepare: {e}") from None
@@ -88,27 +88,16 @@ def prepare_command(
         _print_report(clip, output, report)
 
 
-def _up(text: str | None) -> str | None:
+def _checked(text: str | None, option: str) -> str | None:
+    """``--up`` / ``--scale`` as typed, once its parser accepts it (one clear line otherwise)."""
     if text is None:
         return None
-    from gaitwalk.gaitlib.prep.axes import parse_axis
+    from gaitwalk.gaitlib.prep.axes import parse_axis, parse_scale
 
     try:
-        parse_axis(text)
+        (parse_axis if option == "--up" else parse_scale)(text)
     except ValueError as e:
-        raise fail(f"--up: {e}") from None
-    return text
-
-
-def _scale(text: str | None) -> float | str | None:
-    if text is None:
-        return None
-    from gaitwalk.gaitlib.prep.axes import parse_scale
-
-    try:
-        parse_scale(text)
-    except ValueError as e:
-        raise fail(f"--scale: {e}") from None
+        raise fail(f"{option}: {e}") from None
     return text
 
 
