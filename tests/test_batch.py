@@ -296,7 +296,11 @@ def test_ctrl_c_stops_every_worker_and_leaves_no_file(tmp_path: Path) -> None:
         time.sleep(0.1)
     workers = children(proc.pid)
     assert len(workers) >= 2, "the batch never started its workers"
-    time.sleep(1.0)  # the workers are now inside their first jobs
+    # Signal once a USD job has finished, so usd-core is imported and the workers are mid-synthesis
+    # (a SIGTERM inside that import makes USD's plugin loader print a traceback of its own).
+    while not [p for p in (tmp_path / "out").glob("job*.usdz") if p.name != "job15.usdz"]:
+        assert time.monotonic() < deadline, "no job finished"
+        time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, out + err
