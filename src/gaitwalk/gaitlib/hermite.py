@@ -17,6 +17,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from gaitwalk.gaitlib.compiled import kernel
+
 Array = NDArray[np.float64]
 # Knot rows as the compiled functions take them: an array row, or a tuple of floats.
 Knots = Array | tuple[float, ...]
@@ -104,7 +106,8 @@ def value_slope(t: Knots, x: Knots, dx: Knots, k: int, s: float) -> tuple[float,
     return value, slope
 
 
-@njit(cache=True, nogil=True)
+# Compiled as the kernel is (no reference counting): it calls this several times per walker and frame.
+@kernel
 def invert(t: Knots, x: Knots, dx: Knots, k: int, target: float) -> float:
     """The first parameter at which a non-decreasing curve (first ``k`` knots) reaches ``target``.
 
@@ -130,12 +133,12 @@ def invert(t: Knots, x: Knots, dx: Knots, k: int, target: float) -> float:
                     hi = u
                 d = (6 * u2 - 6 * u) * x0 + (3 * u2 - 4 * u + 1) * m0 + (-6 * u2 + 6 * u) * x1 + (3 * u2 - 2 * u) * m1
                 step = u - f / d if d > 0.0 else -1.0
-                if not (lo < step < hi):
-                    step = 0.5 * (lo + hi)
                 if abs(step - u) < 1e-15 or hi - lo < 1e-15:
-                    u = step
+                    u = min(max(step, lo), hi)
                     break
-                u = step
+                # Bisect only where Newton would leave the bracket: a converged step that lands
+                # on an end of the bracket must not be thrown back to its middle.
+                u = step if lo < step < hi else 0.5 * (lo + hi)
             return t0 + u * h
     return t[k - 1] + (target - x[k - 1]) / max(dx[k - 1], 1e-6)
 

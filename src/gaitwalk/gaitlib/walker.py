@@ -56,13 +56,14 @@ The model is one compiled kernel (numba): a walker's frame, advancing the state,
 solving the pose, written once over scalars (vectors are tuples), and loops over walkers, serial or,
 for large crowds, over threads (the kernel releases the GIL). A crowd keeps its state as arrays over
 walkers and the kernel updates them in place; :func:`build_model` builds the constants once.
-Nothing global is accumulated: positions are only ever the frame origin and the ideal position,
+The kernel allocates nothing and counts no references (``gaitlib/compiled.py``): each thread gets
+its working arrays from :class:`_Scratch`. Nothing global is accumulated: positions are only ever the frame origin and the ideal position,
 times restart at every step, so ten hours of walking are as well conditioned as ten seconds.
 
 The compiled code is cached on disk (numba ``cache=True``): the first run after an install compiles
-for about a minute, later runs load it in a fraction of a second. numba keys each cache on its own
-source file only: after editing ``hermite.py`` or ``sampling.py``, touch this file too, or the
-kernel keeps the old copies of their functions.
+for a minute or two, later runs load it in a fraction of a second. numba keys each cache on its
+own source file only: after editing ``hermite.py``, ``sampling.py`` or ``compiled.py``, touch this
+file too, or the kernel keeps the old copies of their functions.
 """
 
 from __future__ import annotations
@@ -76,11 +77,11 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.canonical import THIGH, TOE, CanonicalClip
+from gaitwalk.gaitlib.compiled import kernel, kernel_inline
 from gaitwalk.gaitlib.hermite import invert, value_slope
 from gaitwalk.gaitlib.profile import GAIT_FUNCTIONS, GaitProfile, anchor
 from gaitwalk.gaitlib.sampling import LoopSampler, channel, segment
@@ -487,6 +488,28 @@ class CrowdState(NamedTuple):
         )  # fmt: skip
 
 
+class _Scratch(NamedTuple):
+    """One thread's working arrays for the kernel, which allocates nothing itself."""
+
+    value: Array  # (NUM_CURVES,) every curve's value and slope now
+    slope: Array
+    carried: Array  # (NUM_CURVES,) the same, carried over into a new step
+    carried_slope: Array
+    cand: Array  # (4, 5) candidate knots rows t, x, dx, valid
+    trailing_flex: Array  # (3, KNOTS)
+    tau: Array  # (3, KNOTS)
+    plan: Array  # (3, NUM_CURVES, KNOTS) a new plan's knots t, x, dx
+    world_rot: Array  # (J, 4) world transforms down to the thighs' parents
+    world_pos: Array  # (J, 3)
+
+    @staticmethod
+    def empty(joints: int) -> _Scratch:
+        curves = (NUM_CURVES,)
+        knots = (3, KNOTS)
+        shapes = (curves, curves, curves, curves, (4, 5), knots, knots, (3, NUM_CURVES, KNOTS), (joints, 4), (joints, 3))
+        return _Scratch(*(np.empty(shape) for shape in shapes))
+
+
 @dataclass(frozen=True, eq=False)
 class Pose:
     """Synthesised poses of N walkers for one frame.
@@ -519,7 +542,7 @@ def initial_state(model: GaitModel, positions: ArrayLike, headings: ArrayLike, s
     if not (np.all(np.isfinite(positions)) and np.all(np.isfinite(heading)) and np.all(np.isfinite(speed))):
         raise ValueError("positions, headings and speeds must be finite")
     state = CrowdState.empty(n)
-    _initial_kernel(model.kernel, positions, heading, speed, state)
+    _initial_kernel(model.kernel, state, _Scratch.empty(model.num_joints), positions, heading, speed)
     return state
 
 
@@ -548,7 +571,7 @@ def advance_in_place(model: GaitModel, state: CrowdState, dt: float, velocity: A
     rot, trans, contacts, root, switched = _new_pose(model, n)
     if threads is None:
         threads = _threads() if n >= PARALLEL_MIN_WALKERS else 1
-    _over_walkers(_frame, n, threads, model.kernel, state, float(dt), v, rot, trans, contacts, root, switched)
+    _over_walkers(_frame, model, state, threads, float(dt), v, rot, trans, contacts, root, switched)
     return Pose(rot, trans, contacts, state.ideal.copy(), root, state.step.copy(), switched)
 
 
@@ -563,7 +586,7 @@ def pose_of(model: GaitModel, state: CrowdState, switched: NDArray[np.bool_] | N
     """The pose of every walker in ``state``: warps, turning, lean and IK (sections 4.2–4.5)."""
     n = state.size
     rot, trans, contacts, root, flags = _new_pose(model, n)
-    _pose_kernel(model.kernel, state, rot, trans, contacts, root)
+    _pose_kernel(model.kernel, state, _Scratch.empty(model.num_joints), rot, trans, contacts, root)
     return Pose(rot, trans, contacts, state.ideal.copy(), root, state.step.copy(), flags if switched is None else switched)
 
 
@@ -619,7 +642,7 @@ def run(model: GaitModel, state: CrowdState, dt: float, velocities: ArrayLike, f
         steps=np.zeros(n, dtype=np.int64),
         length=np.zeros(n, dtype=np.int64),
     )
-    _over_walkers(_run, n, _threads(), model.kernel, state, float(dt), v, driven, out.rotations, out.translations, out.contacts,
+    _over_walkers(_run, model, state, _threads(), float(dt), v, driven, out.rotations, out.translations, out.contacts,
                   out.ideal, out.root, out.step, out.clamped_frames, out.steps, out.length)  # fmt: skip
     used = int(out.length.max())
     return Run(
@@ -680,63 +703,73 @@ def _single(pose: Pose) -> Pose:
 # conventions: mul(a, b) applies b first), so the per-walker code allocates almost nothing.
 # ``K`` is the model's _KernelModel, ``S`` a CrowdState and ``i`` the walker.
 
-_jit = njit(cache=True, nogil=True)
-# Small helpers, and those that take the model or the state, are inlined into their callers: as
-# calls, the tuples of arrays would be flattened into hundreds of arguments each time, and even
-# the vector helpers cost more to call than to run.
-_inline = njit(cache=True, nogil=True, inline="always")
 
 V3 = tuple[float, float, float]
 Q4 = tuple[float, float, float, float]
 
 
-@_inline
+@kernel_inline
 def _add(a: V3, b: V3) -> V3:
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
-@_inline
+@kernel_inline
 def _sub(a: V3, b: V3) -> V3:
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-@_inline
+@kernel_inline
 def _scale(a: V3, s: float) -> V3:
     return (a[0] * s, a[1] * s, a[2] * s)
 
 
-@_inline
+@kernel_inline
 def _dot(a: V3, b: V3) -> float:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@_inline
+@kernel_inline
 def _cross(a: V3, b: V3) -> V3:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@_inline
+@kernel_inline
 def _norm(a: V3) -> float:
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
 
-@_inline
+@kernel_inline
 def _unit(a: V3) -> V3:
     n = max(_norm(a), 1e-12)
     return (a[0] / n, a[1] / n, a[2] / n)
 
 
-@_inline
+# Array-to-array assignment could need a temporary (numba copies overlapping operands), which the
+# kernel cannot allocate: these copy element by element.
+@kernel_inline
+def _copy1(dst: Array, src: Array) -> None:
+    for a in range(src.shape[0]):
+        dst[a] = src[a]
+
+
+@kernel_inline
+def _copy2(dst: Array, src: Array) -> None:
+    for a in range(src.shape[0]):
+        for b in range(src.shape[1]):
+            dst[a, b] = src[a, b]
+
+
+@kernel_inline
 def _row3(a: Array, i: int) -> V3:
     return (a[i, 0], a[i, 1], a[i, 2])
 
 
-@_inline
+@kernel_inline
 def _row4(a: Array, i: int) -> Q4:
     return (a[i, 0], a[i, 1], a[i, 2], a[i, 3])
 
 
-@_inline
+@kernel_inline
 def _qmul(a: Q4, b: Q4) -> Q4:
     ax, ay, az, aw = a
     bx, by, bz, bw = b
@@ -748,42 +781,42 @@ def _qmul(a: Q4, b: Q4) -> Q4:
     )
 
 
-@_inline
+@kernel_inline
 def _qinv(q: Q4) -> Q4:
     return (-q[0], -q[1], -q[2], q[3])
 
 
-@_inline
+@kernel_inline
 def _qrot(q: Q4, v: V3) -> V3:
     u = (q[0], q[1], q[2])
     t = _scale(_cross(u, v), 2.0)
     return _add(_add(v, _scale(t, q[3])), _cross(u, t))
 
 
-@_inline
+@kernel_inline
 def _qnormalize(q: Q4) -> Q4:
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
 
 
-@_inline
+@kernel_inline
 def _qaxis(axis: V3, angle: float) -> Q4:
     s = math.sin(0.5 * angle)
     return (axis[0] * s, axis[1] * s, axis[2] * s, math.cos(0.5 * angle))
 
 
-@_inline
+@kernel_inline
 def _qabout_y(angle: float) -> Q4:
     return (0.0, math.sin(0.5 * angle), 0.0, math.cos(0.5 * angle))
 
 
-@_inline
+@kernel_inline
 def _qheading(q: Q4) -> float:
     f = _qrot(q, (0.0, 0.0, 1.0))
     return math.atan2(f[0], f[2])
 
 
-@_inline
+@kernel_inline
 def _qbetween(u: V3, v: V3) -> Q4:
     """Shortest rotation taking direction ``u`` onto direction ``v`` (quat.between)."""
     u = _scale(u, 1.0 / _norm(u))
@@ -796,34 +829,34 @@ def _qbetween(u: V3, v: V3) -> Q4:
     return _qnormalize((c[0], c[1], c[2], 1.0 + d))
 
 
-@_inline
+@kernel_inline
 def _yaw(angle: float, v: V3) -> V3:
     """Rotate ``v`` about +Y by ``angle``: +Z turns toward +X."""
     c, s = math.cos(angle), math.sin(angle)
     return (c * v[0] + s * v[2], v[1], -s * v[0] + c * v[2])
 
 
-@_inline
+@kernel_inline
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@_inline
+@kernel_inline
 def _harmonic(a: float, b: float) -> float:
     return 2.0 * a * b / max(a + b, 1e-12)
 
 
-@_inline
+@kernel_inline
 def _ch(K: _KernelModel, seg: Any, c: int) -> float:
     return channel(K.values, K.slopes, K.shift, seg, c)
 
 
-@_inline
+@kernel_inline
 def _seg(K: _KernelModel, t_clip: float) -> Any:
     return segment(K.period, K.fps, t_clip)
 
 
-@_inline
+@kernel_inline
 def _gait(K: _KernelModel, g: int, s: float) -> float:
     return value_slope(K.gait_t[g], K.gait_x[g], K.gait_dx[g], K.gait_k[g], s)[0]
 
@@ -831,7 +864,7 @@ def _gait(K: _KernelModel, g: int, s: float) -> float:
 # --- the clip's feet -----------------------------------------------------------------------------
 
 
-@_inline
+@kernel_inline
 def _foot(K: _KernelModel, seg: Any, leg: int) -> tuple[V3, Q4, V3]:
     """The clip's ankle position, orientation and toe position of ``leg`` at ``seg``.
 
@@ -848,7 +881,7 @@ def _foot(K: _KernelModel, seg: Any, leg: int) -> tuple[V3, Q4, V3]:
     return ankle, _qmul(aim, rot), toe
 
 
-@_inline
+@kernel_inline
 def _flex(ankle: V3, rotation: Q4, toe: V3, delta: float, toe_pivot: bool) -> tuple[V3, Q4, V3]:
     """Pitch a rigid foot by ``delta`` about its lateral axis, pivoting on the toe where
     ``toe_pivot`` and on the ankle elsewhere, so the joint in contact stays where it is."""
@@ -859,7 +892,7 @@ def _flex(ankle: V3, rotation: Q4, toe: V3, delta: float, toe_pivot: bool) -> tu
     return ankle, rot, _add(ankle, _qrot(q, _sub(toe, ankle)))
 
 
-@_inline
+@kernel_inline
 def _trailing_foot(
     K: _KernelModel, step: int, seg: Any, origin: tuple[float, float], heading: float, flex: float, leg: int
 ) -> tuple[V3, Q4, V3]:
@@ -875,12 +908,12 @@ def _trailing_foot(
 # --- knots ---------------------------------------------------------------------------------------
 
 
-@_inline
+@kernel_inline
 def _put(cand: Array, i: int, t: float, x: float, dx: float, valid: bool) -> None:
     cand[0, i], cand[1, i], cand[2, i], cand[3, i] = t, x, dx, 1.0 if valid else 0.0
 
 
-@_jit
+@kernel
 def _pack(cand: Array, width: int, out_t: Array, out_x: Array, out_dx: Array) -> None:
     """Knots (KNOTS,) from ``width`` candidate knots in time order (``cand`` rows t, x, dx,
     valid), keeping the valid ones.
@@ -907,7 +940,7 @@ def _pack(cand: Array, width: int, out_t: Array, out_x: Array, out_dx: Array) ->
             out_dx[i] = out_dx[last]
 
 
-@_jit
+@kernel
 def _last_valid(knot_t: Array) -> int:
     """Index of the last real knot: padding knots sit exactly 1 s apart after it."""
     for g in range(KNOTS - 1):
@@ -919,7 +952,7 @@ def _last_valid(knot_t: Array) -> int:
 # --- planning ------------------------------------------------------------------------------------
 
 
-@_inline
+@kernel_inline
 def _steady(K: _KernelModel, speed: float, step: int) -> tuple[float, float, float]:
     """Steady-state step duration, double-support fraction and step length at ``speed``."""
     freq = _gait(K, _FREQ, speed)
@@ -928,7 +961,7 @@ def _steady(K: _KernelModel, speed: float, step: int) -> tuple[float, float, flo
     return duration, ds, speed * duration * K.length_ratio[step]
 
 
-@_inline
+@kernel_inline
 def _steady_tau(K: _KernelModel, step: int, gait: tuple[float, float, float], next_gait: tuple[float, float, float]) -> tuple[V3, V3, V3]:
     """Table 2's time warp for a fresh ``step`` whose steady gait (:func:`_steady`) is ``gait``
     and the next step's ``next_gait``: knots (world, clip, slope)."""
@@ -947,7 +980,7 @@ def _steady_tau(K: _KernelModel, step: int, gait: tuple[float, float, float], ne
     )
 
 
-@_inline
+@kernel_inline
 def _swing_offset(
     K: _KernelModel, k: int, t_clip: float, trailing_origin: tuple[float, float], trailing_heading: float, flex: float,
     origin: tuple[float, float], heading: float,
@@ -961,7 +994,7 @@ def _swing_offset(
     return _sub(_yaw(-heading, _sub(held, (origin[0], 0.0, origin[1]))), clip_ankle)
 
 
-@_jit
+@kernel
 def _swing_curve(
     cand: Array, out: Array, curve: int, before_ot: bool, w_ot: float, w_c: float, w_oc: float, start: float, start_slope: float,
     end: float, value: Array, slope: Array,
@@ -975,18 +1008,19 @@ def _swing_curve(
     _pack(cand, 2, out[0, curve], out[1, curve], out[2, curve])
 
 
-@_jit
+@kernel
 def _plan(
     K: _KernelModel, k: int, w_c: float, value: Array, slope: Array, origin: tuple[float, float], heading: float,
     trailing_origin: tuple[float, float], trailing_heading: float, trailing_flex: Array, ideal: tuple[float, float],
     velocity: tuple[float, float], speed: float, target_heading: float, lean: float, retime: bool, tau_now: Array, out: Array,
+    cand: Array,
 ) -> None:  # fmt: skip
     """New knots ``out`` (3, NUM_CURVES, KNOTS) (t, x, dx) for every curve from the current
     configuration: step ``k`` at ``w_c``, every curve's ``value`` and ``slope`` now, the walker's
     placement and input. ``retime`` re-plans the time warp (the speed changed); otherwise
-    ``tau_now`` (3, KNOTS) is kept. ``trailing_flex`` (3, KNOTS) is the trailing foot's flexion."""
+    ``tau_now`` (3, KNOTS) is kept. ``trailing_flex`` (3, KNOTS) is the trailing foot's flexion;
+    ``cand`` (4, 5) is scratch."""
     ev = K.events
-    cand = np.empty((4, 5))
     t_c = value[TAU]
     rate = max(slope[TAU], 1e-3)
     gait = _steady(K, speed, k)
@@ -1028,7 +1062,7 @@ def _plan(
         _put(cand, 2, w_oc_new, ev_oc, end_slope, True)
         _pack(cand, 3, out[0, TAU], out[1, TAU], out[2, TAU])
     else:
-        out[:, TAU] = tau_now
+        _copy2(out[:, TAU], tau_now)
     tau_t, tau_x, tau_dx = out[0, TAU], out[1, TAU], out[2, TAU]
     w_oc = invert(tau_t, tau_x, tau_dx, KNOTS, ev_oc - 1e-9)
     w_ot = invert(tau_t, tau_x, tau_dx, KNOTS, ev_ot) if before_ot else w_c
@@ -1114,17 +1148,25 @@ def _plan(
     _put(cand, 4, w_oc + next_ds * next_duration, flex_gain, 0.0, True)
     _pack(cand, 5, out[0, FLEX_SUPPORT], out[1, FLEX_SUPPORT], out[2, FLEX_SUPPORT])
     _swing_curve(cand, out, FLEX_SWING, before_ot, w_ot, w_c, w_oc, flex_ot, flex_ot_slope, flex_gain * K.flexion_ratio[k, 2], value, slope)
-    out[:, FLEX_TRAILING] = trailing_flex
+    _copy2(out[:, FLEX_TRAILING], trailing_flex)
 
 
-@_inline
+@kernel_inline
 def _store_plan(S: CrowdState, i: int, out: Array) -> None:
-    S.knot_t[i] = out[0]
-    S.knot_x[i] = out[1]
-    S.knot_dx[i] = out[2]
+    _copy2(S.knot_t[i], out[0])
+    _copy2(S.knot_x[i], out[1])
+    _copy2(S.knot_dx[i], out[2])
 
 
-@_inline
+@kernel_inline
+def _knots_of(S: CrowdState, i: int, curve: int, out: Array) -> None:
+    """Walker ``i``'s knots of ``curve`` into ``out`` (3, KNOTS) rows t, x, dx."""
+    _copy1(out[0], S.knot_t[i, curve])
+    _copy1(out[1], S.knot_x[i, curve])
+    _copy1(out[2], S.knot_dx[i, curve])
+
+
+@kernel_inline
 def _curves_at(S: CrowdState, i: int, w: float, value: Array, slope: Array) -> None:
     for c in range(NUM_CURVES):
         value[c], slope[c] = value_slope(S.knot_t[i, c], S.knot_x[i, c], S.knot_dx[i, c], KNOTS, w)
@@ -1133,8 +1175,8 @@ def _curves_at(S: CrowdState, i: int, w: float, value: Array, slope: Array) -> N
 # --- one walker's frame --------------------------------------------------------------------------
 
 
-@_jit
-def _initial_one(K: _KernelModel, S: CrowdState, i: int, px: float, pz: float, heading: float, start_speed: float) -> None:
+@kernel
+def _initial_one(K: _KernelModel, S: CrowdState, work: _Scratch, i: int, px: float, pz: float, heading: float, start_speed: float) -> None:
     """Walker ``i`` in steady-state walking at the start of step 0, pelvis over (px, pz)."""
     speed = min(max(start_speed, K.speed_lo), K.speed_hi)
     gait = _steady(K, speed, 0)
@@ -1151,27 +1193,24 @@ def _initial_one(K: _KernelModel, S: CrowdState, i: int, px: float, pz: float, h
     trailing_origin = (origin[0] - shift[0], origin[1] - shift[2])
     flex_prev = _gait(K, _FLEXION, prev_length) - K.flexion_at_clip[1]
     flex_now = _gait(K, _FLEXION, length) - K.flexion_at_clip[0]
-    cand = np.empty((4, 5))
-    trailing_flex = np.empty((3, KNOTS))
+    cand, trailing_flex, tau, value, slope, out = work.cand, work.trailing_flex, work.tau, work.value, work.slope, work.plan
     _put(cand, 0, 0.0, flex_prev * K.flexion_ratio[1, 1], 0.0, True)
     _put(cand, 1, ds * duration, flex_prev, 0.0, True)
     _pack(cand, 2, trailing_flex[0], trailing_flex[1], trailing_flex[2])
     st_t, st_x, st_dx = _steady_tau(K, 0, gait, prev_gait)
-    tau = np.empty((3, KNOTS))
     for j in range(3):
         _put(cand, j, st_t[j], st_x[j], st_dx[j], True)
     _pack(cand, 3, tau[0], tau[1], tau[2])
-    value = np.zeros(NUM_CURVES)
-    slope = np.zeros(NUM_CURVES)
+    value[:] = 0.0
+    slope[:] = 0.0
     value[TAU] = K.events[0, 0]
     slope[TAU] = st_dx[0]
     value[ROOT_Z] = root_z
     value[ROOT_RY] = _gait(K, _SWIVEL, length) / max(K.swivel_at_clip[0], 1e-9)
     value[FLEX_SUPPORT] = flex_now * K.flexion_ratio[0, 0]
     velocity = (speed * math.sin(heading), speed * math.cos(heading))
-    out = np.empty((3, NUM_CURVES, KNOTS))
     _plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, trailing_flex, (px, pz), velocity, speed, heading, 0.0,
-          False, tau, out)  # fmt: skip
+          False, tau, out, cand)  # fmt: skip
     # The pelvis height offset at T_IC: the value the periodic extension gives at T_OC.
     out[1, ROOT_Y, 0] = out[1, ROOT_Y, _last_valid(out[0, ROOT_Y])]
     _store_plan(S, i, out)
@@ -1190,8 +1229,8 @@ def _initial_one(K: _KernelModel, S: CrowdState, i: int, px: float, pz: float, h
     S.clamped[i] = False
 
 
-@_jit
-def _advance_one(K: _KernelModel, S: CrowdState, i: int, dt: float, vx: float, vz: float) -> bool:
+@kernel
+def _advance_one(K: _KernelModel, S: CrowdState, work: _Scratch, i: int, dt: float, vx: float, vz: float) -> bool:
     """Advance walker ``i`` by ``dt`` under ground velocity (vx, vz); True where a step began."""
     raw = math.sqrt(vx * vx + vz * vz)
     speed = min(max(raw, K.speed_lo), K.speed_hi)
@@ -1226,11 +1265,7 @@ def _advance_one(K: _KernelModel, S: CrowdState, i: int, dt: float, vx: float, v
     if not (switched or retime or abs(_wrap(heading - S.plan_heading[i])) > _EPS_CHANGE):
         S.time[i] = time
         return False
-    value = np.empty(NUM_CURVES)
-    slope = np.empty(NUM_CURVES)
-    trailing_flex = np.empty((3, KNOTS))
-    tau = np.empty((3, KNOTS))
-    out = np.empty((3, NUM_CURVES, KNOTS))
+    value, slope, trailing_flex, tau, out, cand = work.value, work.slope, work.trailing_flex, work.tau, work.plan, work.cand
     origin = (S.origin[i, 0], S.origin[i, 1])
     head = S.heading[i]
     if switched:
@@ -1241,8 +1276,9 @@ def _advance_one(K: _KernelModel, S: CrowdState, i: int, dt: float, vx: float, v
         new_origin = (origin[0] + moved[0], origin[1] + moved[2])
         new_k = 1 - k
         # The landing foot becomes the support foot: carry the pelvis and flexion curves over.
-        carried = np.zeros(NUM_CURVES)
-        carried_slope = np.zeros(NUM_CURVES)
+        carried, carried_slope = work.carried, work.carried_slope
+        carried[:] = 0.0
+        carried_slope[:] = 0.0
         carried[TAU] = ev[new_k, 0]
         carried_slope[TAU] = slope[TAU]
         carried[ROOT_Z] = value[ROOT_Z] - value[SWING_Z]
@@ -1251,20 +1287,18 @@ def _advance_one(K: _KernelModel, S: CrowdState, i: int, dt: float, vx: float, v
             carried_slope[curve] = slope[curve]
         carried[FLEX_SUPPORT] = value[FLEX_SWING]
         carried_slope[FLEX_SUPPORT] = slope[FLEX_SWING]
+        _knots_of(S, i, FLEX_SUPPORT, trailing_flex)
         for a in range(KNOTS):
-            trailing_flex[0, a] = S.knot_t[i, FLEX_SUPPORT, a] - end_w
-        trailing_flex[1] = S.knot_x[i, FLEX_SUPPORT]
-        trailing_flex[2] = S.knot_dx[i, FLEX_SUPPORT]
+            trailing_flex[0, a] -= end_w
         remainder = time - end_w
         st_t, st_x, st_dx = _steady_tau(K, new_k, _steady(K, speed, new_k), _steady(K, speed, k))
-        cand = np.empty((4, 5))
         _put(cand, 0, st_t[0], st_x[0], slope[TAU], True)
         for a in range(1, 3):
             _put(cand, a, st_t[a], st_x[a], st_dx[a], True)
         _pack(cand, 3, tau[0], tau[1], tau[2])
         ideal = (S.ideal[i, 0] - vel[0] * remainder, S.ideal[i, 1] - vel[1] * remainder)
         _plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, trailing_flex, ideal, vel, speed, heading,
-              lean, False, tau, out)  # fmt: skip
+              lean, False, tau, out, cand)  # fmt: skip
         S.step[i] = new_k
         S.trailing_origin[i, 0], S.trailing_origin[i, 1] = origin
         S.trailing_heading[i] = head
@@ -1275,16 +1309,12 @@ def _advance_one(K: _KernelModel, S: CrowdState, i: int, dt: float, vx: float, v
         # Re-plan from now (Table 4): the input changed.
         _curves_at(S, i, time, value, slope)
         value[TAU] = min(value[TAU], ev[k, 3] - 1e-6)
-        trailing_flex[0] = S.knot_t[i, FLEX_TRAILING]
-        trailing_flex[1] = S.knot_x[i, FLEX_TRAILING]
-        trailing_flex[2] = S.knot_dx[i, FLEX_TRAILING]
-        tau[0] = S.knot_t[i, TAU]
-        tau[1] = S.knot_x[i, TAU]
-        tau[2] = S.knot_dx[i, TAU]
+        _knots_of(S, i, FLEX_TRAILING, trailing_flex)
+        _knots_of(S, i, TAU, tau)
         trailing = (S.trailing_origin[i, 0], S.trailing_origin[i, 1])
         ideal = (S.ideal[i, 0], S.ideal[i, 1])
         _plan(K, k, time, value, slope, origin, head, trailing, S.trailing_heading[i], trailing_flex, ideal, vel, speed, heading, lean,
-              retime, tau, out)  # fmt: skip
+              retime, tau, out, cand)  # fmt: skip
         S.time[i] = time
     _store_plan(S, i, out)
     S.plan_speed[i] = speed
@@ -1292,12 +1322,12 @@ def _advance_one(K: _KernelModel, S: CrowdState, i: int, dt: float, vx: float, v
     return switched
 
 
-@_jit
-def _pose_one(K: _KernelModel, S: CrowdState, i: int, rot: Array, trans: Array, contacts: Array, root_out: Array) -> None:
+@kernel
+def _pose_one(K: _KernelModel, S: CrowdState, work: _Scratch, i: int, rot: Array, trans: Array, contacts: Array, root_out: Array) -> None:
     """Walker ``i``'s pose: warps, turning, lean and IK (sections 4.2–4.5), into ``rot`` (J, 4),
     ``trans`` (J, 3), ``contacts`` (2, 2) and ``root_out`` (3,) (the pelvis before any drop)."""
     k = S.step[i]
-    value = np.empty(NUM_CURVES)
+    value = work.value
     for c in range(NUM_CURVES):
         value[c] = value_slope(S.knot_t[i, c], S.knot_x[i, c], S.knot_dx[i, c], KNOTS, S.time[i])[0]
     ev = K.events
@@ -1346,7 +1376,7 @@ def _pose_one(K: _KernelModel, S: CrowdState, i: int, rot: Array, trans: Array, 
         ankles, ankle_rots, headings = (support_ankle, swing_ankle), (support_rot, swing_rot), (heading, swing_heading)
     else:
         ankles, ankle_rots, headings = (swing_ankle, support_ankle), (swing_rot, support_rot), (swing_heading, heading)
-    _solve_skeleton(K, seg, root_world, root_rot_world, ankles, ankle_rots, headings, rot, trans)
+    _solve_skeleton(K, work, seg, root_world, root_rot_world, ankles, ankle_rots, headings, rot, trans)
     root_out[0], root_out[1], root_out[2] = root_world
     # Planted only where the clip is planted on both frames around the sampled time.
     s = t_clip * K.clip_fps
@@ -1359,10 +1389,10 @@ def _pose_one(K: _KernelModel, S: CrowdState, i: int, rot: Array, trans: Array, 
             contacts[leg, joint] = K.contacts[below, leg, joint] and K.contacts[above, leg, joint]
 
 
-@_jit
+@kernel
 def _solve_skeleton(
-    K: _KernelModel, seg: Any, root_pos: V3, root_rot: Q4, ankles: tuple[V3, V3], ankle_rots: tuple[Q4, Q4], headings: tuple[float, float],
-    rot: Array, trans: Array,
+    K: _KernelModel, work: _Scratch, seg: Any, root_pos: V3, root_rot: Q4, ankles: tuple[V3, V3], ankle_rots: tuple[Q4, Q4],
+    headings: tuple[float, float], rot: Array, trans: Array,
 ) -> None:  # fmt: skip
     """Local rotations and translations of the whole skeleton: the clip's upper body under the
     synthesised root, and the legs by two-bone IK to the ankle targets (section 4.5)."""
@@ -1374,8 +1404,7 @@ def _solve_skeleton(
     trans[0, 0], trans[0, 1], trans[0, 2] = K.root_t0[0], K.root_t0[1], K.root_t0[2]
     # World transforms from the pelvis down to the thighs' parents.
     pelvis = K.pelvis
-    world_rot = np.empty((n, 4))
-    world_pos = np.empty((n, 3))
+    world_rot, world_pos = work.world_rot, work.world_pos
     world_rot[pelvis, 0], world_rot[pelvis, 1], world_rot[pelvis, 2], world_rot[pelvis, 3] = root_rot
     world_pos[pelvis, 0], world_pos[pelvis, 1], world_pos[pelvis, 2] = 0.0, 0.0, 0.0
     for j in K.hip_chain:
@@ -1420,14 +1449,14 @@ def _solve_skeleton(
         rot[ankle, 0], rot[ankle, 1], rot[ankle, 2], rot[ankle, 3] = _qmul(_qinv(knee_w), ankle_rots[leg])
 
 
-@_inline
+@kernel_inline
 def _hip(K: _KernelModel, leg: int, world_rot: Array, world_pos: Array, trans: Array, root_pos: V3) -> V3:
     thigh = K.legs[leg, 0]
     p = K.parents[thigh]
     return _add(_add(_row3(world_pos, p), _qrot(_row4(world_rot, p), _row3(trans, thigh))), root_pos)
 
 
-@_inline
+@kernel_inline
 def _two_bone_ik(
     hip: V3, target: V3, swivel: float, forward: V3, thigh_ref: Q4, knee_ref: Q4, knee_offset: V3, ankle_offset: V3
 ) -> tuple[Q4, Q4]:
@@ -1453,7 +1482,7 @@ def _two_bone_ik(
     return thigh, knee_rot
 
 
-@_inline
+@kernel_inline
 def _reach_drop(hips: tuple[V3, V3], ankles: tuple[V3, V3], reach: Array) -> float:
     """How far to lower the pelvis so both legs reach their ankles: warps that lengthen the step
     would otherwise straighten a leg past its length and pull a planted foot.
@@ -1477,47 +1506,55 @@ def _reach_drop(hips: tuple[V3, V3], ankles: tuple[V3, V3], reach: Array) -> flo
 # --- loops over walkers --------------------------------------------------------------------------
 
 
-@_jit
-def _initial_kernel(K: _KernelModel, positions: Array, headings: Array, speeds: Array, S: CrowdState) -> None:
+@kernel
+def _initial_kernel(K: _KernelModel, S: CrowdState, work: _Scratch, positions: Array, headings: Array, speeds: Array) -> None:
     for i in range(positions.shape[0]):
-        _initial_one(K, S, i, positions[i, 0], positions[i, 1], headings[i], speeds[i])
+        _initial_one(K, S, work, i, positions[i, 0], positions[i, 1], headings[i], speeds[i])
 
 
-@_jit
-def _pose_kernel(K: _KernelModel, S: CrowdState, rot: Array, trans: Array, contacts: NDArray[np.bool_], root: Array) -> None:
+@kernel
+def _pose_kernel(
+    K: _KernelModel, S: CrowdState, work: _Scratch, rot: Array, trans: Array, contacts: NDArray[np.bool_], root: Array
+) -> None:
     for i in range(rot.shape[0]):
-        _pose_one(K, S, i, rot[i], trans[i], contacts[i], root[i])
+        _pose_one(K, S, work, i, rot[i], trans[i], contacts[i], root[i])
 
 
-@_jit
+@kernel
 def _frame(
-    K: _KernelModel, S: CrowdState, lo: int, hi: int, dt: float, v: Array, rot: Array, trans: Array, contacts: Array, root: Array,
-    switched: Array,
+    K: _KernelModel, S: CrowdState, work: _Scratch, lo: int, hi: int, dt: float, v: Array, rot: Array, trans: Array, contacts: Array,
+    root: Array, switched: Array,
 ) -> None:  # fmt: skip
     for i in range(lo, hi):
-        switched[i] = _advance_one(K, S, i, dt, v[i, 0], v[i, 1])
-        _pose_one(K, S, i, rot[i], trans[i], contacts[i], root[i])
+        switched[i] = _advance_one(K, S, work, i, dt, v[i, 0], v[i, 1])
+        _pose_one(K, S, work, i, rot[i], trans[i], contacts[i], root[i])
 
 
-@_jit
+@kernel
 def _run(
-    K: _KernelModel, S: CrowdState, lo: int, hi: int, dt: float, v: Array, driven: IntArray, rot: Array, trans: Array,
+    K: _KernelModel, S: CrowdState, work: _Scratch, lo: int, hi: int, dt: float, v: Array, driven: IntArray, rot: Array, trans: Array,
     contacts: NDArray[np.bool_], ideal: Array, root: Array, step: IntArray, clamped: IntArray, steps: IntArray, length: IntArray,
 ) -> None:  # fmt: skip
     for i in range(lo, hi):
         frames = driven[i]
-        _pose_one(K, S, i, rot[i, 0], trans[i, 0], contacts[i, 0], root[i, 0])
-        ideal[i, 0], step[i, 0] = S.ideal[i], S.step[i]
+        _pose_one(K, S, work, i, rot[i, 0], trans[i, 0], contacts[i, 0], root[i, 0])
+        _copy1(ideal[i, 0], S.ideal[i])
+        step[i, 0] = S.step[i]
         length[i] = rot.shape[1]
         for f in range(1, rot.shape[1]):
             if f >= length[i]:  # finished: hold the pose where both feet came down
-                rot[i, f], trans[i, f], contacts[i, f] = rot[i, f - 1], trans[i, f - 1], contacts[i, f - 1]
-                ideal[i, f], root[i, f], step[i, f] = ideal[i, f - 1], root[i, f - 1], step[i, f - 1]
+                _copy2(rot[i, f], rot[i, f - 1])
+                _copy2(trans[i, f], trans[i, f - 1])
+                _copy2(contacts[i, f], contacts[i, f - 1])
+                _copy1(ideal[i, f], ideal[i, f - 1])
+                _copy1(root[i, f], root[i, f - 1])
+                step[i, f] = step[i, f - 1]
                 continue
             g = min(f, frames) - 1
-            switched = _advance_one(K, S, i, dt, v[i, g, 0], v[i, g, 1])
-            _pose_one(K, S, i, rot[i, f], trans[i, f], contacts[i, f], root[i, f])
-            ideal[i, f], step[i, f] = S.ideal[i], S.step[i]
+            switched = _advance_one(K, S, work, i, dt, v[i, g, 0], v[i, g, 1])
+            _pose_one(K, S, work, i, rot[i, f], trans[i, f], contacts[i, f], root[i, f])
+            _copy1(ideal[i, f], S.ideal[i])
+            step[i, f] = S.step[i]
             if f <= frames:
                 clamped[i] += S.clamped[i]
             steps[i] += switched
@@ -1525,14 +1562,18 @@ def _run(
                 length[i] = f + 1
 
 
-def _over_walkers(kernel: Callable[..., None], n: int, threads: int, *args: Any) -> None:
-    """Call ``kernel(K, S, lo, hi, *rest)`` over walker ranges: directly for one range, else one
-    thread per range (the kernels release the GIL, and walkers never touch each other's state)."""
+def _over_walkers(loop: Callable[..., None], model: GaitModel, state: CrowdState, threads: int, *args: Any) -> None:
+    """Call ``loop(K, S, work, lo, hi, *args)`` over walker ranges, each with its own scratch:
+    directly for one range, else one thread per range (the kernels release the GIL, and walkers
+    never touch each other's state)."""
+    n = state.size
     threads = max(1, min(threads, n))
     if threads == 1:
-        kernel(args[0], args[1], 0, n, *args[2:])
+        loop(model.kernel, state, _Scratch.empty(model.num_joints), 0, n, *args)
         return
     bounds = [n * t // threads for t in range(threads + 1)]
     with ThreadPoolExecutor(threads) as pool:
-        for job in [pool.submit(kernel, args[0], args[1], lo, hi, *args[2:]) for lo, hi in itertools.pairwise(bounds)]:
+        ranges = itertools.pairwise(bounds)
+        jobs = [pool.submit(loop, model.kernel, state, _Scratch.empty(model.num_joints), lo, hi, *args) for lo, hi in ranges]
+        for job in jobs:
             job.result()
