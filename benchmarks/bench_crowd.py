@@ -136,7 +136,7 @@ def main(sizes: list[int]) -> None:
     print(head)
     print("-" * len(head))
     for n in sizes:
-        thread_counts = [1, 2] if n >= 2000 else [1]
+        thread_counts = [1, 2] if n >= 800 else [1]
         playback = playback_cost(model, n)
         state_bytes, peak = memory_per_walker(model, n)
         for threads in thread_counts:

@@ -175,7 +175,9 @@ def test_steady_state_constraints_of_tables_2_and_3(model: GaitModel) -> None:
     assert value(ROOT_RY, duration) == pytest.approx(float(scale), rel=2e-2)
 
 
-def test_crowd_equals_separate_walkers(model: GaitModel) -> None:
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_crowd_equals_separate_walkers(model: GaitModel, threads: int) -> None:
+    """The same motion whether walkers run together, over threads (uneven ranges for 3), or alone."""
     rng = np.random.default_rng(7)
     n = 5
     frames = seconds(4.0)
@@ -183,7 +185,7 @@ def test_crowd_equals_separate_walkers(model: GaitModel) -> None:
     headings = np.cumsum(rng.normal(0.0, 0.01, size=(n, frames)), axis=1)
     vel = heading_velocities(speeds, headings)
     starts = rng.uniform(-5, 5, size=(n, 2))
-    crowd = Crowd(model, starts, headings[:, 0], np.linalg.norm(vel[:, 0], axis=1))
+    crowd = Crowd(model, starts, headings[:, 0], np.linalg.norm(vel[:, 0], axis=1), threads=threads)
     walkers = [Walker(model, starts[i], headings[i, 0], float(np.linalg.norm(vel[i, 0]))) for i in range(n)]
     for f in range(frames):
         group = crowd.update(1.0 / FPS, vel[:, f])
@@ -191,6 +193,7 @@ def test_crowd_equals_separate_walkers(model: GaitModel) -> None:
             single = walker.update(1.0 / FPS, vel[i, f])
             assert np.abs(group.rotations[i] - single.rotations).max() < 1e-9
             assert np.abs(group.translations[i] - single.translations).max() < 1e-9
+            assert np.array_equal(group.contacts[i], single.contacts) and group.switched[i] == single.switched
 
 
 def test_ends_with_both_feet_on_the_ground(model: GaitModel) -> None:

@@ -71,6 +71,7 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -101,9 +102,9 @@ _MAX_LATERAL = 0.4  # step lengths the pelvis's end-of-step target may lie besid
 _REACH_SOFTNESS = 0.01  # m of extra reach past the clip's own over which the pelvis gives way
 # Gait functions as the kernel indexes them (GAIT_FUNCTIONS order).
 _FREQ, _DS, _FLEXION, _SWIVEL, _APEX, _NADIR = range(6)
-# Crowds at least this large spread their walkers over the cores, one thread per core; smaller
-# ones are not worth the threads' start-up (measured: benchmarks/bench_crowd.py).
-PARALLEL_MIN_WALKERS = 2000
+# Crowds at least this large spread their walkers over the cores, one thread per core; below it,
+# handing work to a thread costs about what it saves (measured: benchmarks/bench_crowd.py).
+PARALLEL_MIN_WALKERS = 400
 
 
 def _threads() -> int:
@@ -1563,17 +1564,38 @@ def _run(
 
 
 def _over_walkers(loop: Callable[..., None], model: GaitModel, state: CrowdState, threads: int, *args: Any) -> None:
-    """Call ``loop(K, S, work, lo, hi, *args)`` over walker ranges, each with its own scratch:
-    directly for one range, else one thread per range (the kernels release the GIL, and walkers
-    never touch each other's state)."""
+    """Call ``loop(K, S, work, lo, hi, *args)`` over walker ranges, each with its own scratch: the
+    first range in the calling thread, the others on the worker threads (the kernels release the
+    GIL, and walkers never touch each other's state)."""
     n = state.size
     threads = max(1, min(threads, n))
-    if threads == 1:
-        loop(model.kernel, state, _Scratch.empty(model.num_joints), 0, n, *args)
-        return
     bounds = [n * t // threads for t in range(threads + 1)]
-    with ThreadPoolExecutor(threads) as pool:
-        ranges = itertools.pairwise(bounds)
-        jobs = [pool.submit(loop, model.kernel, state, _Scratch.empty(model.num_joints), lo, hi, *args) for lo, hi in ranges]
+    ranges = list(itertools.pairwise(bounds))
+    jobs = [_workers().submit(loop, model.kernel, state, _Scratch.empty(model.num_joints), lo, hi, *args) for lo, hi in ranges[1:]]
+    try:
+        loop(model.kernel, state, _Scratch.empty(model.num_joints), *ranges[0], *args)
+    finally:
         for job in jobs:
             job.result()
+
+
+_pool: ThreadPoolExecutor | None = None
+_pool_lock = threading.Lock()
+
+
+def _workers() -> ThreadPoolExecutor:
+    """Worker threads, one per core, started once: starting them every frame cost half a
+    millisecond, more than a frame of a few hundred walkers."""
+    global _pool
+    with _pool_lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(_threads(), thread_name_prefix="gaitwalk")
+        return _pool
+
+
+def _forget_workers() -> None:
+    global _pool, _pool_lock
+    _pool, _pool_lock = None, threading.Lock()
+
+
+os.register_at_fork(after_in_child=_forget_workers)  # a forked child has none of its parent's threads
