@@ -5,7 +5,9 @@ For N = 1, 100, 800 and 10,000 walkers this prints, per frame and per skeleton:
 - the full update through the public API (``Crowd.update``: synthesis, re-planning, lean, turning
   and IK to the local joint rotations of the whole skeleton), for walkers going straight at a
   steady speed (no re-plans) and for walkers whose speed and heading change every frame (every
-  walker re-plans every frame: the worst case, and what a crowd simulator's output looks like);
+  walker re-plans every frame: the worst case, and what a crowd simulator's output looks like),
+  writing into the previous frame's pose (``out=``) as a frame loop does, and for the turning
+  walkers also into new arrays every frame;
 - the plainest baseline: playing the canonical clip back, i.e. sampling its channels at each
   walker's clip time and FK to world transforms, vectorised over walkers;
 - the ratio of the two, the state per walker and the peak memory per walker of one update.
@@ -72,14 +74,18 @@ def crowd_inputs(n: int, turning: bool) -> Callable[[int], np.ndarray]:
     return velocity
 
 
-def update_cost(model: GaitModel, n: int, turning: bool, threads: int | None) -> float:
+def update_cost(model: GaitModel, n: int, turning: bool, threads: int | None, reuse: bool = True) -> float:
+    """Per-frame time of ``Crowd.update``; ``reuse`` writes into the previous frame's pose, as a
+    frame loop does, rather than into new arrays."""
     crowd = Crowd(model, np.zeros((n, 2)), 0.0, np.full(n, 1.3), threads=threads)
     velocity = crowd_inputs(n, turning)
+    inputs = [velocity(f) for f in range(240)]  # the inputs' own arithmetic is not the update's
     frame = [0]
+    pose = [crowd.pose()]
 
     def step() -> None:
         frame[0] += 1
-        crowd.update(DT, velocity(frame[0]))
+        pose[0] = crowd.update(DT, inputs[frame[0] % len(inputs)], out=pose[0] if reuse else None)
 
     for _ in range(90):  # settle into the inputs
         step()
@@ -132,7 +138,7 @@ def main(sizes: list[int]) -> None:
     print(f"N = 1 through Walker.update (turning, re-plans every frame): {best(single) * 1e6:.1f} us per update\n")
     head = f"{'N':>6} {'threads':>7} | {'steady ms':>9} {'us/skel':>7} | {'turning ms':>10} {'us/skel':>7} | "
     head += f"{'playback ms':>11} {'us/skel':>7} | "
-    head += f"{'turning/playback':>16} | {'state B/walker':>14} {'peak B/walker':>13}"
+    head += f"{'turning/playback':>16} | {'turning, new arrays ms':>22} | {'state B/walker':>14} {'peak B/walker':>13}"
     print(head)
     print("-" * len(head))
     for n in sizes:
@@ -142,9 +148,11 @@ def main(sizes: list[int]) -> None:
         for threads in thread_counts:
             steady = update_cost(model, n, False, threads)
             turning = update_cost(model, n, True, threads)
+            fresh = update_cost(model, n, True, threads, reuse=False)
             print(
                 f"{n:>6} {threads:>7} | {steady * 1e3:>9.3f} {steady / n * 1e6:>7.2f} | {turning * 1e3:>10.3f} {turning / n * 1e6:>7.2f} | "
-                f"{playback * 1e3:>11.3f} {playback / n * 1e6:>7.2f} | {turning / playback:>16.2f} | {state_bytes:>14.0f} {peak:>13.0f}"
+                f"{playback * 1e3:>11.3f} {playback / n * 1e6:>7.2f} | {turning / playback:>16.2f} | {fresh * 1e3:>22.3f} | "
+                f"{state_bytes:>14.0f} {peak:>13.0f}"
             )
 
 

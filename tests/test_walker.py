@@ -196,6 +196,24 @@ def test_crowd_equals_separate_walkers(model: GaitModel, threads: int) -> None:
             assert np.array_equal(group.contacts[i], single.contacts) and group.switched[i] == single.switched
 
 
+def test_update_into_a_reused_pose_equals_a_fresh_one(model: GaitModel) -> None:
+    rng = np.random.default_rng(8)
+    n = 6
+    starts = rng.uniform(-3, 3, size=(n, 2))
+    fresh, reused = (Crowd(model, starts, 0.3, 1.2, threads=2) for _ in range(2))
+    out = reused.update(1.0 / FPS, np.tile([0.4, 1.1], (n, 1)))
+    fresh.update(1.0 / FPS, np.tile([0.4, 1.1], (n, 1)))
+    for f in range(seconds(2.0)):
+        vel = np.stack((np.full(n, 0.4 + 0.3 * np.sin(f / 9)), np.full(n, 1.1)), axis=1) + rng.normal(0, 0.05, (n, 2))
+        expected = fresh.update(1.0 / FPS, vel)
+        got = reused.update(1.0 / FPS, vel, out=out)
+        assert got is out
+        for name in ("rotations", "translations", "contacts", "ideal", "root", "step", "switched"):
+            assert np.array_equal(getattr(got, name), getattr(expected, name)), name
+    with pytest.raises(ValueError, match=r"out\.rotations"):
+        reused.update(1.0 / FPS, vel, out=Crowd(model, starts[:2]).pose())
+
+
 def test_ends_with_both_feet_on_the_ground(model: GaitModel) -> None:
     """When the input runs out the walker finishes its step: the last frame is an initial contact."""
     result = walk(model, np.full(seconds(2.3), 1.4))

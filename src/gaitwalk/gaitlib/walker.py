@@ -558,22 +558,54 @@ def _frames_input(velocity: ArrayLike, n: int, dt: float) -> Array:
     return v
 
 
-def _new_pose(model: GaitModel, n: int) -> tuple[Array, Array, NDArray[np.bool_], Array, NDArray[np.bool_]]:
+def _new_pose(model: GaitModel, n: int) -> tuple[Array, Array, NDArray[np.bool_], Array, Array, IntArray, NDArray[np.bool_]]:
+    """Arrays for a :class:`Pose` of ``n`` walkers, in its field order."""
     j = model.num_joints
-    return np.empty((n, j, 4)), np.empty((n, j, 3)), np.empty((n, 2, 2), dtype=np.bool_), np.empty((n, 3)), np.zeros(n, dtype=np.bool_)
+    return (
+        np.empty((n, j, 4)), np.empty((n, j, 3)), np.empty((n, 2, 2), dtype=np.bool_), np.empty((n, 2)), np.empty((n, 3)),
+        np.empty(n, dtype=np.int64), np.zeros(n, dtype=np.bool_),
+    )  # fmt: skip
 
 
-def advance_in_place(model: GaitModel, state: CrowdState, dt: float, velocity: ArrayLike, threads: int | None = None) -> Pose:
+def advance_in_place(
+    model: GaitModel, state: CrowdState, dt: float, velocity: ArrayLike, threads: int | None = None, out: Pose | None = None
+) -> Pose:
     """Advance every walker of ``state`` (updated in place) by ``dt`` seconds under ground
     velocities ``velocity`` (N, 2) (x, z), and return their poses. ``threads``: how many cores to
-    spread the walkers over (default: all of them from PARALLEL_MIN_WALKERS walkers on, else 1)."""
+    spread the walkers over (default: all of them from PARALLEL_MIN_WALKERS walkers on, else 1).
+
+    ``out``: a pose of these walkers (an earlier return value) to write this frame's into, and
+    return, instead of new arrays. A frame loop that reuses one saves fresh memory every frame
+    (12 MB for 10,000 walkers), which costs time, most of all when threads fault it in together.
+    """
     n = state.size
     v = _frames_input(velocity, n, float(dt))
-    rot, trans, contacts, root, switched = _new_pose(model, n)
+    if out is None:
+        out = Pose(*_new_pose(model, n))
+    else:
+        _check_pose(out, n, model.num_joints)
     if threads is None:
         threads = _threads() if n >= PARALLEL_MIN_WALKERS else 1
-    _over_walkers(_frame, model, state, threads, float(dt), v, rot, trans, contacts, root, switched)
-    return Pose(rot, trans, contacts, state.ideal.copy(), root, state.step.copy(), switched)
+    _over_walkers(_frame, model, state, threads, float(dt), v, out.rotations, out.translations, out.contacts, out.root, out.switched)
+    np.copyto(out.ideal, state.ideal)
+    np.copyto(out.step, state.step)
+    return out
+
+
+def _check_pose(pose: Pose, n: int, j: int) -> None:
+    expected = (
+        ("rotations", (n, j, 4), np.float64),
+        ("translations", (n, j, 3), np.float64),
+        ("contacts", (n, 2, 2), np.bool_),
+        ("ideal", (n, 2), np.float64),
+        ("root", (n, 3), np.float64),
+        ("step", (n,), np.int64),
+        ("switched", (n,), np.bool_),
+    )
+    for name, shape, dtype in expected:
+        a = getattr(pose, name)
+        if a.shape != shape or a.dtype != dtype or not a.flags.c_contiguous or not a.flags.writeable:
+            raise ValueError(f"out.{name}: expected a writeable C-contiguous {np.dtype(dtype).name} array of shape {shape}")
 
 
 def advance(model: GaitModel, state: CrowdState, dt: float, velocity: ArrayLike) -> tuple[CrowdState, Pose]:
@@ -585,10 +617,13 @@ def advance(model: GaitModel, state: CrowdState, dt: float, velocity: ArrayLike)
 
 def pose_of(model: GaitModel, state: CrowdState, switched: NDArray[np.bool_] | None = None) -> Pose:
     """The pose of every walker in ``state``: warps, turning, lean and IK (sections 4.2–4.5)."""
-    n = state.size
-    rot, trans, contacts, root, flags = _new_pose(model, n)
-    _pose_kernel(model.kernel, state, _Scratch.empty(model.num_joints), rot, trans, contacts, root)
-    return Pose(rot, trans, contacts, state.ideal.copy(), root, state.step.copy(), flags if switched is None else switched)
+    pose = Pose(*_new_pose(model, state.size))
+    _pose_kernel(model.kernel, state, _Scratch.empty(model.num_joints), pose.rotations, pose.translations, pose.contacts, pose.root)
+    np.copyto(pose.ideal, state.ideal)
+    np.copyto(pose.step, state.step)
+    if switched is not None:
+        np.copyto(pose.switched, switched)
+    return pose
 
 
 @dataclass(frozen=True, eq=False)
@@ -667,8 +702,9 @@ class Crowd:
         start = model.canon.speed if speeds is None else speeds
         self.state = initial_state(model, positions, headings, start)
 
-    def update(self, dt: float, velocities: ArrayLike) -> Pose:
-        return advance_in_place(self.model, self.state, dt, velocities, self.threads)
+    def update(self, dt: float, velocities: ArrayLike, out: Pose | None = None) -> Pose:
+        """Advance one frame; ``out`` as for :func:`advance_in_place` (reuse a pose's arrays)."""
+        return advance_in_place(self.model, self.state, dt, velocities, self.threads, out)
 
     def pose(self) -> Pose:
         return pose_of(self.model, self.state)
@@ -981,7 +1017,7 @@ def _steady_tau(K: _KernelModel, step: int, gait: tuple[float, float, float], ne
     )
 
 
-@kernel_inline
+@kernel
 def _swing_offset(
     K: _KernelModel, k: int, t_clip: float, trailing_origin: tuple[float, float], trailing_heading: float, flex: float,
     origin: tuple[float, float], heading: float,
@@ -1009,36 +1045,23 @@ def _swing_curve(
     _pack(cand, 2, out[0, curve], out[1, curve], out[2, curve])
 
 
-@kernel
-def _plan(
-    K: _KernelModel, k: int, w_c: float, value: Array, slope: Array, origin: tuple[float, float], heading: float,
-    trailing_origin: tuple[float, float], trailing_heading: float, trailing_flex: Array, ideal: tuple[float, float],
-    velocity: tuple[float, float], speed: float, target_heading: float, lean: float, retime: bool, tau_now: Array, out: Array,
-    cand: Array,
-) -> None:  # fmt: skip
-    """New knots ``out`` (3, NUM_CURVES, KNOTS) (t, x, dx) for every curve from the current
-    configuration: step ``k`` at ``w_c``, every curve's ``value`` and ``slope`` now, the walker's
-    placement and input. ``retime`` re-plans the time warp (the speed changed); otherwise
-    ``tau_now`` (3, KNOTS) is kept. ``trailing_flex`` (3, KNOTS) is the trailing foot's flexion;
-    ``cand`` (4, 5) is scratch."""
+@kernel_inline
+def _retime(K: _KernelModel, k: int, w_c: float, value: Array, slope: Array, speed: float, cand: Array, tau: Array) -> None:
+    """Re-plan the time warp ``tau`` (3, KNOTS) of step ``k`` from ``w_c`` for a new ``speed``
+    (Tables 2 and 4, equation 1), keeping its value and slope now (``value``, ``slope``)."""
     ev = K.events
     t_c = value[TAU]
     rate = max(slope[TAU], 1e-3)
     gait = _steady(K, speed, k)
-    next_gait = _steady(K, speed, 1 - k)
     length = gait[2]
-    next_duration, next_ds, _ = next_gait
-    length_clip = K.step_length[k]
     ev_ot, ev_fa, ev_oc = ev[k, 1], ev[k, 2], ev[k, 3]
-
-    # Time warp (Tables 2 and 4, equation 1).
-    st_t, st_x, st_dx = _steady_tau(K, k, gait, next_gait)
+    st_t, st_x, st_dx = _steady_tau(K, k, gait, _steady(K, speed, 1 - k))
     w_steady_c = invert(st_t, st_x, st_dx, 3, t_c)
     before_ot = t_c < ev_ot - 1e-9
     remaining_steady = st_t[2] - w_steady_c
     if t_c < ev_fa:
         root_now = _ch(K, _seg(K, t_c), 4 * K.joints + 2) - K.anchor[k, 2] + value[ROOT_Z]
-        root_goal = K.root_end[k, 2] + K.beta_p[k] * (length - length_clip)
+        root_goal = K.root_end[k, 2] + K.beta_p[k] * (length - K.step_length[k])
         remaining = max(root_goal - root_now, 0.0) / max(speed, 1e-6)
     else:
         remaining = remaining_steady
@@ -1057,13 +1080,36 @@ def _plan(
     sec_2 = (ev_oc - ev_ot) / max(w_oc_new - w_ot_new, _MIN_GAP)
     ot_slope = min(max(_harmonic(sec_1, sec_2), 0.0), 3.0 * min(sec_1, sec_2))
     end_slope = min(max(st_dx[2], 0.0), 3.0 * (sec_2 if before_ot else sec_1))
-    if retime:
-        _put(cand, 0, w_c, t_c, rate, True)
-        _put(cand, 1, w_ot_new, ev_ot, ot_slope, before_ot)
-        _put(cand, 2, w_oc_new, ev_oc, end_slope, True)
-        _pack(cand, 3, out[0, TAU], out[1, TAU], out[2, TAU])
-    else:
-        _copy2(out[:, TAU], tau_now)
+    _put(cand, 0, w_c, t_c, rate, True)
+    _put(cand, 1, w_ot_new, ev_ot, ot_slope, before_ot)
+    _put(cand, 2, w_oc_new, ev_oc, end_slope, True)
+    _pack(cand, 3, tau[0], tau[1], tau[2])
+
+
+@kernel
+def _plan(
+    K: _KernelModel, k: int, w_c: float, value: Array, slope: Array, origin: tuple[float, float], heading: float,
+    trailing_origin: tuple[float, float], trailing_heading: float, trailing_flex: Array, ideal: tuple[float, float],
+    velocity: tuple[float, float], speed: float, target_heading: float, lean: float, tau: Array, out: Array, cand: Array,
+) -> None:  # fmt: skip
+    """New knots ``out`` (3, NUM_CURVES, KNOTS) (t, x, dx) for every curve from the current
+    configuration: step ``k`` at ``w_c`` under the time warp ``tau`` (3, KNOTS), every curve's
+    ``value`` and ``slope`` now, the walker's placement and input. ``trailing_flex`` (3, KNOTS) is
+    the trailing foot's flexion; ``cand`` (4, 5) is scratch.
+
+    Callers pass variables, not integer or boolean constants: numba compiles a function once per
+    argument types, and such a constant is a type of its own (a call with step 0 would compile all
+    of this again)."""
+    ev = K.events
+    t_c = value[TAU]
+    gait = _steady(K, speed, k)
+    next_gait = _steady(K, speed, 1 - k)
+    length = gait[2]
+    next_duration, next_ds, _ = next_gait
+    length_clip = K.step_length[k]
+    ev_ot, ev_oc = ev[k, 1], ev[k, 3]
+    before_ot = t_c < ev_ot - 1e-9
+    _copy2(out[:, TAU], tau)
     tau_t, tau_x, tau_dx = out[0, TAU], out[1, TAU], out[2, TAU]
     w_oc = invert(tau_t, tau_x, tau_dx, KNOTS, ev_oc - 1e-9)
     w_ot = invert(tau_t, tau_x, tau_dx, KNOTS, ev_ot) if before_ot else w_c
@@ -1136,19 +1182,20 @@ def _plan(
     _put(cand, 0, w_c, value[ROOT_RY], slope[ROOT_RY], True)
     _put(cand, 1, w_oc, swivel_scale, 0.0, True)
     _pack(cand, 2, out[0, ROOT_RY], out[1, ROOT_RY], out[2, ROOT_RY])
-    ends = (0.0, 0.0, landing - length_clip)
-    for axis in range(3):
-        _swing_curve(cand, out, SWING_X + axis, before_ot, w_ot, w_c, w_oc, offset_ot[axis], offset_slope[axis], ends[axis], value, slope)
-    _swing_curve(cand, out, SWING_YAW, before_ot, w_ot, w_c, w_oc, yaw_ot, 0.0, 0.0, value, slope)
-    _swing_curve(cand, out, TURN_ALPHA, before_ot, w_ot, w_c, w_oc, 0.0, 0.0, alpha_end, value, slope)
-    _swing_curve(cand, out, TURN_D, before_ot, w_ot, w_c, w_oc, 0.0, 0.0, lateral, value, slope)
+    # The swing curves SWING_X .. TURN_D, then FLEX_SWING (in a loop: a constant curve index would
+    # compile _swing_curve once per curve).
+    starts = (offset_ot[0], offset_ot[1], offset_ot[2], yaw_ot, 0.0, 0.0, flex_ot)
+    start_slopes = (offset_slope[0], offset_slope[1], offset_slope[2], 0.0, 0.0, 0.0, flex_ot_slope)
+    ends = (0.0, 0.0, landing - length_clip, 0.0, alpha_end, lateral, flex_gain * K.flexion_ratio[k, 2])
+    for j in range(7):
+        curve = SWING_X + j if j < 6 else FLEX_SWING
+        _swing_curve(cand, out, curve, before_ot, w_ot, w_c, w_oc, starts[j], start_slopes[j], ends[j], value, slope)
     _put(cand, 0, w_c, value[FLEX_SUPPORT], slope[FLEX_SUPPORT], True)
     _put(cand, 1, w_flat, 0.0, 0.0, before_flat)
     _put(cand, 2, w_heel_off, 0.0, 0.0, before_heel_off)
     _put(cand, 3, w_oc, flex_gain * K.flexion_ratio[k, 1], 0.0, True)
     _put(cand, 4, w_oc + next_ds * next_duration, flex_gain, 0.0, True)
     _pack(cand, 5, out[0, FLEX_SUPPORT], out[1, FLEX_SUPPORT], out[2, FLEX_SUPPORT])
-    _swing_curve(cand, out, FLEX_SWING, before_ot, w_ot, w_c, w_oc, flex_ot, flex_ot_slope, flex_gain * K.flexion_ratio[k, 2], value, slope)
     _copy2(out[:, FLEX_TRAILING], trailing_flex)
 
 
@@ -1210,12 +1257,12 @@ def _initial_one(K: _KernelModel, S: CrowdState, work: _Scratch, i: int, px: flo
     value[ROOT_RY] = _gait(K, _SWIVEL, length) / max(K.swivel_at_clip[0], 1e-9)
     value[FLEX_SUPPORT] = flex_now * K.flexion_ratio[0, 0]
     velocity = (speed * math.sin(heading), speed * math.cos(heading))
-    _plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, trailing_flex, (px, pz), velocity, speed, heading, 0.0,
-          False, tau, out, cand)  # fmt: skip
+    S.step[i] = 0
+    _plan(K, S.step[i], 0.0, value, slope, origin, heading, trailing_origin, heading, trailing_flex, (px, pz), velocity, speed, heading,
+          0.0, tau, out, cand)  # fmt: skip
     # The pelvis height offset at T_IC: the value the periodic extension gives at T_OC.
     out[1, ROOT_Y, 0] = out[1, ROOT_Y, _last_valid(out[0, ROOT_Y])]
     _store_plan(S, i, out)
-    S.step[i] = 0
     S.time[i] = 0.0
     S.origin[i, 0], S.origin[i, 1] = origin
     S.heading[i] = heading
@@ -1299,7 +1346,7 @@ def _advance_one(K: _KernelModel, S: CrowdState, work: _Scratch, i: int, dt: flo
         _pack(cand, 3, tau[0], tau[1], tau[2])
         ideal = (S.ideal[i, 0] - vel[0] * remainder, S.ideal[i, 1] - vel[1] * remainder)
         _plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, trailing_flex, ideal, vel, speed, heading,
-              lean, False, tau, out, cand)  # fmt: skip
+              lean, tau, out, cand)  # fmt: skip
         S.step[i] = new_k
         S.trailing_origin[i, 0], S.trailing_origin[i, 1] = origin
         S.trailing_heading[i] = head
@@ -1312,10 +1359,12 @@ def _advance_one(K: _KernelModel, S: CrowdState, work: _Scratch, i: int, dt: flo
         value[TAU] = min(value[TAU], ev[k, 3] - 1e-6)
         _knots_of(S, i, FLEX_TRAILING, trailing_flex)
         _knots_of(S, i, TAU, tau)
+        if retime:
+            _retime(K, k, time, value, slope, speed, cand, tau)
         trailing = (S.trailing_origin[i, 0], S.trailing_origin[i, 1])
         ideal = (S.ideal[i, 0], S.ideal[i, 1])
         _plan(K, k, time, value, slope, origin, head, trailing, S.trailing_heading[i], trailing_flex, ideal, vel, speed, heading, lean,
-              retime, tau, out, cand)  # fmt: skip
+              tau, out, cand)  # fmt: skip
         S.time[i] = time
     _store_plan(S, i, out)
     S.plan_speed[i] = speed
