@@ -6,15 +6,17 @@ direction, the knee position is unique. The joint rotations are then the smalles
 carry a reference pose's bones onto the solved ones, so bone twist comes from the reference (the
 time-warped clip) and, when the target and swivel are the clip's own, the clip comes back exactly.
 
-All functions broadcast over leading axes (frames, walkers, legs).
+All functions broadcast over leading axes (frames, walkers, legs). The solve itself is written
+once, over scalars (:mod:`gaitwalk.gaitlib.scalar`): the walker's compiled kernel calls it per leg.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from gaitwalk.gaitlib import quat
+from gaitwalk.gaitlib import scalar
 
 Array = NDArray[np.float64]
 
@@ -38,21 +40,6 @@ def swivel_angle(hip: ArrayLike, knee: ArrayLike, ankle: ArrayLike, forward: Arr
     return np.arctan2(np.sum(k * side, axis=-1), np.sum(k * ref, axis=-1))
 
 
-def solve_knee(hip: Array, target: Array, swivel: Array, forward: Array, thigh_length: float, shin_length: float) -> tuple[Array, Array]:
-    """Knee and reached ankle positions for an ankle ``target`` (clamped to the leg's reach)."""
-    u = target - hip
-    dist = np.linalg.norm(u, axis=-1)
-    axis = u / np.maximum(dist, 1e-12)[..., None]
-    reach = np.clip(dist, abs(thigh_length - shin_length) + 1e-9, (thigh_length + shin_length) * (1.0 - 1e-9))
-    cos_hip = np.clip((thigh_length**2 + reach**2 - shin_length**2) / (2.0 * thigh_length * reach), -1.0, 1.0)
-    sin_hip = np.sqrt(1.0 - cos_hip**2)
-    ref, side = _swivel_frame(axis, np.broadcast_to(forward, axis.shape))
-    bend = np.cos(swivel)[..., None] * ref + np.sin(swivel)[..., None] * side
-    knee = hip + thigh_length * (cos_hip[..., None] * axis + sin_hip[..., None] * bend)
-    ankle = hip + reach[..., None] * axis
-    return knee, ankle
-
-
 def two_bone_ik(
     hip: ArrayLike,
     target: ArrayLike,
@@ -68,16 +55,42 @@ def two_bone_ik(
     hip: (..., 3) world position of the thigh joint. target: (..., 3) ankle goal. swivel: (...,)
     radians. forward: (..., 3) swivel reference direction. thigh/knee_rotation_ref: (..., 4) world
     rotations of a reference pose (their bone twist is kept). knee_offset: (3,) knee's local
-    offset in the thigh; ankle_offset: (3,) ankle's local offset in the knee.
+    offset in the thigh; ankle_offset: (3,) ankle's local offset in the knee. A target out of
+    reach is met by the straight leg along the hip-target direction.
+
+    The solve is :func:`gaitwalk.gaitlib.scalar.two_bone_ik`, the walker kernel's own, per leg.
     """
     hip, target, swivel, forward = (np.asarray(a, dtype=np.float64) for a in (hip, target, swivel, forward))
     thigh_ref = np.asarray(thigh_rotation_ref, dtype=np.float64)
     knee_ref = np.asarray(knee_rotation_ref, dtype=np.float64)
-    knee_offset = np.asarray(knee_offset, dtype=np.float64)
-    ankle_offset = np.asarray(ankle_offset, dtype=np.float64)
-    knee, ankle = solve_knee(hip, target, swivel, forward, float(np.linalg.norm(knee_offset)), float(np.linalg.norm(ankle_offset)))
-    thigh = quat.mul(quat.between(quat.rotate(thigh_ref, knee_offset), knee - hip), thigh_ref)
-    # Keep the reference's knee local rotation, then swing the shin onto the solved direction.
-    knee_carried = quat.mul(thigh, quat.mul(quat.inv(thigh_ref), knee_ref))
-    knee_rot = quat.mul(quat.between(quat.rotate(knee_carried, ankle_offset), ankle - knee), knee_carried)
-    return thigh, knee_rot
+    shape = np.broadcast_shapes(
+        hip.shape[:-1], target.shape[:-1], swivel.shape, forward.shape[:-1], thigh_ref.shape[:-1], knee_ref.shape[:-1]
+    )
+
+    def rows(a: Array, width: int) -> Array:
+        return np.ascontiguousarray(np.broadcast_to(a, (*shape, width)).reshape(-1, width))
+
+    offsets = np.ascontiguousarray(np.stack((np.asarray(knee_offset, dtype=np.float64), np.asarray(ankle_offset, dtype=np.float64))))
+    thigh = np.empty((int(np.prod(shape)), 4))
+    knee = np.empty_like(thigh)
+    _solve_rows(
+        rows(hip, 3), rows(target, 3), np.ascontiguousarray(np.broadcast_to(swivel, shape).reshape(-1)), rows(forward, 3),
+        rows(thigh_ref, 4), rows(knee_ref, 4), offsets, thigh, knee,
+    )  # fmt: skip
+    return thigh.reshape(*shape, 4), knee.reshape(*shape, 4)
+
+
+@njit(cache=True, nogil=True)
+def _solve_rows(
+    hip: Array, target: Array, swivel: Array, forward: Array, thigh_ref: Array, knee_ref: Array, offsets: Array, thigh: Array, knee: Array
+) -> None:
+    knee_offset = (offsets[0, 0], offsets[0, 1], offsets[0, 2])
+    ankle_offset = (offsets[1, 0], offsets[1, 1], offsets[1, 2])
+    for r in range(hip.shape[0]):
+        t, k = scalar.two_bone_ik(
+            (hip[r, 0], hip[r, 1], hip[r, 2]), (target[r, 0], target[r, 1], target[r, 2]), swivel[r],
+            (forward[r, 0], forward[r, 1], forward[r, 2]), (thigh_ref[r, 0], thigh_ref[r, 1], thigh_ref[r, 2], thigh_ref[r, 3]),
+            (knee_ref[r, 0], knee_ref[r, 1], knee_ref[r, 2], knee_ref[r, 3]), knee_offset, ankle_offset,
+        )  # fmt: skip
+        for c in range(4):
+            thigh[r, c], knee[r, c] = t[c], k[c]

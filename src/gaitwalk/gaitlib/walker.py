@@ -86,6 +86,26 @@ from gaitwalk.gaitlib.compiled import kernel, kernel_inline
 from gaitwalk.gaitlib.hermite import invert, value_slope
 from gaitwalk.gaitlib.profile import GAIT_FUNCTIONS, GaitProfile, anchor
 from gaitwalk.gaitlib.sampling import LoopSampler, channel, segment
+from gaitwalk.gaitlib.scalar import (
+    Q4,
+    V3,
+    add,
+    cross,
+    norm,
+    qabout_y,
+    qaxis,
+    qbetween,
+    qheading,
+    qinv,
+    qmul,
+    qnormalize,
+    qrot,
+    rotate_y,
+    scale,
+    sub,
+    two_bone_ik,
+    unit,
+)
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -741,46 +761,6 @@ def _single(pose: Pose) -> Pose:
 # ``K`` is the model's _KernelModel, ``S`` a CrowdState and ``i`` the walker.
 
 
-V3 = tuple[float, float, float]
-Q4 = tuple[float, float, float, float]
-
-
-@kernel_inline
-def _add(a: V3, b: V3) -> V3:
-    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
-
-
-@kernel_inline
-def _sub(a: V3, b: V3) -> V3:
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
-
-
-@kernel_inline
-def _scale(a: V3, s: float) -> V3:
-    return (a[0] * s, a[1] * s, a[2] * s)
-
-
-@kernel_inline
-def _dot(a: V3, b: V3) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-@kernel_inline
-def _cross(a: V3, b: V3) -> V3:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-@kernel_inline
-def _norm(a: V3) -> float:
-    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-
-
-@kernel_inline
-def _unit(a: V3) -> V3:
-    n = max(_norm(a), 1e-12)
-    return (a[0] / n, a[1] / n, a[2] / n)
-
-
 # Array-to-array assignment could need a temporary (numba copies overlapping operands), which the
 # kernel cannot allocate: these copy element by element.
 @kernel_inline
@@ -804,73 +784,6 @@ def _row3(a: Array, i: int) -> V3:
 @kernel_inline
 def _row4(a: Array, i: int) -> Q4:
     return (a[i, 0], a[i, 1], a[i, 2], a[i, 3])
-
-
-@kernel_inline
-def _qmul(a: Q4, b: Q4) -> Q4:
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    )
-
-
-@kernel_inline
-def _qinv(q: Q4) -> Q4:
-    return (-q[0], -q[1], -q[2], q[3])
-
-
-@kernel_inline
-def _qrot(q: Q4, v: V3) -> V3:
-    u = (q[0], q[1], q[2])
-    t = _scale(_cross(u, v), 2.0)
-    return _add(_add(v, _scale(t, q[3])), _cross(u, t))
-
-
-@kernel_inline
-def _qnormalize(q: Q4) -> Q4:
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
-
-
-@kernel_inline
-def _qaxis(axis: V3, angle: float) -> Q4:
-    s = math.sin(0.5 * angle)
-    return (axis[0] * s, axis[1] * s, axis[2] * s, math.cos(0.5 * angle))
-
-
-@kernel_inline
-def _qabout_y(angle: float) -> Q4:
-    return (0.0, math.sin(0.5 * angle), 0.0, math.cos(0.5 * angle))
-
-
-@kernel_inline
-def _qheading(q: Q4) -> float:
-    f = _qrot(q, (0.0, 0.0, 1.0))
-    return math.atan2(f[0], f[2])
-
-
-@kernel_inline
-def _qbetween(u: V3, v: V3) -> Q4:
-    """Shortest rotation taking direction ``u`` onto direction ``v`` (quat.between)."""
-    u = _scale(u, 1.0 / _norm(u))
-    v = _scale(v, 1.0 / _norm(v))
-    c = _cross(u, v)
-    d = _dot(u, v)
-    if 1.0 + d < 1e-9:
-        p = _cross(u, (1.0, 0.0, 0.0) if abs(u[0]) < 0.9 else (0.0, 1.0, 0.0))
-        return _qnormalize((p[0], p[1], p[2], 0.0))
-    return _qnormalize((c[0], c[1], c[2], 1.0 + d))
-
-
-@kernel_inline
-def _yaw(angle: float, v: V3) -> V3:
-    """Rotate ``v`` about +Y by ``angle``: +Z turns toward +X."""
-    c, s = math.cos(angle), math.sin(angle)
-    return (c * v[0] + s * v[2], v[1], -s * v[0] + c * v[2])
 
 
 @kernel_inline
@@ -912,21 +825,21 @@ def _foot(K: _KernelModel, seg: Any, leg: int) -> tuple[V3, Q4, V3]:
     b = 4 * K.joints
     ankle = (_ch(K, seg, b + 7 + 3 * leg), _ch(K, seg, b + 8 + 3 * leg), _ch(K, seg, b + 9 + 3 * leg))
     r = 4 * leg
-    rot = _qnormalize((_ch(K, seg, b + 13 + r), _ch(K, seg, b + 14 + r), _ch(K, seg, b + 15 + r), _ch(K, seg, b + 16 + r)))
+    rot = qnormalize((_ch(K, seg, b + 13 + r), _ch(K, seg, b + 14 + r), _ch(K, seg, b + 15 + r), _ch(K, seg, b + 16 + r)))
     toe = (_ch(K, seg, b + 21 + 3 * leg), _ch(K, seg, b + 22 + 3 * leg), _ch(K, seg, b + 23 + 3 * leg))
-    aim = _qbetween(_qrot(rot, _row3(K.toe_offset, leg)), _sub(toe, ankle))
-    return ankle, _qmul(aim, rot), toe
+    aim = qbetween(qrot(rot, _row3(K.toe_offset, leg)), sub(toe, ankle))
+    return ankle, qmul(aim, rot), toe
 
 
 @kernel_inline
 def _flex(ankle: V3, rotation: Q4, toe: V3, delta: float, toe_pivot: bool) -> tuple[V3, Q4, V3]:
     """Pitch a rigid foot by ``delta`` about its lateral axis, pivoting on the toe where
     ``toe_pivot`` and on the ankle elsewhere, so the joint in contact stays where it is."""
-    q = _qaxis(_unit(_cross((0.0, 1.0, 0.0), _sub(toe, ankle))), delta)
-    rot = _qmul(q, rotation)
+    q = qaxis(unit(cross((0.0, 1.0, 0.0), sub(toe, ankle))), delta)
+    rot = qmul(q, rotation)
     if toe_pivot:
-        return _add(toe, _qrot(q, _sub(ankle, toe))), rot, toe
-    return ankle, rot, _add(ankle, _qrot(q, _sub(toe, ankle)))
+        return add(toe, qrot(q, sub(ankle, toe))), rot, toe
+    return ankle, rot, add(ankle, qrot(q, sub(toe, ankle)))
 
 
 @kernel_inline
@@ -937,9 +850,9 @@ def _trailing_foot(
     step's frame, rolling on its toe) at the clip time of ``seg``."""
     ankle, rot, toe = _foot(K, seg, leg)
     base = _row3(K.trailing_anchor, step)
-    ankle, rot, toe = _flex(_sub(ankle, base), rot, _sub(toe, base), flex, True)
+    ankle, rot, toe = _flex(sub(ankle, base), rot, sub(toe, base), flex, True)
     place = (origin[0], 0.0, origin[1])
-    return _add(place, _yaw(heading, ankle)), _qmul(_qabout_y(heading), rot), _add(place, _yaw(heading, toe))
+    return add(place, rotate_y(heading, ankle)), qmul(qabout_y(heading), rot), add(place, rotate_y(heading, toe))
 
 
 # --- knots ---------------------------------------------------------------------------------------
@@ -1027,8 +940,8 @@ def _swing_offset(
     seg = _seg(K, t_clip)
     held = _trailing_foot(K, k, seg, trailing_origin, trailing_heading, flex, 1 - k)[0]
     b = 4 * K.joints + 7 + 3 * (1 - k)
-    clip_ankle = _sub((_ch(K, seg, b), _ch(K, seg, b + 1), _ch(K, seg, b + 2)), _row3(K.anchor, k))
-    return _sub(_yaw(-heading, _sub(held, (origin[0], 0.0, origin[1]))), clip_ankle)
+    clip_ankle = sub((_ch(K, seg, b), _ch(K, seg, b + 1), _ch(K, seg, b + 2)), _row3(K.anchor, k))
+    return sub(rotate_y(-heading, sub(held, (origin[0], 0.0, origin[1]))), clip_ankle)
 
 
 @kernel
@@ -1127,7 +1040,7 @@ def _plan(
     target_x = ideal[0] + velocity[0] * w_remaining + (c * off_x + s * off_z)
     target_z = ideal[1] + velocity[1] * w_remaining + (-s * off_x + c * off_z)
     alpha_end = min(max(_wrap(target_heading - heading), -K.max_turn), K.max_turn)
-    local = _yaw(-(heading + alpha_end), (target_x - origin[0], 0.0, target_z - origin[1]))
+    local = rotate_y(-(heading + alpha_end), (target_x - origin[0], 0.0, target_z - origin[1]))
     # A target the legs cannot reach (a reversal, a 180-degree turn in one frame) would have the IK
     # drag a planted foot: keep the pelvis between the feet and at most _MAX_LATERAL step lengths
     # aside (normal paths stay well inside: a 90-degree corner takes 0.26), and let the next steps
@@ -1168,7 +1081,7 @@ def _plan(
         offset_eps = _swing_offset(
             K, k, ev_ot + eps, trailing_origin, trailing_heading, flex_ot + flex_ot_slope * eps / tau_rate_ot, origin, heading
         )
-        offset_slope = _scale(_sub(offset_eps, offset_ot), tau_rate_ot / eps)
+        offset_slope = scale(sub(offset_eps, offset_ot), tau_rate_ot / eps)
     yaw_ot = _wrap(trailing_heading - heading)
 
     _put(cand, 0, w_c, value[ROOT_Z], slope[ROOT_Z], True)
@@ -1232,12 +1145,12 @@ def _initial_one(K: _KernelModel, S: CrowdState, work: _Scratch, i: int, px: flo
     duration, ds, length = gait
     prev_length = prev_gait[2]
     root_z = (K.beta_w[0] - 1.0) * (length - K.step_length[0])
-    root_clip = _sub((K.root0[0], K.root0[1], K.root0[2]), _row3(K.anchor, 0))
-    o = _yaw(heading, (root_clip[0] + 0.0, 0.0, root_clip[2] + root_z))
+    root_clip = sub((K.root0[0], K.root0[1], K.root0[2]), _row3(K.anchor, 0))
+    o = rotate_y(heading, (root_clip[0] + 0.0, 0.0, root_clip[2] + root_z))
     origin = (px - o[0], pz - o[2])
     # The virtual previous step: the trailing foot one steady step length behind.
-    shift = _sub(_row3(K.anchor, 0), _row3(K.trailing_anchor, 0))
-    shift = _yaw(heading, (shift[0], shift[1], shift[2] + (prev_length - K.step_length[1])))
+    shift = sub(_row3(K.anchor, 0), _row3(K.trailing_anchor, 0))
+    shift = rotate_y(heading, (shift[0], shift[1], shift[2] + (prev_length - K.step_length[1])))
     trailing_origin = (origin[0] - shift[0], origin[1] - shift[2])
     flex_prev = _gait(K, _FLEXION, prev_length) - K.flexion_at_clip[1]
     flex_now = _gait(K, _FLEXION, length) - K.flexion_at_clip[0]
@@ -1319,8 +1232,8 @@ def _advance_one(K: _KernelModel, S: CrowdState, work: _Scratch, i: int, dt: flo
     if switched:
         _curves_at(S, i, end_w, value, slope)
         alpha = value[TURN_ALPHA]
-        shift = _sub(_row3(K.next_anchor, k), _row3(K.anchor, k))
-        moved = _yaw(head, _yaw(alpha, (shift[0] + value[TURN_D], shift[1], shift[2] + value[SWING_Z])))
+        shift = sub(_row3(K.next_anchor, k), _row3(K.anchor, k))
+        moved = rotate_y(head, rotate_y(alpha, (shift[0] + value[TURN_D], shift[1], shift[2] + value[SWING_Z])))
         new_origin = (origin[0] + moved[0], origin[1] + moved[2])
         new_k = 1 - k
         # The landing foot becomes the support foot: carry the pelvis and flexion curves over.
@@ -1389,34 +1302,34 @@ def _pose_one(K: _KernelModel, S: CrowdState, work: _Scratch, i: int, rot: Array
     b = 4 * K.joints
 
     # Root: warps (Table 1), then lean about the line of travel, then the turn (equation 2).
-    root = _sub((_ch(K, seg, b), _ch(K, seg, b + 1), _ch(K, seg, b + 2)), anchor_k)
+    root = sub((_ch(K, seg, b), _ch(K, seg, b + 1), _ch(K, seg, b + 2)), anchor_k)
     root = (root[0], root[1] + value[ROOT_Y], root[2] + value[ROOT_Z])
-    clip_rot = _qnormalize((_ch(K, seg, b + 3), _ch(K, seg, b + 4), _ch(K, seg, b + 5), _ch(K, seg, b + 6)))
-    root_rot = _qmul(_qabout_y((value[ROOT_RY] - 1.0) * _qheading(clip_rot)), clip_rot)
-    lean_q = _qaxis((0.0, 0.0, 1.0), -S.lean[i])
+    clip_rot = qnormalize((_ch(K, seg, b + 3), _ch(K, seg, b + 4), _ch(K, seg, b + 5), _ch(K, seg, b + 6)))
+    root_rot = qmul(qabout_y((value[ROOT_RY] - 1.0) * qheading(clip_rot)), clip_rot)
+    lean_q = qaxis((0.0, 0.0, 1.0), -S.lean[i])
     axis_point = (K.line_x[k], 0.0, root[2])
-    root = _add(axis_point, _qrot(lean_q, _sub(root, axis_point)))
-    root_rot = _qmul(lean_q, root_rot)
+    root = add(axis_point, qrot(lean_q, sub(root, axis_point)))
+    root_rot = qmul(lean_q, root_rot)
     alpha = value[TURN_ALPHA]
-    root_world = _add(place, _yaw(heading, _yaw(alpha, (root[0] + value[TURN_D], root[1], root[2]))))
-    root_rot_world = _qmul(_qabout_y(heading + alpha), root_rot)
+    root_world = add(place, rotate_y(heading, rotate_y(alpha, (root[0] + value[TURN_D], root[1], root[2]))))
+    root_rot_world = qmul(qabout_y(heading + alpha), root_rot)
 
     # Support foot: planted in step space, pitched by its flexion about the joint in contact.
     ankle, rot_s, toe = _foot(K, seg, k)
-    s_ankle, s_rot, _ = _flex(_sub(ankle, anchor_k), rot_s, _sub(toe, anchor_k), value[FLEX_SUPPORT], t_clip > K.foot_flat[k, 1])
-    support_ankle = _add(place, _yaw(heading, s_ankle))
-    support_rot = _qmul(_qabout_y(heading), s_rot)
+    s_ankle, s_rot, _ = _flex(sub(ankle, anchor_k), rot_s, sub(toe, anchor_k), value[FLEX_SUPPORT], t_clip > K.foot_flat[k, 1])
+    support_ankle = add(place, rotate_y(heading, s_ankle))
+    support_rot = qmul(qabout_y(heading), s_rot)
 
     # Swing foot: the trailing foot until lift-off, then the warped, turned clip foot (equation 3).
     swing = 1 - k
     if t_clip >= ev[k, 1]:
         ankle, rot_w, toe = _foot(K, seg, swing)
-        w_ankle = _sub(ankle, anchor_k)
+        w_ankle = sub(ankle, anchor_k)
         w_ankle = (w_ankle[0] + value[SWING_X] + value[TURN_D], w_ankle[1] + value[SWING_Y], w_ankle[2] + value[SWING_Z])
-        axis = _unit(_cross((0.0, 1.0, 0.0), _sub(toe, ankle)))
-        w_rot = _qmul(_qabout_y(value[SWING_YAW]), _qmul(_qaxis(axis, value[FLEX_SWING]), rot_w))
-        swing_ankle = _add(place, _yaw(heading, _yaw(alpha, w_ankle)))
-        swing_rot = _qmul(_qabout_y(heading + alpha), w_rot)
+        axis = unit(cross((0.0, 1.0, 0.0), sub(toe, ankle)))
+        w_rot = qmul(qabout_y(value[SWING_YAW]), qmul(qaxis(axis, value[FLEX_SWING]), rot_w))
+        swing_ankle = add(place, rotate_y(heading, rotate_y(alpha, w_ankle)))
+        swing_rot = qmul(qabout_y(heading + alpha), w_rot)
         swing_heading = heading + alpha
     else:
         trailing = (S.trailing_origin[i, 0], S.trailing_origin[i, 1])
@@ -1448,7 +1361,7 @@ def _solve_skeleton(
     synthesised root, and the legs by two-bone IK to the ankle targets (section 4.5)."""
     n = K.joints
     for j in range(n):
-        q = _qnormalize((_ch(K, seg, 4 * j), _ch(K, seg, 4 * j + 1), _ch(K, seg, 4 * j + 2), _ch(K, seg, 4 * j + 3)))
+        q = qnormalize((_ch(K, seg, 4 * j), _ch(K, seg, 4 * j + 1), _ch(K, seg, 4 * j + 2), _ch(K, seg, 4 * j + 3)))
         rot[j, 0], rot[j, 1], rot[j, 2], rot[j, 3] = q
         trans[j, 0], trans[j, 1], trans[j, 2] = K.rest_offsets[j, 0], K.rest_offsets[j, 1], K.rest_offsets[j, 2]
     trans[0, 0], trans[0, 1], trans[0, 2] = K.root_t0[0], K.root_t0[1], K.root_t0[2]
@@ -1460,8 +1373,8 @@ def _solve_skeleton(
     for j in K.hip_chain:
         p = K.parents[j]
         parent_rot = _row4(world_rot, p)
-        world_rot[j, 0], world_rot[j, 1], world_rot[j, 2], world_rot[j, 3] = _qmul(parent_rot, _row4(rot, j))
-        world_pos[j, 0], world_pos[j, 1], world_pos[j, 2] = _add(_row3(world_pos, p), _qrot(parent_rot, _row3(trans, j)))
+        world_rot[j, 0], world_rot[j, 1], world_rot[j, 2], world_rot[j, 3] = qmul(parent_rot, _row4(rot, j))
+        world_pos[j, 0], world_pos[j, 1], world_pos[j, 2] = add(_row3(world_pos, p), qrot(parent_rot, _row3(trans, j)))
     hips = (_hip(K, 0, world_rot, world_pos, trans, root_pos), _hip(K, 1, world_rot, world_pos, trans, root_pos))
     drop = _reach_drop(hips, ankles, K.leg_reach)
     hips = ((hips[0][0], hips[0][1] - drop, hips[0][2]), (hips[1][0], hips[1][1] - drop, hips[1][2]))
@@ -1471,65 +1384,39 @@ def _solve_skeleton(
     pull = (0.0, 0.0, 0.0)
     for _ in range(2):
         for leg in range(2):
-            hip = _add(hips[leg], pull)
-            delta = _sub(hip, ankles[leg])
+            hip = add(hips[leg], pull)
+            delta = sub(hip, ankles[leg])
             limit = K.leg_reach[leg, 1]
             horizontal = math.sqrt(delta[0] ** 2 + delta[2] ** 2)
-            if _norm(delta) > limit and horizontal > 0.0:
+            if norm(delta) > limit and horizontal > 0.0:
                 excess = horizontal - math.sqrt(max(limit**2 - delta[1] ** 2, 0.0))
-                pull = _sub(pull, (delta[0] * excess / horizontal, 0.0, delta[2] * excess / horizontal))
-    hips = (_add(hips[0], pull), _add(hips[1], pull))
-    root_pos = _add((root_pos[0], root_pos[1] - drop, root_pos[2]), pull)
-    anc_inv = _qinv((K.anc_rot[0], K.anc_rot[1], K.anc_rot[2], K.anc_rot[3]))
-    rot[pelvis, 0], rot[pelvis, 1], rot[pelvis, 2], rot[pelvis, 3] = _qmul(anc_inv, root_rot)
-    trans[pelvis, 0], trans[pelvis, 1], trans[pelvis, 2] = _qrot(anc_inv, _sub(root_pos, (K.anc_pos[0], K.anc_pos[1], K.anc_pos[2])))
+                pull = sub(pull, (delta[0] * excess / horizontal, 0.0, delta[2] * excess / horizontal))
+    hips = (add(hips[0], pull), add(hips[1], pull))
+    root_pos = add((root_pos[0], root_pos[1] - drop, root_pos[2]), pull)
+    anc_inv = qinv((K.anc_rot[0], K.anc_rot[1], K.anc_rot[2], K.anc_rot[3]))
+    rot[pelvis, 0], rot[pelvis, 1], rot[pelvis, 2], rot[pelvis, 3] = qmul(anc_inv, root_rot)
+    trans[pelvis, 0], trans[pelvis, 1], trans[pelvis, 2] = qrot(anc_inv, sub(root_pos, (K.anc_pos[0], K.anc_pos[1], K.anc_pos[2])))
     for leg in range(2):
         thigh, knee, ankle = K.legs[leg, 0], K.legs[leg, 1], K.legs[leg, 2]
         parent_rot = _row4(world_rot, K.parents[thigh])
-        thigh_ref = _qmul(parent_rot, _row4(rot, thigh))
-        knee_ref = _qmul(thigh_ref, _row4(rot, knee))
+        thigh_ref = qmul(parent_rot, _row4(rot, thigh))
+        knee_ref = qmul(thigh_ref, _row4(rot, knee))
         forward = (math.sin(headings[leg]), 0.0, math.cos(headings[leg]))
         swivel = _ch(K, seg, 4 * n + 27 + leg)
-        thigh_w, knee_w = _two_bone_ik(
+        thigh_w, knee_w = two_bone_ik(
             hips[leg], ankles[leg], swivel, forward, thigh_ref, knee_ref,
             _row3(K.rest_offsets, knee), _row3(K.rest_offsets, ankle),
         )  # fmt: skip
-        rot[thigh, 0], rot[thigh, 1], rot[thigh, 2], rot[thigh, 3] = _qmul(_qinv(parent_rot), thigh_w)
-        rot[knee, 0], rot[knee, 1], rot[knee, 2], rot[knee, 3] = _qmul(_qinv(thigh_w), knee_w)
-        rot[ankle, 0], rot[ankle, 1], rot[ankle, 2], rot[ankle, 3] = _qmul(_qinv(knee_w), ankle_rots[leg])
+        rot[thigh, 0], rot[thigh, 1], rot[thigh, 2], rot[thigh, 3] = qmul(qinv(parent_rot), thigh_w)
+        rot[knee, 0], rot[knee, 1], rot[knee, 2], rot[knee, 3] = qmul(qinv(thigh_w), knee_w)
+        rot[ankle, 0], rot[ankle, 1], rot[ankle, 2], rot[ankle, 3] = qmul(qinv(knee_w), ankle_rots[leg])
 
 
 @kernel_inline
 def _hip(K: _KernelModel, leg: int, world_rot: Array, world_pos: Array, trans: Array, root_pos: V3) -> V3:
     thigh = K.legs[leg, 0]
     p = K.parents[thigh]
-    return _add(_add(_row3(world_pos, p), _qrot(_row4(world_rot, p), _row3(trans, thigh))), root_pos)
-
-
-@kernel_inline
-def _two_bone_ik(
-    hip: V3, target: V3, swivel: float, forward: V3, thigh_ref: Q4, knee_ref: Q4, knee_offset: V3, ankle_offset: V3
-) -> tuple[Q4, Q4]:
-    """World rotations of thigh and knee that put the ankle at ``target`` with the given swivel:
-    gaitlib.ik.two_bone_ik for one leg (its docstring has the conventions)."""
-    thigh_length, shin_length = _norm(knee_offset), _norm(ankle_offset)
-    u = _sub(target, hip)
-    dist = _norm(u)
-    d = max(dist, 1e-12)
-    axis = (u[0] / d, u[1] / d, u[2] / d)
-    reach = min(max(dist, abs(thigh_length - shin_length) + 1e-9), (thigh_length + shin_length) * (1.0 - 1e-9))
-    cos_hip = min(max((thigh_length**2 + reach**2 - shin_length**2) / (2.0 * thigh_length * reach), -1.0), 1.0)
-    sin_hip = math.sqrt(1.0 - cos_hip**2)
-    ref = _unit(_sub(forward, _scale(axis, _dot(forward, axis))))
-    side = _cross(axis, ref)
-    bend = _add(_scale(ref, math.cos(swivel)), _scale(side, math.sin(swivel)))
-    knee = _add(hip, _scale(_add(_scale(axis, cos_hip), _scale(bend, sin_hip)), thigh_length))
-    ankle = _add(hip, _scale(axis, reach))
-    thigh = _qmul(_qbetween(_qrot(thigh_ref, knee_offset), _sub(knee, hip)), thigh_ref)
-    # Keep the reference's knee local rotation, then swing the shin onto the solved direction.
-    knee_carried = _qmul(thigh, _qmul(_qinv(thigh_ref), knee_ref))
-    knee_rot = _qmul(_qbetween(_qrot(knee_carried, ankle_offset), _sub(ankle, knee)), knee_carried)
-    return thigh, knee_rot
+    return add(add(_row3(world_pos, p), qrot(_row4(world_rot, p), _row3(trans, thigh))), root_pos)
 
 
 @kernel_inline
@@ -1543,7 +1430,7 @@ def _reach_drop(hips: tuple[V3, V3], ankles: tuple[V3, V3], reach: Array) -> flo
     """
     drop = 0.0
     for leg in range(2):
-        delta = _sub(hips[leg], ankles[leg])
+        delta = sub(hips[leg], ankles[leg])
         horizontal2 = delta[0] ** 2 + delta[2] ** 2
         dist = math.sqrt(horizontal2 + delta[1] ** 2)
         start, limit = reach[leg, 0], reach[leg, 1]

@@ -1,0 +1,109 @@
+"""The compiled kernel's scalar vector, quaternion and IK code against scipy and analytic cases."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from gaitwalk.gaitlib import ik, quat, scalar
+
+finite = st.floats(-10.0, 10.0, allow_nan=False)
+vectors = st.tuples(finite, finite, finite).filter(lambda v: np.linalg.norm(v) > 1e-3)
+unit_quats = st.integers(0, 2**31 - 1).map(lambda seed: tuple(Rotation.random(random_state=seed).as_quat()))
+angles = st.floats(-np.pi, np.pi)
+
+
+def same_rotation(a: tuple[float, ...], b: np.ndarray) -> bool:
+    return abs(abs(float(np.dot(a, b))) - 1.0) < 1e-10
+
+
+@settings(max_examples=100, deadline=None)
+@given(unit_quats, unit_quats, vectors, vectors)
+def test_vector_and_quaternion_arithmetic_matches_scipy(
+    a: tuple[float, ...], b: tuple[float, ...], u: tuple[float, ...], v: tuple[float, ...]
+) -> None:
+    ra, rb = Rotation.from_quat(a), Rotation.from_quat(b)
+    assert same_rotation(scalar.qmul(a, b), (ra * rb).as_quat())
+    np.testing.assert_allclose(scalar.qrot(a, u), ra.apply(u), atol=1e-12)
+    assert same_rotation(scalar.qinv(a), ra.inv().as_quat())
+    assert same_rotation(scalar.qnormalize(tuple(2.5 * np.array(a))), np.array(a))
+    np.testing.assert_allclose(scalar.cross(u, v), np.cross(u, v), atol=1e-12)
+    assert scalar.dot(u, v) == pytest.approx(float(np.dot(u, v)), abs=1e-12)
+    assert scalar.norm(u) == pytest.approx(float(np.linalg.norm(u)), rel=1e-14)
+    np.testing.assert_allclose(scalar.unit(u), np.array(u) / np.linalg.norm(u), atol=1e-14)
+    np.testing.assert_allclose(scalar.add(u, v), np.add(u, v), atol=1e-14)
+    np.testing.assert_allclose(scalar.sub(u, v), np.subtract(u, v), atol=1e-14)
+    np.testing.assert_allclose(scalar.scale(u, 1.5), 1.5 * np.array(u), atol=1e-14)
+    assert scalar.qheading(a) == pytest.approx(float(quat.heading(np.array(a))), abs=1e-10)
+
+
+@settings(max_examples=100, deadline=None)
+@given(vectors, angles, vectors)
+def test_axis_angle_and_turns_about_y_match_scipy(axis: tuple[float, ...], angle: float, v: tuple[float, ...]) -> None:
+    unit = np.array(axis) / np.linalg.norm(axis)
+    assert same_rotation(scalar.qaxis(tuple(unit), angle), Rotation.from_rotvec(unit * angle).as_quat())
+    about_y = Rotation.from_rotvec([0.0, angle, 0.0])
+    assert same_rotation(scalar.qabout_y(angle), about_y.as_quat())
+    np.testing.assert_allclose(scalar.rotate_y(angle, v), about_y.apply(v), atol=1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(vectors, vectors)
+def test_between_takes_one_direction_onto_the_other(u: tuple[float, ...], v: tuple[float, ...]) -> None:
+    for target in (v, tuple(-np.array(u))):  # any pair, and exactly opposite ones
+        q = scalar.qbetween(u, target)
+        np.testing.assert_allclose(
+            Rotation.from_quat(q).apply(np.array(u) / np.linalg.norm(u)), np.array(target) / np.linalg.norm(target), atol=1e-9
+        )
+
+
+LEG = (np.array([0.02, -0.42, 0.01]), np.array([0.0, -0.40, -0.03]))  # knee offset in the thigh, ankle offset in the knee
+
+
+def leg_fk(hip: np.ndarray, thigh: tuple[float, ...], knee: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+    knee_pos = hip + Rotation.from_quat(thigh).apply(LEG[0])
+    return knee_pos, knee_pos + Rotation.from_quat(knee).apply(LEG[1])
+
+
+@settings(max_examples=100, deadline=None)
+@example((0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 1.0), 0.5, (0.0, 0.0, 1.0), 1.0)  # along forward
+@given(unit_quats, unit_quats, st.floats(0.1, 0.8), vectors, st.floats(-1.2, 1.2))
+def test_two_bone_ik_reaches_the_target_with_the_swivel_asked(
+    thigh_ref: tuple[float, ...], knee_ref: tuple[float, ...], reach: float, direction: tuple[float, ...], swivel: float
+) -> None:
+    """Inside the leg's reach the ankle lands on the target and the knee at the swivel angle (which
+    only means something where the leg is not along forward); out of it the leg points straight
+    at the target. FK is scipy's."""
+    hip = np.array([0.1, 0.9, -0.2])
+    target = hip + reach * np.array(direction) / np.linalg.norm(direction)
+    forward = (0.0, 0.0, 1.0)
+    thigh, knee = scalar.two_bone_ik(tuple(hip), tuple(target), swivel, forward, thigh_ref, knee_ref, tuple(LEG[0]), tuple(LEG[1]))
+    knee_pos, ankle_pos = leg_fk(hip, thigh, knee)
+    full = float(np.linalg.norm(LEG[0]) + np.linalg.norm(LEG[1]))
+    if reach < full - 1e-6:
+        np.testing.assert_allclose(ankle_pos, target, atol=1e-9)
+        if abs(np.dot(target - hip, forward)) < np.cos(0.1) * reach:
+            assert float(ik.swivel_angle(hip, knee_pos, ankle_pos, forward)) == pytest.approx(swivel, abs=1e-7)
+    else:
+        np.testing.assert_allclose(ankle_pos, hip + full * (target - hip) / reach, atol=1e-6)
+
+
+def test_batched_ik_is_the_scalar_ik_per_leg() -> None:
+    rng = np.random.default_rng(4)
+    n = 32
+    hip = rng.normal(size=(n, 3))
+    target = hip + rng.normal(scale=0.3, size=(n, 3))
+    swivel = rng.uniform(-1, 1, n)
+    refs = Rotation.random(2 * n, random_state=5).as_quat().reshape(2, n, 4)
+    forward = np.array([0.0, 0.0, 1.0])  # broadcast over the batch
+    thigh, knee = ik.two_bone_ik(hip, target, swivel, forward, refs[0], refs[1], LEG[0], LEG[1])
+    assert thigh.shape == knee.shape == (n, 4)
+    for i in range(n):
+        t, k = scalar.two_bone_ik(
+            tuple(hip[i]), tuple(target[i]), swivel[i], tuple(forward), tuple(refs[0, i]), tuple(refs[1, i]), tuple(LEG[0]), tuple(LEG[1])
+        )
+        np.testing.assert_array_equal(thigh[i], t)
+        np.testing.assert_array_equal(knee[i], k)
