@@ -57,13 +57,15 @@ solving the pose, written once over scalars (vectors are tuples), and loops over
 for large crowds, over threads (the kernel releases the GIL). A crowd keeps its state as arrays over
 walkers and the kernel updates them in place; :func:`build_model` builds the constants once.
 The kernel allocates nothing and counts no references (``gaitlib/compiled.py``): each thread gets
-its working arrays from :class:`_Scratch`. Nothing global is accumulated: positions are only ever the frame origin and the ideal position,
-times restart at every step, so ten hours of walking are as well conditioned as ten seconds.
+its working arrays from :class:`_Scratch`. Nothing global is accumulated: positions are only ever
+the frame origin and the ideal position, times restart at every step, so ten hours of walking are
+as well conditioned as ten seconds.
 
 The compiled code is cached on disk (numba ``cache=True``): the first run after an install compiles
 for a minute or two, later runs load it in a fraction of a second. numba keys each cache on its
-own source file only: after editing ``hermite.py``, ``sampling.py`` or ``compiled.py``, touch this
-file too, or the kernel keeps the old copies of their functions.
+own source file only: after editing ``hermite.py``, ``sampling.py``, ``scalar.py`` or
+``compiled.py``, touch this file (and ``ik.py`` for ``scalar.py``) too, or the kernel keeps the old
+copies of their functions.
 """
 
 from __future__ import annotations
@@ -756,9 +758,9 @@ def _single(pose: Pose) -> Pose:
 
 # --- the compiled kernel -------------------------------------------------------------------------
 #
-# One walker's frame over scalars: vectors are 3-tuples and quaternions xyzw 4-tuples (quat.py's
-# conventions: mul(a, b) applies b first), so the per-walker code allocates almost nothing.
-# ``K`` is the model's _KernelModel, ``S`` a CrowdState and ``i`` the walker.
+# One walker's frame over scalars: vectors are 3-tuples and quaternions xyzw 4-tuples, with the
+# arithmetic of gaitlib/scalar.py. ``K`` is the model's _KernelModel, ``S`` a CrowdState, ``work``
+# the thread's _Scratch and ``i`` the walker.
 
 
 # Array-to-array assignment could need a temporary (numba copies overlapping operands), which the
