@@ -3,7 +3,8 @@
     python benchmarks/fidelity.py [--data ../shared/data] [--clip NAME ...] [--json runs.json]
 
 For every shared clip (7 BVH, 3 glTF): prepare it, walk it straight at 0.6x, 1x and 1.5x its own
-speed (clamped to the profile's range) and around a 2.5 m radius turn at its speed, write each walk
+speed (clamped to the profile's range) and around a 2.5 m radius turn at its speed, walking from
+the first frame to the last (starts and stops are issue 14's, measured by tests/test_start_stop.py), write each walk
 to a GLB (onto the glTF character where there is one), read the file back and measure it with
 gaitwalk.gaitlib.quality against the reference walk (prepare's window of the source, read with our
 readers: see quality.reference_walk). The source's own value stands beside ours: the source measured
@@ -213,7 +214,7 @@ def run_clip(data: Path, rel: str, animation: str | None, folder: Path) -> dict[
     out: dict[str, Any] = {"clip": rel, "speed": v_clip, "cases": {}, "source": asdict(own)}
     for label, factor, turn in CASES:
         speed = float(np.clip(factor * v_clip, lo, hi))
-        synth = synthesize_trajectory(model, trajectory(speed, turn), fps=FPS)
+        synth = synthesize_trajectory(model, trajectory(speed, turn), fps=FPS, start_standing=False, stop=False)
         file = folder / f"{Path(rel).stem}_{label}.glb"
         write_clip(to_character(synth.clip, model.canon.virtual), file, character=character)
         back = Q.motion_from_clip(read_clip(file).clip, tips_m=reference.tips_m)
@@ -232,7 +233,7 @@ def run_clip(data: Path, rel: str, animation: str | None, folder: Path) -> dict[
     canon = result.canonical
     phase = np.arange(canon.clip.num_frames) / canon.clip.fps
     out["prepare"] = window_block(source_window.against(win, to_character(canon.clip, canon.virtual).world()[1], phase))
-    walk = to_character(synthesize_trajectory(model, trajectory(v_clip, False), fps=FPS).clip, model.canon.virtual)
+    walk = to_character(synthesize_trajectory(model, trajectory(v_clip, False), fps=FPS, start_standing=False, stop=False).clip, model.canon.virtual)
     at_1x = window_block(source_window.against(win, walk.world()[1], np.arange(walk.num_frames) / FPS))
     row = out["cases"]["1x"]["criteria"]["window (1x)"]
     row["ours"] = len(at_1x["failures"])
