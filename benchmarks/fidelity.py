@@ -233,7 +233,9 @@ def run_clip(data: Path, rel: str, animation: str | None, folder: Path) -> dict[
     canon = result.canonical
     phase = np.arange(canon.clip.num_frames) / canon.clip.fps
     out["prepare"] = window_block(source_window.against(win, to_character(canon.clip, canon.virtual).world()[1], phase))
-    walk = to_character(synthesize_trajectory(model, trajectory(v_clip, False), fps=FPS, start_standing=False, stop=False).clip, model.canon.virtual)
+    walk = to_character(
+        synthesize_trajectory(model, trajectory(v_clip, False), fps=FPS, start_standing=False, stop=False).clip, model.canon.virtual
+    )
     at_1x = window_block(source_window.against(win, walk.world()[1], np.arange(walk.num_frames) / FPS))
     row = out["cases"]["1x"]["criteria"]["window (1x)"]
     row["ours"] = len(at_1x["failures"])

@@ -1,4 +1,5 @@
-"""The compiled kernel's vector, quaternion and IK code (ckernel/vec.h, ik.h) against scipy and analytic cases."""
+"""The compiled kernel's vector, quaternion and IK code (ckernel/vec.h, ik.h) and its rolling foot (pose.c),
+against scipy and analytic cases."""
 
 from __future__ import annotations
 
@@ -128,3 +129,46 @@ def test_batched_ik_is_the_scalar_ik_per_leg() -> None:
         )
         np.testing.assert_array_equal(thigh[i], t)
         np.testing.assert_array_equal(knee[i], k)
+
+
+HEEL_CLEAR = 0.004  # the model's heel_clear (prepare's LIFT_HEIGHT)
+
+
+def _rolled(ankle: np.ndarray, toe: np.ndarray, delta: float, standing: float) -> tuple[np.ndarray, np.ndarray]:
+    out = _kernel.scalar("rolled_foot", (*ankle, 0.0, 0.0, 0.0, 1.0, *toe, delta, standing, HEEL_CLEAR))
+    return np.array(out[:3]), np.array(out[7:])
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.floats(0.05, 0.12),  # the height the ankle stands at
+    st.floats(0.0, 0.04),  # how far the clip's heel has risen above it
+    st.floats(0.08, 0.2),  # ankle to toe along the ground
+    st.floats(0.0, 0.05),  # toe joint height
+    st.floats(-np.pi, np.pi),  # foot heading
+    st.floats(-0.4, 0.4),  # flexion
+)
+def test_a_rolling_foot_keeps_a_lifted_heel_off_the_floor(
+    standing: float, rise: float, length: float, toe_y: float, heading: float, delta: float
+) -> None:
+    """rolled_foot (ckernel/pose.c) against scipy's rotation about the toe: the toe stays, the foot
+    stays rigid in its own vertical plane; where the flexion leaves the heel at least as high as
+    the clip's rise or heel_clear (the lower), it is exactly scipy's pitch; elsewhere the heel is
+    lowered only toward that, never below it by more than 0.75 mm (clear of the 3 mm band in which
+    a foot counts as planted), never above the clip's heel, and higher flexion never lowers it."""
+    forward = np.array([np.sin(heading), 0.0, np.cos(heading)])
+    toe = np.array([0.3, toe_y, -0.2]) + length * forward
+    ankle = np.array([0.3, standing + rise, -0.2])
+    axis = np.cross([0.0, 1.0, 0.0], toe - ankle)
+    axis /= np.linalg.norm(axis)
+    pitched = toe + Rotation.from_rotvec(axis * delta).apply(ankle - toe)
+    got, got_toe = _rolled(ankle, toe, delta, standing)
+    np.testing.assert_array_equal(got_toe, toe)
+    assert abs(np.linalg.norm(got - toe) - np.linalg.norm(ankle - toe)) < 1e-12
+    assert abs(np.dot(got - toe, axis)) < 1e-12
+    floor = min(rise, HEEL_CLEAR)
+    if pitched[1] - standing >= floor:
+        np.testing.assert_allclose(got, pitched, atol=1e-12)
+    assert got[1] - standing >= floor - 0.00075 - 1e-12
+    assert pitched[1] - 1e-12 <= got[1] <= max(ankle[1], pitched[1]) + 1e-12
+    assert _rolled(ankle, toe, delta + 1e-3, standing)[0][1] >= got[1] - 1e-12

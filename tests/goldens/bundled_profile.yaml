@@ -15,6 +15,13 @@ anchor_to_clip: true
 speed_range: [0.5, 2.0]      # m/s; slower or faster input is clamped with a warning
 lean_stiffness: 30.0         # k of the critically damped lean spring (1/s^2): higher leans sooner
 max_turn_per_step: 90        # degrees; sharper corners are spread over the next steps
+# Starting and stopping (m/s^2). Gait initiation reaches steady speed within about two steps,
+# the centre of mass accelerating at about 1-1.5 m/s^2 (Jian, Winter et al. 1993, Gait & Posture
+# 1:9-22; Breniere & Do 1986, J Biomech 19:1035); a planned stop brakes harder, over one or two
+# steps (Jaeger & Vanitchatchavan 1992, J Biomech 25:1233).
+max_acceleration: 1.2
+max_deceleration: 2.0
+stand_idle: false            # true: a standing walker shifts its weight and breathes
 
 step_frequency:              # steps per second over speed: f = 1.56 v^0.58, raised when slow
   knots:
@@ -52,3 +59,17 @@ hip_nadir:                   # pelvis height at its nadir relative to its mean (
     - [0.55, -0.012, -0.0366]
     - [0.72, -0.022, -0.0729]
     - [0.86, -0.035, -0.0928]
+
+# How the walk takes uneven ground (synth --terrain; the kernel's ckernel/terrain.c). Optional: these
+# are the defaults. Foot placement follows UE5's Foot Placement node (its heel lift ratio: the share of
+# a planted leg's shortfall taken by lifting that heel rather than dropping the hips).
+terrain:
+  pelvis_stiffness: 30.0     # k (1/s^2) of the critically damped pelvis-height filter: about 0.2 s to settle;
+                             # stiffer filters drop the pelvis late onto a lower tread (the landing heel lifts)
+  heel_lift_ratio: 0.5       # 0 drops the hips for a lower foot, 1 lifts its heel
+  # Trunk lean per unit of slope angle, forward going up and back going down (degrees per degree).
+  # Direction and rough size after Leroux, Fung & Barbeau 2002 (Gait & Posture 15:64-74: the trunk
+  # pitches forward with the uphill grade, and changes little downhill); the ratios are ours: an 8 degree
+  # ramp leans the trunk 3.2 degrees forward up, 1.2 back down.
+  lean_uphill: 0.4
+  lean_downhill: 0.15

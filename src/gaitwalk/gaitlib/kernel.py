@@ -225,6 +225,7 @@ def kernel_model(
         max_acceleration=float(profile.max_acceleration),
         max_deceleration=float(profile.max_deceleration),
         stand_speed=float(parts["stand_speed"]),
+        heel_clear=float(parts["heel_clear"]),
         idle=1.0 if profile.stand_idle else 0.0,
     )
     return _kernel.Model(fields)

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from gaitwalk.gaitlib import _kernel, quat
 from gaitwalk.gaitlib.canonical import ANKLE, THIGH, TOE, CanonicalClip
 from gaitwalk.gaitlib.kernel import SWING_SAMPLES, kernel_model
+from gaitwalk.gaitlib.prep.canonicalize import LIFT_HEIGHT
 from gaitwalk.gaitlib.profile import GaitProfile, anchor, for_leg_length
 from gaitwalk.gaitlib.sampling import LoopSampler
 from gaitwalk.gaitlib.terrain import Terrain
@@ -93,6 +94,7 @@ class GaitModel:
     closing_pitch: Array  # (2, 2) per step: support and swing foot pitch at T_OC
     left_leg: int  # the leg on +X
     stand_speed: float  # m/s: slower input asks the walker to stand
+    heel_clear: float  # m: a heel the clip lifts is kept this far above where it stands (prepare's LIFT_HEIGHT)
     kernel: _kernel.Model  # all of the above, as the compiled kernel reads it
     terrain: Terrain | None = None  # the ground (None: flat, y = 0)
 
@@ -251,6 +253,7 @@ def build_model(canon: CanonicalClip, profile: GaitProfile, terrain: Terrain | N
     parts.update(_feet(canon, sampler, flat))
     parts.update(_standing(canon, events, anchors))
     parts["stand_speed"] = STAND_SPEED * anchored.speed_range[0]
+    parts["heel_clear"] = LIFT_HEIGHT
     return GaitModel(**parts, kernel=kernel_model(canon, anchored, sampler, parts, terrain), terrain=terrain)
 
 

@@ -48,6 +48,7 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
 #define SWING_DROP_END 0.8 /* of the way from feet adjacent to landing, where the pelvis comes down for the swing leg fully (pose.c) */
 #define CLOSE_DOWN 0.6     /* of the way from feet adjacent to landing, from where a closing foot eases onto its place, forward and sideways (pose.c) */
 #define SMOOTH_MAX 5e-4
+#define HEEL_SOFTNESS 5e-4 /* m: how softly a rolling foot's heel is kept off the floor (pose.c) */
 #define CLEARANCE_SOFTNESS 1e-3 /* m: how softly the swing foot's toe is kept above the clip's (pose.c) */   /* m: the smooth maximum of the legs' reach needs is within this of the maximum */
 #define MAX_CHAIN 32      /* the pelvis and the joints between it and the thighs */
 #define SWING_SAMPLES 12  /* intervals of a swing at which its clearance over the ground is checked (terrain.c) */
@@ -111,6 +112,7 @@ typedef struct {
     double closing_pitch[2][2];         /* per step: support and swing foot pitch at T_OC */
     long long left_leg;                 /* the leg on +X */
     double max_acceleration, max_deceleration, stand_speed, idle;
+    double heel_clear; /* m: a heel the clip lifts is kept this far above where it stands (pose.c's rolled_foot) */
 } gw_model;
 
 /* What a walker is doing (stand.c): walking as the paper does, or one of the transitions. */
@@ -222,6 +224,7 @@ typedef struct {
 typedef struct { double weight; const double *rotations; double bend[2][2]; } upper_mix;
 foot clip_foot(const gw_model *K, segment g, int leg);
 foot flex_foot(foot f, double delta, int toe_pivot);
+foot rolled_foot(foot f, double delta, double standing, double heel_clear);
 foot trailing_foot(const gw_model *K, int step, segment g, ground origin, double heading, double flex, int leg);
 void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p);
 void solve_targets(const gw_model *K, gw_scratch *work, const pose_targets *p, const upper_mix *mix, double *rot, double *trans);

@@ -152,6 +152,7 @@ static const field MODEL_FIELDS[] = {
     {"max_acceleration", REAL, M(max_acceleration), 0},
     {"max_deceleration", REAL, M(max_deceleration), 0},
     {"stand_speed", REAL, M(stand_speed), 0},
+    {"heel_clear", REAL, M(heel_clear), 0},
     {"idle", REAL, M(idle), 0},
 };
 #define NUM_MODEL_FIELDS (sizeof(MODEL_FIELDS) / sizeof(MODEL_FIELDS[0]))
@@ -764,7 +765,7 @@ static PyObject *tuple_of(const double *x, int n) {
     return t;
 }
 
-/* scalar(name, args): vec.h's and ik.h's function name on a flat tuple of floats (vectors as 3,
+/* scalar(name, args): vec.h's, ik.h's and pose.c's rolled_foot (ankle, rotation, toe, delta, standing, heel_clear) on a flat tuple of floats (vectors as 3,
  * quaternions as 4, in the C signature's order); returns a flat tuple. */
 static PyObject *scalar(PyObject *module, PyObject *args) {
     const char *name;
@@ -777,7 +778,7 @@ static PyObject *scalar(PyObject *module, PyObject *args) {
         a[i] = PyFloat_AsDouble(PyTuple_GET_ITEM(values, i));
         if (a[i] == -1.0 && PyErr_Occurred()) return NULL;
     }
-    double r[8];
+    double r[10];
     int count;
     vec3 v;
     quat q;
@@ -809,6 +810,14 @@ static PyObject *scalar(PyObject *module, PyObject *args) {
         r[0] = w.thigh.x, r[1] = w.thigh.y, r[2] = w.thigh.z, r[3] = w.thigh.w;
         r[4] = w.knee.x, r[5] = w.knee.y, r[6] = w.knee.z, r[7] = w.knee.w;
         count = 8;
+    } else if (!strcmp(name, "rolled_foot")) {
+        NEED(13);
+        foot f = {.ankle = V(0), .rot = Q(3), .base = Q(3), .toe = V(7)};
+        foot w = rolled_foot(f, a[10], a[11], a[12]);
+        r[0] = w.ankle.x, r[1] = w.ankle.y, r[2] = w.ankle.z;
+        r[3] = w.rot.x, r[4] = w.rot.y, r[5] = w.rot.z, r[6] = w.rot.w;
+        r[7] = w.toe.x, r[8] = w.toe.y, r[9] = w.toe.z;
+        count = 10;
     } else {
         return PyErr_Format(PyExc_ValueError, "scalar: no helper %s", name);
     }

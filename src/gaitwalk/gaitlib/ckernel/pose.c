@@ -46,6 +46,29 @@ foot flex_foot(foot f, double delta, int toe_pivot) {
     return r;
 }
 
+/* A foot rolling on its toe (the late support foot, the trailing foot), pitched by its flexion
+ * delta, with its heel kept off the floor: a flexion that lowers the heel (a slower step's foot
+ * flexes less than the clip's) lowers it no further than heel_clear above where it stands, nor
+ * below the clip's own heel where that is lower, softly (within HEEL_SOFTNESS). Lowered further,
+ * a heel the clip has lifted would sink back into the band in which a foot counts as planted
+ * while the clip's heel whips round: a planted foot that slides. standing: the height at which the
+ * ankle stands, heel_clear: the model's. */
+foot rolled_foot(foot f, double delta, double standing, double heel_clear) {
+    foot r = flex_foot(f, delta, 1);
+    double rise = f.ankle.y - standing;
+    double gap = rise - heel_clear;
+    double keep = 0.5 * (rise + heel_clear - sqrt(gap * gap + HEEL_SOFTNESS * HEEL_SOFTNESS)); /* a smooth minimum, below both */
+    double short_by = r.ankle.y - standing - keep;
+    if (short_by >= 0.0) return r;
+    /* The pitch about the toe that puts the ankle there: pitching adds to the elevation of the
+     * toe-to-ankle arm (flex_foot's axis is perpendicular to it and to up). */
+    double wanted = standing + keep - HEEL_SOFTNESS * (1.0 - exp(short_by / HEEL_SOFTNESS));
+    vec3 arm = sub(f.ankle, f.toe);
+    double length = norm(arm);
+    double elevation = atan2(arm.y, sqrt(arm.x * arm.x + arm.z * arm.z));
+    return flex_foot(f, asin(clamp((wanted - f.toe.y) / length, -1.0, 1.0)) - elevation, 1);
+}
+
 static foot foot_minus(foot f, vec3 base) {
     f.ankle = sub(f.ankle, base);
     f.toe = sub(f.toe, base);
@@ -55,7 +78,7 @@ static foot foot_minus(foot f, vec3 base) {
 /* World ankle position, rotation and toe position of the trailing foot (held in the previous
  * step's frame, rolling on its toe) at the clip time of g. */
 foot trailing_foot(const gw_model *K, int step, segment g, ground origin, double heading, double flex, int leg) {
-    foot f = flex_foot(foot_minus(clip_foot(K, g, leg), v3_at(K->trailing_anchor[step])), flex, 1);
+    foot f = rolled_foot(foot_minus(clip_foot(K, g, leg), v3_at(K->trailing_anchor[step])), flex, K->foot_ankle[leg][1], K->heel_clear);
     vec3 place = v3(origin.x, 0.0, origin.z);
     foot w;
     w.ankle = add(place, rotate_y(heading, f.ankle));
@@ -235,7 +258,8 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     quat root_rot_world = qmul(qabout_y(heading + alpha), root_rot);
 
     /* Support foot: planted in step space, pitched by its flexion about the joint in contact. */
-    foot support = flex_foot(foot_minus(clip_foot(K, g, k), anchor_k), value[FLEX_SUPPORT], t_clip > K->foot_flat[k][1]);
+    foot planted = foot_minus(clip_foot(K, g, k), anchor_k);
+    foot support = t_clip > K->foot_flat[k][1] ? rolled_foot(planted, value[FLEX_SUPPORT], K->foot_ankle[k][1], K->heel_clear) : flex_foot(planted, value[FLEX_SUPPORT], 0);
     vec3 support_ankle = add(place, rotate_y(heading, support.ankle));
     quat support_rot = qmul(qabout_y(heading), support.rot);
     quat support_base = qmul(qabout_y(heading), support.base);
