@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.prep import prepare
-from gaitwalk.gaitlib.prep.canonicalize import LIFT_HEIGHT, _Pin, _rigid, lift_off_floor
+from gaitwalk.gaitlib.prep.canonicalize import LIFT_HEIGHT, LIFT_KNEE, _Pin, _rigid, lift_off_floor
 from gaitwalk.io.clips import read_clip
 from prepare_clips import DATA
 
@@ -72,6 +72,34 @@ def test_a_skidding_heel_is_lifted_clear_and_a_planted_one_does_not_move() -> No
     assert np.all(toes[off, 1] - toes[3, 1] >= LIFT_HEIGHT - 1e-9)
     # Raised, not moved along the floor.
     np.testing.assert_allclose(lifted[off][:, [0, 2]], ankle[off][:, [0, 2]], atol=1e-12)
+
+
+def test_a_heel_skidding_in_on_a_straight_knee_comes_down_over_its_pin() -> None:
+    """The frame before a heel strike skids 4 mm behind the pin 1.8 mm up, on a straight leg (hip
+    0.84 m away, 20 deg behind): no lift is allowed, so the heel is put over the pin instead, as far
+    from the hip as it was (the knee keeps its bend, but for the toe's lift: at most LIFT_KNEE),
+    which raises it; the pinned frames do not move."""
+    n = 10
+    ankle = np.zeros((n, 3))
+    ankle[:, 1] = 0.08
+    ankle[:3, 2] = [-0.03, -0.015, -0.004]
+    ankle[:3, 1] += [0.01, 0.005, 0.0018]
+    ankle[7:, 2] = [0.01, 0.03, 0.06]
+    ankle[7:, 1] += [0.01, 0.03, 0.06]
+    toe_offset = np.array([0.0, -0.04, 0.14])
+    pinned = np.zeros((n, 2), dtype=bool)
+    pinned[3:7, 0] = True
+    pinned[4:7, 1] = True
+    pin = _Pin(np.arange(3, 7), np.arange(4, 7), ankle[3], ankle[3] + toe_offset)
+    tilt = np.radians(20.0)
+    hips = ankle + 0.84 * np.array([0.0, np.cos(tilt), -np.sin(tilt)])
+    lifted, _ = lift_off_floor(ankle, quat.identity((n,)), toe_offset, pinned, [pin], np.array([0.0, 0.0, 1.2]), hips, (0.42, 0.42))
+    np.testing.assert_allclose(lifted[3:7], ankle[3:7], atol=1e-12)
+    np.testing.assert_allclose(lifted[2, [0, 2]], ankle[3, [0, 2]], atol=1e-12)
+    reach = np.linalg.norm(hips[2] - lifted[2])
+    knee = np.pi - np.arccos((2 * 0.42**2 - reach**2) / (2 * 0.42**2))
+    assert knee <= LIFT_KNEE + 1e-6  # arccos near a straight knee is good to about sqrt(eps)
+    assert lifted[2, 1] > ankle[2, 1]
 
 
 def test_a_lift_bends_a_straight_knee_no_more_than_allowed() -> None:

@@ -585,11 +585,11 @@ def clean_contacts(clip: Clip, legs: NDArray[np.int64], planted: Bool) -> Cleani
 
 def _nearest_pin(points: Array, pins: Array, travel: Array) -> tuple[Array, Array]:
     """Horizontal distance (n,) from each of ``points`` (n, 3) to the nearest of ``pins`` (P, 3)
-    (unwrapped: each also one travel either way), and that pin's height (n,)."""
+    (unwrapped: each also one travel either way), and that pin (n, 3)."""
     copies = np.concatenate([pins + m * travel for m in (-1.0, 0.0, 1.0)])
     gaps = np.linalg.norm(points[:, None, [0, 2]] - copies[None, :, [0, 2]], axis=-1)
     nearest = np.argmin(gaps, axis=1)
-    return gaps[np.arange(len(points)), nearest], copies[nearest, 1]
+    return gaps[np.arange(len(points)), nearest], copies[nearest]
 
 
 def _lift_needed(points: Array, pinned: Bool, pins: Array, travel: Array) -> Array:
@@ -597,7 +597,8 @@ def _lift_needed(points: Array, pinned: Bool, pins: Array, travel: Array) -> Arr
     LIFT_HEIGHT above the pin's height, and nowhere below it."""
     if len(pins) == 0:
         return np.zeros(len(points))
-    gap, height = _nearest_pin(points, pins, travel)
+    gap, pin = _nearest_pin(points, pins, travel)
+    height = pin[:, 1]
     need = LIFT_HEIGHT * (1.0 - _smooth_fade(gap / HOLD_RADIUS))
     return np.where(pinned, 0.0, np.maximum(need - (points[:, 1] - height), 0.0))
 
@@ -647,6 +648,18 @@ def lift_off_floor(
     budget = _knee_kept_rise(ankle, hip, bones)
     rise = np.where(about_toe, 0.0, np.minimum(lift, budget))
     ankle[:, 1] += rise
+    if len(ankle_pins):
+        # A heel the knee would not let rise clear, left in the band next to its pin (skidding in
+        # to land, most often), is put over the pin, as far from the hip as it was (the knee keeps
+        # its bend; a leg reaching forward rises so) but not below the pin: it comes straight down.
+        gap, pin = _nearest_pin(ankle, ankle_pins, travel)
+        beside = ~pinned[:, 0] & ~pinned[:, 1] & (np.roll(pinned[:, 0], -1) | np.roll(pinned[:, 0], 1))
+        low = beside & (ankle[:, 1] - pin[:, 1] < LIFT_HEIGHT - 1e-9) & (gap > HOLD_RADIUS)
+        reach = np.linalg.norm(hip[low] - ankle[low], axis=-1)
+        across = np.linalg.norm((hip[low] - pin[low])[:, [0, 2]], axis=-1)
+        kept = hip[low, 1] - np.sqrt(np.maximum(reach**2 - across**2, 0.0))
+        ankle[low] = np.stack([pin[low, 0], np.maximum(kept, pin[low, 1]), pin[low, 2]], axis=-1)
+        budget[low] = rise[low] + _knee_kept_rise(ankle[low], hip[low], bones)
     toe = ankle + quat.rotate(rotation, toe_offset)
     lift = _lift_needed(toe, pinned[:, 1], toe_pins, travel)
     about_ankle = pinned[:, 0] & (lift > 0.0)
