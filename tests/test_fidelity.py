@@ -1,4 +1,4 @@
-"""Issue 12 items 2 and 3 on every shared real clip and the bundled walk: the canonical clip is the
+"""Issue 12 items 2, 3 and (planted feet) 4 on every shared real clip and the bundled walk: the canonical clip is the
 source window up to prepare's documented corrections, and a walk synthesised from it at the clip's
 own speed on a straight line is that window again, cycle after cycle. The source is read by the
 independent readers (tests/independent.py), never by our FK; tests/source_window.py says what is
@@ -12,13 +12,17 @@ import numpy as np
 import pytest
 
 import source_window
-from gaitwalk.api import bundled_clip_path
+from gaitwalk.api import bundled_clip_path, synthesize_trajectory
+from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib.canonical import to_character
 from gaitwalk.gaitlib.model import build_model
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.synthesize import synthesize
+from gaitwalk.gaitlib.trajectory import Straight, Trajectory
 from gaitwalk.io.clips import read_clip
+from gaitwalk.io.export import write_clip
 from gaitwalk.io.profile_file import load_profile
+from independent import bvh_world_positions
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 # The two in-place keyframed cycles get their travel rebuilt from feet that slide under the body,
@@ -80,3 +84,56 @@ def test_synthesis_at_the_clip_speed_is_the_source_window(prepared) -> None:
     phase = np.arange(shown) / FPS
     failures = source_window.against(win, motion.world()[1][:shown], phase).failures()
     assert not failures, f"{name}: " + "; ".join(failures)
+
+
+# CMU 131_01's right toe pivots about 18 degrees round its heel for a quarter second of each
+# stance, which its own walk drifts 26 mm over (benchmarks/fidelity.py "source"): open in issue 12.
+PIVOTING_TOE = pytest.mark.xfail(strict=True, reason="issue 12: CMU 131_01's toe pivots round its heel in the take (35-43 mm)")
+SPEED_CASES = [
+    pytest.param(spec, factor, marks=PIVOTING_TOE) if spec.startswith("bvh/cmu_") else (spec, factor)
+    for spec in ["bundled", *(c for c in CLIPS if isinstance(c, str))]
+    for factor in (0.6, 1.5)
+]
+
+
+def _standing_height(heights: np.ndarray) -> float:
+    """The height a joint stands at: the one most of its lower half shares (to 0.5 mm; a planted
+    joint holds one height for a whole contact, a swing passes through), refined by the median."""
+    low = heights[heights <= np.median(heights)]
+    bins = np.round(low / 0.0005)
+    values, counts = np.unique(bins, return_counts=True)
+    mode = values[np.argmax(counts)] * 0.0005
+    return float(np.median(low[np.abs(low - mode) <= 0.0005]))
+
+
+@pytest.mark.parametrize(("spec", "factor"), SPEED_CASES)
+def test_planted_feet_hold_still_slower_and_faster_than_the_clip(spec: str, factor: float, tmp_path: Path) -> None:
+    """Item 4's planted drift: walked straight at 0.6x and 1.5x the clip's speed (clamped to the
+    profile's range), written to BVH and read back by the independent reader, each ankle and toe
+    moves at most 1 mm along the floor over the interior frames of each contact (frames in which
+    it, and the frames before and after it, are within 3 mm of the height at which it stands,
+    found from the file alone: _standing_height). Slower walks sample the clip's
+    landings and heel-offs more densely, which is where a foot skimming the floor shows.
+    (RobotExpressive's feet are IK-rig virtual joints that a BVH of its skeleton does not carry;
+    benchmarks/fidelity.py measures them.)"""
+    path, animation = _load(spec)
+    canon = prepare(read_clip(path, animation=animation).clip).canonical
+    model = build_model(canon, load_profile())
+    speed = float(np.clip(factor * canon.speed, *model.profile.speed_range))
+    walk = synthesize_trajectory(
+        model, Trajectory.from_segments([Straight(duration=8.0, speed=speed)]), FPS, start_standing=False, stop=False
+    )
+    file = tmp_path / "walk.bvh"
+    write_clip(to_character(walk.clip, canon.virtual), file)
+    read = bvh_world_positions(file)
+    names = canon.clip.skeleton.names
+    worst, where = 0.0, ""
+    for leg in canon.legs:
+        for joint in leg[2:]:
+            track = read.of([names[joint]])[:, 0]
+            heights = track[:, 1]
+            standing = _standing_height(heights)
+            drifts = Q.interior_drifts_mm(track, standing)
+            if drifts and max(drifts) > worst:
+                worst, where = max(drifts), names[joint]
+    assert worst <= 1.0, f"{spec} at {speed:.2f} m/s: {where} drifts {worst:.2f} mm over a contact's interior"
