@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib.prep import axes
@@ -244,6 +246,19 @@ def test_walking_speed_toe_clearance_and_cycles() -> None:
     np.testing.assert_allclose(cycles[0], cycles[1], atol=1e-9)
     shifted = np.concatenate((cycles[0][3:-1], cycles[0][:3], cycles[0][3:4]))  # 3 % later
     np.testing.assert_allclose(Q.registered(shifted[None], cycles[0])[0], cycles[0], atol=1e-9)
+
+
+@given(st.floats(0.0, 1.0), st.floats(0.005, 0.05), st.floats(0.5, 20.0))
+def test_toe_clearance_is_the_troughs_depth_wherever_the_frames_fall(phase: float, depth: float, curvature: float) -> None:
+    """A swing whose clearance is a parabola (m, over frames) with its bottom ``depth`` anywhere
+    between two frames reads ``depth`` exactly; a cosine trough within a micrometre."""
+    frames = np.arange(60, dtype=np.float64)
+    bottom = 30.0 + phase
+    down = (frames < 10) | (frames >= 50)
+    parabola = np.where(down, 0.0, depth + curvature * 1e-4 * (frames - bottom) ** 2)
+    assert Q.swing_clearances_mm(parabola, down) == pytest.approx([depth * 1000.0], abs=1e-9)
+    cosine = np.where(down, 0.0, depth + 0.04 * (1.0 - np.cos((frames - bottom) / 20.0)))
+    assert Q.swing_clearances_mm(cosine, down) == pytest.approx([depth * 1000.0], abs=1e-3)
 
 
 def test_foot_down_fills_short_gaps_and_drops_skims() -> None:

@@ -25,7 +25,8 @@ Issue 12's fidelity criteria (:func:`fidelity`), read at :data:`ANALYSIS_FPS` sa
   median of its heights over its planted frames; **interior drift**: the largest horizontal
   drift over the frames of a contact where the joint and its neighbours stand within 3 mm of it;
   **penetration**: its deepest dip below it; **toe clearance**: the least height of the toe (and
-  tip) above where they stand over the middle third of each swing (heights above the ground under
+  tip) above where they stand over the middle third of each swing, between frames where the
+  trough falls between them (:func:`swing_clearances_mm`; heights above the ground under
   each joint, for a motion on uneven ground: :attr:`Motion.ground`);
 - **knee flexion** (angle between thigh and shin, 0 = straight), its least, and the shares of
   frames at its least and at full extension; the knees' **peak acceleration**; the **pop ratio**
@@ -347,12 +348,23 @@ def swings(down: Bool) -> list[tuple[int, int]]:
 
 def swing_clearances_mm(clearance: Array, down: Bool) -> list[float]:
     """Per whole swing of a foot (``down`` (F,)): the least of ``clearance`` (F,) (its lowest
-    point's height above where that point stands, m) over the middle third of the swing, in mm."""
+    point's height above where that point stands, m) over the middle third of the swing, in mm.
+    A least sample inside that third is refined to the bottom of the parabola through it and its
+    neighbours: the trough's own depth, not where the frames happen to fall in it (a walk of many
+    swings would otherwise read a lower minimum than a take of three at the same motion)."""
     out = []
     for a, b in swings(down):
         third = (b - a) // 3
         if third >= 1:
-            out.append(float(np.min(clearance[a + third : b - third])) * 1000.0)
+            lo, hi = a + third, b - third
+            i = lo + int(np.argmin(clearance[lo:hi]))
+            least = float(clearance[i])
+            if lo < i < hi - 1:
+                before, after = float(clearance[i - 1]), float(clearance[i + 1])
+                curvature = before - 2.0 * least + after
+                if curvature > 0.0:
+                    least -= (before - after) ** 2 / (8.0 * curvature)
+            out.append(least * 1000.0)
     return out
 
 
