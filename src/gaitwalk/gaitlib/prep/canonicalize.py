@@ -27,7 +27,9 @@ the seam (leg 1's, which starts mid-clip and ends after the next IC) is handled 
   LIFT_HEIGHT above it and HOLD_REACH beside it: a heel creeping up through heel-off) is held
   on the pin; every other frame in which a foot joint is off its pin is lifted LIFT_HEIGHT
   clear of it (a heel skidding in to land, a toe sweeping round a planted heel), as far as the
-  knee allows (LIFT_KNEE), so a foot on the floor is a foot that stands still.
+  knee allows (LIFT_KNEE), so a foot on the floor is a foot that stands still; a heel the knee
+  keeps in the band next to its pin is put over the pin instead (at the hip distance it had), so
+  it comes straight down onto it.
 """
 
 from __future__ import annotations
