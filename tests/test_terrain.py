@@ -487,5 +487,7 @@ def test_preview_draws_the_ground_profile_under_the_side_view(tmp_path: Path) ->
             rows = _ground_rows(im)
         drawn = rows[rows >= 0]
         assert drawn.size > 0.5 * rows.size, name
-        spreads[name] = int(drawn.max() - drawn.min())
+        # Over the middle 90 % of the columns: a foot standing on the line hides its top rows.
+        low, high = np.percentile(drawn, [5, 95])
+        spreads[name] = int(high - low)
     assert spreads["level"] <= 1 and spreads["ground"] >= 20, spreads
