@@ -178,7 +178,10 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     double w_ext_1 = before_ext_1 ? hermite_invert(tau_t, tau_x, tau_dx, KNOTS, ext_1) : w_c;
     knots3 nt = steady_tau(K, 1 - k, next, now);
     double w_next_ext = w_oc + hermite_invert(nt.t, nt.x, nt.dx, 3, K->extremes[1 - k][0]);
-    double next_value = K->is_apex[1 - k][0] ? apex : nadir;
+    /* The next step's first extreme, as that step will plan it: its own offsets from its clip step
+     * at its steady length (this step's would differ by the two clip steps' unevenness). */
+    double next_value = K->is_apex[1 - k][0] ? gait(K, GAIT_APEX, next.length) - K->apex_at_clip[1 - k]
+                                             : gait(K, GAIT_NADIR, next.length) - K->nadir_at_clip[1 - k];
     double y_t[2] = {w_ext_1, pymax(w_next_ext, w_ext_1 + MIN_GAP)}, y_x[2] = {ext_value_1, next_value}, y_dx[2] = {0.0, 0.0};
     hermite_vs y_end = hermite_at(y_t, y_x, y_dx, 2, w_oc);
 
