@@ -18,11 +18,11 @@ from gaitwalk.gaitlib.canonical import to_character
 from gaitwalk.gaitlib.model import build_model
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.synthesize import synthesize
-from gaitwalk.gaitlib.trajectory import Straight, Trajectory
+from gaitwalk.gaitlib.trajectory import Arc, Straight, Trajectory
 from gaitwalk.io.clips import read_clip
 from gaitwalk.io.export import write_clip
 from gaitwalk.io.profile_file import load_profile
-from independent import bvh_world_positions
+from independent import bvh_world_positions, world_positions
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 # The two in-place keyframed cycles get their travel rebuilt from feet that slide under the body,
@@ -137,3 +137,52 @@ def test_planted_feet_hold_still_slower_and_faster_than_the_clip(spec: str, fact
             if drifts and max(drifts) > worst:
                 worst, where = max(drifts), names[joint]
     assert worst <= 1.0, f"{spec} at {speed:.2f} m/s: {where} drifts {worst:.2f} mm over a contact's interior"
+
+
+def _peak_acceleration(points: np.ndarray, fps: float) -> float:
+    """Largest |second difference| x fps² of points (T, 3), m/s²."""
+    return float(np.linalg.norm(points[2:] - 2.0 * points[1:-1] + points[:-2], axis=-1).max()) * fps * fps
+
+
+# Where the turn is not yet met (issue 12, open): musical's support knee on leaving the arc;
+# CesiumMan's straight-kneed keyframes; RobotExpressive walks 3.2 m/s, beyond the profile's range.
+TURN_OPEN = {
+    "bvh/bandai1_walk_musical_001.bvh": "support knee as the walker leaves the arc",
+    "gltf/CesiumMan.glb": "in-place keyframed cycle with straight knees",
+    "gltf/RobotExpressive.glb:Walking": "clip speed 3.2 m/s, beyond the profile's range",
+}
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=f"issue 12: {TURN_OPEN[s]}")) if s in TURN_OPEN else s
+        for s in ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)]
+    ],
+)
+def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path) -> None:
+    """Item 4 on a turn: 2 m straight, half a circle of 2.5 m radius and 2 m straight at the clip's
+    speed; the knees' peak acceleration, the written BVH read back by the independent reader, is
+    at most 1.5 times the take's own (the independent reader at the take's own frames, over the
+    window prepare chose and 0.6 of it on each side, as gaitwalk check's reference walk)."""
+    path, animation = _load(spec)
+    loaded = read_clip(path, animation=animation)
+    result = prepare(loaded.clip)
+    canon = result.canonical
+    model = build_model(canon, load_profile())
+    speed = float(np.clip(canon.speed, *model.profile.speed_range))
+    turn = Trajectory.from_segments([Straight(length=2.0, speed=speed), Arc(angle_deg=180.0, radius=2.5), Straight(length=2.0)])
+    walk = synthesize_trajectory(model, turn, FPS, start_standing=False, stop=False)
+    file = tmp_path / "turn.bvh"
+    write_clip(to_character(walk.clip, canon.virtual), file)
+    win = source_window.window(path, animation, loaded, result)
+    margin = Q.REFERENCE_MARGIN * (win.end - win.start)
+    frames = world_positions(path, animation=animation).times - (win.first_key if path.suffix.lower() != ".bvh" else 0.0)
+    frames = frames[(frames >= win.start - margin) & (frames <= win.end + margin)]
+    take_fps = 1.0 / float(np.median(np.diff(frames)))
+    take = win.source_at(frames)
+    knees = [int(leg[1]) for leg in win.legs]
+    theirs = max(_peak_acceleration(take[:, knee], take_fps) for knee in knees)
+    ours = bvh_world_positions(file)
+    mine = max(_peak_acceleration(ours.of([win.names[knee]])[:, 0], FPS) for knee in knees)
+    assert mine <= 1.5 * theirs, f"{spec}: the knees peak at {mine:.1f} m/s² on the turn, the take's at {theirs:.1f}"
