@@ -40,8 +40,9 @@ void curves_at(const gw_model *K, const gw_state *S, long long i, double w, doub
 
 void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double px, double pz, double heading, double start_speed) {
     double speed = clamp(start_speed, K->speed_lo, K->speed_hi);
-    steady_gait now = steady(K, speed, 0);
-    steady_gait prev = steady(K, speed, 1);
+    pace gaits = pace_at(K, speed);
+    steady_gait now = gaits.step[0];
+    steady_gait prev = gaits.step[1];
     double root_z = (K->beta_w[0] - 1.0) * (now.length - K->step_length[0]);
     vec3 root_clip = sub(v3_at(K->root0), v3_at(K->anchor[0]));
     vec3 o = rotate_y(heading, v3(root_clip.x + 0.0, 0.0, root_clip.z + root_z));
@@ -68,7 +69,7 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     ground velocity = {speed * sin(heading), speed * cos(heading)};
     ground ideal = {px, pz};
     S->step[i] = 0;
-    plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, speed, heading, 0.0, &work->tau,
+    plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, &gaits, heading, 0.0, &work->tau,
          work->plan, &work->cand);
     /* The pelvis height offset at T_IC: the value the periodic extension gives at T_OC. */
     work->plan[ROOT_Y].x[0] = work->plan[ROOT_Y].x[last_valid_knot(work->plan[ROOT_Y].t)];
@@ -136,6 +137,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
     double *value = work->value, *slope = work->slope;
     ground origin = {S->origin[2 * i], S->origin[2 * i + 1]};
     double head = S->heading[i];
+    pace gaits = pace_at(K, speed);
     if (switched) {
         curves_at(K, S, i, end_w, value, slope);
         double alpha = value[TURN_ALPHA];
@@ -158,12 +160,12 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         copy_knots(S, i, FLEX_SUPPORT, &work->trailing_flex);
         for (int a = 0; a < KNOTS; a++) work->trailing_flex.t[a] -= end_w;
         double remainder = time - end_w;
-        knots3 st = steady_tau(K, new_k, steady(K, speed, new_k), steady(K, speed, k));
+        knots3 st = steady_tau(K, new_k, gaits.step[new_k], gaits.step[k]);
         put_knot(&work->cand, 0, st.t[0], st.x[0], slope[TAU], 1);
         for (int a = 1; a < 3; a++) put_knot(&work->cand, a, st.t[a], st.x[a], st.dx[a], 1);
         pack_knots(&work->cand, 3, &work->tau);
         ground ideal = {S->ideal[2 * i] - vel.x * remainder, S->ideal[2 * i + 1] - vel.z * remainder};
-        plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, &work->trailing_flex, ideal, vel, speed, heading, lean,
+        plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, &work->trailing_flex, ideal, vel, &gaits, heading, lean,
              &work->tau, work->plan, &work->cand);
         S->step[i] = new_k;
         S->trailing_origin[2 * i] = origin.x;
@@ -180,10 +182,10 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         value[TAU] = pymin(value[TAU], ev[k][3] - 1e-6);
         copy_knots(S, i, FLEX_TRAILING, &work->trailing_flex);
         copy_knots(S, i, TAU, &work->tau);
-        if (new_speed) retime(K, k, time, value, slope, speed, &work->cand, &work->tau);
+        if (new_speed) retime(K, k, time, value, slope, speed, &gaits, &work->cand, &work->tau);
         ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
         ground ideal = {S->ideal[2 * i], S->ideal[2 * i + 1]};
-        plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], &work->trailing_flex, ideal, vel, speed, heading, lean,
+        plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], &work->trailing_flex, ideal, vel, &gaits, heading, lean,
              &work->tau, work->plan, &work->cand);
         S->time[i] = time;
     }

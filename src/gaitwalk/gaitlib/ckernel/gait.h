@@ -4,12 +4,13 @@
 
 #include "model.h"
 
-/* Step duration, double-support fraction and step length of step at speed. Past the longest
- * steps the legs can take (model.py's _max_step_length), quicker steps, not a crouch: both steps
- * shortened by one factor, their durations with them, so the two together still keep pace with
- * the ideal position (an uneven clip's steps shortened apart would not, and the walker would
- * stride long and short in turn to catch up). */
-static inline steady_gait steady(const gw_model *K, double speed, int step) {
+/* Step duration, double-support fraction and step length of both steps at speed. Past the
+ * longest steps the legs can take (model.py's _max_step_length), quicker steps, not a crouch: both
+ * steps shortened by one factor, their durations with them, so the two together still keep pace
+ * with the ideal position (an uneven clip's steps shortened apart would not, and the walker would
+ * stride long and short in turn to catch up). Both at once: a re-plan needs both, and the gait
+ * functions they share are most of the cost. */
+static inline pace pace_at(const gw_model *K, double speed) {
     double freq = gait(K, GAIT_FREQ, speed);
     double factor = 1.0;
     for (int k = 0; k < 2; k++) {
@@ -17,14 +18,20 @@ static inline steady_gait steady(const gw_model *K, double speed, int step) {
         if (length > K->max_step_length[k]) factor = pymin(factor, K->max_step_length[k] / length);
     }
     freq /= factor;
-    steady_gait g;
     /* Scaled, not shifted, per step: a clip whose one step has almost no double support keeps
      * some at every speed (shifted, it went below zero and broke the time warp). */
-    g.ds = gait(K, GAIT_DS, freq) * K->ds_ratio[step];
-    g.duration = K->duration_ratio[step] / freq;
-    g.length = speed * g.duration * K->length_ratio[step];
-    return g;
+    double ds = gait(K, GAIT_DS, freq);
+    pace p;
+    for (int step = 0; step < 2; step++) {
+        steady_gait *g = &p.step[step];
+        g->ds = ds * K->ds_ratio[step];
+        g->duration = K->duration_ratio[step] / freq;
+        g->length = speed * g->duration * K->length_ratio[step];
+    }
+    return p;
 }
+
+static inline steady_gait steady(const gw_model *K, double speed, int step) { return pace_at(K, speed).step[step]; }
 
 /* Knots (world, clip, slope) of a fresh step's time warp whose steady gait is now and the next
  * step's next: T_IC at 0, T_OT after the double support, T_OC at the step's end. */

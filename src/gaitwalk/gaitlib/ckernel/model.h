@@ -179,6 +179,8 @@ static inline double gait(const gw_model *K, int g, double s) {
 
 /* A step's steady-state gait at a speed (plan.c). */
 typedef struct { double duration, ds, length; } steady_gait;
+/* Both steps' steady gait at one speed (gait.h's pace_at). */
+typedef struct { steady_gait step[2]; } pace;
 /* Three knots of a time warp: (world, clip, slope). */
 typedef struct { double t[3], x[3], dx[3]; } knots3;
 typedef struct { double x, z; } ground;
@@ -193,11 +195,12 @@ typedef struct { double alpha, root_z, lateral, landing, swing_x, swing_y, swing
 step_end end_of_step(const gw_model *K, int k, double length, double w_remaining, ground origin, double heading, ground ideal, ground velocity,
                      double target_heading, double lean);
 void plan_step(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading,
-               ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, const step_end *end, double speed,
+               ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, const step_end *end, const pace *gaits,
                const curve_knots *tau, curve_knots *out, candidates *cand);
-void retime(const gw_model *K, int k, double w_c, const double *value, const double *slope, double speed, candidates *cand, curve_knots *tau);
+void retime(const gw_model *K, int k, double w_c, const double *value, const double *slope, double speed, const pace *gaits, candidates *cand,
+            curve_knots *tau);
 void plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading, ground trailing_origin,
-          double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, double speed, double target_heading, double lean,
+          double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading, double lean,
           const curve_knots *tau, curve_knots *out, candidates *cand);
 
 /* advance.c: a walker's frame (section 4.3's online update, the lean of 4.4). */

@@ -14,14 +14,15 @@
 
 /* Re-plan the time warp tau of step k from w_c for a new speed (Tables 2 and 4, equation 1),
  * keeping its value and slope now. */
-void retime(const gw_model *K, int k, double w_c, const double *value, const double *slope, double speed, candidates *cand, curve_knots *tau) {
+void retime(const gw_model *K, int k, double w_c, const double *value, const double *slope, double speed, const pace *gaits, candidates *cand,
+            curve_knots *tau) {
     const double(*ev)[4] = K->events;
     double t_c = value[TAU];
     double rate = pymax(slope[TAU], 1e-3);
-    steady_gait now = steady(K, speed, k);
+    steady_gait now = gaits->step[k];
     double length = now.length;
     double ev_ot = ev[k][1], ev_fa = ev[k][2], ev_oc = ev[k][3];
-    knots3 st = steady_tau(K, k, now, steady(K, speed, 1 - k));
+    knots3 st = steady_tau(K, k, now, gaits->step[1 - k]);
     double w_steady_c = hermite_invert(st.t, st.x, st.dx, 3, t_c);
     int before_ot = t_c < ev_ot - 1e-9;
     double remaining_steady = st.t[2] - w_steady_c;
@@ -140,12 +141,12 @@ static void swing_curve(candidates *cand, curve_knots *out, int curve, int befor
  * the step's end; the steady gait at speed times the next step. trailing_flex is the trailing
  * foot's flexion curve; cand is scratch. */
 void plan_step(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading,
-               ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, const step_end *end_in, double speed,
+               ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, const step_end *end_in, const pace *gaits,
                const curve_knots *tau, curve_knots *out, candidates *cand) {
     const double(*ev)[4] = K->events;
     double t_c = value[TAU];
-    steady_gait now = steady(K, speed, k);
-    steady_gait next = steady(K, speed, 1 - k);
+    steady_gait now = gaits->step[k];
+    steady_gait next = gaits->step[1 - k];
     double length = now.length;
     double length_clip = K->step_length[k];
     double ev_ot = ev[k][1], ev_oc = ev[k][3];
@@ -218,9 +219,9 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
 
 /* A walking step: every curve from now (plan_step) to where end_of_step() puts the step's end. */
 void plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading, ground trailing_origin,
-          double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, double speed, double target_heading, double lean,
+          double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading, double lean,
           const curve_knots *tau, curve_knots *out, candidates *cand) {
     double w_oc = hermite_invert(tau->t, tau->x, tau->dx, KNOTS, K->events[k][3] - 1e-9);
-    step_end end = end_of_step(K, k, steady(K, speed, k).length, w_oc - w_c, origin, heading, ideal, velocity, target_heading, lean);
-    plan_step(K, k, w_c, value, slope, origin, heading, trailing_origin, trailing_heading, trailing_flex, &end, speed, tau, out, cand);
+    step_end end = end_of_step(K, k, gaits->step[k].length, w_oc - w_c, origin, heading, ideal, velocity, target_heading, lean);
+    plan_step(K, k, w_c, value, slope, origin, heading, trailing_origin, trailing_heading, trailing_flex, &end, gaits, tau, out, cand);
 }

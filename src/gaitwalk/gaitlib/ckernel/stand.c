@@ -394,7 +394,8 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     double centre_z = 0.25 * (flat_k.ankle.z + flat_k.toe.z + flat_s.ankle.z + flat_s.toe.z) + 0.5 * landing_z;
     double pelvis_z, pelvis_speed;
     pelvis_now(K, k, value, slope, &pelvis_z, &pelvis_speed);
-    steady_gait slowest = steady(K, lo, k);
+    pace slowest_gaits = pace_at(K, lo);
+    steady_gait slowest = slowest_gaits.step[k];
     double shortest = (ev[k][3] - t_c) / (ev[k][3] - ev[k][0]) * slowest.duration;
     double remaining = pymax(2.0 * pymax(centre_z - pelvis_z, 0.0) / pymax(pelvis_speed, 0.05), shortest);
     (void)mid_step;
@@ -419,7 +420,7 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     ground origin = {S->origin[2 * i], S->origin[2 * i + 1]};
     ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
     read_knots(S, i, FLEX_TRAILING, &work->trailing_flex);
-    plan_step(K, k, w_c, value, slope, origin, heading, trailing, S->trailing_heading[i], &work->trailing_flex, &end, lo, &work->tau,
+    plan_step(K, k, w_c, value, slope, origin, heading, trailing, S->trailing_heading[i], &work->trailing_flex, &end, &slowest_gaits, &work->tau,
               work->plan, &work->cand);
     /* Everything comes to rest at T_OC: the pelvis at the standing height without swivel, both feet flat. */
     curve_knots *plan = work->plan;
@@ -511,7 +512,8 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
     end.swing_x = end.swing_y = end.swing_dz = 0.0;
     ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
     read_knots(S, i, FLEX_TRAILING, &work->trailing_flex);
-    plan_step(K, k, w_c, value, slope, origin, heading, trailing, S->trailing_heading[i], &work->trailing_flex, &end, speed, &work->tau,
+    pace gaits = pace_at(K, speed);
+    plan_step(K, k, w_c, value, slope, origin, heading, trailing, S->trailing_heading[i], &work->trailing_flex, &end, &gaits, &work->tau,
               work->plan, &work->cand);
     curve_knots *z = &work->plan[SWING_Z];
     int last = last_valid_knot(z->t);
@@ -729,7 +731,8 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     double first = FIRST_STEP * target_gait.length;
     double travel = pymax(K->beta_p[k] * first - local.z, 0.05);
     double reached = pymin(asked, sqrt(2.0 * K->max_acceleration * travel));
-    steady_gait first_gait = steady(K, clamp(reached, K->speed_lo, K->speed_hi), k);
+    pace first_gaits = pace_at(K, clamp(reached, K->speed_lo, K->speed_hi));
+    steady_gait first_gait = first_gaits.step[k];
     double swing = first_gait.duration * (1.0 - first_gait.ds);
     double w_ot = shift, w_oc = shift + swing;
     double root_rate = pymax(clip_root_rate(K, ev[k][3]), 1e-3);
@@ -756,8 +759,8 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     end.root_z = K->beta_p[k] * first - K->root_end[k][2];
     end.lateral = 0.0;
     end.swing_x = end.swing_y = end.swing_dz = 0.0;
-    plan_step(K, k, 0.0, value, slope, origin, heading, trailing, trailing_heading, &work->trailing_flex, &end, clamp(reached, K->speed_lo, K->speed_hi),
-              &work->tau, work->plan, &work->cand);
+    plan_step(K, k, 0.0, value, slope, origin, heading, trailing, trailing_heading, &work->trailing_flex, &end, &first_gaits, &work->tau, work->plan,
+              &work->cand);
     /* The stepping foot goes forward as the clip's swing foot does, from lift-off: it starts
      * beside the support foot, not behind it, and moved on at once its toe would drag. */
     curve_knots *z = &work->plan[SWING_Z];
