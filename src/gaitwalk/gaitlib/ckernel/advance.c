@@ -16,8 +16,9 @@ static void copy_knots(const gw_state *S, long long i, int curve, curve_knots *o
     }
 }
 
-void store_plan(gw_state *S, long long i, const curve_knots *plan_knots) {
-    for (int c = 0; c < NUM_CURVES; c++) {
+/* The first curves of a plan into walker i's state (walked_curves(K) of them for a re-plan). */
+void store_plan(gw_state *S, long long i, const curve_knots *plan_knots, int curves) {
+    for (int c = 0; c < curves; c++) {
         long long at = (i * NUM_CURVES + c) * KNOTS;
         for (int a = 0; a < KNOTS; a++) {
             S->knot_t[at + a] = plan_knots[c].t[a];
@@ -29,7 +30,7 @@ void store_plan(gw_state *S, long long i, const curve_knots *plan_knots) {
 
 /* Every curve's value and slope at w (the ground's only on terrain: elsewhere they are zero). */
 void curves_at(const gw_model *K, const gw_state *S, long long i, double w, double *value, double *slope) {
-    int count = K->terrain.heights ? NUM_CURVES : FIRST_GROUND_CURVE;
+    int count = walked_curves(K);
     for (int c = count; c < NUM_CURVES; c++) value[c] = slope[c] = 0.0;
     for (int c = 0; c < count; c++) {
         hermite_vs vs = hermite_at(knots_t(S, i, c), knots_x(S, i, c), knots_dx(S, i, c), KNOTS, w);
@@ -73,7 +74,7 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
          work->plan, &work->cand);
     /* The pelvis height offset at T_IC: the value the periodic extension gives at T_OC. */
     work->plan[ROOT_Y].x[0] = work->plan[ROOT_Y].x[last_valid_knot(work->plan[ROOT_Y].t)];
-    store_plan(S, i, work->plan);
+    store_plan(S, i, work->plan, NUM_CURVES);
     S->time[i] = 0.0;
     S->origin[2 * i] = origin.x;
     S->origin[2 * i + 1] = origin.z;
@@ -189,7 +190,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
              &work->tau, work->plan, &work->cand);
         S->time[i] = time;
     }
-    store_plan(S, i, work->plan);
+    store_plan(S, i, work->plan, walked_curves(K));
     S->plan_speed[i] = speed;
     S->plan_heading[i] = heading;
     ground_filter(K, S, i, dt);

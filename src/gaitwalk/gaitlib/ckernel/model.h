@@ -167,6 +167,10 @@ typedef struct {
     double *root;           /* (3,) the pelvis before any drop */
 } gw_pose;
 
+/* The curves a walker reads: on flat ground the ground's (FIRST_GROUND_CURVE on) are zero, and
+ * neither evaluated nor stored once a walker is under way (initial_one stores them once). */
+static inline int walked_curves(const gw_model *K) { return K->terrain.heights ? NUM_CURVES : FIRST_GROUND_CURVE; }
+
 static inline const double *knots_t(const gw_state *S, long long i, int c) { return S->knot_t + (i * NUM_CURVES + c) * KNOTS; }
 static inline const double *knots_x(const gw_state *S, long long i, int c) { return S->knot_x + (i * NUM_CURVES + c) * KNOTS; }
 static inline const double *knots_dx(const gw_state *S, long long i, int c) { return S->knot_dx + (i * NUM_CURVES + c) * KNOTS; }
@@ -207,7 +211,7 @@ void plan(const gw_model *K, int k, double w_c, const double *value, const doubl
 void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double px, double pz, double heading, double start_speed);
 int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double vx, double vz);
 void curves_at(const gw_model *K, const gw_state *S, long long i, double w, double *value, double *slope);
-void store_plan(gw_state *S, long long i, const curve_knots *plan_knots);
+void store_plan(gw_state *S, long long i, const curve_knots *plan_knots, int curves);
 
 /* pose.c: warps, turning, lean and IK to local joint transforms (sections 4.2-4.5). */
 /* A foot: ankle position and rotation, toe position, and base: its rotation before any flexion. */

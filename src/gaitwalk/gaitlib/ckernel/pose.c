@@ -234,8 +234,7 @@ static double end_value(const gw_state *S, long long i, int c) { return knots_x(
 void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p) {
     int k = (int)S->step[i];
     double *value = work->value;
-    int curves = K->terrain.heights ? NUM_CURVES : FIRST_GROUND_CURVE; /* the ground's curves are zero on flat ground */
-    for (int c = 0; c < curves; c++) value[c] = hermite_at(knots_t(S, i, c), knots_x(S, i, c), knots_dx(S, i, c), KNOTS, S->time[i]).value;
+    for (int c = 0; c < walked_curves(K); c++) value[c] = hermite_at(knots_t(S, i, c), knots_x(S, i, c), knots_dx(S, i, c), KNOTS, S->time[i]).value;
     const double(*ev)[4] = K->events;
     double t_clip = clamp(value[TAU], ev[k][0], ev[k][3]);
     segment g = seg_at(K, t_clip);

@@ -308,8 +308,9 @@ static void two_knots(candidates *cand, curve_knots *out, double t0, double x0, 
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,
                  const foot_ground *landing_on, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
                  candidates *cand) {
-    if (!K->terrain.heights) { /* flat ground: the curves stay zero */
-        for (int c = FIRST_GROUND_CURVE; c < NUM_CURVES; c++) two_knots(cand, &out[c], w_c, 0.0, 0.0, w_c + MIN_GAP, 0.0);
+    if (!K->terrain.heights) { /* flat ground: the curves stay zero (one zero curve, copied) */
+        two_knots(cand, &out[FIRST_GROUND_CURVE], w_c, 0.0, 0.0, w_c + MIN_GAP, 0.0);
+        for (int c = FIRST_GROUND_CURVE + 1; c < NUM_CURVES; c++) out[c] = out[FIRST_GROUND_CURVE];
         return;
     }
     int swing = 1 - k;
