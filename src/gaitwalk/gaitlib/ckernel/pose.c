@@ -10,6 +10,8 @@
  * solve_targets()   the IK of them (stand.c mixes the standing pose's upper body in).
  * walk_contacts()   which joints the clip plants at a clip time.
  * pose_one()        all of it for one walking walker. */
+#include <string.h>
+
 #include "ik.h"
 #include "model.h"
 
@@ -163,14 +165,17 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
                            const quat bases[2], const double headings[2], const double weights[2], const double exact[2], const upper_mix *mix,
                            double *rot, double *trans) {
     const long long n = K->joints;
+    /* The clip's local rotations, sampled straight into rot (its channels come first, in joint
+     * order), then normalised in place. The pelvis's and the ankles' are solved below without
+     * reading the clip's, which they overwrite. */
+    channels_at(&K->clip, g, 0, 4 * n, rot);
     for (long long j = 0; j < n; j++) {
-        /* The pelvis's and the ankles' rotations are solved below without reading the clip's. */
         if (j != K->pelvis && j != K->legs[0][2] && j != K->legs[1][2]) {
-            quat q = qnormalize(q4(ch(K, g, 4 * j), ch(K, g, 4 * j + 1), ch(K, g, 4 * j + 2), ch(K, g, 4 * j + 3)));
+            quat q = qnormalize(q4_at(rot + 4 * j));
             q4_put(rot + 4 * j, mix == NULL ? q : nlerp(q, q4_at(mix->rotations + 4 * j), mix->weight));
         }
-        v3_put(trans + 3 * j, v3_at(K->rest_offsets + 3 * j));
     }
+    memcpy(trans, K->rest_offsets, sizeof(double) * 3 * n);
     v3_put(trans, v3_at(K->root_t0));
     /* World transforms from the pelvis down to the thighs' parents. */
     const long long pelvis = K->pelvis;
@@ -367,9 +372,11 @@ void pose_one(const gw_model *K, const gw_state *S, gw_scratch *work, long long 
  * (benchmarks/bench_crowd.py): the clip's local rotations at clip time t_clip, normalised, and FK
  * over the rest offsets to world rotations (J, 4) and positions (J, 3). */
 void play_one(const gw_model *K, double t_clip, double *world_rot, double *world_pos) {
-    segment g = seg_at(K, t_clip);
+    /* Sampled as the synthesizer samples them (solve_skeleton): the local rotations into world_rot,
+     * each replaced by its world rotation in joint order (parents come before their children). */
+    channels_at(&K->clip, seg_at(K, t_clip), 0, 4 * K->joints, world_rot);
     for (long long j = 0; j < K->joints; j++) {
-        quat local = qnormalize(q4(ch(K, g, 4 * j), ch(K, g, 4 * j + 1), ch(K, g, 4 * j + 2), ch(K, g, 4 * j + 3)));
+        quat local = qnormalize(q4_at(world_rot + 4 * j));
         vec3 offset = v3_at(K->rest_offsets + 3 * j);
         long long p = K->parents[j];
         if (p < 0) {

@@ -36,13 +36,25 @@ static inline segment segment_at(const sampler *c, double t) {
     return g;
 }
 
-static inline double channel_at(const sampler *c, segment g, long long ch) {
+/* Channels first .. first + count at g into out: the Hermite basis once, then one loop over
+ * contiguous channels that the compiler vectorises. */
+static inline void channels_at(const sampler *c, segment g, long long first, long long count, double *out) {
     const long long C = c->channels;
-    double p0 = c->values[g.j * C + ch] + g.laps * c->shift[ch];
-    double p1 = c->values[g.nxt * C + ch] + g.laps_next * c->shift[ch];
+    const double *v0 = c->values + g.j * C + first, *v1 = c->values + g.nxt * C + first;
+    const double *m0 = c->slopes + g.j * C + first, *m1 = c->slopes + g.nxt * C + first, *shift = c->shift + first;
     double u = g.u, u2 = u * u, u3 = u2 * u;
-    return (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * c->slopes[g.j * C + ch] + (-2 * u3 + 3 * u2) * p1 +
-           (u3 - u2) * c->slopes[g.nxt * C + ch];
+    double h00 = 2 * u3 - 3 * u2 + 1, h10 = u3 - 2 * u2 + u, h01 = -2 * u3 + 3 * u2, h11 = u3 - u2;
+    for (long long k = 0; k < count; k++) {
+        double p0 = v0[k] + g.laps * shift[k];
+        double p1 = v1[k] + g.laps_next * shift[k];
+        out[k] = h00 * p0 + h10 * m0[k] + h01 * p1 + h11 * m1[k];
+    }
+}
+
+static inline double channel_at(const sampler *c, segment g, long long ch) {
+    double value;
+    channels_at(c, g, ch, 1, &value);
+    return value;
 }
 
 /* Time derivative (per second) of a channel. */
