@@ -71,7 +71,7 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     ground ideal = {px, pz};
     S->step[i] = 0;
     plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, &gaits, heading, 0.0, &work->tau,
-         work->plan, &work->cand);
+         warp_end(K, 0, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
     /* The pelvis height offset at T_IC: the value the periodic extension gives at T_OC. */
     work->plan[ROOT_Y].x[0] = work->plan[ROOT_Y].x[last_valid_knot(work->plan[ROOT_Y].t)];
     store_plan(S, i, work->plan, NUM_CURVES);
@@ -127,7 +127,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
     int k = (int)S->step[i];
     const double(*ev)[4] = K->events;
     /* Step switch where the time warp has reached T_OC. */
-    double end_w = hermite_invert(knots_t(S, i, TAU), knots_x(S, i, TAU), knots_dx(S, i, TAU), KNOTS, ev[k][3] - 1e-9);
+    double end_w = warp_end(K, k, knots_t(S, i, TAU), knots_x(S, i, TAU), knots_dx(S, i, TAU));
     int switched = time >= end_w;
     int new_speed = fabs(speed - S->plan_speed[i]) > EPS_CHANGE;
     if (!(switched || new_speed || fabs(wrap_angle(heading - S->plan_heading[i])) > EPS_CHANGE)) {
@@ -167,7 +167,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         pack_knots(&work->cand, 3, &work->tau);
         ground ideal = {S->ideal[2 * i] - vel.x * remainder, S->ideal[2 * i + 1] - vel.z * remainder};
         plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, &work->trailing_flex, ideal, vel, &gaits, heading, lean,
-             &work->tau, work->plan, &work->cand);
+             &work->tau, warp_end(K, new_k, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
         S->step[i] = new_k;
         S->trailing_origin[2 * i] = origin.x;
         S->trailing_origin[2 * i + 1] = origin.z;
@@ -186,8 +186,10 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         if (new_speed) retime(K, k, time, value, slope, speed, &gaits, &work->cand, &work->tau);
         ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
         ground ideal = {S->ideal[2 * i], S->ideal[2 * i + 1]};
+        /* Unless retimed, the warp is the one whose end end_w is. */
+        double w_oc = new_speed ? warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx) : end_w;
         plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], &work->trailing_flex, ideal, vel, &gaits, heading, lean,
-             &work->tau, work->plan, &work->cand);
+             &work->tau, w_oc, work->plan, &work->cand);
         S->time[i] = time;
     }
     store_plan(S, i, work->plan, walked_curves(K));

@@ -175,6 +175,11 @@ static inline const double *knots_t(const gw_state *S, long long i, int c) { ret
 static inline const double *knots_x(const gw_state *S, long long i, int c) { return S->knot_x + (i * NUM_CURVES + c) * KNOTS; }
 static inline const double *knots_dx(const gw_state *S, long long i, int c) { return S->knot_dx + (i * NUM_CURVES + c) * KNOTS; }
 
+/* When the time warp of step k (knots t, x, dx) reaches T_OC: where the step ends. */
+static inline double warp_end(const gw_model *K, int k, const double *t, const double *x, const double *dx) {
+    return hermite_invert(t, x, dx, KNOTS, K->events[k][3] - 1e-9);
+}
+
 static inline double ch(const gw_model *K, segment g, long long c) { return channel_at(&K->clip, g, c); }
 static inline segment seg_at(const gw_model *K, double t_clip) { return segment_at(&K->clip, t_clip); }
 static inline double gait(const gw_model *K, int g, double s) {
@@ -200,12 +205,12 @@ step_end end_of_step(const gw_model *K, int k, double length, double w_remaining
                      double target_heading, double lean);
 void plan_step(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading,
                ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, const step_end *end, const pace *gaits,
-               const curve_knots *tau, curve_knots *out, candidates *cand);
+               const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand);
 void retime(const gw_model *K, int k, double w_c, const double *value, const double *slope, double speed, const pace *gaits, candidates *cand,
             curve_knots *tau);
 void plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading, ground trailing_origin,
           double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading, double lean,
-          const curve_knots *tau, curve_knots *out, candidates *cand);
+          const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand);
 
 /* advance.c: a walker's frame (section 4.3's online update, the lean of 4.4). */
 void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double px, double pz, double heading, double start_speed);

@@ -137,23 +137,22 @@ static void swing_curve(candidates *cand, curve_knots *out, int curve, int befor
 }
 
 /* New knots out (t, x, dx per curve) for every curve from the current configuration: step k at
- * w_c under the time warp tau, every curve's value and slope now and the walker's placement, to
- * the step's end; the steady gait at speed times the next step. trailing_flex is the trailing
- * foot's flexion curve; cand is scratch. */
+ * w_c under the time warp tau (which reaches T_OC at w_oc: warp_end), every curve's value and
+ * slope now and the walker's placement, to the step's end; the steady gait of gaits' speed times
+ * the next step. trailing_flex is the trailing foot's flexion curve; cand is scratch. */
 void plan_step(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading,
                ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, const step_end *end_in, const pace *gaits,
-               const curve_knots *tau, curve_knots *out, candidates *cand) {
+               const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand) {
     const double(*ev)[4] = K->events;
     double t_c = value[TAU];
     steady_gait now = gaits->step[k];
     steady_gait next = gaits->step[1 - k];
     double length = now.length;
     double length_clip = K->step_length[k];
-    double ev_ot = ev[k][1], ev_oc = ev[k][3];
+    double ev_ot = ev[k][1];
     int before_ot = t_c < ev_ot - 1e-9;
     out[TAU] = *tau;
     const double *tau_t = out[TAU].t, *tau_x = out[TAU].x, *tau_dx = out[TAU].dx;
-    double w_oc = hermite_invert(tau_t, tau_x, tau_dx, KNOTS, ev_oc - 1e-9);
     double w_ot = before_ot ? hermite_invert(tau_t, tau_x, tau_dx, KNOTS, ev_ot) : w_c;
     double flat_from = K->foot_flat[k][0], flat_to = K->foot_flat[k][1];
     int before_flat = t_c < flat_from;
@@ -217,11 +216,11 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     ground_plan(K, k, w_c, value, slope, w_ot, w_oc, before_ot, &landing_ground, trailing_origin, trailing_heading, trailing_flex, out, cand);
 }
 
-/* A walking step: every curve from now (plan_step) to where end_of_step() puts the step's end. */
+/* A walking step: every curve from now (plan_step) to where end_of_step() puts the step's end
+ * (tau reaches T_OC at w_oc). */
 void plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading, ground trailing_origin,
           double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading, double lean,
-          const curve_knots *tau, curve_knots *out, candidates *cand) {
-    double w_oc = hermite_invert(tau->t, tau->x, tau->dx, KNOTS, K->events[k][3] - 1e-9);
+          const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand) {
     step_end end = end_of_step(K, k, gaits->step[k].length, w_oc - w_c, origin, heading, ideal, velocity, target_heading, lean);
-    plan_step(K, k, w_c, value, slope, origin, heading, trailing_origin, trailing_heading, trailing_flex, &end, gaits, tau, out, cand);
+    plan_step(K, k, w_c, value, slope, origin, heading, trailing_origin, trailing_heading, trailing_flex, &end, gaits, tau, w_oc, out, cand);
 }

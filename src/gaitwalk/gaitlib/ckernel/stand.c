@@ -421,7 +421,7 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
     read_knots(S, i, FLEX_TRAILING, &work->trailing_flex);
     plan_step(K, k, w_c, value, slope, origin, heading, trailing, S->trailing_heading[i], &work->trailing_flex, &end, &slowest_gaits, &work->tau,
-              work->plan, &work->cand);
+              warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
     /* Everything comes to rest at T_OC: the pelvis at the standing height without swivel, both feet flat. */
     curve_knots *plan = work->plan;
     const int placed[3] = {SWING_Z, SWING_X, TURN_D};
@@ -514,7 +514,7 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
     read_knots(S, i, FLEX_TRAILING, &work->trailing_flex);
     pace gaits = pace_at(K, speed);
     plan_step(K, k, w_c, value, slope, origin, heading, trailing, S->trailing_heading[i], &work->trailing_flex, &end, &gaits, &work->tau,
-              work->plan, &work->cand);
+              warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
     curve_knots *z = &work->plan[SWING_Z];
     int last = last_valid_knot(z->t);
     progress_curve(K, k, &work->tau, &work->cand, z, z->t[0], z->x[0], z->dx[0], z->t[last], z->x[last], 1.0, 1);
@@ -759,8 +759,8 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     end.root_z = K->beta_p[k] * first - K->root_end[k][2];
     end.lateral = 0.0;
     end.swing_x = end.swing_y = end.swing_dz = 0.0;
-    plan_step(K, k, 0.0, value, slope, origin, heading, trailing, trailing_heading, &work->trailing_flex, &end, &first_gaits, &work->tau, work->plan,
-              &work->cand);
+    plan_step(K, k, 0.0, value, slope, origin, heading, trailing, trailing_heading, &work->trailing_flex, &end, &first_gaits, &work->tau,
+              warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
     /* The stepping foot goes forward as the clip's swing foot does, from lift-off: it starts
      * beside the support foot, not behind it, and moved on at once its toe would drag. */
     curve_knots *z = &work->plan[SWING_Z];
