@@ -53,6 +53,11 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
 #define MAX_CHAIN 32      /* the pelvis and the joints between it and the thighs */
 #define SWING_SAMPLES 12  /* intervals of a swing at which its clearance over the ground is checked (terrain.c) */
 
+#define LIFT_OFF_EPS 1e-3 /* s of clip time: the step over which the swing foot's motion at lift-off is differenced (plan.c, terrain.c) */
+
+/* A foot: ankle position and rotation, toe position, and base: its rotation before any flexion. */
+typedef struct { vec3 ankle; quat rot; vec3 toe; quat base; } foot;
+
 /* Channel layout of the clip sampler, after 4 * joints local rotations. */
 enum channel {
     CH_ROOT = 0,          /* pelvis position (3) and rotation (4) */
@@ -113,6 +118,9 @@ typedef struct {
     long long left_leg;                 /* the leg on +X */
     double max_acceleration, max_deceleration, stand_speed, idle;
     double heel_clear; /* m: a heel the clip lifts is kept this far above where it stands (pose.c's rolled_foot) */
+    /* Derived from the above once (pose.c's derive_lift_off): per step, the swing leg's clip foot
+     * at T_OT and LIFT_OFF_EPS later, which every re-plan before lift-off starts the swing from. */
+    foot lift_off[2][2];
 } gw_model;
 
 /* What a walker is doing (stand.c): walking as the paper does, or one of the transitions. */
@@ -219,8 +227,6 @@ void curves_at(const gw_model *K, const gw_state *S, long long i, double w, doub
 void store_plan(gw_state *S, long long i, const curve_knots *plan_knots, int curves);
 
 /* pose.c: warps, turning, lean and IK to local joint transforms (sections 4.2-4.5). */
-/* A foot: ankle position and rotation, toe position, and base: its rotation before any flexion. */
-typedef struct { vec3 ankle; quat rot; vec3 toe; quat base; } foot;
 /* What the IK is asked for: the clip sample of the upper body, the pelvis, the ankles, each leg's
  * heading and how much its reach counts (pose.c's reach_drop) and is exact (swing_target). */
 typedef struct {
@@ -237,7 +243,8 @@ typedef struct { double weight; const double *rotations; double bend[2][2]; } up
 foot clip_foot(const gw_model *K, segment g, int leg);
 foot flex_foot(foot f, double delta, int toe_pivot);
 foot rolled_foot(foot f, double delta, double standing, double heel_clear);
-foot trailing_foot(const gw_model *K, int step, segment g, ground origin, double heading, double flex, int leg);
+foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, double heading, double flex, int leg);
+void derive_lift_off(gw_model *K);
 void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p);
 void solve_targets(const gw_model *K, gw_scratch *work, const pose_targets *p, const upper_mix *mix, double *rot, double *trans);
 void walk_contacts(const gw_model *K, const gw_scratch *work, double t_clip, unsigned char *contacts);

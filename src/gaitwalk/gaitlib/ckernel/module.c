@@ -231,6 +231,7 @@ static int Model_init(ModelObject *self, PyObject *args, PyObject *kwds) {
             return -1;
         }
     }
+    derive_lift_off(&self->model);
     return 0;
 }
 

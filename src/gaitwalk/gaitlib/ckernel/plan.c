@@ -57,14 +57,12 @@ void retime(const gw_model *K, int k, double w_c, const double *value, const dou
     pack_knots(cand, 3, tau);
 }
 
-/* Where the trailing foot really is at clip time t_clip, as an offset of the swing ankle from
- * the clip's in the current step space. */
-static vec3 swing_offset(const gw_model *K, int k, double t_clip, ground trailing_origin, double trailing_heading, double flex, ground origin,
+/* Where the trailing foot really is where the clip has the swing foot at clip, as an offset of
+ * the swing ankle from the clip's in the current step space. */
+static vec3 swing_offset(const gw_model *K, int k, const foot *clip, ground trailing_origin, double trailing_heading, double flex, ground origin,
                          double heading) {
-    segment g = seg_at(K, t_clip);
-    vec3 held = trailing_foot(K, k, g, trailing_origin, trailing_heading, flex, 1 - k).ankle;
-    long long b = 4 * K->joints + CH_ANKLE + 3 * (1 - k);
-    vec3 clip_ankle = sub(v3(ch(K, g, b), ch(K, g, b + 1), ch(K, g, b + 2)), v3_at(K->anchor[k]));
+    vec3 held = trailing_foot(K, k, *clip, trailing_origin, trailing_heading, flex, 1 - k).ankle;
+    vec3 clip_ankle = sub(clip->ankle, v3_at(K->anchor[k]));
     return sub(rotate_y(-heading, sub(held, v3(origin.x, 0.0, origin.z))), clip_ankle);
 }
 
@@ -114,12 +112,11 @@ static lift_off swing_at_lift_off(const gw_model *K, int k, int before_ot, doubl
     r.flex = hermite_at(trailing_flex->t, trailing_flex->x, trailing_flex->dx, KNOTS, w_ot);
     r.offset = r.offset_slope = v3(0.0, 0.0, 0.0);
     if (before_ot) {
-        double ev_ot = K->events[k][1];
         double tau_rate_ot = pymax(hermite_at(tau->t, tau->x, tau->dx, KNOTS, w_ot).slope, 1e-3);
-        double eps = 1e-3;
-        r.offset = swing_offset(K, k, ev_ot, trailing_origin, trailing_heading, r.flex.value, origin, heading);
-        vec3 offset_eps =
-            swing_offset(K, k, ev_ot + eps, trailing_origin, trailing_heading, r.flex.value + r.flex.slope * eps / tau_rate_ot, origin, heading);
+        double eps = LIFT_OFF_EPS;
+        r.offset = swing_offset(K, k, &K->lift_off[k][0], trailing_origin, trailing_heading, r.flex.value, origin, heading);
+        vec3 offset_eps = swing_offset(K, k, &K->lift_off[k][1], trailing_origin, trailing_heading, r.flex.value + r.flex.slope * eps / tau_rate_ot,
+                                       origin, heading);
         r.offset_slope = scale(sub(offset_eps, r.offset), tau_rate_ot / eps);
     }
     return r;

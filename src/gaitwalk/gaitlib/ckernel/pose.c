@@ -78,9 +78,9 @@ static foot foot_minus(foot f, vec3 base) {
 }
 
 /* World ankle position, rotation and toe position of the trailing foot (held in the previous
- * step's frame, rolling on its toe) at the clip time of g. */
-foot trailing_foot(const gw_model *K, int step, segment g, ground origin, double heading, double flex, int leg) {
-    foot f = rolled_foot(foot_minus(clip_foot(K, g, leg), v3_at(K->trailing_anchor[step])), flex, K->foot_ankle[leg][1], K->heel_clear);
+ * step's frame, rolling on its toe) where the clip has it at clip (clip_foot of leg). */
+foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, double heading, double flex, int leg) {
+    foot f = rolled_foot(foot_minus(clip, v3_at(K->trailing_anchor[step])), flex, K->foot_ankle[leg][1], K->heel_clear);
     vec3 place = v3(origin.x, 0.0, origin.z);
     foot w;
     w.ankle = add(place, rotate_y(heading, f.ankle));
@@ -88,6 +88,11 @@ foot trailing_foot(const gw_model *K, int step, segment g, ground origin, double
     w.base = qmul(qabout_y(heading), f.base);
     w.toe = add(place, rotate_y(heading, f.toe));
     return w;
+}
+
+void derive_lift_off(gw_model *K) {
+    for (int k = 0; k < 2; k++)
+        for (int later = 0; later < 2; later++) K->lift_off[k][later] = clip_foot(K, seg_at(K, K->events[k][1] + later * LIFT_OFF_EPS), 1 - k);
 }
 
 /* The hip-ankle distance a leg asked for dist is given: dist up to the clip's own longest, beyond
@@ -305,7 +310,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         swing_heading = heading + alpha;
     } else {
         ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
-        foot f = trailing_foot(K, k, g, trailing, S->trailing_heading[i], value[FLEX_TRAILING], swing);
+        foot f = trailing_foot(K, k, clip_foot(K, g, swing), trailing, S->trailing_heading[i], value[FLEX_TRAILING], swing);
         swing_ankle = f.ankle;
         swing_rot = f.rot;
         swing_base = f.base;
