@@ -5,14 +5,20 @@
 #include "vec.h"
 
 typedef struct { quat thigh, knee; } leg_rotations;
+/* A leg's bones: the knee's offset in the thigh, the ankle's in the knee, and their lengths. */
+typedef struct { vec3 knee_offset, ankle_offset; double thigh_length, shin_length; } leg_bones;
+
+static inline leg_bones bones_of(vec3 knee_offset, vec3 ankle_offset) {
+    leg_bones b = {knee_offset, ankle_offset, norm(knee_offset), norm(ankle_offset)};
+    return b;
+}
 
 /* World rotations of thigh and knee that put the ankle at target with the knee at swivel radians
  * about the hip-target axis from forward.
  *
  * The knee position is unique given the swivel; the rotations are the smallest ones carrying the
  * reference pose's bones (thigh_ref, knee_ref: world rotations) onto the solved ones, so bone
- * twist comes from the reference. knee_offset is the knee's offset in the thigh, ankle_offset the
- * ankle's in the knee. Out of reach, the leg points straight at the target. A leg pointing along
+ * twist comes from the reference. Out of reach, the leg points straight at the target. A leg pointing along
  * forward has no swivel: the knee then bends any way that reaches. */
 /* The leg's reach toward a target dist from the hip (within what its bones can do) and the cosine
  * of the hip's angle between the thigh and the hip-target axis. */
@@ -23,15 +29,15 @@ static inline double leg_triangle(double thigh_length, double shin_length, doubl
 }
 
 /* How far off the hip-target axis the knee stands when the target is dist from the hip. */
-static inline double knee_off_axis(vec3 knee_offset, vec3 ankle_offset, double dist) {
+static inline double knee_off_axis(const leg_bones *bones, double dist) {
     double cos_hip;
-    leg_triangle(norm(knee_offset), norm(ankle_offset), dist, &cos_hip);
-    return norm(knee_offset) * sqrt(1.0 - cos_hip * cos_hip);
+    leg_triangle(bones->thigh_length, bones->shin_length, dist, &cos_hip);
+    return bones->thigh_length * sqrt(1.0 - cos_hip * cos_hip);
 }
 
-static inline leg_rotations two_bone_ik(vec3 hip, vec3 target, double swivel, vec3 forward, quat thigh_ref, quat knee_ref,
-                                        vec3 knee_offset, vec3 ankle_offset) {
-    double thigh_length = norm(knee_offset), shin_length = norm(ankle_offset);
+static inline leg_rotations two_bone_ik(vec3 hip, vec3 target, double swivel, vec3 forward, quat thigh_ref, quat knee_ref, const leg_bones *bones) {
+    double thigh_length = bones->thigh_length, shin_length = bones->shin_length;
+    vec3 knee_offset = bones->knee_offset, ankle_offset = bones->ankle_offset;
     vec3 u = sub(target, hip);
     double dist = norm(u);
     double d = pymax(dist, 1e-12);

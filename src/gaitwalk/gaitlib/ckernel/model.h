@@ -11,6 +11,7 @@
 #include <stdint.h>
 
 #include "hermite.h"
+#include "ik.h"
 #include "knots.h"
 #include "sampler.h"
 #include "terrain.h"
@@ -118,9 +119,11 @@ typedef struct {
     long long left_leg;                 /* the leg on +X */
     double max_acceleration, max_deceleration, stand_speed, idle;
     double heel_clear; /* m: a heel the clip lifts is kept this far above where it stands (pose.c's rolled_foot) */
-    /* Derived from the above once (pose.c's derive_lift_off): per step, the swing leg's clip foot
-     * at T_OT and LIFT_OFF_EPS later, which every re-plan before lift-off starts the swing from. */
-    foot lift_off[2][2];
+    /* Derived from the above once (pose.c's derive_model): per step, the swing leg's clip foot at
+     * T_OT and LIFT_OFF_EPS later, which every re-plan before lift-off starts the swing from; per
+     * leg, its bones for the IK. */
+    foot lift_off_feet[2][2];
+    leg_bones bones[2];
 } gw_model;
 
 /* What a walker is doing (stand.c): walking as the paper does, or one of the transitions. */
@@ -244,7 +247,7 @@ foot clip_foot(const gw_model *K, segment g, int leg);
 foot flex_foot(foot f, double delta, int toe_pivot);
 foot rolled_foot(foot f, double delta, double standing, double heel_clear);
 foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, double heading, double flex, int leg);
-void derive_lift_off(gw_model *K);
+void derive_model(gw_model *K);
 void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p);
 void solve_targets(const gw_model *K, gw_scratch *work, const pose_targets *p, const upper_mix *mix, double *rot, double *trans);
 void walk_contacts(const gw_model *K, const gw_scratch *work, double t_clip, unsigned char *contacts);

@@ -114,8 +114,8 @@ static lift_off swing_at_lift_off(const gw_model *K, int k, int before_ot, doubl
     if (before_ot) {
         double tau_rate_ot = pymax(hermite_at(tau->t, tau->x, tau->dx, KNOTS, w_ot).slope, 1e-3);
         double eps = LIFT_OFF_EPS;
-        r.offset = swing_offset(K, k, &K->lift_off[k][0], trailing_origin, trailing_heading, r.flex.value, origin, heading);
-        vec3 offset_eps = swing_offset(K, k, &K->lift_off[k][1], trailing_origin, trailing_heading, r.flex.value + r.flex.slope * eps / tau_rate_ot,
+        r.offset = swing_offset(K, k, &K->lift_off_feet[k][0], trailing_origin, trailing_heading, r.flex.value, origin, heading);
+        vec3 offset_eps = swing_offset(K, k, &K->lift_off_feet[k][1], trailing_origin, trailing_heading, r.flex.value + r.flex.slope * eps / tau_rate_ot,
                                        origin, heading);
         r.offset_slope = scale(sub(offset_eps, r.offset), tau_rate_ot / eps);
     }

@@ -90,9 +90,12 @@ foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, double
     return w;
 }
 
-void derive_lift_off(gw_model *K) {
+/* What gw_model derives from its fields once (its last members), at Model(). */
+void derive_model(gw_model *K) {
     for (int k = 0; k < 2; k++)
-        for (int later = 0; later < 2; later++) K->lift_off[k][later] = clip_foot(K, seg_at(K, K->events[k][1] + later * LIFT_OFF_EPS), 1 - k);
+        for (int later = 0; later < 2; later++) K->lift_off_feet[k][later] = clip_foot(K, seg_at(K, K->events[k][1] + later * LIFT_OFF_EPS), 1 - k);
+    for (int leg = 0; leg < 2; leg++)
+        K->bones[leg] = bones_of(v3_at(K->rest_offsets + 3 * K->legs[leg][1]), v3_at(K->rest_offsets + 3 * K->legs[leg][2]));
 }
 
 /* The hip-ankle distance a leg asked for dist is given: dist up to the clip's own longest, beyond
@@ -222,10 +225,9 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
             bend_cos += mix->weight * (mix->bend[leg][0] - bend_cos);
             bend_sin += mix->weight * (mix->bend[leg][1] - bend_sin);
         }
-        double wanted = knee_off_axis(v3_at(K->rest_offsets + 3 * knee), v3_at(K->rest_offsets + 3 * ankle), norm(sub(target, hips[leg])));
+        double wanted = knee_off_axis(&K->bones[leg], norm(sub(target, hips[leg])));
         double swivel = atan2(bend_sin, bend_cos + pymax(0.0, wanted - hypot(bend_cos, bend_sin)));
-        leg_rotations w = two_bone_ik(hips[leg], target, swivel, forward, thigh_ref, knee_ref, v3_at(K->rest_offsets + 3 * knee),
-                                      v3_at(K->rest_offsets + 3 * ankle));
+        leg_rotations w = two_bone_ik(hips[leg], target, swivel, forward, thigh_ref, knee_ref, &K->bones[leg]);
         q4_put(rot + 4 * thigh, qmul(qinv(parent_rot), w.thigh));
         q4_put(rot + 4 * knee, qmul(qinv(w.thigh), w.knee));
         q4_put(rot + 4 * ankle, qmul(qinv(w.knee), ankle_rots[leg]));
