@@ -45,7 +45,7 @@ SWING_SAMPLES = _kernel.SWING_SAMPLES  # a swing's clearance checks (model.h)
 
 
 class CrowdState(NamedTuple):
-    """The state of N walkers, every field an array over walkers (about 2.7 KB per walker).
+    """The state of N walkers, every field an array over walkers (about 2.9 KB per walker).
 
     A :class:`~gaitwalk.gaitlib.walker.Crowd` updates its state's arrays in place;
     :func:`~gaitwalk.gaitlib.walker.advance` works on a copy.
@@ -60,6 +60,7 @@ class CrowdState(NamedTuple):
     knot_t: Array  # (N, NUM_CURVES, KNOTS)
     knot_x: Array
     knot_dx: Array
+    step_end: Array  # (N,) world time at which the step's time warp reaches T_OC (the step switch), kept with its knots
     ideal: Array  # (N, 2)
     plan_speed: Array  # (N,)
     plan_heading: Array  # (N,)
@@ -97,7 +98,7 @@ class CrowdState(NamedTuple):
 
         knots = (NUM_CURVES, KNOTS)
         return CrowdState(
-            np.zeros(n, dtype=np.int64), f(), f(2), f(), f(2), f(), f(*knots), f(*knots), f(*knots),
+            np.zeros(n, dtype=np.int64), f(), f(2), f(), f(2), f(), f(*knots), f(*knots), f(*knots), f(),
             f(2), f(), f(), f(), f(), f(), np.zeros(n, dtype=np.bool_), f(GROUND_STATE),
             np.zeros(n, dtype=np.int64), f(), f(2), f(4), f(2, 7), f(), f(6), f(2), f(10), f(2),
         )  # fmt: skip

@@ -16,8 +16,11 @@ static void copy_knots(const gw_state *S, long long i, int curve, curve_knots *o
     }
 }
 
-/* The first curves of a plan into walker i's state (walked_curves(K) of them for a re-plan). */
-void store_plan(gw_state *S, long long i, const curve_knots *plan_knots, int curves) {
+/* The first curves of a plan into walker i's state (walked_curves(K) of them for a re-plan), and
+ * when its time warp ends the step (warp_end of its TAU in the walker's step, which the caller
+ * has at hand: the frame's switch test reads it rather than inverting the warp every frame). */
+void store_plan(gw_state *S, long long i, const curve_knots *plan_knots, int curves, double step_end) {
+    S->step_end[i] = step_end;
     for (int c = 0; c < curves; c++) {
         long long at = (i * NUM_CURVES + c) * KNOTS;
         for (int a = 0; a < KNOTS; a++) {
@@ -26,6 +29,12 @@ void store_plan(gw_state *S, long long i, const curve_knots *plan_knots, int cur
             S->knot_dx[at + a] = plan_knots[c].dx[a];
         }
     }
+}
+
+/* A re-plan (stand.c's) into walker i's state, its end found from its own time warp. */
+void store_replan(const gw_model *K, gw_state *S, long long i, const curve_knots *plan_knots) {
+    const curve_knots *tau = &plan_knots[TAU];
+    store_plan(S, i, plan_knots, walked_curves(K), warp_end(K, (int)S->step[i], tau->t, tau->x, tau->dx));
 }
 
 /* Every curve's value and slope at w (the ground's only on terrain: elsewhere they are zero). */
@@ -70,11 +79,12 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     ground velocity = {speed * sin(heading), speed * cos(heading)};
     ground ideal = {px, pz};
     S->step[i] = 0;
+    double w_oc = warp_end(K, 0, work->tau.t, work->tau.x, work->tau.dx);
     plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, &gaits, heading, 0.0, &work->tau,
-         warp_end(K, 0, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
+         w_oc, work->plan, &work->cand);
     /* The pelvis height offset at T_IC: the value the periodic extension gives at T_OC. */
     work->plan[ROOT_Y].x[0] = work->plan[ROOT_Y].x[last_valid_knot(work->plan[ROOT_Y].t)];
-    store_plan(S, i, work->plan, NUM_CURVES);
+    store_plan(S, i, work->plan, NUM_CURVES, w_oc);
     S->time[i] = 0.0;
     S->origin[2 * i] = origin.x;
     S->origin[2 * i + 1] = origin.z;
@@ -127,7 +137,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
     int k = (int)S->step[i];
     const double(*ev)[4] = K->events;
     /* Step switch where the time warp has reached T_OC. */
-    double end_w = warp_end(K, k, knots_t(S, i, TAU), knots_x(S, i, TAU), knots_dx(S, i, TAU));
+    double end_w = S->step_end[i];
     int switched = time >= end_w;
     int new_speed = fabs(speed - S->plan_speed[i]) > EPS_CHANGE;
     if (!(switched || new_speed || fabs(wrap_angle(heading - S->plan_heading[i])) > EPS_CHANGE)) {
@@ -139,6 +149,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
     ground origin = {S->origin[2 * i], S->origin[2 * i + 1]};
     double head = S->heading[i];
     pace gaits = pace_at(K, speed);
+    double w_oc; /* where the new plan's time warp ends the step */
     if (switched) {
         curves_at(K, S, i, end_w, value, slope);
         double alpha = value[TURN_ALPHA];
@@ -166,8 +177,9 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         for (int a = 1; a < 3; a++) put_knot(&work->cand, a, st.t[a], st.x[a], st.dx[a], 1);
         pack_knots(&work->cand, 3, &work->tau);
         ground ideal = {S->ideal[2 * i] - vel.x * remainder, S->ideal[2 * i + 1] - vel.z * remainder};
+        w_oc = warp_end(K, new_k, work->tau.t, work->tau.x, work->tau.dx);
         plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, &work->trailing_flex, ideal, vel, &gaits, heading, lean,
-             &work->tau, warp_end(K, new_k, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
+             &work->tau, w_oc, work->plan, &work->cand);
         S->step[i] = new_k;
         S->trailing_origin[2 * i] = origin.x;
         S->trailing_origin[2 * i + 1] = origin.z;
@@ -187,12 +199,12 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
         ground ideal = {S->ideal[2 * i], S->ideal[2 * i + 1]};
         /* Unless retimed, the warp is the one whose end end_w is. */
-        double w_oc = new_speed ? warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx) : end_w;
+        w_oc = new_speed ? warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx) : end_w;
         plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], &work->trailing_flex, ideal, vel, &gaits, heading, lean,
              &work->tau, w_oc, work->plan, &work->cand);
         S->time[i] = time;
     }
-    store_plan(S, i, work->plan, walked_curves(K));
+    store_plan(S, i, work->plan, walked_curves(K), w_oc);
     S->plan_speed[i] = speed;
     S->plan_heading[i] = heading;
     ground_filter(K, S, i, dt);

@@ -141,6 +141,7 @@ typedef struct {
     int64_t *step;
     double *time, *origin, *heading, *trailing_origin, *trailing_heading;
     double *knot_t, *knot_x, *knot_dx; /* (N, NUM_CURVES, KNOTS) */
+    double *step_end;                  /* (N,) when the time warp (TAU's knots) reaches T_OC, the step switch: warp_end, kept with the knots */
     double *ideal, *plan_speed, *plan_heading, *velocity_heading, *lean, *lean_rate;
     unsigned char *clamped;
     double *ground; /* (N, GROUND_STATE): on terrain, the pelvis's ground filter and the planted feet's ground (terrain.c) */
@@ -227,7 +228,8 @@ void plan(const gw_model *K, int k, double w_c, const double *value, const doubl
 void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double px, double pz, double heading, double start_speed);
 int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double vx, double vz);
 void curves_at(const gw_model *K, const gw_state *S, long long i, double w, double *value, double *slope);
-void store_plan(gw_state *S, long long i, const curve_knots *plan_knots, int curves);
+void store_plan(gw_state *S, long long i, const curve_knots *plan_knots, int curves, double step_end);
+void store_replan(const gw_model *K, gw_state *S, long long i, const curve_knots *plan_knots);
 
 /* pose.c: warps, turning, lean and IK to local joint transforms (sections 4.2-4.5). */
 /* What the IK is asked for: the clip sample of the upper body, the pelvis, the ankles, each leg's

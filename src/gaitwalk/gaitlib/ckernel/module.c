@@ -291,6 +291,7 @@ static const struct {
     {"knot_t", S(knot_t), 8 * NUM_CURVES * KNOTS},
     {"knot_x", S(knot_x), 8 * NUM_CURVES * KNOTS},
     {"knot_dx", S(knot_dx), 8 * NUM_CURVES * KNOTS},
+    {"step_end", S(step_end), 8},
     {"ideal", S(ideal), 16},
     {"plan_speed", S(plan_speed), 8},
     {"plan_heading", S(plan_heading), 8},

@@ -440,7 +440,7 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     put_knot(&work->cand, 2, before_heel_off ? hermite_invert(tt, tx, tdx, KNOTS, K->foot_flat[k][1]) : w_c, 0.0, 0.0, before_heel_off);
     put_knot(&work->cand, 3, w_oc, -K->closing_pitch[k][0], 0.0, 1);
     pack_knots(&work->cand, 4, &plan[FLEX_SUPPORT]);
-    store_plan(S, i, plan, walked_curves(K));
+    store_replan(K, S, i, plan);
     S->mode[i] = MODE_CLOSE;
     S->blend[4 * i + 3] = w_oc;
     /* A support foot not yet rising on its toe stays flat: a stop has no push-off. It is held at
@@ -518,7 +518,7 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
     curve_knots *z = &work->plan[SWING_Z];
     int last = last_valid_knot(z->t);
     progress_curve(K, k, &work->tau, &work->cand, z, z->t[0], z->x[0], z->dx[0], z->t[last], z->x[last], 1.0, 1);
-    store_plan(S, i, work->plan, walked_curves(K));
+    store_replan(K, S, i, work->plan);
     S->mode[i] = MODE_BRAKE;
     S->plan_speed[i] = speed;
     S->plan_heading[i] = S->velocity_heading[i];
@@ -620,7 +620,7 @@ static double coast_to_rest(const gw_model *K, gw_state *S, gw_scratch *work, lo
     double span = slope[TAU] > 1e-9 ? pymin(settle, 2.0 * pymax(room, 0.0) / slope[TAU]) : settle;
     span = pymax(span, MIN_GAP);
     for (int c = 0; c < NUM_CURVES; c++) rest_curve(&work->cand, &work->plan[c], w_c, value[c], slope[c], w_c + span, value[c] + 0.5 * slope[c] * span);
-    store_plan(S, i, work->plan, walked_curves(K));
+    store_replan(K, S, i, work->plan);
     return w_c + span;
 }
 
@@ -782,7 +782,7 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     S->trailing_origin[2 * i] = trailing.x;
     S->trailing_origin[2 * i + 1] = trailing.z;
     S->trailing_heading[i] = trailing_heading;
-    store_plan(S, i, work->plan, walked_curves(K));
+    store_replan(K, S, i, work->plan);
     S->plan_speed[i] = clamp(reached, K->speed_lo, K->speed_hi);
     S->plan_heading[i] = target_heading;
     S->velocity_heading[i] = target_heading;
