@@ -241,7 +241,8 @@ typedef struct {
     quat root_rot;
     vec3 ankles[2];
     quat ankle_rots[2], bases[2];
-    double headings[2], weights[2], exact[2];
+    vec3 forwards[2]; /* each leg's heading_direction */
+    double weights[2], exact[2];
 } pose_targets;
 /* The standing pose mixed into the clip's upper body (stand.c): weight 0 is the clip's. */
 typedef struct { double weight; const double *rotations; double bend[2][2]; } upper_mix;

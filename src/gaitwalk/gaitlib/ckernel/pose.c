@@ -170,7 +170,7 @@ static quat nlerp(quat q, quat r, double w) {
  * synthesised root (mixed with the standing pose's by mix, when given), and the legs by two-bone
  * IK to the ankle targets (section 4.5). */
 static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 root_pos, quat root_rot, vec3 ankles[2], quat ankle_rots[2],
-                           const quat bases[2], const double headings[2], const double weights[2], const double exact[2], const upper_mix *mix,
+                           const quat bases[2], const vec3 forwards[2], const double weights[2], const double exact[2], const upper_mix *mix,
                            double *rot, double *trans) {
     const long long n = K->joints;
     /* The clip's local rotations, sampled straight into rot (its channels come first, in joint
@@ -215,7 +215,6 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
         quat parent_rot = work->world_rot[slot[K->parents[thigh]]];
         quat thigh_ref = qmul(parent_rot, q4_at(rot + 4 * thigh));
         quat knee_ref = qmul(thigh_ref, q4_at(rot + 4 * knee));
-        vec3 forward = v3(sin(headings[leg]), 0.0, cos(headings[leg]));
         vec3 target = swing_target(K, leg, hips[leg], ankles[leg], exact[leg]);
         /* The swivel of the clip's knee bend, sampled as a vector so that a knee passing through
          * straight does not swing round; bend the clip's knee lacks goes forward, so a knee straight
@@ -227,7 +226,7 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
         }
         double wanted = knee_off_axis(&K->bones[leg], norm(sub(target, hips[leg])));
         double swivel = atan2(bend_sin, bend_cos + pymax(0.0, wanted - hypot(bend_cos, bend_sin)));
-        leg_rotations w = two_bone_ik(hips[leg], target, swivel, forward, thigh_ref, knee_ref, &K->bones[leg]);
+        leg_rotations w = two_bone_ik(hips[leg], target, swivel, forwards[leg], thigh_ref, knee_ref, &K->bones[leg]);
         q4_put(rot + 4 * thigh, qmul(qinv(parent_rot), w.thigh));
         q4_put(rot + 4 * knee, qmul(qinv(w.thigh), w.knee));
         q4_put(rot + 4 * ankle, qmul(qinv(w.knee), ankle_rots[leg]));
@@ -337,11 +336,11 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     p->ankles[k] = support_ankle;
     p->ankle_rots[k] = support_rot;
     p->bases[k] = support_base;
-    p->headings[k] = heading;
+    p->forwards[k] = heading_direction(heading); /* the sine and cosine rotate_y(heading) took above */
     p->ankles[swing] = swing_ankle;
     p->ankle_rots[swing] = swing_rot;
     p->bases[swing] = swing_base;
-    p->headings[swing] = swing_heading;
+    p->forwards[swing] = heading_direction(swing_heading);
     p->root = root_world;
     p->root_rot = root_rot_world;
     p->g = g;
@@ -351,7 +350,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
 void solve_targets(const gw_model *K, gw_scratch *work, const pose_targets *p, const upper_mix *mix, double *rot, double *trans) {
     vec3 ankles[2] = {p->ankles[0], p->ankles[1]}; /* the IK may lift a heel on terrain */
     quat ankle_rots[2] = {p->ankle_rots[0], p->ankle_rots[1]};
-    solve_skeleton(K, work, p->g, p->root, p->root_rot, ankles, ankle_rots, p->bases, p->headings, p->weights, p->exact, mix, rot, trans);
+    solve_skeleton(K, work, p->g, p->root, p->root_rot, ankles, ankle_rots, p->bases, p->forwards, p->weights, p->exact, mix, rot, trans);
 }
 
 /* Planted only where the clip is planted on both frames around the sampled time. */

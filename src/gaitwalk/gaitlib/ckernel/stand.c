@@ -1014,7 +1014,7 @@ static void standing_pose(const gw_model *K, const gw_state *S, gw_scratch *work
         p.ankles[leg] = feet[leg].ankle;
         p.ankle_rots[leg] = feet[leg].rot;
         p.bases[leg] = feet[leg].rot; /* standing feet are flat: no flexion for the toes to undo */
-        p.headings[leg] = foot_heading(K, leg, feet[leg].ankle, feet[leg].rot);
+        p.forwards[leg] = heading_direction(foot_heading(K, leg, feet[leg].ankle, feet[leg].rot));
         p.weights[leg] = leg == pivoting ? 0.0 : 1.0;
         p.exact[leg] = 1.0;
     }

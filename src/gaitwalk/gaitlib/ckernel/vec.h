@@ -113,6 +113,9 @@ static inline quat qbetween(vec3 u, vec3 v) {
     return qnormalize(q4(c.x, c.y, c.z, 1.0 + d));
 }
 
+/* The direction on the ground of a heading: +Z turned toward +X by angle. */
+static inline vec3 heading_direction(double angle) { return v3(sin(angle), 0.0, cos(angle)); }
+
 /* Rotate v about +Y by angle: +Z turns toward +X. */
 static inline vec3 rotate_y(double angle, vec3 v) {
     double c = cos(angle), s = sin(angle);
