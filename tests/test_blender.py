@@ -150,7 +150,7 @@ def test_blender_imports_a_character_another_clip_drives(
     result = synthesize_trajectory(model, load_trajectory(trajectory), FPS)
     from gaitwalk.gaitlib.synthesize import character_motion
 
-    motion = character_motion(model, result, load_trajectory(trajectory).start_heading, "pelvis")
+    motion = character_motion(model, result, "pelvis")
     placement = target.placed.placement
     actor = Character(target.file.asset, placement, target.file.mesh)
     path = tmp_path / f"walk{suffix}"

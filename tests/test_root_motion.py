@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from gaitwalk.api import load_source
 from gaitwalk.cli.app import app
 from gaitwalk.gaitlib import quat
-from gaitwalk.gaitlib.rootmotion import root_joint, travel_headings, with_root_motion
+from gaitwalk.gaitlib.rootmotion import body_track, root_joint, with_root_motion
 from gaitwalk.gaitlib.skeleton import Clip, Skeleton
+from independent import world_positions
 from test_bvh import bvhio_world_positions
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -59,9 +61,31 @@ def test_a_skeleton_rooted_at_its_pelvis_has_no_root_to_move() -> None:
     assert with_root_motion(clip, 0, np.zeros((clip.num_frames, 2)), np.zeros(clip.num_frames)) is clip
 
 
-def test_travel_headings_follow_the_path_and_hold_where_it_stands() -> None:
-    ground = np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [1.0, 1.0]])
-    np.testing.assert_allclose(travel_headings(ground, 0.25), [0.25, np.pi / 2, 0.0, 0.0, 0.0])
+def test_the_body_track_takes_the_sway_out_and_keeps_the_body_s_offset_and_turn() -> None:
+    """Analytic: a pelvis swaying about a straight ideal with the stride's period, a slow offset
+    from it (a start trailing the path), and a pelvis axis that is not +Z (facing), its yaw ramping
+    (a turn on the spot) with a swivel of the stride's period: the track is the ideal plus the
+    offset, the heading the ramp, the sway and the swivel gone."""
+    fps, stride = 30.0, 31 / 30.0  # an odd window of frames is a whole stride; the walk ends on 5 strides
+    t = np.arange(156) / fps
+    ideal = np.column_stack((0.2 * t, 1.3 * t))
+    offset = np.column_stack((0.05 * t, -0.1 * t))
+    sway = 0.03 * np.sin(2 * np.pi * t / stride)
+    positions = np.column_stack((ideal[:, 0] + offset[:, 0] + sway, 0.9 + 0.0 * t, ideal[:, 1] + offset[:, 1]))
+    yaw = 0.4 * t + 0.1 * np.sin(2 * np.pi * t / stride)
+    facing = np.array([1.0, 0.0, 0.0])  # the pelvis's own +X points along the walk
+    rotations = quat.mul(quat.about_y(yaw - np.pi / 2), quat.identity((len(t),)))
+    ground, headings = body_track(ideal, positions, rotations, facing, round(stride * fps))
+    np.testing.assert_allclose(ground, ideal + offset, atol=1e-9)
+    np.testing.assert_allclose(headings, 0.4 * t, atol=1e-9)
+
+
+def test_a_still_body_s_track_is_still() -> None:
+    ideal = np.zeros((50, 2))
+    positions = np.tile([0.1, 0.9, -0.2], (50, 1))
+    ground, headings = body_track(ideal, positions, quat.identity((50,)), np.array([0.0, 0.0, 1.0]), 31)
+    np.testing.assert_allclose(ground, np.tile([0.1, -0.2], (50, 1)), atol=1e-12)
+    np.testing.assert_allclose(headings, 0.0, atol=1e-12)
 
 
 def _bandai_corner(out: Path) -> list[str]:
@@ -94,7 +118,11 @@ def test_bandai_root_joint_walks_with_the_character(tmp_path: Path, mode: str) -
 
 
 @pytest.mark.skipif(not (DATA / "bvh").exists(), reason="needs ../shared/data")
-@pytest.mark.xfail(strict=True, reason="issue 14: through a start and a stop the root (the ideal) is up to 0.49 m from the hips")
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 14: the root follows the body (ideal + the pelvis's mean offset) but a stop after the corner lands 0.53 m from"
+    " the path's end, where the ideal went, and the ideal comes back to the stance in 0.4 s: the root is 0.18 m from the hips then",
+)
 def test_bandai_root_joint_stays_under_the_hips_through_a_start_and_a_stop(tmp_path: Path) -> None:
     """As above, from standing and stopping to standing (synth's default): the root stays within
     15 cm of the hips on the ground."""
@@ -104,6 +132,62 @@ def test_bandai_root_joint_stays_under_the_hips_through_a_start_and_a_stop(tmp_p
     names, pos = bvhio_world_positions(out, _frame_range(out))
     apart = np.linalg.norm((pos[:, names.index("Hips")] - pos[:, names.index("joint_Root")])[:, [0, 2]], axis=1)
     assert np.all(apart < 0.15), f"hips up to {apart.max():.3f} m from the root on the ground"
+
+
+# Stand, walk 3 m, stand and turn round on the spot, walk back, stand.
+THERE_AND_BACK = """format: gaitwalk-trajectory
+version: 1
+start: [0, 0]
+segments:
+  - stand: 1
+  - straight: {length: 3, speed: 1.3}
+  - stand: 3
+  - waypoints: {points: [[0, 0]], speed: 1.3}
+  - stand: 2
+"""
+ROOTED_CLIPS = [
+    *(f"bvh/{p.name}" for p in sorted((DATA / "bvh").glob("bandai*.bvh"))),
+    "gltf/bandai1_walk_normal_001_blender_skeleton_only.glb",
+    "gltf/RobotExpressive.glb:Walking",
+]
+ROOTED_KNOWN = {
+    "gltf/RobotExpressive.glb:Walking": "the root is 0.23 m from the body as it starts (clip speed 3.2 m/s, beyond the range; issue 12)"
+}
+
+
+@pytest.mark.skipif(not DATA.exists(), reason="needs ../shared/data")
+@pytest.mark.parametrize("spec", ROOTED_CLIPS)
+def test_the_root_goes_with_the_body_through_starts_stops_and_a_turn_on_the_spot(
+    tmp_path: Path, spec: str, request: pytest.FixtureRequest
+) -> None:
+    """Every shared clip with a root above its pelvis, walked from standing, stopping, turning
+    round on the spot, walking back and stopping (synth's default), read back by the independent
+    reader: the root stays within 15 cm of the pelvis on the ground, on the ground at its height,
+    and still where the body stands at the end."""
+    if spec in ROOTED_KNOWN:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=ROOTED_KNOWN[spec]))
+    rel, _, animation = spec.partition(":")
+    trajectory = tmp_path / "there_and_back.yaml"
+    trajectory.write_text(THERE_AND_BACK)
+    out = tmp_path / ("walk.bvh" if rel.endswith(".bvh") else "walk.glb")
+    args = ["synth", "--clip", str(DATA / rel), "-o", str(out), "--trajectory", str(trajectory)]
+    result = runner.invoke(app, args + (["--anim", animation] if animation else []))
+    assert result.exit_code == 0, result.output
+    world = world_positions(out)
+    source = load_source(DATA / rel, animation or None)
+    skeleton = source.canonical.clip.skeleton
+    pelvis = skeleton.names[source.canonical.pelvis]
+    root_index = root_joint(skeleton, source.canonical.pelvis)
+    assert root_index is not None
+    root, hips = world.of([skeleton.names[root_index], pelvis]).transpose(1, 0, 2)
+    # A glTF character is written in its file's units: the 3 m the walk goes out by give them.
+    metres = 3.0 / np.linalg.norm(hips[:, [0, 2]] - hips[0, [0, 2]], axis=1).max()
+    root, hips = root * metres, hips * metres
+    apart = np.linalg.norm((hips - root)[:, [0, 2]], axis=1)
+    assert apart.max() < 0.15, f"{spec}: the pelvis up to {apart.max():.3f} m from the root on the ground"
+    assert np.ptp(root[:, 1]) < 1e-6
+    standing = world.times >= world.times[-1] - 0.5  # the last half second of the stand at the end
+    assert np.ptp(root[standing], axis=0).max() < 1e-4, f"{spec}: the root moves standing"
 
 
 def _frame_range(path: Path) -> range:

@@ -131,9 +131,9 @@ def crowd_command(
                 padded[row, : frames[row]] = velocities[i]
             starts = np.array([crowd[i].trajectory.start for i in batch])
             headings = np.array([crowd[i].trajectory.start_heading for i in batch])
-            for row, (i, result) in enumerate(zip(batch, synthesize(model, padded, fps, starts, headings, frames), strict=True)):
+            for i, result in zip(batch, synthesize(model, padded, fps, starts, headings, frames), strict=True):
                 delay = round((float(crowd[i].trajectory.times[0]) - start) * fps)
-                clips.append(_delayed(character_motion(model, result, float(headings[row]), root_motion), delay))
+                clips.append(_delayed(character_motion(model, result, root_motion), delay))
                 if ground is not None and not off_ground:
                     off_ground = [f"agent {crowd[i].name!r}: {w}" for w in off_ground_warnings(ground, result.ideal, fps, terrain)]
                 steps += result.steps

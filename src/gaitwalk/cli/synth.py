@@ -348,7 +348,7 @@ def run_job(job: SynthJob, measure: bool = False, cancelled: Callable[[], bool] 
     # The USD prim is named after the character's file (the clip's, when it is its own character).
     named = job.character if job.character is not None else job.clip if character is not None else None
     name = named.stem if named is not None else "Character"
-    motion = character_motion(model, result, path.start_heading, job.root_motion)
+    motion = character_motion(model, result, job.root_motion)
     travel = float(np.sum(np.linalg.norm(np.diff(result.root[:, [0, 2]], axis=0), axis=1)))
     # The speeds the path walks at (its standing frames left out), as asked of the walker.
     asked = np.linalg.norm(path.frame_velocities(job.fps), axis=1)

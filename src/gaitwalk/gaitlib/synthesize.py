@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from gaitwalk.gaitlib.canonical import to_character
 from gaitwalk.gaitlib.model import GaitModel
-from gaitwalk.gaitlib.rootmotion import ROOT_MOTION, travel_headings, with_root_motion
+from gaitwalk.gaitlib.rootmotion import ROOT_MOTION, body_track, pelvis_facing, with_root_motion
 from gaitwalk.gaitlib.skeleton import Clip
 from gaitwalk.gaitlib.walker import Run, initial_state, run
 
@@ -133,13 +133,18 @@ def _walker_synthesis(model: GaitModel, result: Run, i: int, fps: float, driven:
     )
 
 
-def character_motion(model: GaitModel, synthesis: Synthesis, start_heading: float, root_motion: str = "root") -> Clip:
+def character_motion(model: GaitModel, synthesis: Synthesis, root_motion: str = "root") -> Clip:
     """What to export of ``synthesis``: the character's own joints (an IK rig's feet driven from
     their virtual ankles), with the travel on the root joint above the pelvis (``root_motion``
-    ``"root"``, :func:`with_root_motion`, when the skeleton has one) or on the pelvis (``"pelvis"``)."""
+    ``"root"``, :func:`with_root_motion`, when the skeleton has one: it goes where the body does,
+    :func:`body_track` over a stride of the clip) or on the pelvis (``"pelvis"``)."""
     if root_motion not in ROOT_MOTION:
         raise ValueError(f"root_motion: expected one of {ROOT_MOTION}, got {root_motion!r}")
     clip = synthesis.clip
     if root_motion == "root":
-        clip = with_root_motion(clip, model.canon.pelvis, synthesis.ideal, travel_headings(synthesis.ideal, start_heading))
+        pelvis = model.canon.pelvis
+        rot, pos = clip.world()
+        stride = round(model.canon.clip.duration * clip.fps)
+        ground, headings = body_track(synthesis.ideal, pos[:, pelvis], rot[:, pelvis], pelvis_facing(model.canon.clip, pelvis), stride)
+        clip = with_root_motion(clip, pelvis, ground, headings)
     return to_character(clip, model.canon.virtual)
