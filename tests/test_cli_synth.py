@@ -40,17 +40,19 @@ def test_synth_with_no_arguments_writes_walk_glb(tmp_path: Path, monkeypatch: py
     assert "wrote" in result.output and "walk.glb" in result.output
     report = validate(out)
     assert report["issues"]["numErrors"] == 0 and report["issues"]["numWarnings"] == 0
-    # The character travels along the default path: it stands, starts (falling up to 1.1 m behind
-    # the path, which sets off at 1.3 m/s at once), has caught up by 6 s, and from there the pelvis
-    # follows the trajectory's points; it stops to standing on the path's end.
+    # The character travels along the default path: it stands, starts early (the path, known
+    # ahead, sets off at 1.3 m/s at once after 2 s), so 1.5 s on its pelvis follows the
+    # trajectory's points until the path stops at 1.8 m/s (it brakes for the point ahead of
+    # that, a quarter metre behind when the path halts); it stops to standing on the path's end.
     clip = read_gltf(out).clip
     pos = clip.world()[1]
     hips = pos[:, clip.skeleton.index("Hips")][:, [0, 2]]
     path = load_trajectory()
     times = np.arange(clip.num_frames) / clip.fps
-    caught_up = (times >= 6.0) & (times <= path.duration)
-    expected = path.positions_at(times[caught_up])
-    assert np.linalg.norm(hips[caught_up] - expected, axis=1).max() < 0.25
+    moving = path.times[np.linalg.norm(path.velocities, axis=1) > 0.0]
+    on_time = (times >= moving[0] + 1.5) & (times <= moving[-1] - 0.5)
+    expected = path.positions_at(times[on_time])
+    assert np.linalg.norm(hips[on_time] - expected, axis=1).max() < 0.1
     assert np.linalg.norm(hips[-1] - path.positions[-1]) < 0.15
     assert np.linalg.norm(hips[-1] - hips[0]) > 10.0
     feet = [clip.skeleton.index(name) for name in ("LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase")]

@@ -118,11 +118,6 @@ def test_bandai_root_joint_walks_with_the_character(tmp_path: Path, mode: str) -
 
 
 @pytest.mark.skipif(not (DATA / "bvh").exists(), reason="needs ../shared/data")
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 14: the root follows the body (ideal + the pelvis's mean offset) but a stop after the corner lands 0.53 m from"
-    " the path's end, where the ideal went, and the ideal comes back to the stance in 0.4 s: the root is 0.18 m from the hips then",
-)
 def test_bandai_root_joint_stays_under_the_hips_through_a_start_and_a_stop(tmp_path: Path) -> None:
     """As above, from standing and stopping to standing (synth's default): the root stays within
     15 cm of the hips on the ground."""
@@ -143,7 +138,7 @@ segments:
   - straight: {length: 3, speed: 1.3}
   - stand: 3
   - waypoints: {points: [[0, 0]], speed: 1.3}
-  - stand: 2
+  - stand: 3
 """
 ROOTED_CLIPS = [
     *(f"bvh/{p.name}" for p in sorted((DATA / "bvh").glob("bandai*.bvh"))),

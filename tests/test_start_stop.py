@@ -28,7 +28,7 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 FPS = 30.0
 SPEED = 1.3
 WALK_M = 5.2
-STAND_S = 1.0
+STAND_S = 2.5  # the walker stands over a second of it before its start, begun early (by up to 1.2 s)
 END_STAND_S = 4.0  # the walker settles (it follows the path a little behind, from its start) and stands a while
 
 
@@ -41,15 +41,18 @@ KNOWN = {
     ("interior", "bvh/bandai1_walk_tired_001.bvh"): "right ankle 1.74 mm as the closing foot lands",
     ("interior", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "right toe 37.5 mm: the clip's own walk drifts 37 mm there too",
     ("interior", "gltf/RobotExpressive.glb:Walking"): "right ankle 1.30 mm (clip speed 3.2 m/s, beyond the range; issue 12)",
-    ("pop", "bvh/bandai1_walk_sad_001.bvh"): "stop pop ratio 11.2 as the closing step settles",
-    ("steps", "bvh/bandai1_walk_sad_001.bvh"): "3 steps to stop from 1.3 m/s",
-    ("standing", "gltf/CesiumMan.glb"): "standing feet creep 0.18 mm (in-place keyframed cycle, issue 12)",
-    ("stop", "gltf/CesiumMan.glb"): "its pelvis runs 1.1 cm past where it comes to rest (in-place keyframed cycle, issue 12)",
+    ("stop", "gltf/CesiumMan.glb"): "its pelvis runs 1.4 cm past where it comes to rest (in-place keyframed cycle, issue 12)",
     (
         "standing",
         "gltf/RobotExpressive.glb:Walking",
     ): "its stored feet move 38 cm standing (clip speed 3.2 m/s, beyond the range; issue 12)",
     ("stop", "gltf/RobotExpressive.glb:Walking"): "stops 28 cm short of the path's end",
+    ("on time", "gltf/CesiumMan.glb"): "0.20 m RMS off the path (in-place keyframed cycle, issue 12)",
+    (
+        "on time",
+        "gltf/RobotExpressive.glb:Walking",
+    ): "0.26 m RMS off the path, 0.29 m from its end (clip speed 3.2 m/s, beyond the range; issue 12)",
+    ("corner", "gltf/RobotExpressive.glb:Walking"): "stops 0.55 m from the path's end (clip speed 3.2 m/s, beyond the range; issue 12)",
 }
 CLIPS = (
     [
@@ -75,7 +78,7 @@ def _model(spec: str) -> GaitModel:
 
 @pytest.fixture(scope="module", params=["bundled", *CLIPS])
 def stop_walk(request: pytest.FixtureRequest):
-    """Stand 1 s, walk 5.2 m at 1.3 m/s, stand 4 s: a trajectory file's start and stop."""
+    """Stand 2.5 s, walk 5.2 m at 1.3 m/s, stand 4 s: a trajectory file's start and stop."""
     model = _model(request.param)
     path = Trajectory.from_segments([Stand(duration=STAND_S), Straight(length=WALK_M, speed=SPEED), Stand(duration=END_STAND_S)])
     result = synthesize_trajectory(model, path, FPS)
@@ -86,6 +89,11 @@ def _feet(model: GaitModel, positions: np.ndarray) -> np.ndarray:
     """(F, 4, 3): left and right ankle and toe."""
     legs = model.canon.legs
     return positions[:, [legs[0, 2], legs[0, 3], legs[1, 2], legs[1, 3]]]
+
+
+def _begins(pos: np.ndarray) -> int:
+    """The first frame in which any joint has moved from where it stood: where the start begins."""
+    return int(np.argmax(np.abs(pos - pos[0]).max(axis=(1, 2)) > 1e-9))
 
 
 def test_planted_feet_do_not_drift(stop_walk, request: pytest.FixtureRequest) -> None:
@@ -152,7 +160,8 @@ def test_start_and_stop_do_not_pop(stop_walk, request: pytest.FixtureRequest) ->
     start = round(STAND_S * FPS)
     walk_end = start + round(WALK_M / SPEED * FPS)
     steady = np.percentile(d2[start + 60 : walk_end - 15], 99)
-    for label, window in (("start", d2[start - 5 : start + 45]), ("stop", d2[walk_end - 15 :])):
+    begins = _begins(pos)
+    for label, window in (("start", d2[begins - 5 : begins + 50]), ("stop", d2[walk_end - 15 :])):
         assert window.max() / steady <= 3.0, f"{name}: {label} pop ratio {window.max() / steady:.1f}"
 
 
@@ -169,6 +178,95 @@ def test_steps_to_stop_and_to_speed(stop_walk, request: pytest.FixtureRequest) -
     after_two, third = switches[2], switches[3]
     speed = np.linalg.norm(result.root[third, [0, 2]] - result.root[after_two, [0, 2]]) * FPS / (third - after_two)
     assert speed >= 0.9 * SPEED, f"{name}: {speed:.2f} m/s after two steps"
+
+
+def _path_errors(model: GaitModel, path: Trajectory) -> tuple[np.ndarray, float]:
+    """The walk along ``path`` from standing to standing: the pelvis's distance on the ground from
+    where the path is at each frame from 1.5 s after the path sets off to where it stops, and from
+    the path's end when it has come to rest."""
+    result = synthesize_trajectory(model, path, FPS)
+    t = np.arange(len(result.root)) / FPS
+    off = np.linalg.norm(result.root[:, [0, 2]] - path.positions_at(np.minimum(t, path.duration)), axis=1)
+    moving = np.nonzero(np.linalg.norm(path.frame_velocities(FPS), axis=1) >= model.stand_speed)[0]
+    end = path.positions_at(np.array([path.duration]))[0]
+    return off[moving[0] + round(1.5 * FPS) : moving[-1]], float(np.linalg.norm(result.root[-1, [0, 2]] - end))
+
+
+@pytest.mark.parametrize("spec", ["bundled", *CLIPS])
+def test_a_start_begun_early_walks_on_time_and_stops_on_the_path_end(spec: str, request: pytest.FixtureRequest) -> None:
+    """The default path (stand 2 s, 5 m straight, an arc, faster, stand 2 s), known ahead: its start
+    begins early, so the walker keeps to the path in time (RMS <= 10 cm on the ground from 1.5 s
+    after the path sets off; a start that waited trailed it by 1.1-1.6 m, 0.37 m RMS on the
+    bundled walk) and comes to rest within 15 cm of the path's end after the arc."""
+    _known(request, "on time", spec)
+    from gaitwalk.api import load_trajectory
+
+    off, end = _path_errors(_model(spec), load_trajectory())
+    rms = float(np.sqrt(np.mean(off**2)))
+    assert rms <= 0.10 and end <= 0.15, f"{spec}: {rms:.3f} m RMS off the path, {end:.3f} m from its end"
+
+
+@pytest.mark.parametrize("spec", ["bundled", *CLIPS])
+def test_a_stop_after_a_corner_lands_on_the_path_end(spec: str, request: pytest.FixtureRequest) -> None:
+    """A path that sets off at once (no time to start early), 4 m and a sharp corner left, 4 m:
+    the start trails it, the corner is met late, and the walker steers back onto the path (it
+    walked a parallel one and stopped 0.53 m off the point): it comes to rest within 15 cm of
+    the path's end."""
+    _known(request, "corner", spec)
+    from gaitwalk.api import load_trajectory
+
+    _, end = _path_errors(_model(spec), load_trajectory(Path(__file__).resolve().parents[1] / "configs/trajectories/corner.yaml"))
+    assert end <= 0.15, f"{spec}: came to rest {end:.3f} m from the path's end"
+
+
+@pytest.mark.parametrize("spec", ["bundled", *CLIPS])
+def test_the_idle_sways_the_standing_pelvis_and_keeps_the_feet(spec: str) -> None:
+    """``stand_idle`` (off by default): standing 8 s, the feet do not move at all, the pelvis sways
+    and breathes (over 1 mm, under 1 cm each second, easing in from rest: accelerating under 5 %
+    of its height a second squared); without it the pelvis is still."""
+    from dataclasses import replace
+
+    canon = _model(spec).canon
+    path = Trajectory.from_segments([Stand(duration=8.0)])
+    for idle in (True, False):
+        model = build_model(canon, replace(load_profile(), stand_idle=idle))
+        result = synthesize_trajectory(model, path, FPS)
+        pos = result.clip.world()[1]
+        feet, pelvis = _feet(model, pos), result.root
+        assert np.abs(feet - feet[0]).max() <= 1e-9, f"{spec}: feet move {np.abs(feet - feet[0]).max() * 1000:.3f} mm (idle {idle})"
+        if not idle:
+            assert np.abs(pelvis - pelvis[0]).max() == 0.0, f"{spec}: the pelvis moves without the idle"
+            continue
+        second = round(FPS)
+        each_second = [np.linalg.norm(pelvis[a : a + second] - pelvis[a], axis=1).max() for a in range(0, len(pelvis) - second, second)]
+        assert 1e-3 < np.ptp(pelvis, axis=0).max() and max(each_second) <= 0.01, (
+            f"{spec}: idle pelvis {np.round(each_second, 4)} m a second"
+        )
+        acceleration = np.linalg.norm(np.diff(pelvis, 2, axis=0), axis=1).max() * FPS**2
+        assert acceleration <= 0.05 * pelvis[0, 1], f"{spec}: the idle jerks the pelvis at {acceleration:.3f} m/s^2"
+
+
+@pytest.mark.parametrize("spec", ["bundled", *CLIPS])
+def test_a_position_csv_that_stops_short_does_not_turn_the_standing_walker(spec: str, request: pytest.FixtureRequest) -> None:
+    """Positions walking 1.3 m/s that stop short and stay put (a sharp corner in time): the path's
+    velocities never point back (its curve ran 0.14 m/s backwards past the point, and the standing
+    walker pivoted round to face that, 120 degrees, and stood turned), and the walker stands there
+    still, facing the way it walked, its feet unmoved over the last 3 s of the 9 s there."""
+    _known(request, "standing", spec)
+    from gaitwalk.io.trajectory_file import parse_trajectory
+
+    rows = "t, x, z\n" + "".join(f"{t / 10:g}, 0, {min(1.3 * t / 10, 5.2):g}\n" for t in range(0, 130))
+    path = parse_trajectory(rows, "csv")
+    assert path.frame_velocities(FPS)[:, 1].min() >= -1e-9
+    model = _model(spec)
+    result = synthesize_trajectory(model, path, FPS)
+    all_feet = _feet(model, result.clip.world()[1])
+    feet = all_feet[-round(3 * FPS) :]
+    assert np.abs(feet - feet[0]).max() <= 1e-9, f"{spec}: feet move {np.abs(feet - feet[0]).max() * 1000:.1f} mm standing"
+    # Facing the way it walked: each foot (ankle to toe) as it stood at the start, within 10 degrees.
+    facing = [np.arctan2(*(all_feet[:, 2 * leg + 1] - all_feet[:, 2 * leg])[:, [0, 2]].T) for leg in range(2)]
+    turned = [np.degrees(abs(np.angle(np.exp(1j * (f[-1] - f[0]))))) for f in facing]
+    assert max(turned) <= 10.0, f"{spec}: stands turned {np.round(turned, 1)} degrees from the way it walked"
 
 
 def test_online_stop_and_restart_and_the_past_is_kept() -> None:
@@ -343,7 +441,7 @@ def _stress_model() -> GaitModel:
 
 
 def test_check_reports_starts_stops_and_stillness(tmp_path: Path) -> None:
-    """``gaitwalk check`` on the default synth (stand 1 s, walk, stand 2 s at the path's end):
+    """``gaitwalk check`` on the default synth (stand 2 s, walk, stand 2 s at the path's end):
     two stands, one start, one stop in at most 3 steps (from 1.8 m/s), 0 mm of foot movement
     standing, and the stop error against the trajectory under 15 cm; a walk that never stands
     (--no-start-standing --no-stop on a path without stands) reports none."""

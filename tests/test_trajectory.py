@@ -484,16 +484,16 @@ def test_default_trajectory_is_bundled_and_identical_to_the_config_copy() -> Non
     bundled = Path(str(resources.files("gaitwalk") / "data" / "default_trajectory.yaml"))
     assert bundled.read_bytes() == (EXAMPLES / "default.yaml").read_bytes()
     tr = load_trajectory(bundled)
-    assert 15.0 <= tr.duration <= 16.0
-    # 1 s standing, 5 m along +Z, a left quarter of radius 3 to (3, 8) facing +X, 3 m of ramp,
+    assert 16.0 <= tr.duration <= 17.0
+    # 2 s standing, 5 m along +Z, a left quarter of radius 3 to (3, 8) facing +X, 3 m of ramp,
     # 5 m straight, 2 s standing.
     np.testing.assert_allclose(tr.positions[-1], [11.0, 8.0], atol=1e-9)
     speed = np.linalg.norm(tr.velocities, axis=1)
-    assert np.all(speed[tr.times < 1.0 - 1e-9] == 0.0) and np.all(speed[tr.times > tr.times[-1] - 2.0 + 1e-9] == 0.0)
+    assert np.all(speed[tr.times < 2.0 - 1e-9] == 0.0) and np.all(speed[tr.times > tr.times[-1] - 2.0 + 1e-9] == 0.0)
     last_moving = tr.velocities[np.nonzero(speed > 0.5)[0][-2]]  # [-1]: the stand's first sample, half way down
     assert heading_deg(last_moving) == pytest.approx(90.0)
     assert np.linalg.norm(last_moving) == pytest.approx(1.8)
-    assert np.linalg.norm(tr.velocities[tr.times > 1.0 + 1e-9][1]) == pytest.approx(1.3)
+    assert np.linalg.norm(tr.velocities[tr.times > 2.0 + 1e-9][1]) == pytest.approx(1.3)
 
 
 def test_every_example_loads() -> None:

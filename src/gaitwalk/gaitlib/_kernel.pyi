@@ -21,7 +21,7 @@ class State:
     def pose(self, rotations: Any, translations: Any, contacts: Any, root: Any, /) -> None: ...
     def run(
         self, lo: int, hi: int, dt: float, frames: int, total: int, velocities: Any, driven: Any, rotations: Any, translations: Any,
-        contacts: Any, ideal: Any, root: Any, step: Any, clamped: Any, steps: Any, length: Any, rests: Any, stop: bool, /,
+        contacts: Any, ideal: Any, root: Any, step: Any, clamped: Any, steps: Any, length: Any, rests: Any, leads: Any, stop: bool, /,
     ) -> None: ...  # fmt: skip
 
 def evaluate(t: Any, x: Any, dx: Any, k: int, s: Any, value: Any, slope: Any, /) -> None: ...

@@ -13,6 +13,7 @@ end with ``stop``), so it brakes for the point and stands on it rather than over
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,8 @@ _MAX_FINISH_SECONDS = 5.0
 # A rest point further along the path than this is not told yet: the walker brakes within about
 # two steps of it (at most 2 m at 2 m/s), and a far point would mean nothing on a winding path.
 STOP_HORIZON_M = 4.0
+# How long start_lag walks a start for: long enough to reach any speed of the range and walk on at it.
+_START_PROBE_SECONDS = 4.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,10 +82,61 @@ def synthesize(
     state = initial_state(model, starts, headings, speeds)
     driven_frames = np.full(velocities.shape[0], velocities.shape[1]) if frames is None else np.asarray(frames, dtype=np.int64)
     rests = rest_points(velocities, fps, starts, driven_frames, model.stand_speed, stop)
-    result = run(model, state, 1.0 / fps, velocities, int(np.ceil(_MAX_FINISH_SECONDS * fps)), frames, rests, stop)
+    # The path is known ahead: each start from standing begins early, by as long as a start falls
+    # behind, so the walker is where the path is once it has reached its speed.
+    velocities, rests = velocities.copy(), rests.copy()
+    leads = np.zeros(velocities.shape[:2])
+    lags: dict[float, float] = {}
+
+    def lag(speed: float) -> float:
+        if speed not in lags:
+            lags[speed] = start_lag(model, speed, fps)
+        return lags[speed]
+
+    for i in range(velocities.shape[0]):
+        own = slice(0, int(driven_frames[i]))
+        source, leads[i, own] = early_starts(velocities[i, own], model.stand_speed, fps, lag)
+        velocities[i, own], rests[i, own] = velocities[i, own][source], rests[i, own][source]
+    result = run(model, state, 1.0 / fps, velocities, int(np.ceil(_MAX_FINISH_SECONDS * fps)), frames, rests, stop, leads)
     driven = np.full(velocities.shape[0], velocities.shape[1]) if frames is None else np.asarray(frames)
     lengths = np.full(velocities.shape[0], result.rotations.shape[1]) if frames is None else result.length
     return [_walker_synthesis(model, result, i, fps, int(driven[i]), int(lengths[i])) for i in range(velocities.shape[0])]
+
+
+def start_lag(model: GaitModel, speed: float, fps: float) -> float:
+    """Seconds a start from standing falls behind a path that sets off at once at ``speed``
+    (clamped to the profile's range; its weight shift, shorter first step and bounded
+    acceleration), found by walking one: what a walker whose path is known ahead begins its starts early by."""
+    lo, hi = model.profile.speed_range
+    speed = float(np.clip(speed, lo, hi))
+    count = round(_START_PROBE_SECONDS * fps)
+    velocities = np.zeros((1, count, 2))
+    velocities[0, :, 1] = speed
+    state = initial_state(model, np.zeros((1, 2)), np.zeros(1), np.zeros(1))
+    unreachable = np.full((1, count), 1e6)  # nothing caught up: the lag as it falls
+    ideal = run(model, state, 1.0 / fps, velocities, 0, leads=unreachable).ideal[0, count]
+    return max(speed * count / fps - float(ideal[1]), 0.0) / speed
+
+
+def early_starts(velocities: Array, still_below: float, fps: float, lag: Callable[[float], float]) -> tuple[NDArray[np.int64], Array]:
+    """Each start from standing in ``velocities`` (F, 2) at ``fps`` begun early, by ``lag(speed)``
+    seconds (:func:`start_lag`), or by half the stand before it (its frames slower than
+    ``still_below``) when that is less: the stand's other half is the walker's to come to rest in
+    (after a stop it comes to rest about as late as a start is early) and be seen standing.
+    Returns (F,) the frame whose velocity (and stop point) each frame walks at, the start's for the
+    frames it took, and (F,) the seconds each frame's input runs ahead of its path."""
+    speeds = np.linalg.norm(velocities, axis=1)
+    still = speeds < still_below
+    source = np.arange(len(velocities))
+    leads = np.zeros(len(velocities))
+    for start in np.nonzero(still[:-1] & ~still[1:])[0] + 1:
+        stand = start - 1
+        while stand > 0 and still[stand - 1]:
+            stand -= 1
+        frames = min(round(lag(round(float(speeds[start]), 3)) * fps), (start - stand) // 2)
+        source[start - frames : start] = start
+        leads[start - frames :] = frames / fps
+    return source, leads
 
 
 def rest_points(velocities: Array, fps: float, starts: ArrayLike, frames: NDArray[np.int64], still_below: float, stop: bool) -> Array:

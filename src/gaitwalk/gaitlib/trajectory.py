@@ -92,11 +92,19 @@ class Trajectory:
     @classmethod
     def from_positions(cls, times: ArrayLike, positions: ArrayLike) -> Trajectory:
         """Velocities by finite differences: second-order central inside (exact for quadratic paths
-        on uneven spacing), one-sided at the ends (second order from 3 samples on)."""
+        on uneven spacing), one-sided at the ends (second order from 3 samples on); nil at both
+        ends of a stretch whose positions stay put (a stand), so the path comes to rest on the
+        point and sets off from it, not running past it and back (the central difference there is
+        half the speed, and the curve overshot by up to 0.14 m/s backwards: a standing walker
+        turned round to face it)."""
         p = np.asarray(positions, dtype=np.float64)
         base = cls(np.asarray(times, dtype=np.float64), p, np.zeros(p.shape))  # validates before differencing
         edge: Literal[1, 2] = 2 if base.times.shape[0] >= 3 else 1
-        return cls(base.times, base.positions, np.gradient(base.positions, base.times, axis=0, edge_order=edge))
+        velocities = np.gradient(base.positions, base.times, axis=0, edge_order=edge)
+        stays = np.all(np.diff(base.positions, axis=0) == 0.0, axis=1)
+        velocities[:-1][stays] = 0.0
+        velocities[1:][stays] = 0.0
+        return cls(base.times, base.positions, velocities)
 
     @classmethod
     def from_velocities(cls, times: ArrayLike, velocities: ArrayLike, start: ArrayLike = (0.0, 0.0)) -> Trajectory:

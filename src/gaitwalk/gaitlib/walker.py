@@ -265,6 +265,7 @@ def run(
     frames: ArrayLike | None = None,
     stop_at: ArrayLike | None = None,
     stop: bool = False,
+    leads: ArrayLike | None = None,
 ) -> Run:
     """Drive the walkers of ``state`` (updated in place) frame by frame through ``velocities``
     (N, F, 2), each frame the same online update as :meth:`Crowd.update` (``stop_at`` (N, F, 2):
@@ -272,7 +273,9 @@ def run(
     more, hold each walker's last velocity until its next initial contact (both feet on the
     ground), or with ``stop`` ask for none until it stands still, and hold its pose from there.
     ``frames`` (N,) gives walkers inputs of their own length (the first ``frames[i]`` rows of
-    theirs; default all F). Walkers run in parallel over the cores.
+    theirs; default all F). ``leads`` (N, F): seconds each frame's input runs ahead of the path
+    since its last start (a start begun early: the ramp after it catches up with where the input
+    was that long before; default 0). Walkers run in parallel over the cores.
     """
     v = np.ascontiguousarray(np.asarray(velocities, dtype=np.float64))
     n = state.size
@@ -291,6 +294,11 @@ def run(
             raise ValueError(f"stop_at: expected shape {v.shape} like the velocities, got {rests.shape}")
         if np.any(np.isinf(rests)):
             raise ValueError("stop_at: coordinates must be finite, or NaN for no stop point")
+    ahead = None
+    if leads is not None:
+        ahead = np.ascontiguousarray(np.asarray(leads, dtype=np.float64))
+        if ahead.shape != v.shape[:2] or np.any(np.isnan(ahead)) or np.any(ahead < 0.0):
+            raise ValueError(f"leads: expected shape {v.shape[:2]} of seconds >= 0, got {ahead.shape}")
     total = int(driven.max()) + 1 + max(int(finish_frames), 0)
     j = model.num_joints
     out = Run(
@@ -305,7 +313,8 @@ def run(
         length=np.zeros(n, dtype=np.int64),
     )
     over_walkers(bind(model.kernel, state).run, n, cores(), float(dt), v.shape[1], total, v, driven, out.rotations, out.translations,
-                  out.contacts, out.ideal, out.root, out.step, out.clamped_frames, out.steps, out.length, rests, bool(stop))  # fmt: skip
+                  out.contacts, out.ideal, out.root, out.step, out.clamped_frames, out.steps, out.length, rests, ahead,
+                  bool(stop))  # fmt: skip
     used = int(out.length.max())
     return Run(
         out.rotations[:, :used], out.translations[:, :used], out.contacts[:, :used], out.ideal[:, :used], out.root[:, :used],

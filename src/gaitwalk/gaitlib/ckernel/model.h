@@ -280,7 +280,10 @@ void ground_pose(const gw_model *K, const gw_state *S, long long i, const double
 /* stand.c: starting, stopping, standing and turning on the spot (issue 14). */
 void clear_transitions(gw_state *S, long long i, double speed);
 void initial_standing(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double px, double pz, double heading);
-int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double vx, double vz, const double *rest);
+/* One frame of walker i under velocity (vx, vz); rest: where it is to come to rest (NULL or NaN:
+ * nowhere known); lead: seconds an offline input runs ahead of its path since the last start
+ * (begun early, synthesize.py's early_starts), 0 online. Returns whether a new step began. */
+int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double vx, double vz, const double *rest, double lead);
 void walker_pose(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, gw_pose out);
 
 #endif

@@ -436,7 +436,7 @@ static PyObject *State_frame(StateObject *self, PyObject *const *args, Py_ssize_
     Py_BEGIN_ALLOW_THREADS;
     gw_scratch work;
     for (long long i = lo; i < hi; i++) {
-        switched[i] = (unsigned char)walker_frame(K, S, &work, i, dt, v[2 * i], v[2 * i + 1], rests ? rests + 2 * i : NULL);
+        switched[i] = (unsigned char)walker_frame(K, S, &work, i, dt, v[2 * i], v[2 * i + 1], rests ? rests + 2 * i : NULL, 0.0);
         walker_pose(K, S, &work, i, pose_at(K, rot, trans, contacts, root, i));
     }
     Py_END_ALLOW_THREADS;
@@ -474,10 +474,10 @@ static int settled(const gw_state *S, long long i) {
 
 /* run(lo, hi, dt, velocities (N, F, 2), driven (N,), rotations (N, T, J, 4), translations (N, T, J, 3),
  * contacts (N, T, 2, 2), ideal (N, T, 2), root (N, T, 3), step (N, T), clamped (N,), steps (N,),
- * length (N,), rests (N, F, 2) or None, stop): drive walkers lo..hi through their velocities
- * (walker.py's run explains). */
+ * length (N,), rests (N, F, 2) or None, leads (N, F) or None, stop): drive walkers lo..hi through
+ * their velocities (walker.py's run explains). */
 static PyObject *State_run(StateObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    EXPECT_ARGS(18, "run(lo, hi, dt, frames, total, velocities, driven, rotations, translations, contacts, ideal, root, step, clamped, steps, length, rests, stop)");
+    EXPECT_ARGS(19, "run(lo, hi, dt, frames, total, velocities, driven, rotations, translations, contacts, ideal, root, step, clamped, steps, length, rests, leads, stop)");
     const gw_model *K = &self->model->model;
     gw_state *S = &self->state;
     long long n = S->size, j = K->joints, lo, hi, F, T;
@@ -499,8 +499,10 @@ static PyObject *State_run(StateObject *self, PyObject *const *args, Py_ssize_t 
     int64_t *length = steps ? take(&b, args[15], 1, 8 * n, "length") : NULL;
     const double *rests = NULL;
     if (length != NULL && args[16] != Py_None) rests = take(&b, args[16], 0, 16 * n * F, "rests");
-    int stop = PyObject_IsTrue(args[17]);
-    if (length == NULL || (args[16] != Py_None && rests == NULL) || stop < 0) {
+    const double *leads = NULL;
+    if (length != NULL && args[17] != Py_None) leads = take(&b, args[17], 0, 8 * n * F, "leads");
+    int stop = PyObject_IsTrue(args[18]);
+    if (length == NULL || (args[16] != Py_None && rests == NULL) || (args[17] != Py_None && leads == NULL) || stop < 0) {
         release(&b);
         return NULL;
     }
@@ -529,7 +531,7 @@ static PyObject *State_run(StateObject *self, PyObject *const *args, Py_ssize_t 
             int finishing = f > frames;
             double vx = finishing && stop ? 0.0 : v[2 * (i * F + g)], vz = finishing && stop ? 0.0 : v[2 * (i * F + g) + 1];
             const double *rest = rests != NULL ? rests + 2 * (i * F + g) : NULL;
-            int switched = walker_frame(K, S, &work, i, dt, vx, vz, rest);
+            int switched = walker_frame(K, S, &work, i, dt, vx, vz, rest, leads != NULL ? leads[i * F + g] : 0.0);
             walker_pose(K, S, &work, i, pose_at(K, rot, trans, contacts, root, row));
             ideal[2 * row] = S->ideal[2 * i];
             ideal[2 * row + 1] = S->ideal[2 * i + 1];
@@ -551,7 +553,7 @@ static PyMethodDef State_methods[] = {
      "frame(lo, hi, dt, velocity, rotations, translations, contacts, root, switched, rests)"},
     {"pose", (PyCFunction)(void (*)(void))State_pose, METH_FASTCALL, "pose(rotations, translations, contacts, root)"},
     {"run", (PyCFunction)(void (*)(void))State_run, METH_FASTCALL,
-     "run(lo, hi, dt, frames, total, velocities, driven, rotations, translations, contacts, ideal, root, step, clamped, steps, length, rests, stop)"},
+     "run(lo, hi, dt, frames, total, velocities, driven, rotations, translations, contacts, ideal, root, step, clamped, steps, length, rests, leads, stop)"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -37,6 +37,7 @@
 #define START_LIFT_OFF 0.3  /* of the speed the first step lands at: the pelvis's at the first lift-off */
 #define CLOSE_SLOW 1.4      /* the closing step's swing over the slowest steady swing */
 #define CLOSE_TURN 0.5      /* radians a closing step may turn */
+#define PLANNED_BRAKING 0.6 /* of max_deceleration: how hard a stop known ahead plans to brake */
 #define CLOSE_REACH 0.15    /* a stop point within this many step lengths of the support foot closes now */
 #define CLOSE_STAGGER 0.06  /* m: the most a closing foot lands ahead of the support foot */
 #define CLOSE_PLACE 0.85    /* of the clip swing's progress: where the closing foot has come over its place */
@@ -52,6 +53,7 @@
 #define CAUGHT_UP 0.002     /* m: a ramp this close behind the input's ideal walks on as the paper does */
 #define CATCH_UP_MAX 0.3    /* of the speed asked for: the most a ramp walks faster to catch up */
 #define CATCH_UP_EASE 0.5   /* of max_acceleration: how gently the catching up eases off */
+#define CATCH_UP_ASIDE_S 0.5 /* s: a ramp aside of the input's ideal steers onto it at this distance's rate (within CATCH_UP_MAX) */
 
 static const double PI = 3.141592653589793;
 
@@ -492,6 +494,9 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
      * between the feet, at the speed that leaves (mid-step: the timing it has). */
     double pelvis_z, pelvis_speed;
     pelvis_now(K, k, value, slope, &pelvis_z, &pelvis_speed);
+    /* At a step's start, from the walking speed: the clip's pelvis may be surging there (a bouncy
+     * take's at 1.5x its mean), and braking from that would time a quicker, faster step. */
+    if (!mid_step) pelvis_speed = pymin(pelvis_speed, S->mode[i] == MODE_RAMP ? S->follow[i] : S->plan_speed[i]);
     double to_go = pymax(local.z - pelvis_z, 1e-3), in_step = pymax(K->beta_p[k] * landing - pelvis_z, 1e-3);
     double braking = pelvis_speed * pelvis_speed / (2.0 * to_go);
     double leaving = sqrt(pymax(pelvis_speed * pelvis_speed - 2.0 * braking * pymin(in_step, to_go), 0.09 * pelvis_speed * pelvis_speed));
@@ -525,7 +530,9 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
 }
 
 /* A stop is due at this step's start when the stop point is within a steady step, or when
- * waiting another step would leave too little room to brake at max_deceleration. */
+ * waiting another step would leave too little room to brake at PLANNED_BRAKING of max_deceleration
+ * (harder, a walker on time for the point at full speed brakes in one step that brings its pelvis
+ * next to the point still moving, and the closing step carries it a few cm past). */
 static int stop_due(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, ground to) {
     int k = (int)S->step[i];
     ground origin = {S->origin[2 * i], S->origin[2 * i + 1]};
@@ -536,7 +543,7 @@ static int stop_due(const gw_model *K, const gw_state *S, gw_scratch *work, long
     double pelvis = ch(K, seg_at(K, work->value[TAU]), 4 * K->joints + CH_ROOT + 2) - K->anchor[k][2] + work->value[ROOT_Z];
     double v = S->mode[i] == MODE_RAMP ? S->follow[i] : S->plan_speed[i];
     double room = local.z - longest - pelvis; /* to brake in, once the next step has been walked */
-    return local.z <= 2.0 * longest && room < v * v / (2.0 * K->max_deceleration);
+    return local.z <= 2.0 * longest && room < v * v / (2.0 * PLANNED_BRAKING * K->max_deceleration);
 }
 
 /* Begin a stop toward to: this frame walks on as planned, then the step is re-planned. */
@@ -818,29 +825,41 @@ static void follow_input(const gw_model *K, gw_state *S, long long i, double dt,
 }
 
 /* Walking with a stop point known ahead, or after a start (the speed ramping up). */
-static int walking_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double vx, double vz, const double *rest,
+static int walking_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double vx, double vz, const double *rest, double lead,
                          int has_rest) {
     double raw = sqrt(vx * vx + vz * vz);
     double asked = clamp(raw, K->speed_lo, K->speed_hi);
     double heading = atan2(vx, vz);
-    double speed = asked;
+    double speed = asked, aside = 0.0, sideways = 0.0;
     if (S->mode[i] == MODE_RAMP) {
         /* Faster than asked while the start has left the walker behind where the input puts it:
          * by as much as max_acceleration can take away again over the way left, so the speed
          * comes down to the input's as the walker arrives; not with a stop point ahead, which
          * it would reach too fast to brake for (its pelvis would run 3-12 cm past the feet). */
         follow_input(K, S, i, dt, vx, vz);
-        double lag = (S->input_ideal[2 * i] - S->ideal[2 * i]) * sin(heading) + (S->input_ideal[2 * i + 1] - S->ideal[2 * i + 1]) * cos(heading);
+        /* An input run ahead of its path (a start begun early) is caught up with where it was lead seconds before. */
+        double ahead = asked * lead;
+        double dx = S->input_ideal[2 * i] - S->ideal[2 * i], dz = S->input_ideal[2 * i + 1] - S->ideal[2 * i + 1];
+        double lag = dx * sin(heading) + dz * cos(heading) - ahead;
         double catch_up = has_rest ? 0.0 : pymin(sqrt(2.0 * CATCH_UP_EASE * K->max_acceleration * pymax(lag, 0.0)), CATCH_UP_MAX * asked);
         speed = pymin(pymin(asked + catch_up, K->speed_hi), S->follow[i] + K->max_acceleration * dt);
         S->follow[i] = speed;
-        if (lag <= CAUGHT_UP && speed >= asked - 1e-9) { /* on the input's ideal again: walking as the paper does */
+        /* Aside of the input's ideal (the input turned while the start left the walker behind: it
+         * would walk a parallel path, and stop that far off its point), the walker steers onto it,
+         * with a stop point ahead too: a turn costs no room to brake in. */
+        aside = dx * cos(heading) - dz * sin(heading);
+        sideways = clamp(aside / CATCH_UP_ASIDE_S, -CATCH_UP_MAX * asked, CATCH_UP_MAX * asked);
+        /* On the input's ideal again: walking as the paper does, the ideal moved onto it (the last
+         * mm); run ahead, the ideal is where the path is, once aside too, and stays. */
+        if (lag <= CAUGHT_UP && (ahead == 0.0 || fabs(aside) <= CAUGHT_UP) && speed >= asked - 1e-9) {
             S->mode[i] = MODE_WALK;
-            S->ideal[2 * i] = S->input_ideal[2 * i];
-            S->ideal[2 * i + 1] = S->input_ideal[2 * i + 1];
+            if (ahead == 0.0) {
+                S->ideal[2 * i] = S->input_ideal[2 * i];
+                S->ideal[2 * i + 1] = S->input_ideal[2 * i + 1];
+            }
         }
     }
-    int switched = advance_one(K, S, work, i, dt, speed * sin(heading), speed * cos(heading));
+    int switched = advance_one(K, S, work, i, dt, speed * sin(heading) + sideways * cos(heading), speed * cos(heading) - sideways * sin(heading));
     /* Slower than the range with a stop point ahead is slowing to stop there, not a speed to clamp. */
     S->clamped[i] = (raw < K->speed_lo - 1e-9 && !has_rest) || raw > K->speed_hi + 1e-9;
     if (has_rest && switched) {
@@ -855,7 +874,7 @@ static int walking_frame(const gw_model *K, gw_state *S, gw_scratch *work, long 
     return switched;
 }
 
-int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double vx, double vz, const double *rest) {
+int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double vx, double vz, const double *rest, double lead) {
     double raw = sqrt(vx * vx + vz * vz);
     int halt = raw < K->stand_speed;
     int has_rest = rest != NULL && isfinite(rest[0]) && isfinite(rest[1]);
@@ -873,13 +892,13 @@ int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
             S->clamped[i] = 0;
             return begin_stop(K, S, work, i, dt, to, v);
         }
-        return walking_frame(K, S, work, i, dt, vx, vz, rest, has_rest);
+        return walking_frame(K, S, work, i, dt, vx, vz, rest, lead, has_rest);
     case MODE_BRAKE:
     case MODE_CLOSE: {
         if (!halt && !has_rest) { /* walk on: re-planned from now as any speed change */
             S->mode[i] = MODE_RAMP;
             S->follow[i] = pymax(S->follow[i], K->speed_lo);
-            return walking_frame(K, S, work, i, dt, vx, vz, rest, 0);
+            return walking_frame(K, S, work, i, dt, vx, vz, rest, lead, 0);
         }
         S->clamped[i] = 0;
         int switched = 0;
