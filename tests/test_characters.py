@@ -90,7 +90,8 @@ _WALKED: dict[str, Walked] = {}
 
 
 def walk_case(name: str, shared_data: Path, tmp_path_factory: pytest.TempPathFactory) -> Walked:
-    """Case ``name`` walked through the command line into GLB, USD and BVH (once per session)."""
+    """Case ``name`` walked through the command line into GLB, USD and BVH (once per session),
+    from standing to standing."""
     if name in _WALKED:
         return _WALKED[name]
     clip_name, character_name = CASES[name]
@@ -109,8 +110,7 @@ def walk_case(name: str, shared_data: Path, tmp_path_factory: pytest.TempPathFac
     mapping: dict = {}
     for out in outputs.values():
         args = ["synth", "--clip", str(clip), "--character", str(character), "--trajectory", str(path), "--profile", str(profile)]
-        # Walking all the way: starts and stops (issue 14) are not yet measured on carried characters.
-        args += ["-o", str(out), "--json", "--no-start-standing", "--no-stop"]
+        args += ["-o", str(out), "--json"]
         result = CliRunner().invoke(app, args)
         assert result.exit_code == 0, result.output
         mapping = json.loads(result.stdout[result.stdout.index("{") :])["mapping"]
@@ -176,19 +176,38 @@ def test_the_character_stands_at_its_own_height(walked: Walked) -> None:
 # --- the walk --------------------------------------------------------------------------------------
 
 
-def test_planted_feet_do_not_sink(walked: Walked) -> None:
+# Measured through the start from standing and the stop each walk makes (issue 14, open); strict,
+# so each mark goes when its case is fixed: (test, case).
+KNOWN = {
+    ("drift", "bandai-on-bandai-gltf"): "right toe 1.14 mm as the first step's heel rises (the clip on its own skeleton too)",
+    ("sink", "cmu-on-cesium"): "right ankle 2.89 mm into the floor through the start and the stop",
+    ("drift", "cmu-on-cesium"): "right ankle 17.6 mm through the start and the stop",
+    ("pop", "cmu-on-cesium"): "pop ratio 3.31 through the start and the stop",
+}
+
+
+def _known(request: pytest.FixtureRequest, test: str, walked: Walked) -> None:
+    reason = KNOWN.get((test, walked.name))
+    if reason is not None:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
+
+
+def test_planted_feet_do_not_sink(walked: Walked, request: pytest.FixtureRequest) -> None:
     """Penetration <= 1.5 mm, read back from the file."""
+    _known(request, "sink", walked)
     f = fidelity(metres_motion(walked))
     assert f.penetration_mm <= 1.5, [(j.label, j.penetration_mm) for j in f.feet]
 
 
-def test_planted_feet_hold(walked: Walked) -> None:
+def test_planted_feet_hold(walked: Walked, request: pytest.FixtureRequest) -> None:
     """Interior planted drift <= 1 mm, read back from the file."""
+    _known(request, "drift", walked)
     f = fidelity(metres_motion(walked))
     assert f.planted_drift_mm <= 1.0, [(j.label, j.drift_mm) for j in f.feet]
 
 
-def test_no_pops(walked: Walked) -> None:
+def test_no_pops(walked: Walked, request: pytest.FixtureRequest) -> None:
+    _known(request, "pop", walked)
     assert fidelity(metres_motion(walked)).pop_ratio <= 3.0
 
 
