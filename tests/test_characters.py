@@ -180,9 +180,8 @@ def test_the_character_stands_at_its_own_height(walked: Walked) -> None:
 # so each mark goes when its case is fixed: (test, case).
 KNOWN = {
     ("drift", "bandai-on-bandai-gltf"): "right toe 1.14 mm as the first step's heel rises (the clip on its own skeleton too)",
-    ("sink", "cmu-on-cesium"): "right ankle 2.89 mm into the floor through the start and the stop",
-    ("drift", "cmu-on-cesium"): "right ankle 17.6 mm through the start and the stop",
-    ("pop", "cmu-on-cesium"): "pop ratio 3.31 through the start and the stop",
+    ("drift", "cmu-on-cesium"): "right toe 1.84 mm, left ankle 1.78 mm through the start and the stop",
+    ("pop", "cmu-on-cesium"): "pop ratio 3.26 through the start and the stop",
 }
 
 
