@@ -147,19 +147,19 @@ RAMP_OPEN = {
     # Nearly straight knees and 0.9 m steps: the pelvis comes down 11.8 cm on the ramp for the trailing leg.
     "gltf/CesiumMan.glb": "pelvis 11.8 cm low on the ramp",
 }
-# Down the stairs, long-stepping clips go down two treads (30 cm) in one step; the swing foot
-# passes the nosing late and drops at landing (pops 4-6; masculine's and musical's ankles cut the nosing).
+# Down the stairs, long-stepping clips go down two treads (30 cm) in one step. The swing reaches over
+# an edge early (terrain.c's early_reach), but reaching 30 cm down the swing leg straightens and its
+# knee snaps at landing (pops 3.04-6.01); masculine's foot, held short of its landing by the eased
+# reach, still rests on the nosing (35 mm below standing height).
 STAIRS_OPEN = {
     **{spec: reason for spec, reason in RAMP_OPEN.items() if spec != CMU},
     **{
-        spec: "two treads in one step: a pop at landing"
+        spec: "two treads in one step: the swing knee snaps straight at landing"
         for spec in (
             "bvh/bandai1_walk_musical_001.bvh",
-            "bvh/bandai1_walk_normal_001.bvh",
             "bvh/bandai1_walk_sad_001.bvh",
             "bvh/bandai1_walk_tired_001.bvh",
             "bvh/bandai2_walk_masculine_001.bvh",
-            "gltf/bandai1_walk_normal_001_blender_skeleton_only.glb",
         )
     },
 }

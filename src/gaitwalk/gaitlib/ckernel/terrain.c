@@ -31,6 +31,10 @@
 #define LANDING_STEP 0.01                /* m between the landings tried to put a foot on one tread */
 #define LANDING_TRIES 25                 /* each way */
 #define CLEARANCE_KNOTS (KNOTS - 2)      /* knots a swing's height over the ground may add to clear it */
+#define EARLY_FROM 0.03                  /* m: ground this far above a descending swing's straight way down has an edge the foot steps over, */
+#define EARLY_FULL 0.15                  /* and from this far on, the swing reaches over it early: */
+#define EARLY_MOST 0.3                   /* it is over its landing horizontally this much of the swing before it lands */
+#define EARLY_KNOTS 3                    /* knots of GROUND_X and GROUND_Z that carry it */
 #define LIFT_OFF_FADE 1.0                /* of the way from lift-off to feet adjacent, over which a lifted foot stops bearing */
 #define MAX_GROUND_RATE 1.0              /* m/s: the most the pelvis filter leads the ground's rate of rise or fall by */
 #define HEEL_LIFT_FROM 0.015             /* m: a planted leg's shortfall the pelvis alone makes up, so a slope lifts no planted heel */
@@ -305,6 +309,72 @@ static void two_knots(candidates *cand, curve_knots *out, double t0, double x0, 
     pack_knots(cand, 2, out);
 }
 
+/* The swing ankle's way along its path (0 to 1) at swing fraction u (0 at lift-off, 1 at landing),
+ * from the clip; taken early by early, it is the way at u / (1 - early), whole from there. */
+static double swing_way(const gw_model *K, int k, double u) {
+    double x = clamp(u, 0.0, 1.0) * SWING_SAMPLES;
+    int a = (int)imin((long long)x, SWING_SAMPLES - 1);
+    return K->swing_progress[k][a] + (K->swing_progress[k][a + 1] - K->swing_progress[k][a]) * (x - a);
+}
+
+static double early_way(const gw_model *K, int k, double u, double early) { return swing_way(K, k, u / (1.0 - early)) - swing_way(K, k, u); }
+
+/* need[j] for swing fractions at_u[j] (j = 1 .. n-1): the highest ground under the swing foot's
+ * heel, toe and tip there, along the straight way from the lift-off ankle to the landing, its way
+ * along it taken early by early. */
+static void clearance_needs(const gw_model *K, int k, const double *at_u, int n, vec3 from_ankle, const foot_ground *land, double trailing_heading,
+                            double start_pitch, double early, double *need) {
+    int swing = 1 - k;
+    double from = trailing_heading + K->toe_out[swing], to = land->heading + K->toe_out[swing];
+    double from_x = sin(from), from_z = cos(from), to_x = sin(to), to_z = cos(to);
+    double L = K->foot_length[swing];
+    const double s[3] = {-HEEL_BACK * L, L, (1.0 + TIP_AHEAD) * L};
+    for (int j = 1; j < n; j++) {
+        double p = swing_way(K, k, at_u[j]) + (early > 0.0 ? early_way(K, k, at_u[j], early) : 0.0);
+        double fx = from_ankle.x + (land->pivot.x - from_ankle.x) * p, fz = from_ankle.z + (land->pivot.z - from_ankle.z) * p;
+        /* The foot's direction turns from the trailing foot's to the landing's, and its pitch from
+         * the one ground's to the other's, as far as it has come (a blend: this is where to look,
+         * not the pose); the pitch is small enough (at most 25 degrees) that sin = x - x^3 / 6 within 0.02 %. */
+        double dx = from_x + (to_x - from_x) * p, dz = from_z + (to_z - from_z) * p, d = 1.0 / pymax(sqrt(dx * dx + dz * dz), 1e-9);
+        double th = start_pitch + (land->pitch - start_pitch) * p, rise = th - th * th * th / 6.0;
+        double highest = -1e300;
+        for (int q = 0; q < 3; q++) highest = pymax(highest, terrain_height(&K->terrain, fx + dx * d * s[q], fz + dz * d * s[q]) - s[q] * rise);
+        need[j] = highest;
+    }
+}
+
+/* GROUND_X and GROUND_Z (two knots from w0 to w_oc) carry the swing foot early along its way
+ * (dx, dz from the lift-off ankle to the landing) by early: at EARLY_KNOTS even swing fractions
+ * between now (u0) and landing, what the curve was less what it already held of the early way
+ * at u0 (fading as it does), plus the early way there, with its slope. */
+static void early_reach(const gw_model *K, int k, double early, double u0, double w0, double w_oc, const curve_knots *tau, double dx, double dz,
+                        curve_knots *out, candidates *cand) {
+    const double(*ev)[4] = K->events;
+    double span = ev[k][3] - ev[k][1], h = 0.5 / SWING_SAMPLES;
+    double held = early_way(K, k, u0, early), held_rate = (early_way(K, k, u0 + h, early) - early_way(K, k, u0 - h, early)) / (2.0 * h);
+    double rate0 = hermite_at(tau->t, tau->x, tau->dx, KNOTS, w0).slope / span;
+    const double way[2] = {dx, dz};
+    const int curves[2] = {GROUND_X, GROUND_Z};
+    for (int c = 0; c < 2; c++) {
+        curve_knots *g = &out[curves[c]];
+        double x0 = g->x[0] - way[c] * held, dx0 = g->dx[0] - way[c] * held_rate * rate0;
+        double bt[2] = {w0, w_oc}, bx[2] = {x0, 0.0}, bd[2] = {dx0, 0.0};
+        put_knot(cand, 0, w0, g->x[0], g->dx[0], 1);
+        int count = 1;
+        for (int q = 1; q <= EARLY_KNOTS; q++) {
+            double u = u0 + (1.0 - u0) * q / (EARLY_KNOTS + 1);
+            double w = hermite_invert(tau->t, tau->x, tau->dx, KNOTS, ev[k][1] + u * span);
+            if (w - w0 < 2.0 * MIN_GAP || w_oc - w < 2.0 * MIN_GAP) continue;
+            hermite_vs base = hermite_at(bt, bx, bd, 2, w);
+            double rate = hermite_at(tau->t, tau->x, tau->dx, KNOTS, w).slope / span;
+            double e = early_way(K, k, u, early), e_rate = (early_way(K, k, u + h, early) - early_way(K, k, u - h, early)) / (2.0 * h);
+            put_knot(cand, count++, w, base.value + way[c] * e, base.slope + way[c] * e_rate * rate, 1);
+        }
+        put_knot(cand, count++, w_oc, 0.0, 0.0, 1);
+        pack_knots(cand, count, g);
+    }
+}
+
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,
                  const foot_ground *landing_on, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
                  candidates *cand) {
@@ -343,27 +413,25 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
      * keeps its own flat-ground clearance above the highest ground under it. As many samples as
      * the rest of the swing needs to be sampled SWING_SAMPLES times over the whole of it, so a
      * re-plan late in the swing looks at fewer. */
-    double w0 = start_t[1], need[SWING_SAMPLES];
-    double rest = (ev[k][3] - hermite_at(tau->t, tau->x, tau->dx, KNOTS, w0).value) / (ev[k][3] - ev[k][1]);
-    int n = (int)imax(2, imin(SWING_SAMPLES, (long long)ceil(SWING_SAMPLES * rest - 1e-9)));
-    double from = trailing_heading + K->toe_out[swing], to = land.heading + K->toe_out[swing];
-    double from_x = sin(from), from_z = cos(from), to_x = sin(to), to_z = cos(to);
-    double L = K->foot_length[swing];
-    const double s[3] = {-HEEL_BACK * L, L, (1.0 + TIP_AHEAD) * L};
-    for (int j = 1; j < n; j++) {
-        double w = w0 + (w_oc - w0) * j / n;
-        double u = clamp((hermite_at(tau->t, tau->x, tau->dx, KNOTS, w).value - ev[k][1]) / (ev[k][3] - ev[k][1]) * SWING_SAMPLES, 0.0, SWING_SAMPLES);
-        int a = imin((long long)u, SWING_SAMPLES - 1);
-        double p = K->swing_progress[k][a] + (K->swing_progress[k][a + 1] - K->swing_progress[k][a]) * (u - a);
-        double fx = lift.ankle.x + (land.pivot.x - lift.ankle.x) * p, fz = lift.ankle.z + (land.pivot.z - lift.ankle.z) * p;
-        /* The foot's direction turns from the trailing foot's to the landing's, and its pitch from
-         * the one ground's to the other's, as far as it has come (a blend: this is where to look,
-         * not the pose); the pitch is small enough (at most 25 degrees) that sin = x - x^3 / 6 within 0.02 %. */
-        double dx = from_x + (to_x - from_x) * p, dz = from_z + (to_z - from_z) * p, d = 1.0 / pymax(sqrt(dx * dx + dz * dz), 1e-9);
-        double th = start_x[3] + (land.pitch - start_x[3]) * p, rise = th - th * th * th / 6.0;
-        double highest = -1e300;
-        for (int q = 0; q < 3; q++) highest = pymax(highest, terrain_height(&K->terrain, fx + dx * d * s[q], fz + dz * d * s[q]) - s[q] * rise);
-        need[j] = highest;
+    double w0 = start_t[1], need[SWING_SAMPLES], at_u[SWING_SAMPLES];
+    double u0 = (hermite_at(tau->t, tau->x, tau->dx, KNOTS, w0).value - ev[k][1]) / (ev[k][3] - ev[k][1]);
+    int n = (int)imax(2, imin(SWING_SAMPLES, (long long)ceil(SWING_SAMPLES * (1.0 - u0) - 1e-9)));
+    for (int j = 1; j < n; j++)
+        at_u[j] = clamp((hermite_at(tau->t, tau->x, tau->dx, KNOTS, w0 + (w_oc - w0) * j / n).value - ev[k][1]) / (ev[k][3] - ev[k][1]), 0.0, 1.0);
+    clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], 0.0, need);
+    /* Down over an edge (a stair nosing: ground under the way well above the straight line from
+     * the foot's start down to its landing), a foot swung as the clip swings it on flat ground
+     * passes the edge late and drops onto the lower tread at landing. It reaches over it early
+     * instead (as people step down stairs): its way along the path taken early (swing_way at a
+     * faster swing fraction), so it is over its landing that much before it lands and comes down
+     * onto it; the clearance looks where it is. */
+    double above = 0.0;
+    if (land.lift < start_x[1])
+        for (int j = 1; j < n; j++) above = pymax(above, need[j] - (start_x[1] + (land.lift - start_x[1]) * swing_way(K, k, at_u[j])));
+    double early = EARLY_MOST * smoothstep((above - EARLY_FROM) / (EARLY_FULL - EARLY_FROM));
+    if (early > 0.0) {
+        clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], early, need);
+        early_reach(K, k, early, u0, w0, w_oc, tau, land.pivot.x - lift.ankle.x, land.pivot.z - lift.ankle.z, out, cand);
     }
     need[0] = -1e300;
     for (int j = 1; j < n; j++) need[j] = pymax(need[j], j + 1 < n ? need[j + 1] : land.lift);
