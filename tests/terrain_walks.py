@@ -46,6 +46,8 @@ HILL = REPO / "examples" / "terrain" / "hill.yaml"
 HILL_PATH = "start: [-4.5, 0]\nheading: 0\nsegments:\n  - arc: {angle: 360, radius: 3, speed: 1.1}\n"
 
 STRIP_PATH = "start: [0, 0.5]\nheading: 0\nsegments:\n  - straight: {length: 11.5, speed: 1.1}\n"
+# The strip walked back from its far end: up the four steps, across the landing, down the ramp.
+STRIP_BACK_PATH = "start: [0, 13.5]\nheading: 180\nsegments:\n  - straight: {length: 11.5, speed: 1.1}\n"
 
 
 def real_clips() -> list[str]:
@@ -192,6 +194,9 @@ def main() -> None:
         print(f"{title}\n{head}")
         for spec in [None, *real_clips()]:
             _print(spec, figures(spec, until_z=until))
+    print(f"the strip walked back, stairs up and the ramp down\n{head}")
+    for spec in [None, *real_clips()]:
+        _print(spec, figures(spec, path_text=STRIP_BACK_PATH, pelvis_over=None))
 
 
 def _print(spec: str | None, f: WalkFigures) -> None:

@@ -165,7 +165,7 @@ STAIRS_OPEN = {
 }
 
 
-def _marked(open_cases: dict[str, str]) -> list[object]:
+def _marked(open_cases: dict[str | None, str] | dict[str, str]) -> list[object]:
     return [
         pytest.param(spec, marks=pytest.mark.xfail(strict=True, reason=open_cases[spec])) if spec in open_cases else spec for spec in CLIPS
     ]
@@ -193,6 +193,21 @@ def test_the_strip_up_the_ramp_to_the_stairs(spec: str | None) -> None:
 @pytest.mark.parametrize("spec", _marked(STAIRS_OPEN))
 def test_the_whole_strip_down_the_stairs(spec: str | None) -> None:
     _assert_issue_figures(terrain_walks.figures(spec))
+
+
+# Up the stairs (the strip walked back), the landing pops (4.5-8.2) for all but active (the bundled walk
+# too); sad's planted foot stands 48 mm off its height on a tread, RobotExpressive's foot goes 82 mm into one.
+STAIRS_UP_OPEN: dict[str | None, str] = {
+    **{spec: "up the stairs the landing pops" for spec in CLIPS if spec != "bvh/bandai2_walk_active_001.bvh"},
+    "bvh/bandai1_walk_sad_001.bvh": "up the stairs a planted foot stands 48 mm off its height",
+    "gltf/RobotExpressive.glb:Walking": "up the stairs a foot goes 82 mm into a tread",
+}
+
+
+@pytest.mark.parametrize("spec", _marked(STAIRS_UP_OPEN))
+def test_the_strip_back_up_the_stairs(spec: str | None) -> None:
+    """The strip walked from its far end: up the four steps, across the landing and down the ramp."""
+    _assert_issue_figures(terrain_walks.figures(spec, path_text=terrain_walks.STRIP_BACK_PATH, pelvis_over=None))
 
 
 # On the hill, CMU's knee pops at toe-off where the circle climbs (3.42; 1.91 on flat ground).
