@@ -12,6 +12,7 @@ import json
 import os
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -65,9 +66,9 @@ class DaskProcesses:
     """``dask scheduler`` and ``dask worker`` processes on 127.0.0.1, each in a session of its own
     so it can be killed whole (a worker is a nanny and its worker process)."""
 
-    def __init__(self, folder: Path, workers: int) -> None:
+    def __init__(self, folder: Path, workers: int, env: dict[str, str] | None = None) -> None:
         assert DASK is not None, "the dask command is not installed"
-        self.folder = folder
+        self.folder, self.env = folder, {**os.environ, **(env or {})}
         folder.mkdir(parents=True, exist_ok=True)
         self.file = folder / "scheduler.json"
         here = ("--host", "127.0.0.1", "--no-dashboard")
@@ -86,7 +87,7 @@ class DaskProcesses:
 
     def _start(self, *args: str) -> subprocess.Popen[bytes]:
         log = open(self.folder / f"{args[0]}-{time.monotonic_ns()}.log", "wb")  # the process keeps it open
-        return subprocess.Popen([DASK, *args], stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        return subprocess.Popen([DASK, *args], stdout=log, stderr=subprocess.STDOUT, start_new_session=True, env=self.env)
 
     @staticmethod
     def kill(process: subprocess.Popen[bytes]) -> None:
@@ -101,9 +102,46 @@ class DaskProcesses:
             self.kill(process)
 
 
+# In worker processes: every output renamed into place (out of its staging folder) leaves a mark in MARKS,
+# and the process that has just put DIE_AFTER in place kills itself (once in all: a "died" mark).
+RECORD_REPLACES = """\
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+if "spawn_main" in " ".join(sys.orig_argv):
+    marks = Path(os.environ["MARKS"])
+    replace = os.replace
+
+    def recorded(src, dst, *args, **kwargs):
+        replace(src, dst, *args, **kwargs)
+        name = Path(dst).name
+        if name.endswith(".glb") and not Path(dst).parent.name.endswith(".staging"):  # not the writer's own, inside staging
+            (marks / f"{name}.{os.getpid()}.{time.monotonic_ns()}").touch()
+            if name == os.environ.get("DIE_AFTER"):
+                try:
+                    os.close(os.open(marks / "died", os.O_CREAT | os.O_EXCL))
+                except FileExistsError:
+                    return
+                os.kill(os.getpid(), signal.SIGKILL)
+
+    os.replace = recorded
+"""
+
+
+def replaced(marks: Path) -> dict[str, int]:
+    """How often each output was renamed into place (RECORD_REPLACES' marks)."""
+    names = [p.name.rsplit(".", 2)[0] for p in marks.iterdir() if p.name != "died"]
+    return {name: names.count(name) for name in set(names)}
+
+
 @pytest.fixture
 def dask_processes(tmp_path: Path) -> Iterator[DaskProcesses]:
-    processes = DaskProcesses(tmp_path / "dask", workers=2)
+    (tmp_path / "marks").mkdir()
+    env = {**hooks(tmp_path / "hooks", RECORD_REPLACES), "MARKS": str(tmp_path / "marks")}
+    processes = DaskProcesses(tmp_path / "dask", workers=2, env=env)
     yield processes
     processes.close()
 
@@ -141,6 +179,9 @@ def test_a_killed_worker_loses_no_job_and_resume_skips_them_all(
         assert path.read_bytes() == pool_outputs[path.name], f"{path.name} differs from the process pool's"
     rows = [json.loads(line) for line in (tmp_path / "index.jsonl").read_text().splitlines()]
     assert sorted(r["output"] for r in rows) == sorted(f"out/{name}" for name in pool_outputs)
+    # Jobs the killed worker had finished (their results lost with it) were run again, and left
+    # their outputs as the first run wrote them.
+    assert replaced(tmp_path / "marks") == dict.fromkeys(pool_outputs, 1)
 
     written = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
     again = gaitwalk("synth", "--batch", str(tmp_path / "jobs.yaml"), "--scheduler", dask_processes.address, "--resume")
@@ -155,6 +196,23 @@ def test_a_local_cluster_writes_the_bytes_of_the_process_pool(tmp_path: Path, po
     result = runner.invoke(app, ["synth", "--batch", str(tmp_path / "jobs.yaml"), "--scheduler", "local:2"])
     assert result.exit_code == 0, result.output
     assert {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()} == pool_outputs
+
+
+def test_a_worker_dying_just_after_an_output_is_written_writes_nothing_twice(tmp_path: Path, pool_outputs: dict[str, bytes]) -> None:
+    # Job 4 begins a task of jobs 4 and 5 (two jobs a task for 40 on two workers): its worker dies
+    # with job 4 written and its result, and job 5, not sent. The task runs again on a worker.
+    (tmp_path / "jobs.yaml").write_text(SWEEP)
+    (tmp_path / "marks").mkdir()
+    env = {**hooks(tmp_path / "hooks", RECORD_REPLACES), "MARKS": str(tmp_path / "marks"), "DIE_AFTER": "random_walk_5.glb"}
+    proc = gaitwalk("synth", "--batch", str(tmp_path / "jobs.yaml"), "--scheduler", "local:2", env=env)
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stdout + stderr
+    assert (tmp_path / "marks" / "died").exists()
+    assert f"{JOBS} of {JOBS} jobs written, 0 failed" in stdout and "to another worker after theirs was lost" in stdout, stdout
+    assert {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()} == pool_outputs
+    assert replaced(tmp_path / "marks") == dict.fromkeys(pool_outputs, 1)
+    rows = [json.loads(line) for line in (tmp_path / "index.jsonl").read_text().splitlines()]
+    assert sorted(r["output"] for r in rows) == sorted(f"out/{name}" for name in pool_outputs)
 
 
 # In the worker processes of a local cluster: the jobs writing HELD outputs stop after synthesis,
@@ -276,6 +334,70 @@ def test_shipped_inputs_reach_workers_that_cannot_read_them_and_bad_input_fails_
     stdout, stderr = proc.communicate(timeout=180)
     assert proc.returncode == 1 and "0 of 2 jobs written, 2 failed" in stdout, stdout + stderr
     assert "workers cannot see this folder" in stderr
+
+
+def gltf_with_files_beside(glb: Path, folder: Path) -> Path:
+    """``glb`` as a .gltf in ``folder`` whose buffer and texture are files beside it (in folders of
+    their own, one name percent-encoded in its URI)."""
+    data = glb.read_bytes()
+    size = struct.unpack_from("<I", data, 12)[0]
+    doc = json.loads(data[20 : 20 + size])
+    binary = data[20 + size + 8 :][: doc["buffers"][0]["byteLength"]]
+    (folder / "buffers").mkdir(parents=True)
+    (folder / "buffers" / "body data.bin").write_bytes(binary)
+    doc["buffers"][0]["uri"] = "buffers/body%20data.bin"
+    for i, image in enumerate(doc.get("images", [])):
+        view = doc["bufferViews"][image.pop("bufferView")]
+        start = view.get("byteOffset", 0)
+        (folder / "textures").mkdir(exist_ok=True)
+        (folder / "textures" / f"{i}.png").write_bytes(binary[start : start + view["byteLength"]])
+        image.pop("mimeType", None)
+        image["uri"] = f"textures/{i}.png"
+    path = folder / f"{glb.stem}.gltf"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_a_shipped_character_brings_the_files_it_names_and_walks_as_in_the_pool(tmp_path: Path, shared_data: Path) -> None:
+    inputs = tmp_path / "inputs"
+    character = gltf_with_files_beside(shared_data / "gltf" / "CesiumMan.glb", inputs / "cesium")
+    (inputs / "short.yaml").write_text(SHORT_PATH)
+    job = f"    character: {character.relative_to(tmp_path)}\n    trajectory: inputs/short.yaml\n"
+    (tmp_path / "jobs.yaml").write_text(f"jobs:\n  - output: out/cesium.glb\n{job}")
+    (tmp_path / "pool.yaml").write_text(f"jobs:\n  - output: pool/cesium.glb\n{job}")
+    env = hooks(tmp_path / "hooks", FORBID_INPUTS)
+    proc = gaitwalk("synth", "--batch", str(tmp_path / "jobs.yaml"), "--scheduler", "local:1", "--ship-inputs", env=env)
+    stdout, stderr = proc.communicate(timeout=180)
+    assert proc.returncode == 0 and "1 of 1 jobs written, 0 failed" in stdout, stdout + stderr
+    result = runner.invoke(app, ["synth", "--batch", str(tmp_path / "pool.yaml"), "--jobs", "1"])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "out" / "cesium.glb").read_bytes() == (tmp_path / "pool" / "cesium.glb").read_bytes()
+    # Unshipped, the same workers cannot read the character.
+    proc = gaitwalk("synth", "--batch", str(tmp_path / "jobs.yaml"), "--scheduler", "local:1", env=env)
+    stdout, stderr = proc.communicate(timeout=180)
+    assert proc.returncode == 1 and "workers cannot see this folder" in stderr, stdout + stderr
+
+
+def test_inputs_that_cannot_be_shipped_are_refused_in_one_line_before_anything_runs(tmp_path: Path) -> None:
+    from pxr import Usd
+
+    stages = tmp_path / "stages"
+    (stages / "hero").mkdir(parents=True)
+    Usd.Stage.CreateNew(str(stages / "body.usda")).Save()
+    stage = Usd.Stage.CreateNew(str(stages / "hero" / "hero.usda"))
+    stage.DefinePrim("/Hero").GetReferences().AddReference("../body.usda")
+    stage.Save()
+    terrain = Path(__file__).resolve().parents[1] / "examples" / "terrain" / "strip.glb"
+    for entry, problem in [
+        (f"terrain: {terrain}", f"jobs[0] walks on {terrain}, but --ship-inputs ships no ground"),
+        ("character: stages/hero/hero.usda", f"jobs[0] its character {tmp_path / 'stages/hero/hero.usda'} uses ../body.usda, outside"),
+    ]:
+        (tmp_path / "jobs.yaml").write_text(f"jobs:\n  - output: out/a.glb\n    {entry}\n")
+        result = runner.invoke(app, ["synth", "--batch", str(tmp_path / "jobs.yaml"), "--scheduler", "local:1", "--ship-inputs"])
+        assert result.exit_code == 2, result.output
+        lines = result.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"error: {tmp_path / 'jobs.yaml'}: ") and problem in lines[0], result.stderr
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["jobs.yaml", "stages"]
 
 
 def test_workers_of_another_version_are_refused_before_any_job(tmp_path: Path) -> None:

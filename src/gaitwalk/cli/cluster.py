@@ -3,15 +3,20 @@
 ``ADDRESS`` is ``tcp://host:port`` of a running scheduler (``dask scheduler``, dask-jobqueue's
 SLURM/PBS clusters, dask-kubernetes...) or ``local:N``, a LocalCluster of N worker processes here.
 Workers need gaitwalk installed, the same version as this command: they are asked before any job
-is sent, and every job checks again (a worker may join later). Jobs are submitted a window at a
-time, so the scheduler holds a few dozen of them however large the batch.
+is sent, and every task checks again (a worker may join later). Jobs go to the workers in tasks of
+a few consecutive jobs (:func:`chunks`: a task costs a few milliseconds and a scheduler round trip,
+a job some hundreds), submitted a window at a time, so the scheduler holds a few dozen tasks
+however large the batch.
 
 Faults: a job's bad input or crash is its result (an error line), so Dask never retries it; a
-worker that dies mid-job makes the scheduler run the job elsewhere (Dask's ``allowed-failures``
-bounds how often before the job fails as the killer). Outputs are written atomically, so a killed
-job leaves no partial file (its temporary file is removed here for a local cluster). Ctrl-C tells
-every worker the batch is cancelled (a worker plugin), which a running job checks before it
-writes, and cancels the rest. A lost scheduler ends the batch with the finished jobs kept.
+worker that dies mid-task makes the scheduler run the task elsewhere (Dask's ``allowed-failures``
+bounds how often; a task of several jobs that fails so is split into one task per job, so the
+killer fails alone). A job whose output already holds the bytes it makes leaves it be, so the
+jobs a dead worker had finished are not written twice by the rerun. Outputs are written
+atomically, so a killed job leaves no partial file (its staging folder is removed here). Ctrl-C
+tells every worker the batch is cancelled (a worker plugin), which a job checks before it starts
+and before it writes; the tasks running are waited for and what they finished is reported. A
+lost scheduler ends the batch with the finished jobs kept.
 
 A local cluster is set up for throughput (benchmarks/bench_batch.py compares it with the process
 pool): no statistical profiler sampling every running job's stack for a dashboard, no work
@@ -28,6 +33,7 @@ runs on the workers) import Dask (the ``cluster`` extra).
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib.util
 import logging
 import queue
@@ -42,16 +48,18 @@ from pathlib import Path
 from typing import Any
 
 from gaitwalk.io.batch_file import SynthJob
+from gaitwalk.io.clips import USD_SUFFIXES
 from gaitwalk.io.errors import InputError
 
 INSTALL = "pip install 'gaitwalk[cluster]'"
 CONNECT_TIMEOUT_S = 5.0
 MAX_LOCAL_WORKERS = 512
 _POLL_S = 0.05
+MAX_CHUNK = 8
 # How often a job is run again after its finished result died with its worker, before it fails.
 LOST_RESULT_TRIES = 3
-# How long Ctrl-C waits for jobs that were already writing when it came, in seconds.
-_WRITE_GRACE_S = 0.5
+# How long Ctrl-C waits for the running tasks to end (their running jobs to reach their check), in seconds.
+_STOP_WAIT_S = 10.0
 _TCP = re.compile(r"tcp://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
 _LOCAL = re.compile(r"local:(\d+)")
 
@@ -67,6 +75,19 @@ def check_address(address: str) -> None:
         raise InputError(None, "--scheduler", f"expected tcp://HOST:PORT of a Dask scheduler or local:N, got {address!r}")
     if importlib.util.find_spec("distributed") is None:
         raise InputError(None, "--scheduler", f"running on a Dask cluster needs Dask: {INSTALL}")
+
+
+def chunks(todo: list[int], threads: int) -> Iterator[list[int]]:
+    """The jobs ``todo`` in Dask tasks of consecutive jobs: each task up to :data:`MAX_CHUNK` jobs,
+    and an eighth of the jobs left per worker thread (so the last tasks are single jobs, and no
+    worker is left idle while another works through a long task at the end). A task costs its
+    worker and this process a few milliseconds each, and a round trip to the scheduler between
+    two tasks; a few jobs in one spread that."""
+    start = 0
+    while start < len(todo):
+        size = max(1, min(MAX_CHUNK, (len(todo) - start) // (8 * max(1, threads))))
+        yield todo[start : start + size]
+        start += size
 
 
 def worker_version() -> str:
@@ -145,9 +166,12 @@ class Cluster:
         self.lost_results: dict[int, int] = {}  # jobs whose results died with their workers, and how often
         self.started: set[int] = set()
         self.reported: set[int] = set()
-        self.futures: dict[Any, int] = {}  # submitted and not yet reported → job index
+        self.futures: dict[Any, int] = {}  # submitted and not yet reported → task
+        self.tasks: list[list[int]] = []  # task → the indices of the jobs it runs, in order
         self.cancelled = False
         self.jobs: list[SynthJob] = []
+        self.shipper: Shipper | None = None
+        self.completed: Any = None
 
     def check_versions(self) -> None:
         try:
@@ -181,115 +205,142 @@ class Cluster:
         self.client.subscribe_topic(self.prefix, lambda event: self.events.put(event[1]))
         threads = sum(w.get("nthreads", 1) for w in self.client.scheduler_info(n_workers=-1)["workers"].values())
         window = max(16, 4 * threads)
-        shipper = _Shipper() if ship_inputs else None
+        self.shipper = Shipper() if ship_inputs else None
         self.jobs = jobs
-        pending = iter(todo)
-        completed = as_completed(loop=self.client.loop)
+        pending = chunks(todo, threads)
+        self.completed = as_completed(loop=self.client.loop)
 
         def top_up() -> None:
-            while len(self.futures) < window and (i := next(pending, None)) is not None:
-                shipped = shipper.inputs(jobs[i]) if shipper is not None else None
-                future = self.client.submit(
-                    run_on_worker, i, jobs[i], self.version, shipped, self.prefix, key=f"{self.prefix}-{i}", pure=False, retries=0
-                )
-                self.futures[future] = i
-                completed.add(future)
+            while len(self.futures) < window and (chunk := next(pending, None)) is not None:
+                self._submit(chunk)
 
         try:
-            return self._loop(completed, top_up, on_event)
+            return self._loop(top_up, on_event)
         except KeyboardInterrupt:
             self._interrupt(on_event)
             raise
 
-    def _loop(self, completed: Any, top_up: Callable[[], None], on_event: Callable[..., None]) -> str | None:
+    def _submit(self, chunk: list[int]) -> None:
+        task = len(self.tasks)
+        self.tasks.append(chunk)
+        chunk_jobs = [self.jobs[i] for i in chunk]
+        shipped = self.shipper.bundle(chunk_jobs) if self.shipper is not None else None
+        future = self.client.submit(
+            run_on_worker, chunk, chunk_jobs, self.version, shipped, self.prefix, key=f"{self.prefix}-{task}", pure=False, retries=0
+        )
+        self.futures[future] = task
+        self.completed.add(future)
+
+    def _loop(self, top_up: Callable[[], None], on_event: Callable[..., None]) -> str | None:
         from gaitwalk.cli.synth import JobOutcome
         from gaitwalk.io.atomic import remove_temporaries
 
         top_up()
         while self.futures:
             self._drain(on_event)
-            done = completed.next_batch(block=False)
+            done = self.completed.next_batch(block=False)
             if not done:
                 if self.client.status not in ("running", "connecting"):
                     return "lost the Dask scheduler"
                 time.sleep(_POLL_S)
                 continue
             for future in done:
-                i = self.futures[future]
+                task = self.futures[future]
+                chunk = self.tasks[task]
                 try:
-                    outcome = self._outcome(future, i)
+                    outcomes = self._outcomes(future, chunk)
                 except OSError:  # the result could not be fetched from where it was kept
-                    outcome = None
-                if outcome is None:
+                    outcomes = None
+                if outcomes is None:
                     if future.status == "cancelled" or self.client.status != "running":
                         return "lost the Dask scheduler"
-                    # The scheduler is there but the result is not: the job finished on a worker
+                    # The scheduler is there but the result is not: the task finished on a worker
                     # that died before its result was fetched. The scheduler runs it again while
-                    # this client holds the future (the output is written again, atomically and
-                    # byte for byte the same); wait for that run, a few times at most.
-                    self.lost_results[i] = self.lost_results.get(i, 0) + 1
-                    self.lost_attempts.add(i)
-                    if self.lost_results[i] <= LOST_RESULT_TRIES:
-                        completed.add(future)
+                    # this client holds the future (its jobs find their outputs already written,
+                    # byte for byte, and leave them); wait for that run, a few times at most.
+                    self.lost_results[task] = self.lost_results.get(task, 0) + 1
+                    self.lost_attempts.update(chunk)
+                    if self.lost_results[task] <= LOST_RESULT_TRIES:
+                        self.completed.add(future)
                         continue
-                    outcome = JobOutcome(i, error=f"its result was lost with its worker on each of {LOST_RESULT_TRIES} tries")
+                    error = f"its result was lost with its worker on each of {LOST_RESULT_TRIES} tries"
+                    outcomes = [JobOutcome(i, error=error) for i in chunk]
                 del self.futures[future]
                 future.release()
-                if i in self.lost_attempts:
-                    # A worker killed mid-write left its staging folder; no attempt runs any more.
-                    self._drain(on_event)
-                    remove_temporaries(self.jobs[i].output)
-                self._report(on_event, i, outcome)
+                if not outcomes:  # its worker died on each try: its jobs are run again one task each
+                    for i in chunk:
+                        self._submit([i])
+                    continue
+                self._drain(on_event)
+                for outcome in outcomes:
+                    if outcome.index in self.lost_attempts:
+                        # A worker killed mid-write left its staging folder; no attempt runs any more.
+                        remove_temporaries(self.jobs[outcome.index].output)
+                    self._report(on_event, outcome.index, outcome)
             top_up()
         self._drain(on_event)
         return None
 
     @staticmethod
-    def _outcome(future: Any, i: int) -> Any:
-        """The JobOutcome of a completed future; None when it was cancelled."""
+    def _outcomes(future: Any, chunk: list[int]) -> list[Any] | None:
+        """The JobOutcomes of a completed future's jobs; None when it was cancelled; [] when its
+        worker died on every try and it holds several jobs (so the killer is found alone)."""
         from distributed.scheduler import KilledWorker
 
         from gaitwalk.cli.synth import JobOutcome
 
         if future.status == "finished":
-            return future.result()
+            outcomes: list[Any] = future.result()
+            return outcomes
         if future.status == "error":
             error = future.exception()
             if isinstance(error, KilledWorker):
+                if len(chunk) > 1:
+                    return []
                 tries = error.allowed_failures + 1
-                return JobOutcome(i, error=f"its worker process died (killed, out of memory or exited) on each of {tries} tries")
-            return JobOutcome(i, error=f"failed on the cluster: {type(error).__name__}: {error}")
+                return [JobOutcome(chunk[0], error=f"its worker process died (killed, out of memory or exited) on each of {tries} tries")]
+            return [JobOutcome(i, error=f"failed on the cluster: {type(error).__name__}: {error}") for i in chunk]
         return None
 
     def _report(self, on_event: Callable[..., None], i: int, outcome: Any) -> None:
+        if i in self.reported:
+            return
         self.reported.add(i)
         on_event("done", i, outcome)
 
     def _drain(self, on_event: Callable[..., None]) -> None:
         while not self.events.empty():
             event = self.events.get()
+            chunk = self.tasks[event["task"]]
             if event["event"] == "start":
-                self.started.add(event["job"])
-                on_event("start", event["job"])
+                self.started.update(chunk)
+                for i in chunk:
+                    on_event("start", i)
             elif event["event"] == "requeue":
-                self.requeued += 1
-                self.lost_attempts.add(event["job"])
+                self.requeued += len(chunk)
+                self.lost_attempts.update(chunk)
 
     def _interrupt(self, on_event: Callable[..., None]) -> None:
-        """Ctrl-C: running jobs write nothing from now on (they check their worker's cancelled
-        batches before writing); jobs that finished meanwhile are reported, the rest cancelled."""
+        """Ctrl-C: no job starts or writes from now on (each checks its worker's cancelled batches
+        before it starts and before it writes); the tasks running are waited for (each ends once
+        its running job reaches its check, or finishes writing) and the jobs they finished are
+        reported; what is left after :data:`_STOP_WAIT_S` is cancelled."""
+        from distributed import wait
+
         from gaitwalk.cli.cluster_worker import CancelBatch
 
         self.cancelled = True
         # Returns once every worker has it; the scheduler gives it to workers that join later too.
         with contextlib.suppress(Exception):
             self.client.register_plugin(CancelBatch(self.prefix), name=self._cancel_plugin)
-        # A job past its check when the workers were told is writing: let it finish and report it.
-        time.sleep(_WRITE_GRACE_S)
+        with contextlib.suppress(Exception):
+            wait(list(self.futures), timeout=_STOP_WAIT_S)
         self._drain(on_event)
-        for future, i in list(self.futures.items()):
-            if future.status == "finished" and not (outcome := future.result()).cancelled:
-                self._report(on_event, i, outcome)
+        for future in list(self.futures):
+            if future.status == "finished":
+                for outcome in future.result():
+                    if not outcome.cancelled:
+                        self._report(on_event, outcome.index, outcome)
         with contextlib.suppress(Exception):
             self.client.cancel(list(self.futures), force=True)
 
@@ -320,49 +371,121 @@ class Cluster:
 # --- on the worker --------------------------------------------------------------------------------
 
 
-class _Shipper:
-    """The bytes of each job's input files, read once per file, to send with the job."""
+class Shipper:
+    """The input files of a batch's jobs, to send with them to workers that cannot read them: each
+    file a job names (clip, character, profile, trajectory, rig maps) with the files those name in
+    turn (a glTF's buffers and images, a USD stage's layers and assets), each read once."""
 
     def __init__(self) -> None:
-        self.read: dict[Path, bytes] = {}
+        self.files: dict[Path, dict[str, bytes]] = {}
 
-    def inputs(self, job: SynthJob) -> dict[str, tuple[str, bytes]]:
-        shipped = {}
-        for role in ("clip", "profile", "trajectory"):
-            path = getattr(job, role)
-            if path is not None:
-                if path not in self.read:
-                    self.read[path] = path.read_bytes()
-                shipped[role] = (str(path), self.read[path])
-        return shipped
+    @staticmethod
+    def check(job: SynthJob) -> str | None:
+        """Why ``job``'s inputs cannot be shipped (one line), or None."""
+        if job.terrain is not None:
+            return f"walks on {job.terrain}, but --ship-inputs ships no ground: give the workers the ground on a shared file system"
+        outside = _outside_dependency(job.character) if job.character is not None else None
+        if outside is not None:
+            return f"its character {job.character} uses {outside}, outside the character's folder, which --ship-inputs does not ship"
+        return None
+
+    def bundle(self, jobs: list[SynthJob]) -> dict[str, dict[str, bytes]]:
+        """``{input path: {path relative to its folder: bytes}}`` for every input of ``jobs``."""
+        bundle = {}
+        for job in jobs:
+            for role in SHIPPED:
+                path = getattr(job, role)
+                if path is not None:
+                    if path not in self.files:
+                        self.files[path] = _with_dependencies(path)
+                    bundle[str(path)] = self.files[path]
+        return bundle
+
+
+# The job's fields that name input files --ship-inputs sends (a ground is not sent).
+SHIPPED = ("clip", "character", "profile", "trajectory", "rig", "character_rig")
+
+
+def _with_dependencies(path: Path) -> dict[str, bytes]:
+    """``path``'s bytes under its own name and those of the files it names inside its folder
+    (other references fail on the worker as they would here)."""
+    from gaitwalk.io.gltf import gltf_dependencies
+
+    folder = path.resolve().parent
+    files = {path.name: path.read_bytes()}
+    suffix = path.suffix.lower()
+    named = gltf_dependencies(path) if suffix in (".gltf", ".glb") else _usd_dependencies(path) if suffix in USD_SUFFIXES else []
+    for relative in named:
+        target = (folder / relative).resolve()
+        if target.is_relative_to(folder) and target.is_file():
+            files[target.relative_to(folder).as_posix()] = target.read_bytes()
+    return files
+
+
+@functools.cache
+def _outside_dependency(path: Path) -> str | None:
+    """A file outside its folder a USD stage uses (the first), or None (always None for other files)."""
+    if path.suffix.lower() not in USD_SUFFIXES or not path.is_file():
+        return None
+    return next((f for f in _usd_dependencies(path) if f.startswith("../") or Path(f).is_absolute()), None)
+
+
+def _usd_dependencies(path: Path) -> list[str]:
+    """The layers and assets a USD stage uses beside its own, relative to its folder (a path
+    that leaves it starts with ``../``, or is absolute on another drive)."""
+    import os
+
+    from pxr import Sdf, UsdUtils
+
+    layers, assets, _ = UsdUtils.ComputeAllDependencies(Sdf.AssetPath(str(path)))
+    folder, root = path.resolve().parent, path.resolve()
+    found = []
+    for real in [layer.realPath for layer in layers] + [str(asset) for asset in assets]:
+        if not real or "[" in real or Path(real).resolve() == root:  # itself, or a layer inside its package
+            continue
+        try:
+            found.append(Path(os.path.relpath(Path(real).resolve(), folder)).as_posix())
+        except ValueError:  # another drive
+            found.append(real)
+    return found
 
 
 @contextlib.contextmanager
-def _unpacked(job: SynthJob, shipped: dict[str, tuple[str, bytes]] | None) -> Iterator[tuple[SynthJob, Callable[[str], str]]]:
-    """The job reading its shipped inputs from a temporary folder (same file names), and how to
-    say its messages with the original paths."""
+def _unpacked(jobs: list[SynthJob], shipped: dict[str, dict[str, bytes]] | None) -> Iterator[tuple[list[SynthJob], Callable[[str], str]]]:
+    """The jobs reading their shipped inputs from a temporary folder (each input in a folder of
+    its own, with the files it names beside it), and how to say their messages with the original paths."""
     if not shipped:
-        yield job, lambda line: line
+        yield jobs, lambda line: line
         return
     with tempfile.TemporaryDirectory(prefix="gaitwalk-inputs-") as folder:
-        local: dict[str, Any] = {}
-        for role, (original, data) in shipped.items():
-            path = Path(folder) / role / Path(original).name
-            path.parent.mkdir()
-            path.write_bytes(data)
-            local[role] = path
+        local: dict[str, Path] = {}
+        for n, (original, files) in enumerate(shipped.items()):
+            for relative, data in files.items():
+                path = Path(folder, str(n), relative)
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_bytes(data)
+            local[original] = Path(folder, str(n), Path(original).name)
 
         def originals(line: str) -> str:
-            for role, path in local.items():
-                line = line.replace(str(path), shipped[role][0])
+            for original, path in local.items():
+                line = line.replace(str(path), original)
             return line
 
-        yield replace(job, **local), originals
+        def unpacked(job: SynthJob) -> SynthJob:
+            inputs: dict[str, Any] = {role: local[str(path)] for role in SHIPPED if (path := getattr(job, role)) is not None}
+            return replace(job, **inputs)
+
+        yield [unpacked(job) for job in jobs], originals
 
 
-def run_on_worker(index: int, job: SynthJob, version: str, shipped: dict[str, tuple[str, bytes]] | None, prefix: str) -> Any:
-    """One job on a Dask worker: its JobOutcome, never an exception (a bad input or crash is the
-    job's result, so Dask does not retry it; only the worker's death does)."""
+def run_on_worker(
+    indices: list[int], jobs: list[SynthJob], version: str, shipped: dict[str, dict[str, bytes]] | None, prefix: str
+) -> list[Any]:
+    """Jobs ``indices`` (``jobs``) one after the other on a Dask worker: their JobOutcomes, never
+    an exception (a bad input or crash is a job's result, so Dask does not retry it; only the
+    worker's death does). A job whose output already holds the bytes it makes leaves it as it is,
+    so a task run again after its worker died writes nothing twice. Once the batch is cancelled,
+    the jobs not started yet are cancelled outcomes."""
     import gaitwalk
     from gaitwalk.cli.synth import JobOutcome, job_outcome
 
@@ -370,9 +493,16 @@ def run_on_worker(index: int, job: SynthJob, version: str, shipped: dict[str, tu
         from distributed import get_worker
 
         mine = gaitwalk.__version__
-        return JobOutcome(index, error=f"worker {get_worker().address} runs gaitwalk {mine}; this batch is gaitwalk {version}")
+        error = f"worker {get_worker().address} runs gaitwalk {mine}; this batch is gaitwalk {version}"
+        return [JobOutcome(i, error=error) for i in indices]
     from gaitwalk.cli.cluster_worker import cancelled_batches
 
-    with _unpacked(job, shipped) as (local, originals):
-        outcome = job_outcome(index, local, cancelled=lambda: prefix in cancelled_batches)
-    return replace(outcome, error=originals(outcome.error)) if outcome.error is not None else outcome
+    def cancelled() -> bool:
+        return prefix in cancelled_batches
+
+    outcomes = []
+    with _unpacked(jobs, shipped) as (local, originals):
+        for i, job in zip(indices, local, strict=True):
+            outcome = JobOutcome(i, cancelled=True) if cancelled() else job_outcome(i, job, cancelled=cancelled, keep_identical=True)
+            outcomes.append(replace(outcome, error=originals(outcome.error)) if outcome.error is not None else outcome)
+    return outcomes

@@ -1,7 +1,7 @@
 """A Dask scheduler plugin that tells a batch's client what the scheduler does with its jobs.
 
 It is sent to the scheduler by value (cloudpickle), so the scheduler needs Dask only, not
-gaitwalk; it imports nothing else. For every task of the batch (keys ``PREFIX-INDEX``) it logs an
+gaitwalk; it imports nothing else. For every task of the batch (keys ``PREFIX-TASK``) it logs an
 event on the batch's topic: ``start`` when the task is given to a worker (with the worker's
 address) and ``requeue`` when it is taken back (its worker died or left). How a task ended, the
 batch learns from its future.
@@ -26,10 +26,10 @@ class BatchEvents(SchedulerPlugin):
     def transition(self, key: Any, start: str, finish: str, *args: Any, **kwargs: Any) -> None:
         if not (isinstance(key, str) and key.startswith(self.prefix)):
             return
-        job = int(key.rsplit("-", 1)[1])
+        task = int(key.rsplit("-", 1)[1])
         if finish == "processing":
-            task = self.scheduler.tasks.get(key)
-            worker = task.processing_on.address if task is not None and task.processing_on is not None else None
-            self.scheduler.log_event(self.prefix, {"event": "start", "job": job, "worker": worker})
+            state = self.scheduler.tasks.get(key)
+            worker = state.processing_on.address if state is not None and state.processing_on is not None else None
+            self.scheduler.log_event(self.prefix, {"event": "start", "task": task, "worker": worker})
         elif start == "processing" and finish not in ("memory", "erred"):
-            self.scheduler.log_event(self.prefix, {"event": "requeue", "job": job})
+            self.scheduler.log_event(self.prefix, {"event": "requeue", "task": task})

@@ -310,10 +310,11 @@ class JobCancelled(Exception):
     """The batch was cancelled while this job synthesised: it writes nothing."""
 
 
-def run_job(job: SynthJob, measure: bool = False, cancelled: Callable[[], bool] | None = None) -> JobReport:
+def run_job(job: SynthJob, measure: bool = False, cancelled: Callable[[], bool] | None = None, keep_identical: bool = False) -> JobReport:
     """Synthesise ``job`` and write its output (atomically); InputError for bad input files.
     ``measure``: read the output back and add the ``check`` metrics and its hash to the report.
-    ``cancelled``: asked once synthesis is done; True skips the write (JobCancelled)."""
+    ``cancelled``: asked once synthesis is done; True skips the write (JobCancelled).
+    ``keep_identical``: an output that already holds the bytes this job makes is not written again."""
     import numpy as np
 
     from gaitwalk.api import default_trajectory_path, drive, load_character, load_source, load_trajectory, synthesize_trajectory
@@ -368,7 +369,7 @@ def run_job(job: SynthJob, measure: bool = False, cancelled: Callable[[], bool] 
         mapping=mapping,
     )
     # Written, measured and hashed before it takes the output's name: what appears is finished.
-    with staged_path(job.output) as staged:
+    with staged_path(job.output, keep_identical) as staged:
         write_clip(motion, staged, in_place=job.in_place, name=name, character=character)
         if measure:
             from gaitwalk.io.batch_index import file_sha256
@@ -453,12 +454,13 @@ def _on_sigterm(signum: int, frame: object) -> None:
     os._exit(128 + signum)
 
 
-def job_outcome(index: int, job: SynthJob, cancelled: Callable[[], bool] | None = None) -> JobOutcome:
-    """Run job ``index`` of a batch (measured, for the index): its report, or the one line that failed it."""
+def job_outcome(index: int, job: SynthJob, cancelled: Callable[[], bool] | None = None, keep_identical: bool = False) -> JobOutcome:
+    """Run job ``index`` of a batch (measured, for the index): its report, or the one line that
+    failed it (``cancelled``, ``keep_identical``: as :func:`run_job`)."""
     from gaitwalk.io.errors import InputError
 
     try:
-        return JobOutcome(index, report=run_job(job, measure=True, cancelled=cancelled))
+        return JobOutcome(index, report=run_job(job, measure=True, cancelled=cancelled, keep_identical=keep_identical))
     except InputError as e:
         return JobOutcome(index, error=e.line())
     except JobCancelled:
@@ -655,11 +657,13 @@ def run_batch(manifest: Path, options: BatchOptions | None = None) -> int:
         return EXIT_BAD_INPUT
     if options.dry_run:
         return 0
-    grounded = next((job for job in jobs if job.terrain is not None), None)
-    if options.ship_inputs and grounded is not None:
-        problem = f"{manifest}: {grounded.label} walks on {grounded.terrain}, but --ship-inputs ships clips, profiles and trajectories only"
-        err_console.print(f"[bold red]error:[/] {escape(problem)}: give the workers the ground on a shared file system", soft_wrap=True)
-        return EXIT_BAD_INPUT
+    if options.ship_inputs:
+        from gaitwalk.cli.cluster import Shipper
+
+        unshippable = next(((job, why) for job in jobs if (why := Shipper.check(job)) is not None), None)
+        if unshippable is not None:
+            err_console.print(f"[bold red]error:[/] {escape(f'{manifest}: {unshippable[0].label} {unshippable[1]}')}", soft_wrap=True)
+            return EXIT_BAD_INPUT
     hasher = InputHasher()
     keys = [output_key(plan.index, job.output) for job in jobs]
     digests = [hasher.digest(job, __version__) for job in jobs]

@@ -40,20 +40,29 @@ _STAGING_SUFFIX = ".staging"
 
 
 @contextlib.contextmanager
-def staged_path(target: str | Path) -> Iterator[Path]:
+def staged_path(target: str | Path, keep_identical: bool = False) -> Iterator[Path]:
     """Yield ``target``'s own file name inside a hidden folder beside it; when the block succeeds,
     the file replaces ``target`` in one rename. For outputs that are written, then read back and
     checked before anyone may see them, by writers that put the file's name inside the file
-    (usd-core names a .usdz package's layer after it)."""
+    (usd-core names a .usdz package's layer after it). ``keep_identical``: a ``target`` that
+    already holds the same bytes is left as it is (not written again)."""
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     folder = Path(tempfile.mkdtemp(prefix=_temporary_prefix(target), suffix=_STAGING_SUFFIX, dir=target.parent))
     try:
         staged = folder / target.name
         yield staged
-        os.replace(staged, target)
+        if not (keep_identical and _same_bytes(staged, target)):
+            os.replace(staged, target)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def _same_bytes(a: Path, b: Path) -> bool:
+    try:
+        return a.stat().st_size == b.stat().st_size and a.read_bytes() == b.read_bytes()
+    except OSError:
+        return False
 
 
 def _temporary_prefix(target: Path) -> str:

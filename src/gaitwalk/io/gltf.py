@@ -233,6 +233,23 @@ def _split_glb(path: Path, data: bytes) -> tuple[bytes, bytes | None]:
     return chunks[0][1], binary
 
 
+def gltf_dependencies(path: Path) -> list[str]:
+    """The files a glTF/GLB's buffers and images name by relative URI (decoded, relative to its
+    folder), for sending the asset elsewhere whole; [] for a file that does not parse (reading it
+    says why)."""
+    try:
+        data = read_limited(path, MAX_FILE_BYTES)
+        text = _split_glb(path, data)[0] if data[:4] == b"glTF" else data
+        raw = json.loads(text.decode("utf-8-sig"))
+    except (InputError, OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return []
+    lists = [raw.get(key) for key in ("buffers", "images")] if isinstance(raw, dict) else []
+    items = [item for found in lists if isinstance(found, list) for item in found]
+    uris = [item["uri"] for item in items if isinstance(item, dict) and isinstance(item.get("uri"), str)]
+    parts = [urllib.parse.urlsplit(uri) for uri in uris if not uri.startswith("data:")]
+    return [urllib.parse.unquote(part.path) for part in parts if not part.scheme and not part.netloc]
+
+
 def resolve_uri(path: Path, uri: str, where: str) -> bytes:
     """The bytes a buffer or image ``uri`` of the file ``path`` refers to.
 
