@@ -57,6 +57,11 @@ def hooks(folder: Path, text: str) -> dict[str, str]:
     return {"PYTHONPATH": os.pathsep.join([str(folder), os.environ.get("PYTHONPATH", "")])}
 
 
+# Hooks below act in worker processes only, told apart by their command lines: a dask worker's
+# nanny spawns its worker process; a local cluster's workers are forked by a fork server (whose
+# own imports the workers inherit, so a hook acts in the fork server too).
+
+
 def hidden(folder: Path) -> list[Path]:
     """Temporary files or staging folders of atomic writes left anywhere under ``folder``."""
     return [p for p in folder.rglob(".*")]
@@ -111,7 +116,7 @@ import sys
 import time
 from pathlib import Path
 
-if "spawn_main" in " ".join(sys.orig_argv):
+if "spawn_main" in " ".join(sys.orig_argv) or "forkserver" in " ".join(sys.orig_argv):
     marks = Path(os.environ["MARKS"])
     replace = os.replace
 
@@ -223,7 +228,7 @@ import sys
 import time
 from pathlib import Path
 
-if "spawn_main" in " ".join(sys.orig_argv):
+if "spawn_main" in " ".join(sys.orig_argv) or "forkserver" in " ".join(sys.orig_argv):
     from gaitwalk.cli import cluster_worker, synth
 
     marks = Path(os.environ["MARKS"])
@@ -289,11 +294,11 @@ def _hook(event, args):
 sys.addaudithook(_hook)
 """
 
-# Before the spawned worker knows its parent: its command line says what it is.
+# Before the worker knows its parent: its command line says what it is.
 OTHER_VERSION = """\
 import sys
 
-if "spawn_main" in " ".join(sys.orig_argv):
+if "spawn_main" in " ".join(sys.orig_argv) or "forkserver" in " ".join(sys.orig_argv):
     import gaitwalk
 
     gaitwalk.__version__ = "0.0.0+other"

@@ -19,12 +19,13 @@ and before it writes; the tasks running are waited for and what they finished is
 lost scheduler ends the batch with the finished jobs kept.
 
 A local cluster is set up for throughput (benchmarks/bench_batch.py compares it with the process
-pool): no statistical profiler sampling every running job's stack for a dashboard, no work
-stealing, an event-loop health check once a second rather than 50 times, memory and system
-monitors once a second and every 2 s rather than 10 and 2 times a second (they kept an idle
-cluster's processes busy for 29 ms of CPU a second, now 13), and none of Dask's
-``MALLOC_TRIM_THRESHOLD_`` in its workers' environment, which makes every large array a fresh
-mapping to fault in (twice the page faults of a pool worker).
+pool): its workers are forked by a fork server that has imported Dask and the job's modules once
+(spawned, each imported them, for over a second of CPU), no statistical profiler sampling
+every running job's stack for a dashboard, no work stealing, an event-loop health check once a
+second rather than 50 times, memory and system monitors once a second and every 2 s rather than
+10 and 2 times a second (they kept an idle cluster's processes busy for 29 ms of CPU a second,
+now 13), and none of Dask's ``MALLOC_TRIM_THRESHOLD_`` in its workers' environment, which makes
+every large array a fresh mapping to fault in (twice the page faults of a pool worker).
 
 Only this module, :mod:`gaitwalk.cli.cluster_events` and :mod:`gaitwalk.cli.cluster_worker` (which
 runs on the workers) import Dask (the ``cluster`` extra).
@@ -127,8 +128,10 @@ def connect(address: str, version: str) -> Cluster:
                 "distributed.worker.memory.monitor-interval": "1s",
                 "distributed.admin.system-monitor.interval": "2s",
                 "distributed.nanny.pre-spawn-environ": {k: v for k, v in environ.items() if k != "MALLOC_TRIM_THRESHOLD_"},
+                "distributed.worker.multiprocessing-method": "forkserver",
             }
         )
+        _preload_fork_server()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             local = LocalCluster(
@@ -152,6 +155,37 @@ def connect(address: str, version: str) -> Cluster:
         cluster.close([])
         raise
     return cluster
+
+
+# What a job imports (lazily, in gaitwalk.cli.synth.run_job): a local cluster's fork server imports
+# them once, and the workers it forks start with them rather than each importing them again.
+JOB_MODULES = (
+    "gaitwalk.api", "gaitwalk.cli.check", "gaitwalk.cli.cluster", "gaitwalk.cli.synth", "gaitwalk.gaitlib.model",
+    "gaitwalk.gaitlib.quality", "gaitwalk.gaitlib.retarget", "gaitwalk.gaitlib.synthesize", "gaitwalk.io.batch_index",
+    "gaitwalk.io.export", "gaitwalk.io.profile_file", "gaitwalk.io.terrain_file",
+)  # fmt: skip
+
+
+def _preload_fork_server() -> None:
+    """A local cluster's workers are forked by a fork server (a process started clean, as spawn
+    starts one) that has imported Dask and :data:`JOB_MODULES`, rather than spawned one by one,
+    each importing them again (over a second of CPU a worker)."""
+    import multiprocessing
+
+    from distributed.utils import get_mp_context
+
+    get_mp_context()  # Dask sets its own preloads once, the first time; these replace them
+    multiprocessing.get_context("forkserver").set_forkserver_preload(["distributed", "gaitwalk.cli.cluster_worker", *JOB_MODULES])
+
+
+def _stop_fork_server() -> None:
+    """End the fork server once its workers are gone, and reap it, so the CPU time it and its
+    workers spent is this process's children's (as a pool's workers' is); it would otherwise end
+    only when this process does, unreaped. Python has no public call for it."""
+    import multiprocessing.forkserver
+
+    with contextlib.suppress(Exception):
+        multiprocessing.forkserver._forkserver._stop()  # type: ignore[attr-defined]
 
 
 class Cluster:
@@ -364,6 +398,7 @@ class Cluster:
         if self.local is not None:
             with contextlib.suppress(Exception):
                 self.local.close(timeout=CONNECT_TIMEOUT_S)
+            _stop_fork_server()
             for i in (self.started - self.reported) | self.lost_attempts:
                 remove_temporaries(jobs[i].output)
 
