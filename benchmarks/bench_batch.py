@@ -13,8 +13,9 @@ Prints:
   (/proc/stat less the command's own CPU), and rounds in which they kept under a quarter of a core
   busy get a median of their own;
 - the resident memory of a ``dask scheduler`` process (started here on 127.0.0.1 with two ``dask
-  worker`` processes) sampled through a ``--sweep``-job batch of 5 s walks: at the start, at each
-  quarter of the batch, and its peak, to show it stays flat however many jobs pass through.
+  worker`` processes) sampled every 0.5 s through a ``--sweep``-job batch of 5 s walks: before the
+  batch, at each tenth of it, its peak and range, and its growth per 1,000 jobs between the
+  batch's 2nd and 9th tenths, to show it stays flat however many jobs pass through.
 
 Usage::
 
@@ -169,6 +170,7 @@ def scheduler_memory(work: Path, count: int) -> None:
                 )
             )
         time.sleep(5)
+        idle = rss_mb(procs[0].pid)
         jobs = manifest(work / "sweep", count)
         out = jobs.parent / "out"
         batch = subprocess.Popen(
@@ -190,12 +192,19 @@ def scheduler_memory(work: Path, count: int) -> None:
             os.killpg(p.pid, signal.SIGKILL)
             p.wait()
     print(f"\n{count}-job sweep of 5 s walks on a dask scheduler with 2 workers: {seconds:.0f} s, {count / seconds:.2f} jobs/s")
-    print("  scheduler resident memory (MB) by jobs finished:")
-    for quarter in (0, 1, 2, 3, 4):
-        target = count * quarter // 4
+    print(f"  scheduler resident memory (MB), {len(samples)} samples every 0.5 s; before the batch (workers connected) {idle:.1f}")
+    print("  by jobs finished:")
+    for tenth in range(11):
+        target = count * tenth // 10
         done, mb = min(samples, key=lambda s: abs(s[0] - target))
         print(f"    {done:6d} jobs: {mb:7.1f}")
-    print(f"    peak:        {max(mb for _, mb in samples):7.1f}")
+    running = [mb for done, mb in samples if count // 10 <= done <= count * 9 // 10]
+    peak = max(mb for _, mb in samples)
+    print(f"    peak {peak:.1f}; from 10 % to 90 % of the jobs: {min(running):.1f} to {max(running):.1f}", end="")
+    # The 2nd and 9th tenths of the batch, 70 % of its jobs apart: start-up and wind-down left out.
+    second, ninth = (statistics.median(mb for done, mb in samples if count * t // 10 <= done <= count * (t + 1) // 10) for t in (1, 8))
+    growth = (ninth - second) / (count * 0.7) * 1000
+    print(f"; median over the 2nd tenth {second:.1f}, over the 9th {ninth:.1f} ({growth:+.2f} MB per 1,000 jobs)")
 
 
 def main() -> None:
