@@ -99,7 +99,9 @@ def synth_command(
         "Needs pip install 'gaitwalk[cluster]'.",
     ),
     ship_inputs: bool = typer.Option(
-        False, "--ship-inputs", help="With --scheduler: send each job's clip, profile and trajectory with it (no shared file system)."
+        False,
+        "--ship-inputs",
+        help="With --scheduler: send each job's clip, character, profile, trajectory and rig maps with it (no shared file system).",
     ),
     resume: bool = typer.Option(
         False, "--resume", help="With --batch: skip jobs whose output exists and was written by the same inputs and version."
