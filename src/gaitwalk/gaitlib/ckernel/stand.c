@@ -546,6 +546,17 @@ static int stop_due(const gw_model *K, const gw_state *S, gw_scratch *work, long
     return local.z <= 2.0 * longest && room < v * v / (2.0 * PLANNED_BRAKING * K->max_deceleration);
 }
 
+/* At a step's start with the stop point rest (x, z) ahead: if the stop is due, this step is re-planned
+ * as its first braking step, the stop's ideal setting off at speed. */
+static void stop_if_due(const gw_model *K, gw_state *S, gw_scratch *work, long long i, const double *rest, double speed) {
+    ground to = {rest[0], rest[1]};
+    if (!stop_due(K, S, work, i, to)) return;
+    S->stop_point[2 * i] = to.x;
+    S->stop_point[2 * i + 1] = to.z;
+    start_stop_ideal(S, i, speed);
+    plan_stop_step(K, S, work, i, 0);
+}
+
 /* Begin a stop toward to: this frame walks on as planned, then the step is re-planned. */
 static int begin_stop(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, ground to, double speed) {
     double h = S->plan_heading[i];
@@ -862,15 +873,7 @@ static int walking_frame(const gw_model *K, gw_state *S, gw_scratch *work, long 
     int switched = advance_one(K, S, work, i, dt, speed * sin(heading) + sideways * cos(heading), speed * cos(heading) - sideways * sin(heading));
     /* Slower than the range with a stop point ahead is slowing to stop there, not a speed to clamp. */
     S->clamped[i] = (raw < K->speed_lo - 1e-9 && !has_rest) || raw > K->speed_hi + 1e-9;
-    if (has_rest && switched) {
-        ground to = {rest[0], rest[1]};
-        if (stop_due(K, S, work, i, to)) {
-            S->stop_point[2 * i] = to.x;
-            S->stop_point[2 * i + 1] = to.z;
-            start_stop_ideal(S, i, S->plan_speed[i]);
-            plan_stop_step(K, S, work, i, 0);
-        }
-    }
+    if (has_rest && switched) stop_if_due(K, S, work, i, rest, S->plan_speed[i]);
     return switched;
 }
 
@@ -948,15 +951,7 @@ int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
         if (switched) {
             S->mode[i] = MODE_RAMP;
             S->blend[4 * i] = S->blend[4 * i + 1] = S->blend[4 * i + 2] = 0.0;
-            if (has_rest) {
-                ground to = {rest[0], rest[1]};
-                if (stop_due(K, S, work, i, to)) {
-                    S->stop_point[2 * i] = to.x;
-                    S->stop_point[2 * i + 1] = to.z;
-                    start_stop_ideal(S, i, S->follow[i]);
-                    plan_stop_step(K, S, work, i, 0);
-                }
-            }
+            if (has_rest) stop_if_due(K, S, work, i, rest, S->follow[i]);
         }
         return switched;
     }
