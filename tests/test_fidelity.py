@@ -139,11 +139,6 @@ def test_planted_feet_hold_still_slower_and_faster_than_the_clip(spec: str, fact
     assert worst <= 1.0, f"{spec} at {speed:.2f} m/s: {where} drifts {worst:.2f} mm over a contact's interior"
 
 
-def _peak_acceleration(points: np.ndarray, fps: float) -> float:
-    """Largest |second difference| x fps² of points (T, 3), m/s²."""
-    return float(np.linalg.norm(points[2:] - 2.0 * points[1:-1] + points[:-2], axis=-1).max()) * fps * fps
-
-
 # Where the turn is not yet met (issue 12, open): musical's support knee on leaving the arc;
 # CesiumMan's straight-kneed keyframes; RobotExpressive walks 3.2 m/s, beyond the profile's range.
 TURN_OPEN = {
@@ -182,7 +177,7 @@ def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path) -> None:
     take_fps = 1.0 / float(np.median(np.diff(frames)))
     take = win.source_at(frames)
     knees = [int(leg[1]) for leg in win.legs]
-    theirs = max(_peak_acceleration(take[:, knee], take_fps) for knee in knees)
+    theirs = Q.peak_acceleration(take[:, knees], take_fps)
     ours = bvh_world_positions(file)
-    mine = max(_peak_acceleration(ours.of([win.names[knee]])[:, 0], FPS) for knee in knees)
+    mine = Q.peak_acceleration(ours.of([win.names[knee] for knee in knees]), FPS)
     assert mine <= 1.5 * theirs, f"{spec}: the knees peak at {mine:.1f} m/s² on the turn, the take's at {theirs:.1f}"

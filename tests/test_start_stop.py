@@ -22,7 +22,7 @@ from gaitwalk.gaitlib.trajectory import Stand, Straight, Trajectory
 from gaitwalk.gaitlib.walker import Walker, initial_state, run
 from gaitwalk.io.clips import read_clip
 from gaitwalk.io.profile_file import load_profile
-from walk_metrics import contact_runs, second_differences
+from walk_metrics import contact_runs, planted_drift, second_differences
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 FPS = 30.0
@@ -100,13 +100,7 @@ def test_planted_feet_do_not_drift(stop_walk, request: pytest.FixtureRequest) ->
     """Planted drift <= 1 mm through the start and the stop."""
     name, model, result, pos = stop_walk
     _known(request, "drift", name)
-    legs = model.canon.legs
-    worst = 0.0
-    for leg in range(2):
-        for column, joint in ((0, legs[leg, 2]), (1, legs[leg, 3])):
-            for a, b in contact_runs(result.contacts[:, leg, column]):
-                seg = pos[a : b + 1, joint]
-                worst = max(worst, float(np.linalg.norm(seg - seg[0], axis=1).max()))
+    worst = planted_drift(result, model.canon.legs, pos)
     assert worst <= 1e-3, f"{name}: planted drift {worst * 1000:.2f} mm"
 
 
