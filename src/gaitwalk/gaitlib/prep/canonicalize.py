@@ -16,8 +16,8 @@ the seam (leg 1's, which starts mid-clip and ends after the next IC) is handled 
 - Contact cleaning: each contact is first trimmed to the frames in which its joint is down (within
   REST_BAND of the height at which it stands): a toe peeling off the floor is lifting, and holding
   it down dragged the leg back by centimetres. Each planted ankle is then pinned at the middle of
-  the positions it takes while the foot is flat, each planted toe at the middle of its own, one
-  foot bone apart, so no frame moves further than half its slide; the ankle rotation turns so the
+  the positions it takes while the foot is flat (at their median height), each planted toe at the
+  middle of its own, one foot bone apart, so no frame moves along the floor further than half its slide; the ankle rotation turns so the
   toe lands there during foot-flat, and while only the toe is down the foot turns about the pinned
   toe to keep the ankle nearest the take's (at the take's hip-ankle distance, so the knee keeps its bend). The corrections fade out C1
   outside the contacts, keeping the take's hip-ankle distance there (near a straight knee a
@@ -317,8 +317,8 @@ def _unit(v: Array) -> Array:
 def _pins(
     planted: Bool, ref_ankle: Array, ref_toe: Array, ref_travel: Array, foot: float | None = None, resting: Bool | None = None
 ) -> list[_Pin]:
-    """One pin per stance where ``ref_*`` (n + 1, 3) rest: each joint at the middle of the box its
-    resting positions span (so no frame is moved further than half its slide), the ankle's taken
+    """One pin per stance where ``ref_*`` (n + 1, 3) rest: each joint at the :func:`_middle` of its
+    resting positions (so no frame is moved along the floor further than half its slide), the ankle's taken
     while the whole foot is flat when it is. ``resting`` (n, 2; default ``planted``) picks the
     frames that place the pins: a heel held on its pin as it creeps up through heel-off does not
     raise the pin. With ``foot`` (the ankle-to-toe bone length), a foot planted flat gets pins one
@@ -386,7 +386,13 @@ def hold_creep(mask: Bool, stance: Bool, positions: tuple[Array, Array], pins: l
 
 
 def _middle(points: Array) -> Array:
-    return 0.5 * (points.min(axis=0) + points.max(axis=0))
+    """Where a joint resting at ``points`` (m, 3) is pinned: along the floor, the middle of the box
+    they span (no frame moves further than half the slide); in height, their median, where the
+    take's foot stands most of the contact (the box's middle stood a toe up to 1.1 mm above it,
+    so the swing's clearance above where it stands read that much less than the take's)."""
+    middle = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    middle[1] = np.median(points[:, 1])
+    return middle
 
 
 def settled(planted: Bool, heights: Array, band: float = REST_BAND) -> Bool:
