@@ -150,6 +150,7 @@ def kernel_model(
             ("next_anchor", "next_anchor"),
             ("trailing_anchor", "trailing_anchor"),
             ("root_end", "root_end"),
+            ("step_hips", "step_hips"),
             ("end_offset", "end_offset"),
             ("line_x", "line_x"),
             ("duration_ratio", "duration_ratio"),

@@ -58,6 +58,7 @@ class GaitModel:
     next_anchor: Array  # (2, 3) the next support anchor, continued past the loop
     trailing_anchor: Array  # (2, 3) the previous support anchor (the trailing foot), continued
     root_end: Array  # (2, 3) clip pelvis at T_OC in step space
+    step_hips: Array  # (2, 2, 2, 3) per step, at its first pelvis extreme and at T_OC: each leg's hip (thigh joint) less the pelvis
     end_offset: Array  # (2, 2) clip pelvis minus its constant-velocity line at T_OC (x, z)
     line_x: Array  # (2,) lateral position of the clip's line of travel in step space
     duration_ratio: Array  # (2,) clip step duration over the mean step duration
@@ -233,6 +234,7 @@ def build_model(canon: CanonicalClip, profile: GaitProfile, terrain: Terrain | N
         next_anchor=next_anchor,
         trailing_anchor=trailing_anchor,
         root_end=root_end,
+        step_hips=np.array([[_hips_at(canon, t) for t in (extremes[k, 0], events[k, 3])] for k in range(2)]),
         end_offset=end_offset,
         line_x=line_x - anchors[:, 0],
         duration_ratio=durations / mean_duration,
@@ -255,6 +257,12 @@ def build_model(canon: CanonicalClip, profile: GaitProfile, terrain: Terrain | N
     parts["stand_speed"] = STAND_SPEED * anchored.speed_range[0]
     parts["heel_clear"] = LIFT_HEIGHT
     return GaitModel(**parts, kernel=kernel_model(canon, anchored, sampler, parts, terrain), terrain=terrain)
+
+
+def _hips_at(canon: CanonicalClip, t: float) -> Array:
+    """(2, 3) each leg's hip (thigh joint) less the pelvis, in the clip at time ``t``."""
+    hips = canon.world[1][:, canon.legs[:, THIGH]] - canon.root_position[:, None]
+    return np.asarray(canon.sample_positions(hips, t))
 
 
 def _feet(canon: CanonicalClip, sampler: LoopSampler, foot_flat: Array) -> dict[str, Array]:

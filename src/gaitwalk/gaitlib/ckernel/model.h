@@ -79,6 +79,7 @@ typedef struct {
     double step_length[2], beta_p[2], beta_w[2];
     double anchor[2][3], next_anchor[2][3], trailing_anchor[2][3];
     double root_end[2][3], end_offset[2][2];
+    double step_hips[2][2][2][3];       /* per step, at its first pelvis extreme and at T_OC: each leg's hip less the pelvis (plan.c) */
     double line_x[2], duration_ratio[2], length_ratio[2], ds_ratio[2];
     double flexion_ratio[2][3];
     double flexion_at_clip[2], swivel_at_clip[2], apex_at_clip[2], nadir_at_clip[2];
@@ -249,6 +250,7 @@ typedef struct { double weight; const double *rotations; double bend[2][2]; } up
 foot clip_foot(const gw_model *K, segment g, int leg);
 foot flex_foot(foot f, double delta, int toe_pivot);
 foot rolled_foot(foot f, double delta, double standing, double heel_clear);
+double eased_reach(const gw_model *K, int leg, double dist);
 foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, double heading, double flex, int leg);
 void derive_model(gw_model *K);
 void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p);

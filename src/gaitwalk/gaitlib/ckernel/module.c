@@ -87,6 +87,7 @@ static const field MODEL_FIELDS[] = {
     {COPIED(next_anchor)},
     {COPIED(trailing_anchor)},
     {COPIED(root_end)},
+    {COPIED(step_hips)},
     {COPIED(end_offset)},
     {COPIED(line_x)},
     {COPIED(duration_ratio)},

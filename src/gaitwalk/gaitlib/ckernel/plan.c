@@ -122,6 +122,69 @@ static lift_off swing_at_lift_off(const gw_model *K, int k, int before_ot, doubl
     return r;
 }
 
+/* How far to lower the pelvis (root, step space) so that each leg counted (bearing) reaches its
+ * ankle as pose.c's reach limit would have it (eased_reach: up to the clip's own longest, eased
+ * beyond), hips being each hip's place less the pelvis. Planned into the pelvis's height (ROOT_Y,
+ * C1) at the step's landing and first extreme, a step longer than the legs were built for brings
+ * the pelvis down ahead of the feet's reach; the runtime reach limit (pose.c's reach_drop), which
+ * sees the legs only as they reach, dropped it in the last frames of a swing, after snapping the
+ * knee straight. Zero at the clip's own step. */
+static double drop_for_reach(const gw_model *K, vec3 root, const double hips[2][3], const vec3 ankles[2], const int bearing[2]) {
+    double drop = 0.0;
+    for (int leg = 0; leg < 2; leg++) {
+        if (!bearing[leg]) continue;
+        vec3 delta = sub(add(root, v3_at(hips[leg])), ankles[leg]);
+        double reach = eased_reach(K, leg, norm(delta)), horizontal2 = delta.x * delta.x + delta.z * delta.z;
+        drop = pymax(drop, delta.y - sqrt(pymax(reach * reach - horizontal2, 0.0)));
+    }
+    return drop;
+}
+
+/* The clip's ankle of leg at g, in step k's space. */
+static vec3 step_ankle(const gw_model *K, int k, segment g, int leg) { return sub(clip_foot(K, g, leg).ankle, v3_at(K->anchor[k])); }
+
+/* drop_for_reach at the landing (T_OC): the pelvis root_y and root_z along the walk and lateral
+ * aside from the clip's, the support foot pitched by flex, the landing ankle swing from the clip's. */
+static double landing_drop(const gw_model *K, int k, double root_y, double root_z, double lateral, double flex, vec3 swing) {
+    segment g = seg_at(K, K->events[k][3]);
+    foot support = clip_foot(K, g, k);
+    support.ankle = sub(support.ankle, v3_at(K->anchor[k]));
+    support.toe = sub(support.toe, v3_at(K->anchor[k]));
+    support = K->events[k][3] > K->foot_flat[k][1] ? rolled_foot(support, flex, K->foot_ankle[k][1], K->heel_clear) : flex_foot(support, flex, 0);
+    vec3 ankles[2];
+    ankles[k] = support.ankle;
+    ankles[1 - k] = add(step_ankle(K, k, g, 1 - k), swing);
+    const int both[2] = {1, 1};
+    return drop_for_reach(K, add(v3_at(K->root_end[k]), v3(lateral, root_y, root_z)), K->step_hips[k][1], ankles, both);
+}
+
+/* drop_for_reach at the step's first pelvis extreme (clip time t, world time w, offset up root_y):
+ * the pelvis where the curves out (ROOT_Z, the turn) put it; the trailing foot, while it is still
+ * down, where it is held (trailing_foot at its flexion then). */
+static double extreme_drop(const gw_model *K, int k, double t, double w, double root_y, const curve_knots *out, const curve_knots *trailing_flex,
+                           ground trailing_origin, double trailing_heading, ground origin, double heading) {
+    segment g = seg_at(K, t);
+    long long b = 4 * K->joints + CH_ROOT;
+    vec3 root = sub(v3(ch(K, g, b), ch(K, g, b + 1), ch(K, g, b + 2)), v3_at(K->anchor[k]));
+    root.y += root_y;
+    root.z += hermite_at(out[ROOT_Z].t, out[ROOT_Z].x, out[ROOT_Z].dx, KNOTS, w).value;
+    root.x += hermite_at(out[TURN_D].t, out[TURN_D].x, out[TURN_D].dx, KNOTS, w).value;
+    double alpha = hermite_at(out[TURN_ALPHA].t, out[TURN_ALPHA].x, out[TURN_ALPHA].dx, KNOTS, w).value;
+    double hips[2][3];
+    for (int leg = 0; leg < 2; leg++) v3_put(hips[leg], rotate_y(alpha, v3_at(K->step_hips[k][0][leg])));
+    vec3 ankles[2];
+    ankles[k] = step_ankle(K, k, g, k);
+    int bearing[2] = {1, t < K->events[k][1]};
+    if (bearing[1 - k]) {
+        double flex = hermite_at(trailing_flex->t, trailing_flex->x, trailing_flex->dx, KNOTS, w).value;
+        vec3 held = trailing_foot(K, k, clip_foot(K, g, 1 - k), trailing_origin, trailing_heading, flex, 1 - k).ankle;
+        ankles[1 - k] = rotate_y(-heading, sub(held, v3(origin.x, 0.0, origin.z)));
+    } else {
+        ankles[1 - k] = ankles[k];
+    }
+    return drop_for_reach(K, rotate_y(alpha, root), hips, ankles, bearing);
+}
+
 /* A swing curve: from lift-off (or now, once lifted) to end at landing, flat there. */
 static void swing_curve(candidates *cand, curve_knots *out, int curve, int before_ot, double w_ot, double w_c, double w_oc,
                         double start, double start_slope, double end, const double *value, const double *slope) {
@@ -188,11 +251,6 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     put_knot(cand, 0, w_c, value[ROOT_Z], slope[ROOT_Z], 1);
     put_knot(cand, 1, w_oc, end.root_z, 0.0, 1);
     pack_knots(cand, 2, &out[ROOT_Z]);
-    put_knot(cand, 0, w_c, value[ROOT_Y], slope[ROOT_Y], 1);
-    put_knot(cand, 1, w_ext_0, ext_value_0, 0.0, before_ext_0);
-    put_knot(cand, 2, w_ext_1, ext_value_1, 0.0, before_ext_1);
-    put_knot(cand, 3, w_oc, y_end.value, y_end.slope, 1);
-    pack_knots(cand, 4, &out[ROOT_Y]);
     put_knot(cand, 0, w_c, value[ROOT_RY], slope[ROOT_RY], 1);
     put_knot(cand, 1, w_oc, swivel_scale, 0.0, 1);
     pack_knots(cand, 2, &out[ROOT_RY]);
@@ -203,10 +261,21 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     const double ends[7] = {end.swing_x, end.swing_y, landing - length_clip + end.swing_dz, 0.0, end.alpha, end.lateral, flex_gain * K->flexion_ratio[k][2]};
     for (int j = 0; j < 7; j++)
         swing_curve(cand, out, curves[j], before_ot, w_ot, w_c, w_oc, starts[j], start_slopes[j], ends[j], value, slope);
+    /* The pelvis's height, lowered where the legs need it at the first extreme and the landing
+     * (drop_for_reach), from where the pelvis, the turn and the feet are planned to be then. */
+    double flex_landing = flex_gain * K->flexion_ratio[k][1];
+    double drop_0 = before_ext_0 ? extreme_drop(K, k, ext_0, w_ext_0, ext_value_0, out, trailing_flex, trailing_origin, trailing_heading, origin, heading)
+                                 : 0.0;
+    double drop_oc = landing_drop(K, k, y_end.value, end.root_z, end.lateral, flex_landing, v3(ends[0] + end.lateral, ends[1], ends[2]));
+    put_knot(cand, 0, w_c, value[ROOT_Y], slope[ROOT_Y], 1);
+    put_knot(cand, 1, w_ext_0, ext_value_0 - drop_0, 0.0, before_ext_0);
+    put_knot(cand, 2, w_ext_1, ext_value_1, 0.0, before_ext_1);
+    put_knot(cand, 3, w_oc, y_end.value - drop_oc, y_end.slope, 1);
+    pack_knots(cand, 4, &out[ROOT_Y]);
     put_knot(cand, 0, w_c, value[FLEX_SUPPORT], slope[FLEX_SUPPORT], 1);
     put_knot(cand, 1, w_flat, 0.0, 0.0, before_flat);
     put_knot(cand, 2, w_heel_off, 0.0, 0.0, before_heel_off);
-    put_knot(cand, 3, w_oc, flex_gain * K->flexion_ratio[k][1], 0.0, 1);
+    put_knot(cand, 3, w_oc, flex_landing, 0.0, 1);
     put_knot(cand, 4, w_oc + next.ds * next.duration, flex_gain, 0.0, 1);
     pack_knots(cand, 5, &out[FLEX_SUPPORT]);
     out[FLEX_TRAILING] = *trailing_flex;

@@ -100,7 +100,7 @@ void derive_model(gw_model *K) {
 
 /* The hip-ankle distance a leg asked for dist is given: dist up to the clip's own longest, beyond
  * it eased C1 toward the most the leg may take (leg_reach), never a straight knee. */
-static double eased_reach(const gw_model *K, int leg, double dist) {
+double eased_reach(const gw_model *K, int leg, double dist) {
     double start = K->leg_reach[leg][0], limit = K->leg_reach[leg][1];
     double span = limit - start;
     return dist > start ? start + span * (1.0 - exp(-(dist - start) / span)) : dist;
