@@ -148,27 +148,25 @@ TURN_OPEN = {
 }
 
 
-@pytest.mark.parametrize(
-    "spec",
-    [
-        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=f"issue 12: {TURN_OPEN[s]}")) if s in TURN_OPEN else s
-        for s in ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)]
-    ],
-)
-def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path) -> None:
-    """Item 4 on a turn: 2 m straight, half a circle of 2.5 m radius and 2 m straight at the clip's
-    speed; the knees' peak acceleration, the written BVH read back by the independent reader, is
-    at most 1.5 times the take's own (the independent reader at the take's own frames, over the
-    window prepare chose and 0.6 of it on each side, as gaitwalk check's reference walk)."""
+def _knees_against_the_take(spec: str, factor: float, turn: bool, tmp_path: Path) -> tuple[float, float, float, float]:
+    """A walk at ``factor`` times the clip's speed (clamped to the profile's range), 8 s straight or
+    (``turn``) 2 m straight, half a circle of 2.5 m radius and 2 m straight, written to BVH and read
+    back by the independent reader: its knees' peak acceleration and its pop ratio, the take's
+    knees' peak acceleration (the independent reader at the take's own frames, over the window
+    prepare chose and 0.6 of it on each side, as gaitwalk check's reference walk), and the walk's
+    speed over the clip's."""
     path, animation = _load(spec)
     loaded = read_clip(path, animation=animation)
     result = prepare(loaded.clip)
     canon = result.canonical
     model = build_model(canon, load_profile())
-    speed = float(np.clip(canon.speed, *model.profile.speed_range))
-    turn = Trajectory.from_segments([Straight(length=2.0, speed=speed), Arc(angle_deg=180.0, radius=2.5), Straight(length=2.0)])
-    walk = synthesize_trajectory(model, turn, FPS, start_standing=False, stop=False)
-    file = tmp_path / "turn.bvh"
+    speed = float(np.clip(factor * canon.speed, *model.profile.speed_range))
+    if turn:
+        trajectory = Trajectory.from_segments([Straight(length=2.0, speed=speed), Arc(angle_deg=180.0, radius=2.5), Straight(length=2.0)])
+    else:
+        trajectory = Trajectory.from_segments([Straight(duration=8.0, speed=speed)])
+    walk = synthesize_trajectory(model, trajectory, FPS, start_standing=False, stop=False)
+    file = tmp_path / "walk.bvh"
     write_clip(to_character(walk.clip, canon.virtual), file)
     win = source_window.window(path, animation, loaded, result)
     margin = Q.REFERENCE_MARGIN * (win.end - win.start)
@@ -180,4 +178,42 @@ def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path) -> None:
     theirs = Q.peak_acceleration(take[:, knees], take_fps)
     ours = bvh_world_positions(file)
     mine = Q.peak_acceleration(ours.of([win.names[knee] for knee in knees]), FPS)
+    return mine, Q.pop_ratio(ours.positions), theirs, speed / float(canon.speed)
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=f"issue 12: {TURN_OPEN[s]}")) if s in TURN_OPEN else s
+        for s in ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)]
+    ],
+)
+def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path) -> None:
+    """Item 4 on a turn at the clip's speed: the knees' peak acceleration is at most 1.5 times the take's own."""
+    mine, _, theirs, _ = _knees_against_the_take(spec, 1.0, True, tmp_path)
     assert mine <= 1.5 * theirs, f"{spec}: the knees peak at {mine:.1f} m/s² on the turn, the take's at {theirs:.1f}"
+
+
+# CesiumMan (in-place keyframes, knees within 0.6 degrees of straight in stance): at 1.13 m/s (1.5x)
+# its knees peak at 53.2 m/s², allowed 49.6 (issue 12, open).
+LONGER_OPEN = {"gltf/CesiumMan.glb": "straight-kneed keyframes: knees peak at 53.2 m/s², allowed 49.6"}
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=f"issue 12: {LONGER_OPEN[s]}")) if s in LONGER_OPEN else s
+        for s in ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)]
+    ],
+)
+def test_a_longer_step_reaches_without_snapping_the_knee(spec: str, tmp_path: Path) -> None:
+    """Item 4 at 1.5x the clip's speed: the legs reach the longer step through the pelvis, never by
+    straightening the knee into a snap. The knees' peak acceleration is at most 1.5 times the
+    take's times (v / v_clip)², and no joint pops (pop ratio at most 3). Most takes straighten the
+    knee at heel strike; the walker's knee went from 30 to 0 degrees in a frame at the end of a
+    longer swing (musical 106.7 against 101.9 m/s², sad's pop ratio 3.32) before the pelvis was
+    planned down for it and the swinging foot's reach eased from the clip's own."""
+    mine, pops, theirs, ratio = _knees_against_the_take(spec, 1.5, False, tmp_path)
+    allowed = 1.5 * theirs * max(1.0, ratio) ** 2
+    assert mine <= allowed, f"{spec} at {ratio:.2f}x the clip's speed: the knees peak at {mine:.1f} m/s², allowed {allowed:.1f}"
+    assert pops <= 3.0, f"{spec} at {ratio:.2f}x the clip's speed: pop ratio {pops:.2f}"

@@ -29,6 +29,12 @@ static inline double leg_triangle(double thigh_length, double shin_length, doubl
 }
 
 /* How far off the hip-target axis the knee stands when the target is dist from the hip. */
+/* The inverse: the hip-ankle distance of a leg whose knee is off_axis from the hip-ankle axis. */
+static inline double hip_ankle_distance(const leg_bones *bones, double off_axis) {
+    double r2 = off_axis * off_axis;
+    return sqrt(pymax(bones->thigh_length * bones->thigh_length - r2, 0.0)) + sqrt(pymax(bones->shin_length * bones->shin_length - r2, 0.0));
+}
+
 static inline double knee_off_axis(const leg_bones *bones, double dist) {
     double cos_hip;
     leg_triangle(bones->thigh_length, bones->shin_length, dist, &cos_hip);

@@ -98,22 +98,30 @@ void derive_model(gw_model *K) {
         K->bones[leg] = bones_of(v3_at(K->rest_offsets + 3 * K->legs[leg][1]), v3_at(K->rest_offsets + 3 * K->legs[leg][2]));
 }
 
-/* The hip-ankle distance a leg asked for dist is given: dist up to the clip's own longest, beyond
- * it eased C1 toward the most the leg may take (leg_reach), never a straight knee. */
-double eased_reach(const gw_model *K, int leg, double dist) {
-    double start = K->leg_reach[leg][0], limit = K->leg_reach[leg][1];
-    double span = limit - start;
+/* The hip-ankle distance a leg asked for dist is given: dist up to start, beyond it eased C1
+ * toward the most the leg may take (leg_reach), never a straight knee. */
+static double eased_from(const gw_model *K, int leg, double dist, double start) {
+    double span = K->leg_reach[leg][1] - start;
     return dist > start ? start + span * (1.0 - exp(-(dist - start) / span)) : dist;
 }
 
-/* Where the IK reaches for a swinging foot: as far as the eased reach allows (so its knee stays
- * as bent as the clip's longest reach), blended by exact (0 to 1, pose_one) to the foot itself by
- * the time it lands, when the pelvis has come down for it (reach_drop's weight is 1 by then). */
-static vec3 swing_target(const gw_model *K, int leg, vec3 hip, vec3 ankle, double exact) {
+/* eased_from the clip's own longest reach: what a leg bearing weight is given. */
+double eased_reach(const gw_model *K, int leg, double dist) { return eased_from(K, leg, dist, K->leg_reach[leg][0]); }
+
+/* Where the IK reaches for a swinging foot asked for ankle, the clip's own hip-ankle distance at
+ * this point of the swing being clip_dist: as far as the eased reach allows, blended by exact (0
+ * to 1, pose_one) to the foot itself by the time it lands, when the pelvis has come down for it
+ * (reach_drop's weight is 1 by then). The ease starts at the clip's own distance, but no more than
+ * SWING_EASE short of its longest: a clip that straightens its knee only at heel strike has room
+ * to ease a longer step's foot, which reaching forward early in the last frames of its swing
+ * snapped the knee straight (the IK's hard stop) where the clip's was still bending. */
+static vec3 swing_target(const gw_model *K, int leg, vec3 hip, vec3 ankle, double exact, double clip_dist) {
     vec3 delta = sub(ankle, hip);
     double dist = norm(delta);
-    if (exact >= 1.0 || dist <= K->leg_reach[leg][0]) return ankle;
-    double kept = dist - (1.0 - exact) * (dist - eased_reach(K, leg, dist));
+    double longest = K->leg_reach[leg][0];
+    double start = pymax(pymin(clip_dist, longest), longest - SWING_EASE);
+    if (exact >= 1.0 || dist <= start) return ankle;
+    double kept = dist - (1.0 - exact) * (dist - eased_from(K, leg, dist, start));
     return add(hip, scale(delta, kept / dist));
 }
 
@@ -215,7 +223,6 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
         quat parent_rot = work->world_rot[slot[K->parents[thigh]]];
         quat thigh_ref = qmul(parent_rot, q4_at(rot + 4 * thigh));
         quat knee_ref = qmul(thigh_ref, q4_at(rot + 4 * knee));
-        vec3 target = swing_target(K, leg, hips[leg], ankles[leg], exact[leg]);
         /* The swivel of the clip's knee bend, sampled as a vector so that a knee passing through
          * straight does not swing round; bend the clip's knee lacks goes forward, so a knee straight
          * (or hyperextended) in the clip that the walker bends, bends the way knees do. */
@@ -224,6 +231,7 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
             bend_cos += mix->weight * (mix->bend[leg][0] - bend_cos);
             bend_sin += mix->weight * (mix->bend[leg][1] - bend_sin);
         }
+        vec3 target = swing_target(K, leg, hips[leg], ankles[leg], exact[leg], hip_ankle_distance(&K->bones[leg], hypot(bend_cos, bend_sin)));
         double wanted = knee_off_axis(&K->bones[leg], norm(sub(target, hips[leg])));
         double swivel = atan2(bend_sin, bend_cos + pymax(0.0, wanted - hypot(bend_cos, bend_sin)));
         leg_rotations w = two_bone_ik(hips[leg], target, swivel, forwards[leg], thigh_ref, knee_ref, &K->bones[leg]);
