@@ -181,7 +181,6 @@ def test_the_character_stands_at_its_own_height(walked: Walked) -> None:
 KNOWN = {
     ("drift", "bandai-on-bandai-gltf"): "right toe 1.14 mm as the first step's heel rises (the clip on its own skeleton too)",
     ("drift", "cmu-on-cesium"): "right toe 1.84 mm, left ankle 1.78 mm through the start and the stop",
-    ("pop", "cmu-on-cesium"): "pop ratio 3.26 through the start and the stop",
 }
 
 
@@ -333,13 +332,7 @@ def default_walk(case: str, shared_data: Path, tmp_path_factory: pytest.TempPath
     "case",
     [
         "bandai-on-robot",
-        pytest.param(
-            "bandai-on-bandai-gltf",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="issue 12: on the default path the synthesiser pops on the clip's own skeleton too (pop ratio 3.06; here 3.09)",
-            ),
-        ),
+        "bandai-on-bandai-gltf",
         "cmu-on-cesium",
     ],
 )
