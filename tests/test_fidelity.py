@@ -22,6 +22,7 @@ from gaitwalk.gaitlib.trajectory import Arc, Straight, Trajectory
 from gaitwalk.io.clips import read_clip
 from gaitwalk.io.export import write_clip
 from gaitwalk.io.profile_file import load_profile
+from gaitwalk.io.trajectory_file import load_trajectory
 from independent import bvh_world_positions, world_positions
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -217,3 +218,39 @@ def test_a_longer_step_reaches_without_snapping_the_knee(spec: str, tmp_path: Pa
     allowed = 1.5 * theirs * max(1.0, ratio) ** 2
     assert mine <= allowed, f"{spec} at {ratio:.2f}x the clip's speed: the knees peak at {mine:.1f} m/s², allowed {allowed:.1f}"
     assert pops <= 3.0, f"{spec} at {ratio:.2f}x the clip's speed: pop ratio {pops:.2f}"
+
+
+CONFIG_PATHS = sorted(
+    p for p in (Path(__file__).resolve().parents[1] / "configs" / "trajectories").iterdir() if p.suffix in (".yaml", ".csv")
+)
+# Not yet met (issue 12, open): a waypoint corner met late in a swing re-aims the swing foot and
+# turns the upper body in the frames left; the trailing knee straightens for a frame at lift-off
+# on the velocity file's swaying heading.
+PATHS_OPEN = {
+    ("waypoints.yaml", True): "a corner late in a swing turns the swing foot 38 cm in a frame: pop ratio 4.08",
+    ("waypoints.yaml", False): "a corner late in a swing turns the swing foot 38 cm in a frame: pop ratio 5.93",
+    ("velocities.csv", False): "the trailing knee straightens for a frame at lift-off: pop ratio 3.01",
+}
+
+
+@pytest.mark.parametrize(
+    ("path", "stands"),
+    [
+        pytest.param(p, stands, marks=pytest.mark.xfail(strict=True, reason=f"issue 12: {PATHS_OPEN[p.name, stands]}"))
+        if (p.name, stands) in PATHS_OPEN
+        else pytest.param(p, stands)
+        for p in CONFIG_PATHS
+        for stands in (True, False)
+    ],
+    ids=lambda v: v.name if isinstance(v, Path) else ("standing at the ends" if v else "walking throughout"),
+)
+def test_the_bundled_walk_does_not_pop_on_any_bundled_path(path: Path, stands: bool, tmp_path: Path) -> None:
+    """The issue's last word on the bundled walk: its pop ratio under 3 on every path (configs'
+    trajectories, starting and stopping standing or walking throughout), the GLB read back by the
+    independent reader."""
+    model = build_model(prepare(read_clip(bundled_clip_path()).clip).canonical, load_profile())
+    walk = synthesize_trajectory(model, load_trajectory(path), FPS, start_standing=stands, stop=stands)
+    file = tmp_path / "walk.glb"
+    write_clip(to_character(walk.clip, model.canon.virtual), file)
+    pops = Q.pop_ratio(world_positions(file).positions)
+    assert pops <= 3.0, f"{path.name}: pop ratio {pops:.2f}"
