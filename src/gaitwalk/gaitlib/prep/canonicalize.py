@@ -16,10 +16,11 @@ the seam (leg 1's, which starts mid-clip and ends after the next IC) is handled 
 - Contact cleaning: each contact is first trimmed to the frames in which its joint is down (within
   REST_BAND of the height at which it stands): a toe peeling off the floor is lifting, and holding
   it down dragged the leg back by centimetres. Each planted ankle is then pinned at the middle of
-  the positions it takes while the foot is flat (at their median height), each planted toe at the
-  middle of its own, one foot bone apart, so no frame moves along the floor further than half its slide; the ankle rotation turns so the
-  toe lands there during foot-flat, and while only the toe is down the foot turns about the pinned
-  toe to keep the ankle nearest the take's (at the take's hip-ankle distance, so the knee keeps its bend). The corrections fade out C1
+  the positions it takes while the foot is flat, each planted toe at the middle of its own (at
+  their median height), one foot bone apart, so no frame moves along the floor further than half
+  its slide; the ankle rotation turns so the toe lands there during foot-flat, and while only the
+  toe is down the foot turns about the pinned toe to keep the ankle nearest the take's (at the
+  take's hip-ankle distance, so the knee keeps its bend). The corrections fade out C1
   outside the contacts, keeping the take's hip-ankle distance there (near a straight knee a
   millimetre of leg length is degrees of knee), and the analytic two-bone IK (with the data's own
   knee swivel) turns them into thigh and knee rotations, so the result is exact by construction.
@@ -317,12 +318,13 @@ def _unit(v: Array) -> Array:
 def _pins(
     planted: Bool, ref_ankle: Array, ref_toe: Array, ref_travel: Array, foot: float | None = None, resting: Bool | None = None
 ) -> list[_Pin]:
-    """One pin per stance where ``ref_*`` (n + 1, 3) rest: each joint at the :func:`_middle` of its
-    resting positions (so no frame is moved along the floor further than half its slide), the ankle's taken
-    while the whole foot is flat when it is. ``resting`` (n, 2; default ``planted``) picks the
-    frames that place the pins: a heel held on its pin as it creeps up through heel-off does not
-    raise the pin. With ``foot`` (the ankle-to-toe bone length), a foot planted flat gets pins one
-    bone apart (see :func:`_rigid`): the cleaned foot is the same rigid foot."""
+    """One pin per stance where ``ref_*`` (n + 1, 3) rest: the ankle at the :func:`_box_middle` of
+    its resting positions, the toe at the :func:`_toe_middle` of its own (so no frame is moved along
+    the floor further than half its slide), the ankle's taken while the whole foot is flat when it
+    is. ``resting`` (n, 2; default ``planted``) picks the frames that place the pins: a heel held
+    on its pin as it creeps up through heel-off does not raise the pin. With ``foot`` (the
+    ankle-to-toe bone length), a foot planted flat gets pins one bone apart (see :func:`_rigid`):
+    the cleaned foot is the same rigid foot."""
     n = len(planted)
     rest = planted if resting is None else resting
 
@@ -336,8 +338,8 @@ def _pins(
         ankle = _hull(frames, planted[frames % n, 0])
         toe = _hull(frames, planted[frames % n, 1])
         flat = np.intersect1d(ankle, toe)
-        pa = _middle(_unwrapped(ref_ankle, placing(flat if len(flat) else ankle, 0), ref_travel)) if len(ankle) else np.zeros(3)
-        pt = _middle(_unwrapped(ref_toe, placing(toe, 1), ref_travel)) if len(toe) else np.zeros(3)
+        pa = _box_middle(_unwrapped(ref_ankle, placing(flat if len(flat) else ankle, 0), ref_travel)) if len(ankle) else np.zeros(3)
+        pt = _toe_middle(_unwrapped(ref_toe, placing(toe, 1), ref_travel)) if len(toe) else np.zeros(3)
         if foot is not None and len(flat):
             pa, pt = _rigid(pa, pt, foot)
         pins.append(_Pin(ankle, toe, pa, pt))
@@ -385,12 +387,19 @@ def hold_creep(mask: Bool, stance: Bool, positions: tuple[Array, Array], pins: l
     return out
 
 
-def _middle(points: Array) -> Array:
-    """Where a joint resting at ``points`` (m, 3) is pinned: along the floor, the middle of the box
-    they span (no frame moves further than half the slide); in height, their median, where the
-    take's foot stands most of the contact (the box's middle stood a toe up to 1.1 mm above it,
-    so the swing's clearance above where it stands read that much less than the take's)."""
-    middle = 0.5 * (points.min(axis=0) + points.max(axis=0))
+def _box_middle(points: Array) -> Array:
+    """Where an ankle resting at ``points`` (m, 3) is pinned: the middle of the box they span, so no
+    frame moves further than half the slide."""
+    return 0.5 * (points.min(axis=0) + points.max(axis=0))
+
+
+def _toe_middle(points: Array) -> Array:
+    """Where a toe resting at ``points`` is pinned: along the floor the box's middle, in height their
+    median, where the take's toe stands most of the contact (the box's middle stood it up to 1.1 mm
+    above, so the swing's clearance above where it stands read that much less than the take's).
+    The ankle keeps the box's middle: at its median, CesiumMan's sliding keyframed heel drifted
+    1.1 mm through starts and stops."""
+    middle = _box_middle(points)
     middle[1] = np.median(points[:, 1])
     return middle
 
