@@ -18,6 +18,7 @@ import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from typer.testing import CliRunner
@@ -201,6 +202,42 @@ def test_a_local_cluster_writes_the_bytes_of_the_process_pool(tmp_path: Path, po
     result = runner.invoke(app, ["synth", "--batch", str(tmp_path / "jobs.yaml"), "--scheduler", "local:2"])
     assert result.exit_code == 0, result.output
     assert {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()} == pool_outputs
+
+
+def test_a_local_cluster_keeps_short_low_level_logs_however_many_tasks_pass() -> None:
+    # Dask keeps up to 1,000 recent transitions, events and messages (of each connection, whose
+    # messages hold the tasks' jobs) in every process: a scheduler's memory grew through a whole
+    # 2,000-job sweep. A local cluster's processes keep LOW_LEVEL_LOG_LENGTH of each.
+    from gaitwalk.cli.cluster import LOW_LEVEL_LOG_LENGTH, connect
+
+    cluster = connect("local:1", __version__)
+    try:
+        client, scheduler = cluster.client, cluster.local.scheduler
+        tasks = 4 * LOW_LEVEL_LOG_LENGTH
+        assert client.gather(client.map(abs, range(-tasks, 0), pure=False)) == list(range(tasks, 0, -1))
+        logs: dict[str, Any] = {"scheduler transitions": scheduler.transition_log}
+        logs |= {f"scheduler messages to {name}": comm.recent_message_log for name, comm in scheduler.stream_comms.items()}
+        logs |= {f"scheduler messages to {name}": comm.recent_message_log for name, comm in scheduler.client_comms.items()}
+        logs["client messages"] = client.scheduler_comm.recent_message_log
+
+        def worker_logs(dask_worker: Any) -> dict[str, tuple[int, int | None]]:
+            kept = {
+                "log": dask_worker.state.log,
+                "stimuli": dask_worker.state.stimulus_log,
+                "messages": dask_worker.batched_stream.recent_message_log,
+            }
+            return {name: (len(log), log.maxlen) for name, log in kept.items()}
+
+        lengths = {name: (len(log), log.maxlen) for name, log in logs.items()}
+        lengths |= {f"worker {name}": kept for found in client.run(worker_logs).values() for name, kept in found.items()}
+        lengths |= {f"scheduler events {topic}": (len(events), None) for topic, events in scheduler.get_events().items()}
+    finally:
+        cluster.close([])
+    assert lengths["scheduler transitions"][0] >= LOW_LEVEL_LOG_LENGTH, "the tasks did not fill the log"
+    too_long = {
+        name: kept for name, kept in lengths.items() if kept[0] > LOW_LEVEL_LOG_LENGTH or kept[1] not in (None, LOW_LEVEL_LOG_LENGTH)
+    }
+    assert not too_long, too_long
 
 
 def test_a_worker_dying_just_after_an_output_is_written_writes_nothing_twice(tmp_path: Path, pool_outputs: dict[str, bytes]) -> None:

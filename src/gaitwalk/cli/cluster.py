@@ -59,6 +59,12 @@ _POLL_S = 0.05
 MAX_CHUNK = 8
 # How often a job is run again after its finished result died with its worker, before it fails.
 LOST_RESULT_TRIES = 3
+# How many of its recent transitions, events (per topic) and messages (per connection) a Dask
+# process keeps for debugging (distributed.admin.low-level-log-length), in this process and a local
+# cluster's. A task's message holds its jobs (with --ship-inputs, their files too), and Dask's 1,000
+# messages a worker's connection kept every task of a 2,000-job sweep on two workers: the scheduler
+# grew 2.4 MB per 1,000 jobs throughout.
+LOW_LEVEL_LOG_LENGTH = 32
 # How long Ctrl-C waits for the running tasks to end (their running jobs to reach their check), in seconds.
 _STOP_WAIT_S = 10.0
 _TCP = re.compile(r"tcp://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
@@ -110,6 +116,7 @@ def connect(address: str, version: str) -> Cluster:
     for name in ["distributed", *logging.Logger.manager.loggerDict]:
         if name.startswith("distributed"):
             logging.getLogger(name).setLevel(logging.CRITICAL)
+    dask.config.set({"distributed.admin.low-level-log-length": LOW_LEVEL_LOG_LENGTH})
     local = None
     if address.startswith("local:"):
         environ = dask.config.get("distributed.nanny.pre-spawn-environ")
