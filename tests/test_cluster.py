@@ -8,6 +8,7 @@ Walks are short (2-3 s at 30 fps) so the whole module takes well under a minute 
 
 from __future__ import annotations
 
+import collections
 import json
 import os
 import shutil
@@ -204,10 +205,26 @@ def test_a_local_cluster_writes_the_bytes_of_the_process_pool(tmp_path: Path, po
     assert {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()} == pool_outputs
 
 
-def test_a_local_cluster_keeps_short_low_level_logs_however_many_tasks_pass() -> None:
+def history(logs: dict[str, Any], monitor: Any) -> dict[str, tuple[int, int | None, int]]:
+    """Each of a Dask process's low-level ``logs`` and its system monitor's sample logs: how many
+    entries it holds, how many it keeps at most, and how many a local cluster's should."""
+    from gaitwalk.cli.cluster import LOW_LEVEL_LOG_LENGTH, SYSTEM_MONITOR_SAMPLES
+
+    kept = {name: (len(log), log.maxlen, LOW_LEVEL_LOG_LENGTH) for name, log in logs.items()}
+    return kept | {f"monitor {name}": (len(log), log.maxlen, SYSTEM_MONITOR_SAMPLES) for name, log in monitor.quantities.items()}
+
+
+def worker_history(dask_worker: Any) -> dict[str, tuple[int, int | None, int]]:
+    state = dask_worker.state
+    return history(
+        {"log": state.log, "stimuli": state.stimulus_log, "messages": dask_worker.batched_stream.recent_message_log}, dask_worker.monitor
+    )
+
+
+def test_a_local_cluster_keeps_short_histories_however_many_tasks_pass() -> None:
     # Dask keeps up to 1,000 recent transitions, events and messages (of each connection, whose
-    # messages hold the tasks' jobs) in every process: a scheduler's memory grew through a whole
-    # 2,000-job sweep. A local cluster's processes keep LOW_LEVEL_LOG_LENGTH of each.
+    # messages hold the tasks' jobs) and an hour of system-monitor samples in every process: a
+    # scheduler's memory grew through a whole 2,000-job sweep. A local cluster's keep fewer.
     from gaitwalk.cli.cluster import LOW_LEVEL_LOG_LENGTH, connect
 
     cluster = connect("local:1", __version__)
@@ -215,28 +232,17 @@ def test_a_local_cluster_keeps_short_low_level_logs_however_many_tasks_pass() ->
         client, scheduler = cluster.client, cluster.local.scheduler
         tasks = 4 * LOW_LEVEL_LOG_LENGTH
         assert client.gather(client.map(abs, range(-tasks, 0), pure=False)) == list(range(tasks, 0, -1))
-        logs: dict[str, Any] = {"scheduler transitions": scheduler.transition_log}
-        logs |= {f"scheduler messages to {name}": comm.recent_message_log for name, comm in scheduler.stream_comms.items()}
-        logs |= {f"scheduler messages to {name}": comm.recent_message_log for name, comm in scheduler.client_comms.items()}
-        logs["client messages"] = client.scheduler_comm.recent_message_log
-
-        def worker_logs(dask_worker: Any) -> dict[str, tuple[int, int | None]]:
-            kept = {
-                "log": dask_worker.state.log,
-                "stimuli": dask_worker.state.stimulus_log,
-                "messages": dask_worker.batched_stream.recent_message_log,
-            }
-            return {name: (len(log), log.maxlen) for name, log in kept.items()}
-
-        lengths = {name: (len(log), log.maxlen) for name, log in logs.items()}
-        lengths |= {f"worker {name}": kept for found in client.run(worker_logs).values() for name, kept in found.items()}
-        lengths |= {f"scheduler events {topic}": (len(events), None) for topic, events in scheduler.get_events().items()}
+        logs: dict[str, Any] = {"transitions": scheduler.transition_log, "client's messages": client.scheduler_comm.recent_message_log}
+        logs |= {
+            f"messages to {name}": comm.recent_message_log for name, comm in {**scheduler.stream_comms, **scheduler.client_comms}.items()
+        }
+        logs |= {f"events {topic}": collections.deque(events) for topic, events in scheduler.get_events().items()}
+        kept = {f"scheduler {name}": found for name, found in history(logs, scheduler.monitor).items()}
+        kept |= {f"worker {name}": found for each in client.run(worker_history).values() for name, found in each.items()}
     finally:
         cluster.close([])
-    assert lengths["scheduler transitions"][0] >= LOW_LEVEL_LOG_LENGTH, "the tasks did not fill the log"
-    too_long = {
-        name: kept for name, kept in lengths.items() if kept[0] > LOW_LEVEL_LOG_LENGTH or kept[1] not in (None, LOW_LEVEL_LOG_LENGTH)
-    }
+    assert kept["scheduler transitions"][0] >= LOW_LEVEL_LOG_LENGTH, "the tasks did not fill the log"
+    too_long = {name: found for name, found in kept.items() if found[0] > found[2] or found[1] not in (None, found[2])}
     assert not too_long, too_long
 
 

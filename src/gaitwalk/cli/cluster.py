@@ -65,6 +65,15 @@ LOST_RESULT_TRIES = 3
 # messages a worker's connection kept every task of a 2,000-job sweep on two workers: the scheduler
 # grew 2.4 MB per 1,000 jobs throughout.
 LOW_LEVEL_LOG_LENGTH = 32
+# How many samples of its CPU, memory, network and disk use a Dask process keeps for the dashboard's
+# plots (distributed.admin.system-monitor.log-length). Dask's 7,200 (an hour at its 0.5 s, 276 bytes
+# a sample) grow a scheduler by 2 MB over its first hour, 0.3 MB per 1,000 jobs of a sweep.
+SYSTEM_MONITOR_SAMPLES = 120
+# Both, as set for this process and so for a local cluster's scheduler and workers.
+HISTORY_LENGTHS = {
+    "distributed.admin.low-level-log-length": LOW_LEVEL_LOG_LENGTH,
+    "distributed.admin.system-monitor.log-length": SYSTEM_MONITOR_SAMPLES,
+}
 # How long Ctrl-C waits for the running tasks to end (their running jobs to reach their check), in seconds.
 _STOP_WAIT_S = 10.0
 _TCP = re.compile(r"tcp://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
@@ -116,7 +125,7 @@ def connect(address: str, version: str) -> Cluster:
     for name in ["distributed", *logging.Logger.manager.loggerDict]:
         if name.startswith("distributed"):
             logging.getLogger(name).setLevel(logging.CRITICAL)
-    dask.config.set({"distributed.admin.low-level-log-length": LOW_LEVEL_LOG_LENGTH})
+    dask.config.set(HISTORY_LENGTHS)
     local = None
     if address.startswith("local:"):
         environ = dask.config.get("distributed.nanny.pre-spawn-environ")

@@ -96,8 +96,7 @@ def synth_command(
         None,
         "--scheduler",
         help="Run --batch on a Dask cluster: tcp://HOST:PORT of a running scheduler, or local:N for N local worker processes. "
-        "Needs pip install 'gaitwalk[cluster]'. Start your own scheduler with DASK_DISTRIBUTED__ADMIN__LOW_LEVEL_LOG_LENGTH=32 "
-        "to keep its memory flat (local:N is set so).",
+        "Needs pip install 'gaitwalk[cluster]'. A scheduler of your own: see README to keep its memory flat (local:N is set so).",
     ),
     ship_inputs: bool = typer.Option(
         False,
