@@ -13,13 +13,16 @@ Prints:
   (/proc/stat less the command's own CPU), and rounds in which they kept under a quarter of a core
   busy get a median of their own;
 - the resident memory of a ``dask scheduler`` process (started here on 127.0.0.1 with two ``dask
-  worker`` processes) sampled every 0.5 s through a ``--sweep``-job batch of 5 s walks: before the
-  batch, at each tenth of it, its peak and range, and its growth per 1,000 jobs between the
-  batch's 2nd and 9th tenths, to show it stays flat however many jobs pass through.
+  worker`` processes, the processes of ``local:2``) sampled every 0.5 s through a
+  ``--sweep``-job batch of 5 s walks: before the batch, at each tenth of it, its peak and range,
+  and its growth per 1,000 jobs between the batch's 2nd and 9th tenths, to show it stays flat
+  however many jobs pass through. Its processes keep as short a history (recent messages,
+  transitions, events, system-monitor samples) as a local cluster's; ``--dask-defaults`` gives
+  them Dask's own lengths, to show what that costs.
 
 Usage::
 
-    python benchmarks/bench_batch.py [--jobs 400] [--sweep 2000] [--runs 4]
+    python benchmarks/bench_batch.py [--jobs 400] [--sweep 2000] [--runs 4] [--dask-defaults]
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from gaitwalk.cli.cluster import HISTORY_LENGTHS
 from machine import describe
 
 
@@ -140,19 +144,26 @@ def rss_mb(pid: int) -> float:
     raise RuntimeError("no VmRSS")
 
 
-def scheduler_memory(work: Path, count: int) -> None:
+def dask_environment(settings: dict[str, int]) -> dict[str, str]:
+    """Dask ``settings`` as the environment variables a Dask process reads them from."""
+    return {"DASK_" + key.upper().replace(".", "__").replace("-", "_"): str(value) for key, value in settings.items()}
+
+
+def scheduler_memory(work: Path, count: int, dask_defaults: bool) -> None:
     dask = shutil.which("dask", path=str(Path(sys.executable).parent)) or shutil.which("dask")
     if dask is None:
         print("\nno dask command: pip install '.[cluster]' for the scheduler-memory figure")
         return
     file = work / "scheduler.json"
     here = ["--host", "127.0.0.1", "--no-dashboard"]
+    env = {**os.environ, **({} if dask_defaults else dask_environment(HISTORY_LENGTHS))}
     procs = [
         subprocess.Popen(
             [dask, "scheduler", *here, "--port", "0", "--scheduler-file", str(file)],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
             start_new_session=True,
+            env=env,
         )
     ]
     try:
@@ -167,6 +178,7 @@ def scheduler_memory(work: Path, count: int) -> None:
                     stdout=subprocess.DEVNULL,
                     stderr=subprocess.DEVNULL,
                     start_new_session=True,
+                    env=env,
                 )
             )
         time.sleep(5)
@@ -191,7 +203,10 @@ def scheduler_memory(work: Path, count: int) -> None:
         for p in procs:
             os.killpg(p.pid, signal.SIGKILL)
             p.wait()
-    print(f"\n{count}-job sweep of 5 s walks on a dask scheduler with 2 workers: {seconds:.0f} s, {count / seconds:.2f} jobs/s")
+    settings = ", ".join(f"{k} {v}" for k, v in HISTORY_LENGTHS.items())
+    kept = "Dask's default histories" if dask_defaults else f"a local cluster's histories ({settings})"
+    print(f"\n{count}-job sweep of 5 s walks on a dask scheduler with 2 workers, keeping {kept}:", end="")
+    print(f" {seconds:.0f} s, {count / seconds:.2f} jobs/s")
     print(f"  scheduler resident memory (MB), {len(samples)} samples every 0.5 s; before the batch (workers connected) {idle:.1f}")
     print("  by jobs finished:")
     for tenth in range(11):
@@ -212,6 +227,11 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=400, help="jobs of the throughput comparison")
     parser.add_argument("--sweep", type=int, default=2000, help="jobs of the scheduler-memory sweep (0: skip)")
     parser.add_argument("--runs", type=int, default=4, help="alternating rounds of the throughput comparison")
+    parser.add_argument(
+        "--dask-defaults",
+        action="store_true",
+        help="the sweep's scheduler and workers keep Dask's default histories, not a local cluster's",
+    )
     options = parser.parse_args()
     print(describe())
     with tempfile.TemporaryDirectory() as tmp:
@@ -220,7 +240,7 @@ def main() -> None:
         run(["synth", "--batch", str(manifest(work / "warm", 2)), "--jobs", "1"])
         throughput(work, options.jobs, options.runs)
         if options.sweep:
-            scheduler_memory(work, options.sweep)
+            scheduler_memory(work, options.sweep, options.dask_defaults)
 
 
 if __name__ == "__main__":
