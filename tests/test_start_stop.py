@@ -34,11 +34,6 @@ END_STAND_S = 4.0  # the walker settles (it follows the path a little behind, fr
 
 # Measured and open in issue 14 (strict, so each mark goes when its case is fixed): (test, clip).
 KNOWN = {
-    ("interior", "bvh/bandai1_walk_musical_001.bvh"): "left toe 1.15 mm as the first step's heel rises",
-    ("interior", "bvh/bandai1_walk_normal_001.bvh"): "right toe 1.14 mm as the first step's heel rises",
-    ("interior", "gltf/bandai1_walk_normal_001_blender_skeleton_only.glb"): "right toe 1.14 mm as the first step's heel rises",
-    ("interior", "bvh/bandai1_walk_sad_001.bvh"): "left ankle 1.65 mm as the closing foot lands",
-    ("interior", "bvh/bandai1_walk_tired_001.bvh"): "right ankle 1.74 mm as the closing foot lands",
     ("interior", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "right toe 37.5 mm: the clip's own walk drifts 37 mm there too",
     ("interior", "gltf/RobotExpressive.glb:Walking"): "right ankle 1.30 mm (clip speed 3.2 m/s, beyond the range; issue 12)",
     ("stop", "gltf/CesiumMan.glb"): "its pelvis runs 1.4 cm past where it comes to rest (in-place keyframed cycle, issue 12)",

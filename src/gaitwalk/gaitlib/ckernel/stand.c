@@ -34,6 +34,7 @@
 #define SHIFT_STEPS 0.6     /* a start's weight shift, before the first lift-off, in mean steps */
 #define FIRST_STEP 0.75     /* the first step's length over the steady step at the speed asked for */
 #define START_HEEL 0.6      /* how much of the clip's heel rise the stepping foot makes before lift-off */
+#define LIFT_HOLD 5e-3    /* clip s: a start's clip time through the weight shift, before the stepping foot's lift-off */
 #define START_LIFT_OFF 0.3  /* of the speed the first step lands at: the pelvis's at the first lift-off */
 #define CLOSE_SLOW 1.4      /* the closing step's swing over the slowest steady swing */
 #define CLOSE_TURN 0.5      /* radians a closing step may turn */
@@ -333,9 +334,12 @@ static void pelvis_now(const gw_model *K, int k, const double *value, const doub
  * proportion to min(1, p / reach_at) of the clip's from clip time tau(w0) to T_OC. A step much
  * shorter than the clip's needs a large offset; spread evenly in world time it would keep pulling
  * the foot back after the clip's foot has all but landed. reach_at below 1 ends the forward
- * travel early, and the foot comes down onto its place from above. */
+ * travel early, and the foot comes down onto its place from above. aside: the curve is the swing
+ * ankle's lateral offset, which from the reach on takes the clip swing's own sideways travel out
+ * as the forward one does (a take whose swing foot comes in late, tired's by 3 cm, would slide
+ * that far sideways onto the floor). Other curves (aside 0, not forward) follow the progress alone. */
 static void progress_curve(const gw_model *K, int k, const curve_knots *tau, candidates *cand, curve_knots *out, double w0, double x0,
-                           double dx0, double w1, double x1, double reach_at, int forward) {
+                           double dx0, double w1, double x1, double reach_at, int forward, int aside) {
     long long ch_z = 4 * K->joints + CH_ANKLE + 3 * (1 - k) + 2;
     double t0 = hermite_at(tau->t, tau->x, tau->dx, KNOTS, w0).value;
     double z0 = ch(K, seg_at(K, t0), ch_z), span = ch(K, seg_at(K, K->events[k][3]), ch_z) - z0;
@@ -370,8 +374,13 @@ static void progress_curve(const gw_model *K, int k, const curve_knots *tau, can
         double progress = (ch(K, g, ch_z) - z0) / span, rate = channel_rate(&K->clip, g, ch_z) * t.slope / span;
         int reached = n >= 1, past = n >= 2;
         double share = reached ? 1.0 : progress / reach_at, share_rate = reached ? 0.0 : rate / reach_at;
-        double x = past ? x1 + own * (1.0 - progress) : x0 + travel * share - own * progress;
-        put_knot(cand, n + 1, w, x, travel * share_rate - own * rate, w > lo + MIN_GAP && w < w1 - MIN_GAP && (!past || reach_at < 1.0));
+        double x = past ? x1 + own * (1.0 - progress) : x0 + travel * share - own * progress, dx = travel * share_rate - own * rate;
+        if (aside && reached) {
+            long long ch_x = ch_z - 2;
+            x = x1 + ch(K, seg_at(K, K->events[k][3]), ch_x) - ch(K, g, ch_x);
+            dx = -channel_rate(&K->clip, g, ch_x) * t.slope;
+        }
+        put_knot(cand, n + 1, w, x, dx, w > lo + MIN_GAP && w < w1 - MIN_GAP && (!past || reach_at < 1.0));
         lo = w;
     }
     put_knot(cand, 5, w1, x1, 0.0, 1);
@@ -429,7 +438,7 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     const int placed[3] = {SWING_Z, SWING_X, TURN_D};
     for (int n = 0; n < 3; n++) {
         curve_knots *c = &plan[placed[n]];
-        progress_curve(K, k, &work->tau, &work->cand, c, c->t[0], c->x[0], c->dx[0], w_oc, c->x[last_valid_knot(c->t)], CLOSE_PLACE, n == 0);
+        progress_curve(K, k, &work->tau, &work->cand, c, c->t[0], c->x[0], c->dx[0], w_oc, c->x[last_valid_knot(c->t)], CLOSE_PLACE, n == 0, placed[n] == SWING_X);
     }
     rest_curve(&work->cand, &plan[ROOT_Y], w_c, value[ROOT_Y], slope[ROOT_Y], w_oc, K->stand_height - K->root_end[k][1]);
     rest_curve(&work->cand, &plan[ROOT_RY], w_c, value[ROOT_RY], slope[ROOT_RY], w_oc, 0.0);
@@ -522,7 +531,7 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
               warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
     curve_knots *z = &work->plan[SWING_Z];
     int last = last_valid_knot(z->t);
-    progress_curve(K, k, &work->tau, &work->cand, z, z->t[0], z->x[0], z->dx[0], z->t[last], z->x[last], 1.0, 1);
+    progress_curve(K, k, &work->tau, &work->cand, z, z->t[0], z->x[0], z->dx[0], z->t[last], z->x[last], 1.0, 1, 0);
     store_replan(K, S, i, work->plan);
     S->mode[i] = MODE_BRAKE;
     S->plan_speed[i] = speed;
@@ -717,17 +726,18 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     foot_frame(K, k, support_foot.ankle, support_foot.rot, K->flat_time[k], &origin, &heading);
     foot_frame(K, stepping, step_foot.ankle, step_foot.rot, K->flat_time[stepping], &trailing, &trailing_heading);
 
-    /* Start where the stepping foot's toe is last planted before it lifts (the clip's may roll on
-     * to its tip first), the support foot held at its mid foot-flat pose until the clip's is there. */
-    double t_s = ev[k][0];
-    for (long long f = (long long)floor(ev[k][1] * K->clip_fps); f >= (long long)ceil(ev[k][0] * K->clip_fps) && f >= 0; f--) {
-        if (f < K->num_frames && K->contacts[4 * f + 2 * stepping + 1]) {
-            t_s = pymin((double)f / K->clip_fps, ev[k][1] - 5e-3);
-            break;
-        }
-    }
-    t_s = pymax(t_s, ev[k][0]);
+    /* The clip's time stays at the stepping foot's lift-off through the weight shift, and that
+     * foot's toe at lift-off stands over the standing toe: the standing weight, falling, lifts the
+     * heel about the toe and the toe straight up. Begun earlier, the clip's toe rolled forward on
+     * its tip over the shift (the Bandai takes' from the other foot's landing on) while it was
+     * still within a few mm of the floor: 1.1-1.7 mm of drift. The support foot is held at its
+     * mid foot-flat pose until the clip's is there. */
+    double t_s = pymax(ev[k][1] - LIFT_HOLD, ev[k][0]);
     segment g_s = seg_at(K, t_s);
+    vec3 toe_place = rotate_y(trailing_heading, sub(clip_foot(K, g_s, stepping).toe, v3_at(K->trailing_anchor[k])));
+    vec3 standing_toe = toe_of(K, stepping, step_foot.ankle, step_foot.rot);
+    trailing.x = standing_toe.x - toe_place.x;
+    trailing.z = standing_toe.z - toe_place.z;
     S->hold[2 * i] = K->flat_time[k];
     S->hold[2 * i + 1] = INFINITY;
     double *value = work->value, *slope = work->slope;
@@ -783,7 +793,7 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
      * beside the support foot, not behind it, and moved on at once its toe would drag. */
     curve_knots *z = &work->plan[SWING_Z];
     int z_last = last_valid_knot(z->t);
-    progress_curve(K, k, &work->tau, &work->cand, z, z->t[0], z->x[0], z->dx[0], z->t[z_last], z->x[z_last], 1.0, 1);
+    progress_curve(K, k, &work->tau, &work->cand, z, z->t[0], z->x[0], z->dx[0], z->t[z_last], z->x[z_last], 1.0, 1, 0);
     /* The pelvis through the weight shift: it eases forward from rest, to START_LIFT_OFF of the
      * speed the step lands at by lift-off, however much of its stride the clip's pelvis covers. */
     double lift_off_speed = START_LIFT_OFF * reached, shift_travel = 0.5 * lift_off_speed * w_ot;
