@@ -85,16 +85,16 @@ class WalkFigures:
 
 
 def _written(
-    clip: Path | None, anim: str | None, trajectory: Path, terrain: Path | None, folder: Path, name: str
+    clip: Path | None, anim: str | None, trajectory: Path, terrain: Path | None, folder: Path, name: str, stands: bool = False
 ) -> tuple[Synthesis, object, Array]:
     """The walk as ``gaitwalk synth`` writes it (run_job), its synthesis, and every joint's world
-    positions read back from the file, ordered as the canonical skeleton."""
+    positions read back from the file, ordered as the canonical skeleton. stands: from standing
+    to standing (synth's default); else walking all the way (--no-start-standing --no-stop)."""
     out = folder / f"{name}.glb"
-    # Walking all the way: starts and stops (issue 14) are not yet measured on terrain.
-    run_job(SynthJob(output=out, clip=clip, anim=anim, trajectory=trajectory, terrain=terrain, start_standing=False, stop=False))
+    run_job(SynthJob(output=out, clip=clip, anim=anim, trajectory=trajectory, terrain=terrain, start_standing=stands, stop=stands))
     source = load_source(clip, anim)
     model = build_model(source.canonical, load_profile(), None if terrain is None else load_terrain(terrain))
-    result = synthesize_trajectory(model, load_trajectory(trajectory), FPS, start_standing=False, stop=False)
+    result = synthesize_trajectory(model, load_trajectory(trajectory), FPS, start_standing=stands, stop=stands)
     frames = result.clip.num_frames
     read = gltf_world_positions(out, np.arange(frames) / FPS)
     doc = gltf_document(out)

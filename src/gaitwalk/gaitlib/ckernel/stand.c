@@ -112,25 +112,33 @@ static void foot_frame(const gw_model *K, int leg, vec3 ankle, quat rot, double 
     origin->z = ankle.z - off.z;
 }
 
-/* A foot on the ground rolled flat, about its toe where its heel is up, else about its ankle;
- * set_down: and set down on the floor where that joint stands flat (the trailing foot of a start
- * that stopped before it lifted: its heel was rising, and its toe may be a few mm up too). */
+/* The ground's height under a point (0 without a terrain). */
+static double ground_at(const gw_model *K, vec3 at) { return K->terrain.heights ? terrain_height(&K->terrain, at.x, at.z) : 0.0; }
+
+/* A foot on the ground rolled flat on it (along the ground's slope under the foot), about its toe
+ * where its heel is up, else about its ankle; set_down: and set down on the ground where that joint
+ * stands flat (the trailing foot of a start that stopped before it lifted: its heel was rising, and
+ * its toe may be a few mm up too). */
 static foot flattened(const gw_model *K, int leg, foot f, int set_down) {
     foot flat = flat_foot(K, leg);
-    int toe_pivot = f.ankle.y - flat.ankle.y > f.toe.y - flat.toe.y;
-    foot r = flex_foot(f, elevation(sub(f.toe, f.ankle)) - elevation(sub(flat.toe, flat.ankle)), toe_pivot);
+    double under_ankle = ground_at(K, f.ankle), under_toe = ground_at(K, f.toe);
+    double slope = atan2(under_toe - under_ankle, hypot(f.toe.x - f.ankle.x, f.toe.z - f.ankle.z));
+    int toe_pivot = f.ankle.y - under_ankle - flat.ankle.y > f.toe.y - under_toe - flat.toe.y;
+    foot r = flex_foot(f, elevation(sub(f.toe, f.ankle)) - elevation(sub(flat.toe, flat.ankle)) - slope, toe_pivot);
     if (set_down) {
-        double down = toe_pivot ? r.toe.y - flat.toe.y : r.ankle.y - flat.ankle.y;
+        double down = toe_pivot ? r.toe.y - under_toe - flat.toe.y : r.ankle.y - under_ankle - flat.ankle.y;
         r.ankle.y -= down;
         r.toe.y -= down;
     }
     return r;
 }
 
-/* Whether leg is the trailing foot before lift-off at clip time t_clip (flattened's set_down). */
-static int trailing_before_lift_off(const gw_model *K, const gw_state *S, long long i, int leg, double t_clip) {
+/* Whether leg's foot is set down where it stands flat as it settles into standing (flattened's
+ * set_down): the trailing foot before lift-off at clip time t_clip; on a terrain every foot (a
+ * closing foot comes down onto a slope a few mm off its height, 6-7 mm low on the strip's ramp). */
+static int set_down_standing(const gw_model *K, const gw_state *S, long long i, int leg, double t_clip) {
     int k = (int)S->step[i];
-    return leg != k && t_clip < K->events[k][1];
+    return K->terrain.heights != NULL || (leg != k && t_clip < K->events[k][1]);
 }
 
 /* A foot on the ground b of the way from the walking foot w to the standing foot s: turned about
@@ -187,6 +195,7 @@ static double standing_pelvis(const gw_model *K, const gw_state *S, long long i,
     }
     double heading = h[0] + 0.5 * wrap_angle(h[1] - h[0]);
     vec3 p = v3(centre.x + shift.x, K->stand_height, centre.z + shift.z);
+    p.y += ground_at(K, p);
     if (K->idle > 0.0) {
         double t = S->stand_time[i], fade = smoothstep(t / 1.0);
         vec3 sway = rotate_y(heading, v3(IDLE_SWAY * K->stand_height * sin(2.0 * PI * IDLE_SWAY_HZ * t), 0.0, 0.0));
@@ -598,9 +607,16 @@ static void held_targets(const gw_model *K, const gw_state *S, gw_scratch *work,
         foot f = clip_foot(K, seg_at(K, held), k);
         f.ankle = sub(f.ankle, v3_at(K->anchor[k]));
         double heading = S->heading[i];
-        p->ankles[k] = add(v3(S->origin[2 * i], 0.0, S->origin[2 * i + 1]), rotate_y(heading, f.ankle));
+        ground origin = {S->origin[2 * i], S->origin[2 * i + 1]};
+        p->ankles[k] = add(v3(origin.x, 0.0, origin.z), rotate_y(heading, f.ankle));
         p->ankle_rots[k] = qmul(qabout_y(heading), f.rot);
         p->bases[k] = qmul(qabout_y(heading), f.base);
+        if (K->terrain.heights) { /* on the ground the support foot stands on, as walk_targets puts it */
+            foot_ground under = ground_under(K, origin, heading, k);
+            p->ankles[k] = on_ground(&under, p->ankles[k]);
+            p->ankle_rots[k] = qmul(under.rot, p->ankle_rots[k]);
+            p->bases[k] = qmul(under.rot, p->bases[k]);
+        }
     }
 }
 
@@ -613,7 +629,7 @@ static void flattened_feet(const gw_model *K, const gw_state *S, gw_scratch *wor
         f.ankle = p.ankles[leg];
         f.rot = p.ankle_rots[leg];
         f.toe = toe_of(K, leg, f.ankle, f.rot);
-        feet[leg] = flattened(K, leg, f, trailing_before_lift_off(K, S, i, leg, p.t_clip));
+        feet[leg] = flattened(K, leg, f, set_down_standing(K, S, i, leg, p.t_clip));
     }
 }
 
@@ -1069,7 +1085,7 @@ void walker_pose(const gw_model *K, const gw_state *S, gw_scratch *work, long lo
         walking[leg].ankle = p.ankles[leg];
         walking[leg].rot = p.ankle_rots[leg];
         walking[leg].toe = toe_of(K, leg, p.ankles[leg], p.ankle_rots[leg]);
-        standing[leg] = feet_stored(S, i) ? stored_foot(S, i, leg) : flattened(K, leg, walking[leg], trailing_before_lift_off(K, S, i, leg, p.t_clip));
+        standing[leg] = feet_stored(S, i) ? stored_foot(S, i, leg) : flattened(K, leg, walking[leg], set_down_standing(K, S, i, leg, p.t_clip));
     }
     vec3 pelvis;
     quat pelvis_rot;
