@@ -1,10 +1,12 @@
 """Issue 14: a walker starts from standing, stops to standing where a trajectory file says, stands
-still, and starts again, on the bundled walk and every shared real clip. Everything is measured on
-FK of what is synthesised (the Clip's own world(), an independent composition of the local
-transforms), against the path the file gives."""
+still, and starts again, on the bundled walk and every shared real clip. Measured on FK of what is
+synthesised (the Clip's own world(), an independent composition of the local transforms), and the
+walks along a trajectory file on what ``gaitwalk synth`` writes (the glTF read back by
+tests/independent.py's reader), against the path the file gives."""
 
 from __future__ import annotations
 
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import terrain_walks
 from gaitwalk.api import bundled_clip_path, synthesize_trajectory
 from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib.kernel import MODE_STAND
@@ -169,16 +172,24 @@ def test_steps_to_stop_and_to_speed(stop_walk, request: pytest.FixtureRequest) -
     assert speed >= 0.9 * SPEED, f"{name}: {speed:.2f} m/s after two steps"
 
 
-def _path_errors(model: GaitModel, path: Trajectory) -> tuple[np.ndarray, float]:
-    """The walk along ``path`` from standing to standing: the pelvis's distance on the ground from
-    where the path is at each frame from 1.5 s after the path sets off to where it stops, and from
-    the path's end when it has come to rest."""
-    result = synthesize_trajectory(model, path, FPS)
-    t = np.arange(len(result.root)) / FPS
-    off = np.linalg.norm(result.root[:, [0, 2]] - path.positions_at(np.minimum(t, path.duration)), axis=1)
+def _path_errors(spec: str, trajectory: Path) -> tuple[np.ndarray, float]:
+    """The walk along the trajectory file from standing to standing, as ``gaitwalk synth`` writes
+    it, read back from the glTF by tests/independent.py's reader: the pelvis's distance on the
+    ground from where the path is at each frame from 1.5 s after the path sets off to where it
+    stops, and from the path's end when it has come to rest."""
+    from gaitwalk.api import load_trajectory
+
+    rel, _, animation = spec.partition(":")
+    clip = None if rel == "bundled" else DATA / rel
+    with tempfile.TemporaryDirectory() as tmp:
+        _, model, positions = terrain_walks._written(clip, animation or None, trajectory, None, Path(tmp), "walk", stands=True)
+    path = load_trajectory(trajectory)
+    pelvis = positions[:, model.canon.pelvis][:, [0, 2]]
+    t = np.arange(len(pelvis)) / FPS
+    off = np.linalg.norm(pelvis - path.positions_at(np.minimum(t, path.duration)), axis=1)
     moving = np.nonzero(np.linalg.norm(path.frame_velocities(FPS), axis=1) >= model.stand_speed)[0]
     end = path.positions_at(np.array([path.duration]))[0]
-    return off[moving[0] + round(1.5 * FPS) : moving[-1]], float(np.linalg.norm(result.root[-1, [0, 2]] - end))
+    return off[moving[0] + round(1.5 * FPS) : moving[-1]], float(np.linalg.norm(pelvis[-1] - end))
 
 
 @pytest.mark.parametrize("spec", ["bundled", *CLIPS])
@@ -188,9 +199,9 @@ def test_a_start_begun_early_walks_on_time_and_stops_on_the_path_end(spec: str, 
     after the path sets off; a start that waited trailed it by 1.1-1.6 m, 0.37 m RMS on the
     bundled walk) and comes to rest within 15 cm of the path's end after the arc."""
     _known(request, "on time", spec)
-    from gaitwalk.api import load_trajectory
+    from gaitwalk.api import default_trajectory_path
 
-    off, end = _path_errors(_model(spec), load_trajectory())
+    off, end = _path_errors(spec, default_trajectory_path())
     rms = float(np.sqrt(np.mean(off**2)))
     assert rms <= 0.10 and end <= 0.15, f"{spec}: {rms:.3f} m RMS off the path, {end:.3f} m from its end"
 
@@ -202,9 +213,7 @@ def test_a_stop_after_a_corner_lands_on_the_path_end(spec: str, request: pytest.
     walked a parallel one and stopped 0.53 m off the point): it comes to rest within 15 cm of
     the path's end."""
     _known(request, "corner", spec)
-    from gaitwalk.api import load_trajectory
-
-    _, end = _path_errors(_model(spec), load_trajectory(Path(__file__).resolve().parents[1] / "configs/trajectories/corner.yaml"))
+    _, end = _path_errors(spec, Path(__file__).resolve().parents[1] / "configs/trajectories/corner.yaml")
     assert end <= 0.15, f"{spec}: came to rest {end:.3f} m from the path's end"
 
 
