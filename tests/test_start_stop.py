@@ -37,14 +37,14 @@ END_STAND_S = 4.0  # the walker settles (it follows the path a little behind, fr
 
 # Measured and open in issue 14 (strict, so each mark goes when its case is fixed): (test, clip).
 KNOWN = {
-    ("interior", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "right toe 37.5 mm: the clip's own walk drifts 37 mm there too",
-    ("interior", "gltf/RobotExpressive.glb:Walking"): "right ankle 1.30 mm (clip speed 3.2 m/s, beyond the range; issue 12)",
+    ("interior", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "right toe 38.6 mm: the clip's own walk drifts 37 mm there too",
+    ("interior", "gltf/RobotExpressive.glb:Walking"): "left ankle 36.1 mm (clip speed 3.2 m/s, beyond the range; issue 12)",
     ("stop", "gltf/CesiumMan.glb"): "its pelvis runs 1.4 cm past where it comes to rest (in-place keyframed cycle, issue 12)",
     (
         "standing",
         "gltf/RobotExpressive.glb:Walking",
-    ): "its stored feet move 38 cm standing (clip speed 3.2 m/s, beyond the range; issue 12)",
-    ("stop", "gltf/RobotExpressive.glb:Walking"): "stops 28 cm short of the path's end",
+    ): "its stored feet move 16-27 cm standing (clip speed 3.2 m/s, beyond the range; issue 12)",
+    ("stop", "gltf/RobotExpressive.glb:Walking"): "stops 75 cm short of the path's end",
     ("on time", "gltf/CesiumMan.glb"): "0.20 m RMS off the path (in-place keyframed cycle, issue 12)",
     (
         "on time",
