@@ -179,7 +179,7 @@ def test_the_character_stands_at_its_own_height(walked: Walked) -> None:
 # Measured through the start from standing and the stop each walk makes (issue 14, open); strict,
 # so each mark goes when its case is fixed: (test, case).
 KNOWN = {
-    ("drift", "cmu-on-cesium"): "right toe 1.84 mm, left ankle 1.26 mm through the start and the stop",
+    ("drift", "cmu-on-cesium"): "right toe 1.76 mm, left ankle 1.25 mm through the start and the stop",
 }
 
 

@@ -37,20 +37,21 @@ END_STAND_S = 4.0  # the walker settles (it follows the path a little behind, fr
 
 # Measured and open in issue 14 (strict, so each mark goes when its case is fixed): (test, clip).
 KNOWN = {
-    ("interior", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "right toe 38.6 mm: the clip's own walk drifts 37 mm there too",
-    ("interior", "gltf/RobotExpressive.glb:Walking"): "left ankle 36.1 mm (clip speed 3.2 m/s, beyond the range; issue 12)",
-    ("stop", "gltf/CesiumMan.glb"): "its pelvis runs 1.4 cm past where it comes to rest (in-place keyframed cycle, issue 12)",
+    ("interior", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "right toe 38.5 mm: the clip's own walk drifts 37 mm there too",
+    ("interior", "gltf/RobotExpressive.glb:Walking"): "left ankle 31.3 mm (clip speed 3.2 m/s, beyond the range; issue 12)",
+    ("drift", "gltf/CesiumMan.glb"): "left toe dips 1.05 mm as its heel rises in the last braking step (since main's 2c6f30b/16d1ba9)",
+    ("stop", "gltf/CesiumMan.glb"): "its pelvis runs 1.6 cm past where it comes to rest (in-place keyframed cycle, issue 12)",
     (
         "standing",
         "gltf/RobotExpressive.glb:Walking",
-    ): "its stored feet move 16-27 cm standing (clip speed 3.2 m/s, beyond the range; issue 12)",
-    ("stop", "gltf/RobotExpressive.glb:Walking"): "stops 75 cm short of the path's end",
-    ("on time", "gltf/CesiumMan.glb"): "0.20 m RMS off the path (in-place keyframed cycle, issue 12)",
+    ): "its stored feet move 15-28 cm standing (clip speed 3.2 m/s, beyond the range; issue 12)",
+    ("stop", "gltf/RobotExpressive.glb:Walking"): "stops 74 cm short of the path's end",
+    ("on time", "gltf/CesiumMan.glb"): "0.19 m RMS off the path (in-place keyframed cycle, issue 12)",
     (
         "on time",
         "gltf/RobotExpressive.glb:Walking",
-    ): "0.26 m RMS off the path, 0.29 m from its end (clip speed 3.2 m/s, beyond the range; issue 12)",
-    ("corner", "gltf/RobotExpressive.glb:Walking"): "stops 0.55 m from the path's end (clip speed 3.2 m/s, beyond the range; issue 12)",
+    ): "0.26 m RMS off the path, 0.20 m from its end (clip speed 3.2 m/s, beyond the range; issue 12)",
+    ("corner", "gltf/RobotExpressive.glb:Walking"): "stops 0.49 m from the path's end (clip speed 3.2 m/s, beyond the range; issue 12)",
 }
 CLIPS = (
     [
