@@ -154,7 +154,6 @@ STAIRS_OPEN = {
         for spec in (
             "bvh/bandai1_walk_musical_001.bvh",
             "bvh/bandai1_walk_sad_001.bvh",
-            "bvh/bandai1_walk_tired_001.bvh",
             "bvh/bandai2_walk_masculine_001.bvh",
         )
     },

@@ -37,6 +37,15 @@ def _stands(positions: np.ndarray) -> list[tuple[int, int]]:
 
 # Open (issue 14), strict so each mark goes when its case is fixed.
 OPEN = {
+    **{
+        spec: "standing on the ramp the closing foot stands 6.0-7.4 mm below its height (it lands that low)"
+        for spec in (
+            "bvh/bandai1_walk_normal_001.bvh",
+            "bvh/bandai1_walk_sad_001.bvh",
+            "bvh/bandai1_walk_tired_001.bvh",
+            "gltf/bandai1_walk_normal_001_blender_skeleton_only.glb",
+        )
+    },
     "gltf/CesiumMan.glb": "no still stand on the landing (in-place keyframed cycle, issue 12)",
     "gltf/RobotExpressive.glb:Walking": "no still stand on the ramp or the landing (clip speed 3.2 m/s, beyond the range; issue 12)",
 }

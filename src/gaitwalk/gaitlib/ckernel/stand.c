@@ -133,12 +133,10 @@ static foot flattened(const gw_model *K, int leg, foot f, int set_down) {
     return r;
 }
 
-/* Whether leg's foot is set down where it stands flat as it settles into standing (flattened's
- * set_down): the trailing foot before lift-off at clip time t_clip; on a terrain every foot (a
- * closing foot comes down onto a slope a few mm off its height, 6-7 mm low on the strip's ramp). */
-static int set_down_standing(const gw_model *K, const gw_state *S, long long i, int leg, double t_clip) {
+/* Whether leg is the trailing foot before lift-off at clip time t_clip (flattened's set_down). */
+static int trailing_before_lift_off(const gw_model *K, const gw_state *S, long long i, int leg, double t_clip) {
     int k = (int)S->step[i];
-    return K->terrain.heights != NULL || (leg != k && t_clip < K->events[k][1]);
+    return leg != k && t_clip < K->events[k][1];
 }
 
 /* A foot on the ground b of the way from the walking foot w to the standing foot s: turned about
@@ -629,7 +627,7 @@ static void flattened_feet(const gw_model *K, const gw_state *S, gw_scratch *wor
         f.ankle = p.ankles[leg];
         f.rot = p.ankle_rots[leg];
         f.toe = toe_of(K, leg, f.ankle, f.rot);
-        feet[leg] = flattened(K, leg, f, set_down_standing(K, S, i, leg, p.t_clip));
+        feet[leg] = flattened(K, leg, f, trailing_before_lift_off(K, S, i, leg, p.t_clip));
     }
 }
 
@@ -1085,7 +1083,7 @@ void walker_pose(const gw_model *K, const gw_state *S, gw_scratch *work, long lo
         walking[leg].ankle = p.ankles[leg];
         walking[leg].rot = p.ankle_rots[leg];
         walking[leg].toe = toe_of(K, leg, p.ankles[leg], p.ankle_rots[leg]);
-        standing[leg] = feet_stored(S, i) ? stored_foot(S, i, leg) : flattened(K, leg, walking[leg], set_down_standing(K, S, i, leg, p.t_clip));
+        standing[leg] = feet_stored(S, i) ? stored_foot(S, i, leg) : flattened(K, leg, walking[leg], trailing_before_lift_off(K, S, i, leg, p.t_clip));
     }
     vec3 pelvis;
     quat pelvis_rot;
