@@ -151,9 +151,7 @@ def test_three_js_plays_the_character_where_our_fk_says(exported: Exported) -> N
         np.testing.assert_allclose(np.array(sampled["positions"]) * scale, world[frames, joint] * scale, atol=1e-4)
 
 
-def test_planted_feet_stay_planted_in_the_exported_character(exported: Exported, request: pytest.FixtureRequest) -> None:
-    if exported.source.name == CESIUM:  # open, strict so the mark goes when it is fixed
-        request.applymarker(pytest.mark.xfail(strict=True, reason="1.10 mm since 2c6f30b/16d1ba9 (the walk alone, no start or stop)"))
+def test_planted_feet_stay_planted_in_the_exported_character(exported: Exported) -> None:
     clip = read_gltf(exported.glb, fps=FPS).clip
     legs = exported.canon.legs
     # Distances in metres: the file may be in other units, and the up rotation does not change them.

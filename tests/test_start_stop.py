@@ -39,7 +39,6 @@ END_STAND_S = 4.0  # the walker settles (it follows the path a little behind, fr
 KNOWN = {
     ("interior", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "right toe 38.5 mm: the clip's own walk drifts 37 mm there too",
     ("interior", "gltf/RobotExpressive.glb:Walking"): "left ankle 31.3 mm (clip speed 3.2 m/s, beyond the range; issue 12)",
-    ("drift", "gltf/CesiumMan.glb"): "left toe dips 1.05 mm as its heel rises in the last braking step (since main's 2c6f30b/16d1ba9)",
     ("stop", "gltf/CesiumMan.glb"): "its pelvis runs 1.6 cm past where it comes to rest (in-place keyframed cycle, issue 12)",
     (
         "standing",

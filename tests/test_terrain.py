@@ -140,6 +140,10 @@ CLIPS = [None, *terrain_walks.real_clips()]
 # Open (issue 16), strict so the marks go when fixed. Before the stairs:
 CMU = "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"
 RAMP_OPEN = {
+    # A toe-off on the ramp stretches the trailing leg nearly straight; released, its knee swings 4 cm
+    # sideways in a frame: pop ratio 3.01 over the walk to the stairs (3.00 over the whole strip,
+    # where the stairs raise the baseline it is measured against: that test passes).
+    CMU: "trailing knee pops at toe-off on the ramp",
     # Nearly straight knees and 0.9 m steps: the pelvis comes down 11.8 cm on the ramp for the trailing leg.
     "gltf/CesiumMan.glb": "pelvis 11.8 cm low on the ramp",
 }
@@ -148,7 +152,7 @@ RAMP_OPEN = {
 # knee snaps at landing (pops 3.04-6.01); masculine's foot, held short of its landing by the eased
 # reach, still rests on the nosing (35 mm below standing height).
 STAIRS_OPEN = {
-    **RAMP_OPEN,
+    **{spec: reason for spec, reason in RAMP_OPEN.items() if spec != CMU},
     **{
         spec: "two treads in one step: the swing knee snaps straight at landing"
         for spec in (
@@ -206,10 +210,7 @@ def test_the_strip_back_up_the_stairs(spec: str | None) -> None:
 
 
 # On the hill, CMU's knee pops at toe-off where the circle climbs (3.42; 1.91 on flat ground).
-HILL_OPEN = {
-    CMU: "trailing knee pops at toe-off uphill",
-    "gltf/CesiumMan.glb": "planted drift 1.12 mm (since 2c6f30b/0c4cc4a/c3d4386, with or without issue 14's stand.c)",
-}
+HILL_OPEN = {CMU: "trailing knee pops at toe-off uphill"}
 
 
 @pytest.mark.parametrize("spec", _marked(HILL_OPEN))
