@@ -24,6 +24,7 @@ run), so that other processes on a shared machine inflate them less. Usage::
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 import tracemalloc
@@ -163,12 +164,15 @@ def main(sizes: list[int]) -> None:
     print(describe())
     model = load_model()
     walker = Walker(model, speed=1.3)
+    # 30 s of a heading swinging to and fro, computed before the clock starts: numpy's sin on
+    # scalars (0.8 us a frame) is the input's arithmetic, not the update's, as for the crowds.
+    headings = 0.5 * np.sin(0.4 * DT * np.arange(1, round(30.0 / DT)))
+    walker_inputs = [(1.3 * math.sin(h), 1.3 * math.cos(h)) for h in headings.tolist()]
     frame = [0]
 
     def single() -> None:
         frame[0] += 1
-        h = 0.5 * np.sin(0.4 * frame[0] * DT)
-        walker.update(DT, (1.3 * np.sin(h), 1.3 * np.cos(h)))
+        walker.update(DT, walker_inputs[frame[0] % len(walker_inputs)])
 
     print(f"N = 1 through Walker.update (turning, re-plans every frame): {best(single) * 1e6:.1f} us per update\n")
     head = f"{'N':>6} {'threads':>7} | {'steady ms':>9} {'us/skel':>7} | {'turning ms':>10} {'us/skel':>7} | "
