@@ -355,6 +355,7 @@ class Walker:
     """One walker: ``update(dt, velocity)`` with a ground velocity (vx, vz) returns its pose.
 
     The pose's arrays drop the walker axis: rotations (J, 4), translations (J, 3), contacts (2, 2).
+    Every update returns new arrays, which the walker never writes again: a caller may keep them.
     """
 
     def __init__(self, model: GaitModel, position: ArrayLike = (0.0, 0.0), heading: float = 0.0, speed: float | None = None) -> None:
@@ -363,7 +364,8 @@ class Walker:
         self._state = initial_state(model, np.asarray(position, dtype=np.float64)[None], heading, start)
         self._bound = bind(model.kernel, self._state)
         self._velocity = np.empty((1, 2))
-        self._out = Pose(*_new_pose(model, 1))
+        self._switched = np.empty(1, dtype=np.bool_)
+        self._joints = model.num_joints
 
     @property
     def state(self) -> CrowdState:
@@ -372,26 +374,31 @@ class Walker:
     def update(self, dt: float, velocity: ArrayLike, stop_at: ArrayLike | None = None) -> Pose:
         """Advance one frame under ground velocity (vx, vz): (0, 0) stops the walker, a velocity
         again starts it (see :func:`advance_in_place`, also for ``stop_at``, where to stop)."""
-        # The lean path of one walker: the checks of _frames_input on two numbers, the kernel's
-        # frame into this walker's own arrays, and a pose of fresh copies.
+        # The lean path of one walker (most of its cost at N = 1 is Python's, not the kernel's): the
+        # checks of _frames_input on two numbers, and the kernel's frame written straight into the
+        # fresh arrays the pose returns, rather than into arrays of its own that are then copied.
+        velocity_in = self._velocity
         try:
             vx, vz = velocity  # type: ignore[misc, str-unpack]
-            self._velocity[0, 0], self._velocity[0, 1] = vx, vz
+            velocity_in[0, 0], velocity_in[0, 1] = vx, vz
         except (TypeError, ValueError):
-            self._velocity[:] = _frames_input(velocity, 1, float(dt))
+            velocity_in[:] = _frames_input(velocity, 1, float(dt))
         dt = float(dt)
-        if not (math.isfinite(self._velocity[0, 0]) and math.isfinite(self._velocity[0, 1])):
+        if not (math.isfinite(velocity_in[0, 0]) and math.isfinite(velocity_in[0, 1])):
             raise ValueError("velocity: every component must be finite")
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f"dt: must be a positive number of seconds, got {dt!r}")
-        out = self._out
         rests = None if stop_at is None else _rests_input(stop_at, 1)
-        self._bound.frame(0, 1, dt, self._velocity, out.rotations, out.translations, out.contacts, out.root, out.switched, rests)
+        j = self._joints
+        rotations, translations, root = np.empty((j, 4)), np.empty((j, 3)), np.empty(3)
+        contacts = np.empty((2, 2), dtype=np.bool_)
+        self._bound.frame(0, 1, dt, velocity_in, rotations, translations, contacts, root, self._switched, rests)
         state = self._state
-        return Pose(
-            out.rotations[0].copy(), out.translations[0].copy(), out.contacts[0].copy(), state.ideal[0].copy(), out.root[0].copy(),
-            state.step[0], out.switched[0],
-        )  # fmt: skip
+        # A frozen dataclass's __init__ sets each field through object.__setattr__: 1 us of the 8 here.
+        pose = object.__new__(Pose)
+        pose.__dict__.update(rotations=rotations, translations=translations, contacts=contacts, ideal=state.ideal[0].copy(), root=root,
+                             step=state.step[0], switched=self._switched[0])  # fmt: skip
+        return pose
 
     def pose(self) -> Pose:
         return _single(pose_of(self.model, self._state))
