@@ -15,20 +15,26 @@
 #include "ik.h"
 #include "model.h"
 
-/* The clip's ankle position, orientation and toe position of leg at g. The orientation is aimed,
- * by the smallest rotation, at the sampled toe: channel by channel interpolation keeps the ankle
- * and toe positions of a planted foot exactly still, but not the orientation that joins them,
- * which would let the toe joint drift between frames. */
-foot clip_foot(const gw_model *K, segment g, int leg) {
-    long long b = 4 * K->joints;
+/* The clip's ankle position, orientation and toe position of leg, from its channels CH_ROOT to
+ * CH_BEND sampled at one clip time (clip_foot; walk_targets samples them once for both feet and
+ * the root). The orientation is aimed, by the smallest rotation, at the sampled toe: channel by
+ * channel interpolation keeps the ankle and toe positions of a planted foot exactly still, but not
+ * the orientation that joins them, which would let the toe joint drift between frames. */
+static foot foot_of_channels(const gw_model *K, const double *clip, int leg) {
     foot f;
-    long long a = b + CH_ANKLE + 3 * leg, r = b + CH_ANKLE_ROT + 4 * leg, t = b + CH_TOE + 3 * leg;
-    f.ankle = v3(ch(K, g, a), ch(K, g, a + 1), ch(K, g, a + 2));
-    quat rot = qnormalize(q4(ch(K, g, r), ch(K, g, r + 1), ch(K, g, r + 2), ch(K, g, r + 3)));
-    f.toe = v3(ch(K, g, t), ch(K, g, t + 1), ch(K, g, t + 2));
+    f.ankle = v3_at(clip + CH_ANKLE + 3 * leg);
+    quat rot = qnormalize(q4_at(clip + CH_ANKLE_ROT + 4 * leg));
+    f.toe = v3_at(clip + CH_TOE + 3 * leg);
     quat aim = qbetween(qrot(rot, v3_at(K->toe_offset[leg])), sub(f.toe, f.ankle));
     f.rot = f.base = qmul(aim, rot);
     return f;
+}
+
+/* The clip's foot of leg at g (foot_of_channels). */
+foot clip_foot(const gw_model *K, segment g, int leg) {
+    double clip[CH_BEND];
+    channels_at(&K->clip, g, 4 * K->joints, CH_BEND, clip);
+    return foot_of_channels(K, clip, leg);
 }
 
 /* Pitch a rigid foot by delta about its lateral axis, pivoting on the toe where toe_pivot and on
@@ -227,6 +233,8 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
     quat anc_inv = qinv(q4_at(K->anc_rot));
     q4_put(rot + 4 * pelvis, qmul(anc_inv, root_rot));
     v3_put(trans + 3 * pelvis, qrot(anc_inv, sub(root_pos, v3_at(K->anc_pos))));
+    double bends[4]; /* both knees' CH_BEND */
+    channels_at(&K->clip, g, 4 * n + CH_BEND, 4, bends);
     for (int leg = 0; leg < 2; leg++) {
         long long thigh = K->legs[leg][0], knee = K->legs[leg][1], ankle = K->legs[leg][2];
         quat parent_rot = work->world_rot[slot[K->parents[thigh]]];
@@ -235,7 +243,7 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
         /* The swivel of the clip's knee bend, sampled as a vector so that a knee passing through
          * straight does not swing round; bend the clip's knee lacks goes forward, so a knee straight
          * (or hyperextended) in the clip that the walker bends, bends the way knees do. */
-        double bend_cos = ch(K, g, 4 * n + CH_BEND + 2 * leg), bend_sin = ch(K, g, 4 * n + CH_BEND + 2 * leg + 1);
+        double bend_cos = bends[2 * leg], bend_sin = bends[2 * leg + 1];
         if (mix != NULL) {
             bend_cos += mix->weight * (mix->bend[leg][0] - bend_cos);
             bend_sin += mix->weight * (mix->bend[leg][1] - bend_sin);
@@ -269,12 +277,14 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     double heading = S->heading[i];
     vec3 place = v3(S->origin[2 * i], 0.0, S->origin[2 * i + 1]);
     vec3 anchor_k = v3_at(K->anchor[k]);
-    long long b = 4 * K->joints + CH_ROOT;
+    /* The clip's root and feet channels (CH_ROOT to CH_BEND), sampled at once: one Hermite basis for all. */
+    double clip[CH_BEND];
+    channels_at(&K->clip, g, 4 * K->joints, CH_BEND, clip);
 
     /* Root: warps (Table 1), then lean about the line of travel, then the turn (equation 2). */
-    vec3 root = sub(v3(ch(K, g, b), ch(K, g, b + 1), ch(K, g, b + 2)), anchor_k);
+    vec3 root = sub(v3_at(clip + CH_ROOT), anchor_k);
     root = v3(root.x, root.y + value[ROOT_Y], root.z + value[ROOT_Z]);
-    quat clip_rot = qnormalize(q4(ch(K, g, b + 3), ch(K, g, b + 4), ch(K, g, b + 5), ch(K, g, b + 6)));
+    quat clip_rot = qnormalize(q4_at(clip + CH_ROOT + 3));
     quat root_rot = qmul(qabout_y((value[ROOT_RY] - 1.0) * qheading(clip_rot)), clip_rot);
     quat lean_q = qaxis(v3(0.0, 0.0, 1.0), -S->lean[i]);
     vec3 axis_point = v3(K->line_x[k], 0.0, root.z);
@@ -285,7 +295,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     quat root_rot_world = qmul(qabout_y(heading + alpha), root_rot);
 
     /* Support foot: planted in step space, pitched by its flexion about the joint in contact. */
-    foot planted = foot_minus(clip_foot(K, g, k), anchor_k);
+    foot planted = foot_minus(foot_of_channels(K, clip, k), anchor_k);
     foot support = t_clip > K->foot_flat[k][1] ? rolled_foot(planted, value[FLEX_SUPPORT], K->foot_ankle[k][1], K->heel_clear) : flex_foot(planted, value[FLEX_SUPPORT], 0);
     vec3 support_ankle = add(place, rotate_y(heading, support.ankle));
     quat support_rot = qmul(qabout_y(heading), support.rot);
@@ -297,7 +307,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     quat swing_rot, swing_base;
     double swing_heading;
     if (t_clip >= ev[k][1]) {
-        foot f = clip_foot(K, g, swing);
+        foot f = foot_of_channels(K, clip, swing);
         vec3 w_ankle = sub(f.ankle, anchor_k);
         w_ankle = v3(w_ankle.x + value[SWING_X] + value[TURN_D], w_ankle.y + value[SWING_Y], w_ankle.z + value[SWING_Z]);
         if (S->mode[i] == MODE_CLOSE || S->mode[i] == MODE_STAND) { /* a closing foot comes straight down onto its place (stand.c) */
@@ -328,7 +338,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         swing_heading = heading + alpha;
     } else {
         ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
-        foot f = trailing_foot(K, k, clip_foot(K, g, swing), trailing, S->trailing_heading[i], value[FLEX_TRAILING], swing);
+        foot f = trailing_foot(K, k, foot_of_channels(K, clip, swing), trailing, S->trailing_heading[i], value[FLEX_TRAILING], swing);
         swing_ankle = f.ankle;
         swing_rot = f.rot;
         swing_base = f.base;
