@@ -45,7 +45,7 @@ SWING_SAMPLES = _kernel.SWING_SAMPLES  # a swing's clearance checks (model.h)
 
 
 class CrowdState(NamedTuple):
-    """The state of N walkers, every field an array over walkers (about 2.9 KB per walker).
+    """The state of N walkers, every field an array over walkers (about 3.3 KB per walker).
 
     A :class:`~gaitwalk.gaitlib.walker.Crowd` updates its state's arrays in place;
     :func:`~gaitwalk.gaitlib.walker.advance` works on a copy.
@@ -80,6 +80,7 @@ class CrowdState(NamedTuple):
     hold: Array  # (N, 2) clip times between which a start or a closing step holds its support foot's sample
     ideal_path: Array  # (N, 10) the ideal's own curve in a start or a stop
     input_ideal: Array  # (N, 2) where the input alone puts the ideal since a start (the ramp catches it up)
+    heading_yaw: Array  # (N, 2, 4) sine and cosine of heading and of half of it, then of trailing_heading: what a frame's pose turns by
 
     @property
     def size(self) -> int:
@@ -100,7 +101,7 @@ class CrowdState(NamedTuple):
         return CrowdState(
             np.zeros(n, dtype=np.int64), f(), f(2), f(), f(2), f(), f(*knots), f(*knots), f(*knots), f(),
             f(2), f(), f(), f(), f(), f(), np.zeros(n, dtype=np.bool_), f(GROUND_STATE),
-            np.zeros(n, dtype=np.int64), f(), f(2), f(4), f(2, 7), f(), f(6), f(2), f(10), f(2),
+            np.zeros(n, dtype=np.int64), f(), f(2), f(4), f(2, 7), f(), f(6), f(2), f(10), f(2), f(2, 4),
         )  # fmt: skip
 
 

@@ -88,10 +88,9 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     S->time[i] = 0.0;
     S->origin[2 * i] = origin.x;
     S->origin[2 * i + 1] = origin.z;
-    S->heading[i] = heading;
     S->trailing_origin[2 * i] = trailing_origin.x;
     S->trailing_origin[2 * i + 1] = trailing_origin.z;
-    S->trailing_heading[i] = heading;
+    set_headings(S, i, heading, heading);
     S->ideal[2 * i] = px;
     S->ideal[2 * i + 1] = pz;
     S->plan_speed[i] = speed;
@@ -183,10 +182,9 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         S->step[i] = new_k;
         S->trailing_origin[2 * i] = origin.x;
         S->trailing_origin[2 * i + 1] = origin.z;
-        S->trailing_heading[i] = head;
         S->origin[2 * i] = new_origin.x;
         S->origin[2 * i + 1] = new_origin.z;
-        S->heading[i] = head + alpha;
+        set_headings(S, i, head + alpha, head);
         S->time[i] = remainder;
         if (K->terrain.heights) ground_switch(K, S, i, new_origin, head + alpha, new_k);
     } else {

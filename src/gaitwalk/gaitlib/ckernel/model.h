@@ -159,8 +159,27 @@ typedef struct {
     double *hold;                      /* (N, 2) clip times between which a start or a closing step holds its support foot's */
     double *ideal_path;                /* (N, 10) the ideal's own curve in a start or stop: from, velocity, to, velocity, duration, elapsed */
     double *input_ideal;               /* (N, 2) where the input alone puts the ideal since a start: the ramp catches it up */
+    double *heading_yaw;               /* (N, 2, 4) yaw_of heading and of trailing_heading, set with them (set_headings): a frame's pose turns by them */
     long long size;
 } gw_state;
+
+/* Walker i's frame heading and trailing heading, and their yaw_of, which the pose reads every frame. */
+static inline void set_headings(gw_state *S, long long i, double heading, double trailing_heading) {
+    S->heading[i] = heading;
+    S->trailing_heading[i] = trailing_heading;
+    yaw y[2] = {yaw_of(heading), yaw_of(trailing_heading)};
+    for (int t = 0; t < 2; t++) {
+        double *at = S->heading_yaw + 8 * i + 4 * t;
+        at[0] = y[t].s, at[1] = y[t].c, at[2] = y[t].half_s, at[3] = y[t].half_c;
+    }
+}
+
+/* yaw_of walker i's heading (trailing 0) or trailing heading (1). */
+static inline yaw heading_yaw(const gw_state *S, long long i, int trailing) {
+    const double *at = S->heading_yaw + 8 * i + 4 * trailing;
+    yaw y = {at[0], at[1], at[2], at[3]};
+    return y;
+}
 
 /* One thread's working memory: the kernel allocates nothing. */
 typedef struct {
@@ -255,7 +274,7 @@ foot flex_foot(foot f, double delta, int toe_pivot);
 foot rolled_foot(foot f, double delta, double standing, double heel_clear);
 double eased_reach(const gw_model *K, int leg, double dist);
 double crouch_limited(const gw_model *K, double drop);
-foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, double heading, double flex, int leg);
+foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw heading, double flex, int leg);
 void derive_model(gw_model *K);
 void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p);
 void solve_targets(const gw_model *K, gw_scratch *work, const pose_targets *p, const upper_mix *mix, double *rot, double *trans);

@@ -311,6 +311,7 @@ static const struct {
     {"hold", S(hold), 16},
     {"ideal_path", S(ideal_path), 80},
     {"input_ideal", S(input_ideal), 16},
+    {"heading_yaw", S(heading_yaw), 64},
 };
 #define NUM_STATE_FIELDS (sizeof(STATE_FIELDS) / sizeof(STATE_FIELDS[0]))
 

@@ -59,7 +59,7 @@ void retime(const gw_model *K, int k, double w_c, const double *value, const dou
 
 /* Where the trailing foot really is where the clip has the swing foot at clip, as an offset of
  * the swing ankle from the clip's in the current step space. */
-static vec3 swing_offset(const gw_model *K, int k, const foot *clip, ground trailing_origin, double trailing_heading, double flex, ground origin,
+static vec3 swing_offset(const gw_model *K, int k, const foot *clip, ground trailing_origin, yaw trailing_heading, double flex, ground origin,
                          double heading) {
     vec3 held = trailing_foot(K, k, *clip, trailing_origin, trailing_heading, flex, 1 - k).ankle;
     vec3 clip_ankle = sub(clip->ankle, v3_at(K->anchor[k]));
@@ -114,9 +114,10 @@ static lift_off swing_at_lift_off(const gw_model *K, int k, int before_ot, doubl
     if (before_ot) {
         double tau_rate_ot = pymax(hermite_at(tau->t, tau->x, tau->dx, KNOTS, w_ot).slope, 1e-3);
         double eps = LIFT_OFF_EPS;
-        r.offset = swing_offset(K, k, &K->lift_off_feet[k][0], trailing_origin, trailing_heading, r.flex.value, origin, heading);
-        vec3 offset_eps = swing_offset(K, k, &K->lift_off_feet[k][1], trailing_origin, trailing_heading, r.flex.value + r.flex.slope * eps / tau_rate_ot,
-                                       origin, heading);
+        yaw trailing = yaw_of(trailing_heading);
+        r.offset = swing_offset(K, k, &K->lift_off_feet[k][0], trailing_origin, trailing, r.flex.value, origin, heading);
+        vec3 offset_eps = swing_offset(K, k, &K->lift_off_feet[k][1], trailing_origin, trailing, r.flex.value + r.flex.slope * eps / tau_rate_ot, origin,
+                                       heading);
         r.offset_slope = scale(sub(offset_eps, r.offset), tau_rate_ot / eps);
     }
     return r;
@@ -177,7 +178,7 @@ static double extreme_drop(const gw_model *K, int k, double t, double w, double 
     int bearing[2] = {1, t < K->events[k][1]};
     if (bearing[1 - k]) {
         double flex = hermite_at(trailing_flex->t, trailing_flex->x, trailing_flex->dx, KNOTS, w).value;
-        vec3 held = trailing_foot(K, k, clip_foot(K, g, 1 - k), trailing_origin, trailing_heading, flex, 1 - k).ankle;
+        vec3 held = trailing_foot(K, k, clip_foot(K, g, 1 - k), trailing_origin, yaw_of(trailing_heading), flex, 1 - k).ankle;
         ankles[1 - k] = rotate_y(-heading, sub(held, v3(origin.x, 0.0, origin.z)));
     } else {
         ankles[1 - k] = ankles[k];

@@ -85,14 +85,14 @@ static foot foot_minus(foot f, vec3 base) {
 
 /* World ankle position, rotation and toe position of the trailing foot (held in the previous
  * step's frame, rolling on its toe) where the clip has it at clip (clip_foot of leg). */
-foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, double heading, double flex, int leg) {
+foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw heading, double flex, int leg) {
     foot f = rolled_foot(foot_minus(clip, v3_at(K->trailing_anchor[step])), flex, K->foot_ankle[leg][1], K->heel_clear);
     vec3 place = v3(origin.x, 0.0, origin.z);
     foot w;
-    w.ankle = add(place, rotate_y(heading, f.ankle));
-    w.rot = qmul(qabout_y(heading), f.rot);
-    w.base = qmul(qabout_y(heading), f.base);
-    w.toe = add(place, rotate_y(heading, f.toe));
+    w.ankle = add(place, yaw_rotate(heading, f.ankle));
+    w.rot = qmul(yaw_quat(heading), f.rot);
+    w.base = qmul(yaw_quat(heading), f.base);
+    w.toe = add(place, yaw_rotate(heading, f.toe));
     return w;
 }
 
@@ -275,6 +275,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     double t_clip = clamp(value[TAU], ev[k][0], ev[k][3]);
     segment g = seg_at(K, t_clip);
     double heading = S->heading[i];
+    yaw turn = heading_yaw(S, i, 0);
     vec3 place = v3(S->origin[2 * i], 0.0, S->origin[2 * i + 1]);
     vec3 anchor_k = v3_at(K->anchor[k]);
     /* The clip's root and feet channels (CH_ROOT to CH_BEND), sampled at once: one Hermite basis for all. */
@@ -291,21 +292,22 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     root = add(axis_point, qrot(lean_q, sub(root, axis_point)));
     root_rot = qmul(lean_q, root_rot);
     double alpha = value[TURN_ALPHA];
-    vec3 root_world = add(place, rotate_y(heading, rotate_y(alpha, v3(root.x + value[TURN_D], root.y, root.z))));
+    vec3 root_world = add(place, yaw_rotate(turn, rotate_y(alpha, v3(root.x + value[TURN_D], root.y, root.z))));
     quat root_rot_world = qmul(qabout_y(heading + alpha), root_rot);
 
     /* Support foot: planted in step space, pitched by its flexion about the joint in contact. */
     foot planted = foot_minus(foot_of_channels(K, clip, k), anchor_k);
     foot support = t_clip > K->foot_flat[k][1] ? rolled_foot(planted, value[FLEX_SUPPORT], K->foot_ankle[k][1], K->heel_clear) : flex_foot(planted, value[FLEX_SUPPORT], 0);
-    vec3 support_ankle = add(place, rotate_y(heading, support.ankle));
-    quat support_rot = qmul(qabout_y(heading), support.rot);
-    quat support_base = qmul(qabout_y(heading), support.base);
+    vec3 support_ankle = add(place, yaw_rotate(turn, support.ankle));
+    quat support_rot = qmul(yaw_quat(turn), support.rot);
+    quat support_base = qmul(yaw_quat(turn), support.base);
 
     /* Swing foot: the trailing foot until lift-off, then the warped, turned clip foot (equation 3). */
     int swing = 1 - k;
     vec3 swing_ankle;
     quat swing_rot, swing_base;
     double swing_heading;
+    vec3 swing_forward;
     if (t_clip >= ev[k][1]) {
         foot f = foot_of_channels(K, clip, swing);
         vec3 w_ankle = sub(f.ankle, anchor_k);
@@ -332,17 +334,19 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         }
         double deficit = clear_y - (w_ankle.y + qrot(w_rot, v3_at(K->toe_offset[swing])).y);
         w_ankle.y += 0.5 * (deficit + sqrt(deficit * deficit + CLEARANCE_SOFTNESS * CLEARANCE_SOFTNESS) - CLEARANCE_SOFTNESS);
-        swing_ankle = add(place, rotate_y(heading, rotate_y(alpha, w_ankle)));
+        swing_ankle = add(place, yaw_rotate(turn, rotate_y(alpha, w_ankle)));
         swing_rot = qmul(qabout_y(heading + alpha), w_rot);
         swing_base = qmul(qabout_y(heading + alpha), qmul(qabout_y(value[SWING_YAW]), f.base));
         swing_heading = heading + alpha;
+        swing_forward = heading_direction(swing_heading);
     } else {
         ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
-        foot f = trailing_foot(K, k, foot_of_channels(K, clip, swing), trailing, S->trailing_heading[i], value[FLEX_TRAILING], swing);
+        foot f = trailing_foot(K, k, foot_of_channels(K, clip, swing), trailing, heading_yaw(S, i, 1), value[FLEX_TRAILING], swing);
         swing_ankle = f.ankle;
         swing_rot = f.rot;
         swing_base = f.base;
         swing_heading = S->trailing_heading[i];
+        swing_forward = yaw_direction(heading_yaw(S, i, 1));
     }
     if (K->terrain.heights)
         ground_pose(K, S, i, value, t_clip >= ev[k][1], &support_ankle, &support_rot, &support_base, &swing_ankle, &swing_rot, &swing_base,
@@ -363,11 +367,11 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     p->ankles[k] = support_ankle;
     p->ankle_rots[k] = support_rot;
     p->bases[k] = support_base;
-    p->forwards[k] = heading_direction(heading); /* the sine and cosine rotate_y(heading) took above */
+    p->forwards[k] = yaw_direction(turn);
     p->ankles[swing] = swing_ankle;
     p->ankle_rots[swing] = swing_rot;
     p->bases[swing] = swing_base;
-    p->forwards[swing] = heading_direction(swing_heading);
+    p->forwards[swing] = swing_forward;
     p->root = root_world;
     p->root_rot = root_rot_world;
     p->g = g;

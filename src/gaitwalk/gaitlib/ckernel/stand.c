@@ -604,13 +604,13 @@ static void held_targets(const gw_model *K, const gw_state *S, gw_scratch *work,
     if ((mode == MODE_CLOSE || mode == MODE_START || mode == MODE_STAND) && held != p->t_clip) {
         foot f = clip_foot(K, seg_at(K, held), k);
         f.ankle = sub(f.ankle, v3_at(K->anchor[k]));
-        double heading = S->heading[i];
+        yaw heading = heading_yaw(S, i, 0);
         ground origin = {S->origin[2 * i], S->origin[2 * i + 1]};
-        p->ankles[k] = add(v3(origin.x, 0.0, origin.z), rotate_y(heading, f.ankle));
-        p->ankle_rots[k] = qmul(qabout_y(heading), f.rot);
-        p->bases[k] = qmul(qabout_y(heading), f.base);
+        p->ankles[k] = add(v3(origin.x, 0.0, origin.z), yaw_rotate(heading, f.ankle));
+        p->ankle_rots[k] = qmul(yaw_quat(heading), f.rot);
+        p->bases[k] = qmul(yaw_quat(heading), f.base);
         if (K->terrain.heights) { /* on the ground the support foot stands on, as walk_targets puts it */
-            foot_ground under = ground_under(K, origin, heading, k);
+            foot_ground under = ground_under(K, origin, S->heading[i], k);
             p->ankles[k] = on_ground(&under, p->ankles[k]);
             p->ankle_rots[k] = qmul(under.rot, p->ankle_rots[k]);
             p->bases[k] = qmul(under.rot, p->bases[k]);
@@ -820,10 +820,9 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     S->time[i] = 0.0;
     S->origin[2 * i] = origin.x;
     S->origin[2 * i + 1] = origin.z;
-    S->heading[i] = heading;
     S->trailing_origin[2 * i] = trailing.x;
     S->trailing_origin[2 * i + 1] = trailing.z;
-    S->trailing_heading[i] = trailing_heading;
+    set_headings(S, i, heading, trailing_heading);
     store_replan(K, S, i, work->plan);
     S->plan_speed[i] = clamp(reached, K->speed_lo, K->speed_hi);
     S->plan_heading[i] = target_heading;

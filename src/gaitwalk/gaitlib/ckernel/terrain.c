@@ -391,11 +391,12 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
     const curve_knots *tau = &out[TAU];
     hermite_vs flex = hermite_at(trailing_flex->t, trailing_flex->x, trailing_flex->dx, KNOTS, w_ot);
     double rate = pymax(hermite_at(tau->t, tau->x, tau->dx, KNOTS, w_ot).slope, 1e-3), eps = LIFT_OFF_EPS;
-    foot lift = trailing_foot(K, k, K->lift_off_feet[k][0], trailing_origin, trailing_heading, flex.value, swing);
+    yaw trailing = yaw_of(trailing_heading);
+    foot lift = trailing_foot(K, k, K->lift_off_feet[k][0], trailing_origin, trailing, flex.value, swing);
     double start_t[5], start_x[5], start_dx[5]; /* per GROUND_* curve: the first knot */
     if (before_ot) { /* (after lift-off the curves go on from where they are: the trailing ground is not needed) */
         foot_ground trail = ground_under(K, trailing_origin, trailing_heading, swing);
-        foot later = trailing_foot(K, k, K->lift_off_feet[k][1], trailing_origin, trailing_heading, flex.value + flex.slope * eps / rate, swing);
+        foot later = trailing_foot(K, k, K->lift_off_feet[k][1], trailing_origin, trailing, flex.value + flex.slope * eps / rate, swing);
         vec3 d0 = sub(on_ground(&trail, lift.ankle), lift.ankle), d1 = sub(on_ground(&trail, later.ankle), later.ankle);
         vec3 d_rate = scale(sub(d1, d0), rate / eps);
         const double x0[5] = {d0.x, d0.y, d0.z, trail.pitch, trail.roll}, dx0[5] = {d_rate.x, d_rate.y, d_rate.z, 0.0, 0.0};

@@ -116,6 +116,17 @@ static inline quat qbetween(vec3 u, vec3 v) {
 /* The direction on the ground of a heading: +Z turned toward +X by angle. */
 static inline vec3 heading_direction(double angle) { return v3(sin(angle), 0.0, cos(angle)); }
 
+/* A turn about +Y by an angle, as rotate_y, qabout_y and heading_direction take it: the sine and
+ * cosine of the angle and of half of it, for a heading kept over many frames (model.h's heading_yaw). */
+typedef struct { double s, c, half_s, half_c; } yaw;
+static inline yaw yaw_of(double angle) {
+    yaw y = {sin(angle), cos(angle), sin(0.5 * angle), cos(0.5 * angle)};
+    return y;
+}
+static inline vec3 yaw_rotate(yaw y, vec3 v) { return v3(y.c * v.x + y.s * v.z, v.y, -y.s * v.x + y.c * v.z); }
+static inline quat yaw_quat(yaw y) { return q4(0.0, y.half_s, 0.0, y.half_c); }
+static inline vec3 yaw_direction(yaw y) { return v3(y.s, 0.0, y.c); }
+
 /* Rotate v about +Y by angle: +Z turns toward +X. */
 static inline vec3 rotate_y(double angle, vec3 v) {
     double c = cos(angle), s = sin(angle);
