@@ -76,11 +76,12 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     value[ROOT_Z] = root_z;
     value[ROOT_RY] = gait(K, GAIT_SWIVEL, now.length) / pymax(K->swivel_at_clip[0], 1e-9);
     value[FLEX_SUPPORT] = flex_now * K->flexion_ratio[0][0];
-    ground velocity = {speed * sin(heading), speed * cos(heading)};
+    ground direction = {sin(heading), cos(heading)};
+    ground velocity = {speed * direction.x, speed * direction.z};
     ground ideal = {px, pz};
     S->step[i] = 0;
     double w_oc = warp_end(K, 0, work->tau.t, work->tau.x, work->tau.dx);
-    plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, &gaits, heading, 0.0, &work->tau,
+    plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, &gaits, heading, direction, 0.0, &work->tau,
          w_oc, work->plan, &work->cand);
     /* The pelvis height offset at T_IC: the value the periodic extension gives at T_OC. */
     work->plan[ROOT_Y].x[0] = work->plan[ROOT_Y].x[last_valid_knot(work->plan[ROOT_Y].t)];
@@ -125,7 +126,8 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
     double raw = sqrt(vx * vx + vz * vz);
     double speed = clamp(raw, K->speed_lo, K->speed_hi);
     double heading = raw > 1e-9 ? atan2(vx, vz) : S->velocity_heading[i];
-    ground vel = {speed * sin(heading), speed * cos(heading)};
+    ground direction = {sin(heading), cos(heading)}; /* end_of_step's too */
+    ground vel = {speed * direction.x, speed * direction.z};
     double lean = lean_spring(K, S, i, dt, speed, heading);
     S->clamped[i] = raw < K->speed_lo - 1e-9 || raw > K->speed_hi + 1e-9;
     S->velocity_heading[i] = heading;
@@ -177,8 +179,8 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         pack_knots(&work->cand, 3, &work->tau);
         ground ideal = {S->ideal[2 * i] - vel.x * remainder, S->ideal[2 * i + 1] - vel.z * remainder};
         w_oc = warp_end(K, new_k, work->tau.t, work->tau.x, work->tau.dx);
-        plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, &work->trailing_flex, ideal, vel, &gaits, heading, lean,
-             &work->tau, w_oc, work->plan, &work->cand);
+        plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, &work->trailing_flex, ideal, vel, &gaits, heading, direction,
+             lean, &work->tau, w_oc, work->plan, &work->cand);
         S->step[i] = new_k;
         S->trailing_origin[2 * i] = origin.x;
         S->trailing_origin[2 * i + 1] = origin.z;
@@ -198,8 +200,8 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         ground ideal = {S->ideal[2 * i], S->ideal[2 * i + 1]};
         /* Unless retimed, the warp is the one whose end end_w is. */
         w_oc = new_speed ? warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx) : end_w;
-        plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], &work->trailing_flex, ideal, vel, &gaits, heading, lean,
-             &work->tau, w_oc, work->plan, &work->cand);
+        plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], &work->trailing_flex, ideal, vel, &gaits, heading, direction,
+             lean, &work->tau, w_oc, work->plan, &work->cand);
         S->time[i] = time;
     }
     store_plan(S, i, work->plan, walked_curves(K), w_oc);

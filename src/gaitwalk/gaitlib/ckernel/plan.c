@@ -66,14 +66,15 @@ static vec3 swing_offset(const gw_model *K, int k, const foot *clip, ground trai
     return sub(rotate_y(-heading, sub(held, v3(origin.x, 0.0, origin.z))), clip_ankle);
 }
 
-/* Where a walking step ends (model.h's step_end), from the ideal position and the input. */
+/* Where a walking step ends (model.h's step_end), from the ideal position and the input
+ * (target_direction: the sine and cosine of target_heading, which the caller's velocity took). */
 step_end end_of_step(const gw_model *K, int k, double length, double w_remaining, ground origin, double heading, ground ideal,
-                            ground velocity, double target_heading, double lean) {
+                            ground velocity, double target_heading, ground target_direction, double lean) {
     step_end e;
     /* Where the pelvis must be at the end of the step: the ideal position then, plus the clip's own
      * offset from its line of travel (zero every second step). */
     double off_x = K->end_offset[k][0], off_z = K->end_offset[k][1];
-    double c = cos(target_heading), s = sin(target_heading);
+    double c = target_direction.z, s = target_direction.x;
     double target_x = ideal.x + velocity.x * w_remaining + (c * off_x + s * off_z);
     double target_z = ideal.z + velocity.z * w_remaining + (-s * off_x + c * off_z);
     e.alpha = clamp(wrap_angle(target_heading - heading), -K->max_turn, K->max_turn);
@@ -286,8 +287,9 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
 /* A walking step: every curve from now (plan_step) to where end_of_step() puts the step's end
  * (tau reaches T_OC at w_oc). */
 void plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading, ground trailing_origin,
-          double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading, double lean,
+          double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading,
+          ground target_direction, double lean,
           const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand) {
-    step_end end = end_of_step(K, k, gaits->step[k].length, w_oc - w_c, origin, heading, ideal, velocity, target_heading, lean);
+    step_end end = end_of_step(K, k, gaits->step[k].length, w_oc - w_c, origin, heading, ideal, velocity, target_heading, target_direction, lean);
     plan_step(K, k, w_c, value, slope, origin, heading, trailing_origin, trailing_heading, trailing_flex, &end, gaits, tau, w_oc, out, cand);
 }
