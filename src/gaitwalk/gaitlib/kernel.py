@@ -171,6 +171,7 @@ def kernel_model(
             ("toe_out", "toe_out"),
             ("foot_length", "foot_length"),
             ("swing_progress", "swing_progress"),
+            ("swing_reach", "swing_reach"),
         )
     }
     fields.update(

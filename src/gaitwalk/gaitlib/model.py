@@ -85,6 +85,7 @@ class GaitModel:
     toe_out: Array  # (2,)
     foot_length: Array  # (2,)
     swing_progress: Array  # (2, SWING_SAMPLES + 1)
+    swing_reach: Array  # (2, SWING_SAMPLES + 1) the swing toe ahead of its ankle along that way then, in foot lengths (0 to 1)
     # standing (see _standing)
     stand_rotations: Array  # (J, 4) local rotations of the standing pose
     stand_root_rotation: Array  # (4,) the pelvis's world rotation standing, heading +Z
@@ -275,10 +276,11 @@ def _feet(canon: CanonicalClip, sampler: LoopSampler, foot_flat: Array) -> dict[
     def ankle_at(t: Array | float, leg: int) -> Array:
         return sampler(t)[..., base + 3 * leg : base + 3 * leg + 3]
 
-    def toe_at(t: float, leg: int) -> Array:
-        return sampler(t)[base + 14 + 3 * leg : base + 14 + 3 * leg + 3]
+    def toe_at(t: Array | float, leg: int) -> Array:
+        return sampler(t)[..., base + 14 + 3 * leg : base + 14 + 3 * leg + 3]
 
-    pivot, ankle, toe, progress = np.empty((2, 3)), np.empty((2, 3)), np.empty((2, 3)), np.empty((2, SWING_SAMPLES + 1))
+    pivot, ankle, toe = np.empty((2, 3)), np.empty((2, 3)), np.empty((2, 3))
+    progress, toe_ahead = np.empty((2, SWING_SAMPLES + 1)), np.empty((2, SWING_SAMPLES + 1))
     for k in range(2):
         a = canon.anchors[k]
         pivot[k] = ankle_at(float(events[k, 0]), k) - a
@@ -286,18 +288,23 @@ def _feet(canon: CanonicalClip, sampler: LoopSampler, foot_flat: Array) -> dict[
         ankle[k] = ankle_at(flat_time, k) - a
         toe[k] = toe_at(flat_time, k) - a
         # Step k's swing (leg 1 - k) from lift-off to landing, measured along the line between them.
-        path = ankle_at(np.linspace(events[k, 1], events[k, 3], SWING_SAMPLES + 1), 1 - k)[:, [0, 2]]
+        times = np.linspace(events[k, 1], events[k, 3], SWING_SAMPLES + 1)
+        path = ankle_at(times, 1 - k)[:, [0, 2]]
         line = path[-1] - path[0]
         along = (path - path[0]) @ line / max(float(line @ line), 1e-12)
         progress[k] = np.maximum.accumulate(np.clip(along, 0.0, 1.0))
+        # The swing toe ahead of its ankle along that line: little at lift-off, the foot pitched toe down.
+        toe_ahead[k] = (toe_at(times, 1 - k)[:, [0, 2]] - path) @ line / max(float(np.sqrt(line @ line)), 1e-12)
     ground = (toe - ankle)[:, [0, 2]]
+    length = np.maximum(np.linalg.norm(ground, axis=1), 0.02)
     return {
         "foot_pivot": pivot,
         "foot_ankle": ankle,
         "foot_toe": toe,
         "toe_out": np.arctan2(ground[:, 0], ground[:, 1]),
-        "foot_length": np.maximum(np.linalg.norm(ground, axis=1), 0.02),
+        "foot_length": length,
         "swing_progress": progress,
+        "swing_reach": np.clip(toe_ahead / length[::-1, None], 0.0, 1.0),  # step k's swing is leg 1 - k
     }
 
 

@@ -110,6 +110,7 @@ typedef struct {
     double toe_out[2], foot_length[2];  /* per leg: the foot's heading off the step's, its ankle-toe length on the ground */
     double toe_out_cos[2], toe_out_sin[2];
     double swing_progress[2][SWING_SAMPLES + 1]; /* per step: the swing ankle's way along its path at even clip times, T_OT to T_OC */
+    double swing_reach[2][SWING_SAMPLES + 1];    /* and its toe ahead of it along the path then, in foot lengths (0 to 1) */
     double pelvis_stiffness, heel_lift_ratio;
     double lean_uphill, lean_downhill; /* radians of trunk lean per radian of slope: uphill forward, downhill */
     /* Standing (stand.c; model.py's _standing says how each comes from the clip). */

@@ -138,6 +138,7 @@ static const field MODEL_FIELDS[] = {
     {COPIED(toe_out_sin)},
     {COPIED(foot_length)},
     {COPIED(swing_progress)},
+    {COPIED(swing_reach)},
     {"pelvis_stiffness", REAL, M(pelvis_stiffness), 0},
     {"heel_lift_ratio", REAL, M(heel_lift_ratio), 0},
     {"lean_uphill", REAL, M(lean_uphill), 0},

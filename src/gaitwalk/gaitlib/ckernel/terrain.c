@@ -31,9 +31,10 @@
 #define LANDING_STEP 0.01                /* m between the landings tried to put a foot on one tread */
 #define LANDING_TRIES 25                 /* each way */
 #define CLEARANCE_KNOTS (KNOTS - 2)      /* knots a swing's height over the ground may add to clear it */
-#define EARLY_FROM 0.03                  /* m: ground this far above a descending swing's straight way down has an edge the foot steps over, */
+#define EARLY_FROM 0.03                  /* m: ground this far above a swing's straight way down (or up) has an edge the foot steps over, */
 #define EARLY_FULL 0.15                  /* and from this far on, the swing reaches over it early: */
 #define EARLY_MOST 0.3                   /* it is over its landing horizontally this much of the swing before it lands */
+#define LATE_MOST 0.3                    /* up over one (a riser), late: its way is that at the swing fraction to the power 1 / (1 - this) */
 #define EARLY_KNOTS 3                    /* knots of GROUND_X and GROUND_Z that carry it */
 #define LIFT_OFF_FADE 1.0                /* of the way from lift-off to feet adjacent, over which a lifted foot stops bearing */
 #define MAX_GROUND_RATE 1.0              /* m/s: the most the pelvis filter leads the ground's rate of rise or fall by */
@@ -244,10 +245,12 @@ void ground_filter(const gw_model *K, gw_state *S, long long i, double dt) {
     /* A bearing foot below the mean is out of its leg's reach by what it is below: the pelvis comes
      * down for (1 - heel_lift_ratio) of it, the foot's heel lifts for the rest (ground_heel_lift).
      * The same share for the trailing foot up to its lift-off: all of it there dipped the pelvis
-     * 8 cm below its height over an 8 degree ramp once a step (the issue allows 6). */
-    double drop_share = 1.0 - K->heel_lift_ratio;
+     * 8 cm below its height over an 8 degree ramp once a step (the issue allows 6). A lower landing
+     * foot has the pelvis come down for all of it: the swing leg reaching down a step (two treads
+     * of a long step) reached at full length with half, and its knee snapped straight at landing. */
+    const double shares[3] = {1.0 - K->heel_lift_ratio, 1.0 - K->heel_lift_ratio, 1.0};
     double mean = (weights[0] * heights[0] + heights[1] + weights[2] * heights[2]) / total, drop = 0.0;
-    for (int f = 0; f < 3; f++) drop = pymax(drop, weights[f] * drop_share * (mean - heights[f]));
+    for (int f = 0; f < 3; f++) drop = pymax(drop, weights[f] * shares[f] * (mean - heights[f]));
     double target = mean - drop;
     /* A critically damped filter lags a moving target by 2 / omega of its rate: lead it by that, so
      * a steady slope, or the pelvis coming down a step over a swing, is followed in time (the rate
@@ -272,9 +275,11 @@ static foot_ground landing_ground(const gw_model *K, int k, double landing, doub
 }
 
 /* A landing whose sole would straddle an edge moves, in LANDING_STEP steps, to the nearest length
- * at which the whole foot rests on one surface, within the step lengths a step may take (half to
- * one and a half times the steady one, and no longer than the legs allow). None: it stays, and
- * the sole overhangs the edge. The landing's ground goes to land. */
+ * at which the whole foot rests on one surface, then on to the middle of the stretch of lengths
+ * at which it does (within the step lengths a step may take: half to one and a half times the
+ * steady one, and no longer than the legs allow), so the sole keeps the most room to both edges
+ * of its tread: the heel to the nosing it stepped down over, the toe to the riser it steps up
+ * next. None: it stays, and the sole overhangs the edge. The landing's ground goes to land. */
 double ground_landing(const gw_model *K, int k, double landing, double length, double lateral, double alpha, ground origin, double heading,
                       foot_ground *land) {
     *land = landing_ground(K, k, landing, lateral, alpha, origin, heading);
@@ -284,11 +289,16 @@ double ground_landing(const gw_model *K, int k, double landing, double length, d
         for (int sign = 1; sign >= -1; sign -= 2) {
             double tried = landing + sign * n * LANDING_STEP;
             if (tried < lo || tried > hi) continue;
-            foot_ground there = landing_ground(K, k, tried, lateral, alpha, origin, heading);
-            if (there.clean) {
-                *land = there;
-                return tried;
+            if (!landing_ground(K, k, tried, lateral, alpha, origin, heading).clean) continue;
+            double far = tried;
+            for (int m = 1; m <= LANDING_TRIES; m++) {
+                double further = tried + sign * m * LANDING_STEP;
+                if (further < lo || further > hi || !landing_ground(K, k, further, lateral, alpha, origin, heading).clean) break;
+                far = further;
             }
+            double middle = 0.5 * (tried + far);
+            *land = landing_ground(K, k, middle, lateral, alpha, origin, heading);
+            return middle;
         }
     }
     return landing;
@@ -309,28 +319,39 @@ static void two_knots(candidates *cand, curve_knots *out, double t0, double x0, 
     pack_knots(cand, 2, out);
 }
 
-/* The swing ankle's way along its path (0 to 1) at swing fraction u (0 at lift-off, 1 at landing),
- * from the clip; taken early by early, it is the way at u / (1 - early), whole from there. */
-static double swing_way(const gw_model *K, int k, double u) {
+/* One of the model's per-swing samples (SWING_SAMPLES + 1 at even clip times from lift-off to
+ * landing) at swing fraction u (0 at lift-off, 1 at landing). */
+static double swing_sampled(const double *samples, double u) {
     double x = clamp(u, 0.0, 1.0) * SWING_SAMPLES;
     int a = (int)imin((long long)x, SWING_SAMPLES - 1);
-    return K->swing_progress[k][a] + (K->swing_progress[k][a + 1] - K->swing_progress[k][a]) * (x - a);
+    return samples[a] + (samples[a + 1] - samples[a]) * (x - a);
 }
 
-static double early_way(const gw_model *K, int k, double u, double early) { return swing_way(K, k, u / (1.0 - early)) - swing_way(K, k, u); }
+/* The swing ankle's way along its path (0 to 1) at swing fraction u, from the clip. */
+static double swing_way(const gw_model *K, int k, double u) { return swing_sampled(K->swing_progress[k], u); }
+
+/* What taking the way early (early > 0: the way at u / (1 - early), whole from there) or late
+ * (early < 0: at u to the power 1 / (1 + early), whole at landing) adds to it at u. */
+static double early_way(const gw_model *K, int k, double u, double early) {
+    double taken = early >= 0.0 ? u / (1.0 - early) : pow(clamp(u, 0.0, 1.0), 1.0 / (1.0 + early));
+    return swing_way(K, k, taken) - swing_way(K, k, u);
+}
 
 /* need[j] for swing fractions at_u[j] (j = 1 .. n-1): the highest ground under the swing foot's
  * heel, toe and tip there, along the straight way from the lift-off ankle to the landing, its way
- * along it taken early by early. */
+ * along it taken early (or late) by early. The sole reaches ahead of and behind the ankle as far
+ * as the clip's swing toe is ahead of it then (swing_reach): at lift-off, pitched toe down, the
+ * foot is short over the ground, and a flat one would already stand over the riser ahead. */
 static void clearance_needs(const gw_model *K, int k, const double *at_u, int n, vec3 from_ankle, const foot_ground *land, double trailing_heading,
                             double start_pitch, double early, double *need) {
     int swing = 1 - k;
     double from = trailing_heading + K->toe_out[swing], to = land->heading + K->toe_out[swing];
     double from_x = sin(from), from_z = cos(from), to_x = sin(to), to_z = cos(to);
     double L = K->foot_length[swing];
-    const double s[3] = {-HEEL_BACK * L, L, (1.0 + TIP_AHEAD) * L};
     for (int j = 1; j < n; j++) {
-        double p = swing_way(K, k, at_u[j]) + (early > 0.0 ? early_way(K, k, at_u[j], early) : 0.0);
+        double p = swing_way(K, k, at_u[j]) + (early != 0.0 ? early_way(K, k, at_u[j], early) : 0.0);
+        double reach = L * swing_sampled(K->swing_reach[k], at_u[j]);
+        const double s[3] = {-HEEL_BACK * reach, reach, (1.0 + TIP_AHEAD) * reach};
         double fx = from_ankle.x + (land->pivot.x - from_ankle.x) * p, fz = from_ankle.z + (land->pivot.z - from_ankle.z) * p;
         /* The foot's direction turns from the trailing foot's to the landing's, and its pitch from
          * the one ground's to the other's, as far as it has come (a blend: this is where to look,
@@ -425,12 +446,15 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
      * passes the edge late and drops onto the lower tread at landing. It reaches over it early
      * instead (as people step down stairs): its way along the path taken early (swing_way at a
      * faster swing fraction), so it is over its landing that much before it lands and comes down
-     * onto it; the clearance looks where it is. */
+     * onto it; the clearance looks where it is. Up over one (a riser just ahead of the lifting
+     * foot), it takes its way late instead (as people step up stairs: the foot rises before it goes
+     * forward), so the lift the riser asks for has more of the swing to rise in. From a landing
+     * EARLY_FROM lower to one as much higher, the one turns into the other. */
     double above = 0.0;
-    if (land.lift < start_x[1])
-        for (int j = 1; j < n; j++) above = pymax(above, need[j] - (start_x[1] + (land.lift - start_x[1]) * swing_way(K, k, at_u[j])));
-    double early = EARLY_MOST * smoothstep((above - EARLY_FROM) / (EARLY_FULL - EARLY_FROM));
-    if (early > 0.0) {
+    for (int j = 1; j < n; j++) above = pymax(above, need[j] - (start_x[1] + (land.lift - start_x[1]) * swing_way(K, k, at_u[j])));
+    double down = clamp((start_x[1] - land.lift) / EARLY_FROM, -1.0, 1.0);
+    double early = (down > 0.0 ? EARLY_MOST : LATE_MOST) * down * smoothstep((above - EARLY_FROM) / (EARLY_FULL - EARLY_FROM));
+    if (early != 0.0) {
         clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], early, need);
         early_reach(K, k, early, u0, w0, w_oc, tau, land.pivot.x - lift.ankle.x, land.pivot.z - lift.ankle.z, out, cand);
     }
