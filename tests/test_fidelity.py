@@ -195,18 +195,7 @@ def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path) -> None:
     assert mine <= 1.5 * theirs, f"{spec}: the knees peak at {mine:.1f} m/s² on the turn, the take's at {theirs:.1f}"
 
 
-# CesiumMan (in-place keyframes, knees within 0.6 degrees of straight in stance): at 1.13 m/s (1.5x)
-# its knees peak at 53.2 m/s², allowed 49.6 (issue 12, open).
-LONGER_OPEN = {"gltf/CesiumMan.glb": "straight-kneed keyframes: knees peak at 53.2 m/s², allowed 49.6"}
-
-
-@pytest.mark.parametrize(
-    "spec",
-    [
-        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=f"issue 12: {LONGER_OPEN[s]}")) if s in LONGER_OPEN else s
-        for s in ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)]
-    ],
-)
+@pytest.mark.parametrize("spec", ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)])
 def test_a_longer_step_reaches_without_snapping_the_knee(spec: str, tmp_path: Path) -> None:
     """Item 4 at 1.5x the clip's speed: the legs reach the longer step through the pelvis, never by
     straightening the knee into a snap. The knees' peak acceleration is at most 1.5 times the
