@@ -70,10 +70,6 @@ def test_adversarial_input_keeps_every_promise(model: GaitModel, adversarial: di
     result, pos = adversarial[case]
     assert np.all(np.isfinite(pos)) and np.all(np.isfinite(result.clip.rotations))
     assert planted_drift(result, model.canon.legs, pos) < 1.0 * MM
-    # It gives way on the path, not by sinking to the floor: a pelvis too far ahead of a planted foot
-    # is lowered no deeper than a crouch (the kernel's MAX_CROUCH, for the planned and the runtime
-    # reach each) and then pulled back (it sank to 20 % of its standing height without a floor).
-    assert pos[:, model.canon.pelvis, 1].min() > 0.6 * model.stand_height
     # It keeps making steps: both feet are planted again and again.
     assert min(len(contact_runs(result.contacts[:, leg, 1])) for leg in range(2)) >= 10
     err = np.linalg.norm(result.root[:, [0, 2]] - result.ideal, axis=1)

@@ -49,11 +49,9 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
 #define SWING_DROP_END 0.8 /* of the way from feet adjacent to landing, where the pelvis comes down for the swing leg fully (pose.c) */
 #define CLOSE_DOWN 0.6     /* of the way from feet adjacent to landing, from where a closing foot eases onto its place, forward and sideways (pose.c) */
 #define SWING_EASE 0.03 /* m short of the clip's longest reach, the furthest a swinging foot's reach eases from (pose.c) */
-#define SMOOTH_MAX 5e-4 /* m: the smooth maximum of the legs' reach needs is within this of the maximum */
-#define MAX_CROUCH 0.1  /* of the pelvis's standing height: the deepest it is lowered for reach (pose.c) */
-#define CROUCH_SOFTNESS 0.01 /* m: how softly that depth is approached */
+#define SMOOTH_MAX 5e-4
 #define HEEL_SOFTNESS 5e-4 /* m: how softly a rolling foot's heel is kept off the floor (pose.c) */
-#define CLEARANCE_SOFTNESS 1e-3 /* m: how softly the swing foot's toe is kept above the clip's (pose.c) */
+#define CLEARANCE_SOFTNESS 1e-3 /* m: how softly the swing foot's toe is kept above the clip's (pose.c) */   /* m: the smooth maximum of the legs' reach needs is within this of the maximum */
 #define MAX_CHAIN 32      /* the pelvis and the joints between it and the thighs */
 #define SWING_SAMPLES 12  /* intervals of a swing at which its clearance over the ground is checked (terrain.c) */
 
@@ -275,7 +273,6 @@ foot clip_foot(const gw_model *K, segment g, int leg);
 foot flex_foot(foot f, double delta, int toe_pivot);
 foot rolled_foot(foot f, double delta, double standing, double heel_clear);
 double eased_reach(const gw_model *K, int leg, double dist);
-double crouch_limited(const gw_model *K, double drop);
 foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw heading, double flex, int leg);
 void derive_model(gw_model *K);
 void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p);

@@ -139,7 +139,7 @@ static double drop_for_reach(const gw_model *K, vec3 root, const double hips[2][
         double reach = eased_reach(K, leg, norm(delta)), horizontal2 = delta.x * delta.x + delta.z * delta.z;
         drop = pymax(drop, delta.y - sqrt(pymax(reach * reach - horizontal2, 0.0)));
     }
-    return crouch_limited(K, drop);
+    return drop;
 }
 
 /* The clip's ankle of leg at g, in step k's space. */

@@ -131,15 +131,6 @@ static vec3 swing_target(const gw_model *K, int leg, vec3 hip, vec3 ankle, doubl
     return add(hip, scale(delta, kept / dist));
 }
 
-/* A drop of the pelvis for reach, no deeper than MAX_CROUCH of its standing height (approached
- * softly, within CROUCH_SOFTNESS): a pelvis further ahead of a planted foot than that makes up is
- * pulled back along the ground instead (reach_pull), not sunk to the floor (RobotExpressive's, on a
- * half circle at the top of the speed range, went from 1.15 m to 0.27 m in four frames). */
-double crouch_limited(const gw_model *K, double drop) {
-    double limit = MAX_CROUCH * K->stand_height, soft_from = limit - CROUCH_SOFTNESS;
-    return drop <= soft_from ? drop : limit - CROUCH_SOFTNESS * exp(-(drop - soft_from) / CROUCH_SOFTNESS);
-}
-
 /* How far to lower the pelvis so the legs reach their ankles: warps that lengthen the step would
  * otherwise straighten a leg past its length and pull a planted foot. leg_reach holds per leg the
  * longest hip-ankle distance the clip itself uses and the longest the leg may take. Up to the
@@ -147,7 +138,7 @@ double crouch_limited(const gw_model *K, double drop) {
  * toward the second, and the pelvis drops to match. weights say how much each leg's need counts:
  * a planted leg's fully, a swinging one's not until it comes down to land (pose_one), so the
  * pelvis never sinks to let a foot in the air reach further. The larger need of the two is taken
- * by a smooth maximum, so the drop stays C1 where the leg that limits it changes; and crouch_limited. */
+ * by a smooth maximum, so the drop stays C1 where the leg that limits it changes. */
 static double reach_drop(const gw_model *K, const vec3 hips[2], const vec3 ankles[2], const double weights[2]) {
     double need[2];
     for (int leg = 0; leg < 2; leg++) {
@@ -158,7 +149,7 @@ static double reach_drop(const gw_model *K, const vec3 hips[2], const vec3 ankle
         need[leg] = weights[leg] * pymax(delta.y - sqrt(pymax(wanted * wanted - horizontal2, 0.0)), 0.0);
     }
     double gap = need[0] - need[1];
-    return crouch_limited(K, 0.5 * (need[0] + need[1] + sqrt(gap * gap + SMOOTH_MAX * SMOOTH_MAX) - SMOOTH_MAX));
+    return 0.5 * (need[0] + need[1] + sqrt(gap * gap + SMOOTH_MAX * SMOOTH_MAX) - SMOOTH_MAX);
 }
 
 /* Still out of reach after the drop (wild input ran the pelvis ahead of a planted foot, further
