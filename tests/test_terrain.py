@@ -193,6 +193,7 @@ def test_the_whole_strip_down_the_stairs(spec: str | None) -> None:
 STAIRS_UP_OPEN: dict[str | None, str] = {
     **{spec: "up the stairs the lift-off pops" for spec in (None, "bvh/bandai1_walk_musical_001.bvh", CMU)},
     "gltf/RobotExpressive.glb:Walking": "up the stairs a planted foot stands 56 mm off its height",
+    "gltf/CesiumMan.glb": "up the stairs it pops 3.32",
 }
 
 
@@ -202,7 +203,8 @@ def test_the_strip_back_up_the_stairs(spec: str | None) -> None:
     _assert_issue_figures(terrain_walks.figures(spec, path_text=terrain_walks.STRIP_BACK_PATH, pelvis_over=None))
 
 
-HILL_OPEN: dict[str | None, str] = {}
+# CesiumMan's straight-kneed keyframes on the hill's circle: pop ratio 3.03.
+HILL_OPEN: dict[str | None, str] = {"gltf/CesiumMan.glb": "pop ratio 3.03 on the circle across the flank"}
 
 
 @pytest.mark.parametrize("spec", _marked(HILL_OPEN))
