@@ -272,6 +272,7 @@ typedef struct { double weight; const double *rotations; double bend[2][2]; } up
 foot clip_foot(const gw_model *K, segment g, int leg);
 foot flex_foot(foot f, double delta, int toe_pivot);
 foot rolled_foot(foot f, double delta, double standing, double heel_clear);
+foot foot_minus(foot f, vec3 base);
 double eased_reach(const gw_model *K, int leg, double dist);
 foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw heading, double flex, int leg);
 void derive_model(gw_model *K);

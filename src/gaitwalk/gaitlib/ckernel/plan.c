@@ -149,9 +149,7 @@ static vec3 step_ankle(const gw_model *K, int k, segment g, int leg) { return su
  * aside from the clip's, the support foot pitched by flex, the landing ankle swing from the clip's. */
 static double landing_drop(const gw_model *K, int k, double root_y, double root_z, double lateral, double flex, vec3 swing) {
     segment g = seg_at(K, K->events[k][3]);
-    foot support = clip_foot(K, g, k);
-    support.ankle = sub(support.ankle, v3_at(K->anchor[k]));
-    support.toe = sub(support.toe, v3_at(K->anchor[k]));
+    foot support = foot_minus(clip_foot(K, g, k), v3_at(K->anchor[k]));
     support = K->events[k][3] > K->foot_flat[k][1] ? rolled_foot(support, flex, K->foot_ankle[k][1], K->heel_clear) : flex_foot(support, flex, 0);
     vec3 ankles[2];
     ankles[k] = support.ankle;

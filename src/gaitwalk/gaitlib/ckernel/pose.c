@@ -77,7 +77,7 @@ foot rolled_foot(foot f, double delta, double standing, double heel_clear) {
     return flex_foot(f, asin(clamp((wanted - f.toe.y) / length, -1.0, 1.0)) - elevation, 1);
 }
 
-static foot foot_minus(foot f, vec3 base) {
+foot foot_minus(foot f, vec3 base) {
     f.ankle = sub(f.ankle, base);
     f.toe = sub(f.toe, base);
     return f;
