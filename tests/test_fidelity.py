@@ -87,9 +87,13 @@ def test_synthesis_at_the_clip_speed_is_the_source_window(prepared) -> None:
     assert not failures, f"{name}: " + "; ".join(failures)
 
 
-# CMU 131_01's right toe pivots about 18 degrees round its heel for a quarter second of each
-# stance, which its own walk drifts 26 mm over (benchmarks/fidelity.py "source"): open in issue 12.
-PIVOTING_TOE = pytest.mark.xfail(strict=True, reason="issue 12: CMU 131_01's toe pivots round its heel in the take (35-43 mm)")
+# CMU 131_01's two cycles place its right foot 68 mm and 31 degrees apart, and the loop seam falls
+# in that foot's stance: the closure's cross-fade turns the planted foot from one placement to the
+# other, its toe sweeping 50 mm sideways on the floor while the heel is pinned (the take's toe keeps
+# its heading, 2 mm sideways, sliding 17 mm forward). Open in issue 12.
+PIVOTING_TOE = pytest.mark.xfail(
+    strict=True, reason="issue 12: the loop closure turns CMU 131_01's planted right foot between its cycles' placements (35-43 mm)"
+)
 SPEED_CASES = [
     pytest.param(spec, factor, marks=PIVOTING_TOE) if spec.startswith("bvh/cmu_") else (spec, factor)
     for spec in ["bundled", *(c for c in CLIPS if isinstance(c, str))]
