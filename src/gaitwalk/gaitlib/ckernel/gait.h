@@ -4,20 +4,26 @@
 
 #include "model.h"
 
-/* Step duration, double-support fraction and step length of both steps at speed. Past the
- * longest steps the legs can take (model.py's _max_step_length), quicker steps, not a crouch: both
- * steps shortened by one factor, their durations with them, so the two together still keep pace
- * with the ideal position (an uneven clip's steps shortened apart would not, and the walker would
- * stride long and short in turn to catch up). Both at once: a re-plan needs both, and the gait
- * functions they share are most of the cost. */
-static inline pace pace_at(const gw_model *K, double speed) {
-    double freq = gait(K, GAIT_FREQ, speed);
+/* The factor (at most 1) by which step frequency freq at speed is to be divided so that neither
+ * step is longer than the legs can take (model.py's _max_step_length). */
+static inline double reach_factor(const gw_model *K, double speed, double freq) {
     double factor = 1.0;
     for (int k = 0; k < 2; k++) {
         double length = speed * K->duration_ratio[k] / freq * K->length_ratio[k];
         if (length > K->max_step_length[k]) factor = pymin(factor, K->max_step_length[k] / length);
     }
-    freq /= factor;
+    return factor;
+}
+
+/* Step duration, double-support fraction and step length of both steps at speed. Past the
+ * longest steps the legs can take, quicker steps, not a crouch: both steps shortened by one
+ * factor (reach_factor), their durations with them, so the two together still keep pace with the
+ * ideal position (an uneven clip's steps shortened apart would not, and the walker would stride
+ * long and short in turn to catch up). Both at once: a re-plan needs both, and the gait functions
+ * they share are most of the cost. */
+static inline pace pace_at(const gw_model *K, double speed) {
+    double freq = gait(K, GAIT_FREQ, speed);
+    freq /= reach_factor(K, speed, freq);
     /* Scaled, not shifted, per step: a clip whose one step has almost no double support keeps
      * some at every speed (shifted, it went below zero and broke the time warp). */
     double ds = gait(K, GAIT_DS, freq);
