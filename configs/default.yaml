@@ -73,3 +73,12 @@ terrain:
   # ramp leans the trunk 3.2 degrees forward up, 1.2 back down.
   lean_uphill: 0.4
   lean_downhill: 0.15
+  # Cadence on slopes, as the step frequency's relative change per degree of slope (positive: quicker
+  # steps). The path sets the speed, so the step length changes inversely (length = speed / cadence).
+  # From Franz & Kram 2012 (Gait & Posture 35:143-147, Table 1): ten adults on a treadmill at fixed
+  # speeds and grades of 0, 3, 6 and 9 degrees either way. At 1.25 m/s the stride frequency rose
+  # downhill, 0.93 Hz level to 0.95 / 0.98 / 0.99 at -3 / -6 / -9 degrees (a least-squares line:
+  # +0.77 % per degree, so shorter steps), and uphill it did not differ significantly from level
+  # (0.91 / 0.91 / 0.92 Hz: 0 here). Beyond 9 degrees (stairs) the slope is held at 9.
+  cadence_uphill: 0.0
+  cadence_downhill: 0.0077

@@ -85,15 +85,27 @@ class WalkFigures:
 
 
 def _written(
-    clip: Path | None, anim: str | None, trajectory: Path, terrain: Path | None, folder: Path, name: str, stands: bool = False
+    clip: Path | None,
+    anim: str | None,
+    trajectory: Path,
+    terrain: Path | None,
+    folder: Path,
+    name: str,
+    stands: bool = False,
+    profile: Path | None = None,
 ) -> tuple[Synthesis, object, Array]:
     """The walk as ``gaitwalk synth`` writes it (run_job), its synthesis, and every joint's world
     positions read back from the file, ordered as the canonical skeleton. stands: from standing
-    to standing (synth's default); else walking all the way (--no-start-standing --no-stop)."""
+    to standing (synth's default); else walking all the way (--no-start-standing --no-stop).
+    profile: the gait profile file (None: the bundled default)."""
     out = folder / f"{name}.glb"
-    run_job(SynthJob(output=out, clip=clip, anim=anim, trajectory=trajectory, terrain=terrain, start_standing=stands, stop=stands))
+    run_job(
+        SynthJob(
+            output=out, clip=clip, anim=anim, profile=profile, trajectory=trajectory, terrain=terrain, start_standing=stands, stop=stands
+        )
+    )
     source = load_source(clip, anim)
-    model = build_model(source.canonical, load_profile(), None if terrain is None else load_terrain(terrain))
+    model = build_model(source.canonical, load_profile(profile), None if terrain is None else load_terrain(terrain))
     result = synthesize_trajectory(model, load_trajectory(trajectory), FPS, start_standing=stands, stop=stands)
     frames = result.clip.num_frames
     read = gltf_world_positions(out, np.arange(frames) / FPS)
@@ -182,6 +194,59 @@ def figures(
     )
 
 
+@dataclass(frozen=True)
+class RampSteps:
+    """Steps planted on the ramp's middle (0.5 m in from either end) against the same path's steps
+    there on flat ground, from the ankles' world positions read back from the written files: the
+    mean step length along the path and the mean time from one landing to the next, each as a
+    ratio of the ramp's to the flat walk's; steps: how many steps on the ramp were measured."""
+
+    length_ratio: float
+    time_ratio: float
+    steps: int
+
+
+def _ramp_plants(model: object, p: Array) -> tuple[Array, Array]:
+    """Times from one landing to the next and step lengths along the path (z) of every step whose
+    planted ankles, this one and the previous one, lie on the ramp's middle. A footprint is where
+    an ankle moves under 0.1 m/s horizontally for 4 frames or more, its runs of such frames within
+    8 cm of each other one footprint (a foot rolling from heel to toe moves its ankle a little:
+    RobotExpressive's 5 cm); it lands at its first."""
+    onsets: list[float] = []
+    places: list[float] = []
+    leg_of: list[int] = []
+    for leg in range(2):
+        ankle = p[:, int(model.canon.legs[leg, 2])]  # type: ignore[attr-defined]
+        still = np.linalg.norm(np.diff(ankle[:, [0, 2]], axis=0), axis=1) * FPS < 0.1
+        for a, b in contact_runs(still):
+            z = float(np.median(ankle[a : b + 1, 2]))
+            if b - a < 3 or (places and leg_of[-1] == leg and abs(z - places[-1]) < 0.08):
+                continue
+            onsets.append(a / FPS)
+            places.append(z)
+            leg_of.append(leg)
+    order = np.argsort(onsets)
+    t, z = np.array(onsets)[order], np.array(places)[order]
+    on_ramp = (np.minimum(z[1:], z[:-1]) > RAMP[0] + 0.5) & (np.maximum(z[1:], z[:-1]) < RAMP[1] - 0.5)
+    return np.diff(t)[on_ramp], np.abs(np.diff(z))[on_ramp]
+
+
+def ramp_steps(spec: str | None, path_text: str = STRIP_PATH, profile: Path | None = None) -> RampSteps:
+    """How clip ``spec`` (None: the bundled walk) steps on the ramp of the strip walked along
+    ``path_text`` (up it along STRIP_PATH, down it along STRIP_BACK_PATH) with gait profile file
+    ``profile`` (None: the bundled default), against the same walk on flat ground."""
+    clip, anim = (None, None) if spec is None else (DATA / spec.partition(":")[0], spec.partition(":")[2] or None)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        trajectory = folder / "path.yaml"
+        trajectory.write_text(path_text)
+        _, model, flat_p = _written(clip, anim, trajectory, None, folder, "flat", profile=profile)
+        _, _, p = _written(clip, anim, trajectory, STRIP, folder, "ground", profile=profile)
+    flat_times, flat_lengths = _ramp_plants(model, flat_p)
+    times, lengths = _ramp_plants(model, p)
+    return RampSteps(float(lengths.mean() / flat_lengths.mean()), float(times.mean() / flat_times.mean()), len(lengths))
+
+
 def main() -> None:
     head = f"{'clip':56} planted mm  drift mm  below (flat) mm  pelvis cm  pop (flat)   path worst/end m (limit)"
     print(f"the 15 degree hill (examples/terrain/hill.yaml) on a circle\n{head}")
@@ -197,6 +262,14 @@ def main() -> None:
     print(f"the strip walked back, stairs up and the ramp down\n{head}")
     for spec in [None, *real_clips()]:
         _print(spec, figures(spec, path_text=STRIP_BACK_PATH, pelvis_over=None))
+    print("steps on the ramp's middle against flat ground: length and landing-to-landing time ratios (steps)")
+    for spec in [None, *real_clips()]:
+        up, down = ramp_steps(spec), ramp_steps(spec, STRIP_BACK_PATH)
+        print(
+            f"{(spec or 'bundled')[:56]:56} up {up.length_ratio:.3f} {up.time_ratio:.3f} ({up.steps})  "
+            f"down {down.length_ratio:.3f} {down.time_ratio:.3f} ({down.steps})",
+            flush=True,
+        )
 
 
 def _print(spec: str | None, f: WalkFigures) -> None:

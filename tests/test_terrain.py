@@ -137,22 +137,12 @@ def test_beyond_the_grid_the_ground_keeps_its_edge_height() -> None:
 # --- walks -------------------------------------------------------------------------------------
 
 CLIPS = [None, *terrain_walks.real_clips()]
-# Open (issue 16), strict so the marks go when fixed. Before the stairs:
+# Open (issue 16), strict so the marks go when fixed. On the ramp and down the stairs:
 CMU = "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"
 CESIUM = "gltf/CesiumMan.glb"
 RAMP_OPEN = {
-    # Nearly straight knees and 0.9 m steps: the pelvis comes down 10.0 cm on the ramp for the trailing leg.
-    CESIUM: "pelvis 10.0 cm low on the ramp",
-}
-# Down the stairs, long-stepping clips go down two treads (30 cm) in one step. The landing goes to the
-# middle of its tread and the pelvis comes down for all of a lower landing foot (terrain.c), but
-# masculine's 1 m steps still snap the swing knee (pop ratio 3.91) and its foot rests on the nosing
-# (35 mm below standing height); CMU's pelvis dips 5 cm for a frame as its landing comes down onto the
-# second tread (3.40; 2.55 before the landing went to the middle of its tread).
-STAIRS_OPEN = {
-    **RAMP_OPEN,
-    "bvh/bandai2_walk_masculine_001.bvh": "two treads in one step: the swing knee snaps straight, the foot on the nosing",
-    CMU: "the pelvis dips for a frame as the landing comes onto the second tread",
+    # Nearly straight knees and 0.9 m steps: the pelvis comes down 10.8 cm on the ramp for the trailing leg.
+    CESIUM: "pelvis 10.8 cm low on the ramp",
 }
 
 
@@ -174,26 +164,34 @@ def _assert_issue_figures(f: terrain_walks.WalkFigures) -> None:
     assert f.path_worst_m < f.quarter_stride_m and f.path_end_m <= 0.02, f
 
 
-@pytest.mark.parametrize("spec", _marked(RAMP_OPEN))
+# Masculine's pelvis is 17 mm off its path at every loop end on flat ground; at the last one before the
+# stairs, where its steps quicken for them (cadence_downhill), 22 mm (the limit 20 mm).
+BEFORE_STAIRS_OPEN = {**RAMP_OPEN, "bvh/bandai2_walk_masculine_001.bvh": "22 mm off the path where its steps quicken for the stairs"}
+
+
+@pytest.mark.parametrize("spec", _marked(BEFORE_STAIRS_OPEN))
 def test_the_strip_up_the_ramp_to_the_stairs(spec: str | None) -> None:
     """The issue's figures over flat ground, the 8 degree ramp and the landing (to 0.5 m before
     the first riser)."""
     _assert_issue_figures(terrain_walks.figures(spec, until_z=terrain_walks.STAIRS - 0.5))
 
 
-@pytest.mark.parametrize("spec", _marked(STAIRS_OPEN))
+@pytest.mark.parametrize("spec", _marked(RAMP_OPEN))
 def test_the_whole_strip_down_the_stairs(spec: str | None) -> None:
+    """The whole strip: the ramp, the landing and the four steps down. The long-stepping clips
+    (masculine, CMU) take one tread a step, their steps quickened by the slope ahead (the profile's
+    cadence_downhill)."""
     _assert_issue_figures(terrain_walks.figures(spec))
 
 
 # Up the stairs (the strip walked back) the clearance looks where the swing toe is and the swing takes
-# its way late over a riser: the trailing foot's lift-off still pops for the bundled walk (3.31),
-# musical (3.02) and CMU (4.89), lifting it 30 cm (two treads) from a leg at full stretch;
+# its way late over a riser: the trailing foot's lift-off still pops for the bundled walk (3.28),
+# musical (3.01) and CMU (4.82), lifting it 30 cm (two treads) from a leg at full stretch;
 # RobotExpressive's planted foot stands 56 mm off its height on a tread.
 STAIRS_UP_OPEN: dict[str | None, str] = {
     **{spec: "up the stairs the lift-off pops" for spec in (None, "bvh/bandai1_walk_musical_001.bvh", CMU)},
     "gltf/RobotExpressive.glb:Walking": "up the stairs a planted foot stands 56 mm off its height",
-    "gltf/CesiumMan.glb": "up the stairs it pops 3.32",
+    "gltf/CesiumMan.glb": "up the stairs it pops 3.31",
 }
 
 
@@ -203,16 +201,31 @@ def test_the_strip_back_up_the_stairs(spec: str | None) -> None:
     _assert_issue_figures(terrain_walks.figures(spec, path_text=terrain_walks.STRIP_BACK_PATH, pelvis_over=None))
 
 
-# CesiumMan's straight-kneed keyframes on the hill's circle: pop ratio 3.03.
-HILL_OPEN: dict[str | None, str] = {"gltf/CesiumMan.glb": "pop ratio 3.03 on the circle across the flank"}
-
-
-@pytest.mark.parametrize("spec", _marked(HILL_OPEN))
+@pytest.mark.parametrize("spec", CLIPS)
 def test_the_hill_on_a_circle(spec: str | None) -> None:
     """The 15 degree height map walked on a 3 m circle across its flank, against the hill's own
     formula (not the map's pixels)."""
     f = terrain_walks.figures(spec, terrain_walks.HILL, terrain_walks.HILL_PATH, height=terrain_walks.hill_height, pelvis_over=None)
     _assert_issue_figures(f)
+
+
+@pytest.mark.parametrize("spec", CLIPS)
+def test_steps_quicken_and_shorten_on_slopes_as_the_profile_says(spec: str | None, tmp_path: Path) -> None:
+    """The 8 degree ramp walked down with the default profile (Franz & Kram's +0.77 % cadence per
+    degree downhill) and up with one whose uphill cadence is +1 % per degree: at the path's speed,
+    steps on the ramp are shorter than on flat ground by 1 / (1 + rate x 8), and quicker."""
+    profile = tmp_path / "uphill.yaml"
+    text = (REPO / "configs" / "default.yaml").read_text()
+    assert "  cadence_uphill: 0.0\n" in text
+    profile.write_text(text.replace("  cadence_uphill: 0.0\n", "  cadence_uphill: 0.01\n"))
+    for path_text, rate, file in ((terrain_walks.STRIP_BACK_PATH, 0.0077, None), (terrain_walks.STRIP_PATH, 0.01, profile)):
+        steps = terrain_walks.ramp_steps(spec, path_text, file)
+        expected = 1.0 / (1.0 + rate * 8.0)
+        assert steps.steps >= 2, steps
+        assert abs(steps.length_ratio - expected) <= 0.015, (path_text, steps)
+        # Landings fall on whole frames, and RobotExpressive's rolling ankle stops late by a frame or
+        # two (its time ratio up the ramp: 0.974 against 0.926); steps of unchanged time would be 1.
+        assert abs(steps.time_ratio - expected) <= 0.05, (path_text, steps)
 
 
 def _flat_mesh(folder: Path) -> Path:

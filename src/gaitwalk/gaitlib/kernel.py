@@ -216,6 +216,8 @@ def kernel_model(
         heel_lift_ratio=float(profile.ground.heel_lift_ratio),
         lean_uphill=float(profile.ground.lean_uphill),
         lean_downhill=float(profile.ground.lean_downhill),
+        cadence_uphill=float(profile.ground.cadence_uphill),
+        cadence_downhill=float(profile.ground.cadence_downhill),
         toe_out_cos=f64(np.cos(parts["toe_out"])),
         toe_out_sin=f64(np.sin(parts["toe_out"])),
         stand_rotations=f64(parts["stand_rotations"]),

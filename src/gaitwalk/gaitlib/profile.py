@@ -32,6 +32,7 @@ clip itself shows, so the style shows at every speed, the clip's own included.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -65,13 +66,18 @@ class GroundResponse:
     leg cannot reach its foot, the share of the shortfall taken by lifting that foot's heel rather
     than dropping the pelvis (UE5 Foot Placement's HeelLiftRatio: 1 lifts the heel first, 0 drops
     the hips first). lean_uphill, lean_downhill: trunk lean per unit of slope angle, forward going
-    up and back going down (radians per radian).
+    up and back going down (radians per radian). cadence_uphill, cadence_downhill: the step
+    frequency's relative change per radian of slope climbed or descended (positive: quicker steps);
+    the path sets the speed, so the steps shorten as the cadence rises. The kernel holds the slope
+    at 9 degrees beyond it, the steepest grade the defaults were measured on.
     """
 
     pelvis_stiffness: float = 30.0
     heel_lift_ratio: float = 0.5
     lean_uphill: float = 0.4
     lean_downhill: float = 0.15
+    cadence_uphill: float = 0.0
+    cadence_downhill: float = math.degrees(0.0077)
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.pelvis_stiffness) and self.pelvis_stiffness > 0.0):
@@ -81,6 +87,10 @@ class GroundResponse:
         for name in ("lean_uphill", "lean_downhill"):
             if not -2.0 <= getattr(self, name) <= 2.0:
                 raise ProfileError(f"terrain.{name}", f"must lie in [-2, 2] degrees per degree of slope, got {getattr(self, name):g}")
+        for name in ("cadence_uphill", "cadence_downhill"):
+            per_degree = math.radians(getattr(self, name))
+            if not -0.05 <= per_degree <= 0.05:
+                raise ProfileError(f"terrain.{name}", f"must lie in [-0.05, 0.05] per degree of slope, got {per_degree:g}")
 
 
 @dataclass(frozen=True, eq=False)

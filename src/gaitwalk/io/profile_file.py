@@ -46,6 +46,7 @@ _TOP_KEYS = {
     *GAIT_FUNCTIONS,
 }
 _TERRAIN_KEYS = tuple(f.name for f in fields(GroundResponse))
+_PER_DEGREE_TERRAIN_KEYS = frozenset({"cadence_uphill", "cadence_downhill"})
 _FUNCTION_KEYS = {"knots", "description"}
 
 
@@ -142,6 +143,8 @@ def _ground(doc: YamlDocument, section: Any) -> GroundResponse:
     if unknown:
         raise doc.error(f"terrain.{unknown[0]}", f"unknown key {unknown[0]!r} (expected one of {', '.join(_TERRAIN_KEYS)})")
     values = {key: _number(doc, f"terrain.{key}", value) for key, value in section.items()}
+    for key in _PER_DEGREE_TERRAIN_KEYS.intersection(values):
+        values[key] = math.degrees(values[key])  # per degree in the file, per radian inside
     try:
         return GroundResponse(**values)
     except ProfileError as exc:

@@ -20,10 +20,14 @@ static inline double reach_factor(const gw_model *K, double speed, double freq) 
  * factor (reach_factor), their durations with them, so the two together still keep pace with the
  * ideal position (an uneven clip's steps shortened apart would not, and the walker would stride
  * long and short in turn to catch up). Both at once: a re-plan needs both, and the gait functions
- * they share are most of the cost. */
-static inline pace pace_at(const gw_model *K, double speed) {
+ * they share are most of the cost. cadence scales the step frequency of the walk on flat ground
+ * (1 there; terrain.c's ground_cadence on a slope), the step lengths inversely since the path sets
+ * the speed; slower steps no longer than the legs can take. */
+static inline pace pace_at_cadence(const gw_model *K, double speed, double cadence) {
     double freq = gait(K, GAIT_FREQ, speed);
     freq /= reach_factor(K, speed, freq);
+    freq *= cadence;
+    if (cadence < 1.0) freq /= reach_factor(K, speed, freq);
     /* Scaled, not shifted, per step: a clip whose one step has almost no double support keeps
      * some at every speed (shifted, it went below zero and broke the time warp). */
     double ds = gait(K, GAIT_DS, freq);
@@ -36,6 +40,8 @@ static inline pace pace_at(const gw_model *K, double speed) {
     }
     return p;
 }
+
+static inline pace pace_at(const gw_model *K, double speed) { return pace_at_cadence(K, speed, 1.0); }
 
 static inline steady_gait steady(const gw_model *K, double speed, int step) { return pace_at(K, speed).step[step]; }
 

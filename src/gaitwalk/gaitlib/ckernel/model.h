@@ -111,6 +111,7 @@ typedef struct {
     double swing_reach[2][SWING_SAMPLES + 1];    /* and its toe ahead of it along the path then, in foot lengths (0 to 1) */
     double pelvis_stiffness, heel_lift_ratio;
     double lean_uphill, lean_downhill; /* radians of trunk lean per radian of slope: uphill forward, downhill */
+    double cadence_uphill, cadence_downhill; /* step frequency's change per radian of slope climbed, descended */
     /* Standing (stand.c; model.py's _standing says how each comes from the clip). */
     const double *stand_rotations;      /* (J, 4) local rotations of the standing pose */
     double stand_root_rot[4];           /* the pelvis's world rotation standing, heading +Z */
@@ -291,6 +292,7 @@ quat ground_rotation(double heading, double pitch, double roll);
 void ground_initial(const gw_model *K, gw_state *S, long long i, ground origin, ground trailing_origin, double heading);
 void ground_switch(const gw_model *K, gw_state *S, long long i, ground origin, double heading, int step);
 void ground_filter(const gw_model *K, gw_state *S, long long i, double dt);
+double ground_cadence(const gw_model *K, double speed, ground origin, ground direction);
 double ground_landing(const gw_model *K, int k, double landing, double length, double lateral, double alpha, ground origin, double heading,
                       foot_ground *land);
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,

@@ -143,6 +143,8 @@ static const field MODEL_FIELDS[] = {
     {"heel_lift_ratio", REAL, M(heel_lift_ratio), 0},
     {"lean_uphill", REAL, M(lean_uphill), 0},
     {"lean_downhill", REAL, M(lean_downhill), 0},
+    {"cadence_uphill", REAL, M(cadence_uphill), 0},
+    {"cadence_downhill", REAL, M(cadence_downhill), 0},
     {"stand_rotations", POINTER, M(stand_rotations), 0},
     {COPIED(stand_root_rot)},
     {"stand_height", REAL, M(stand_height), 0},

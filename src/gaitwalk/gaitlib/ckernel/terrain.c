@@ -15,6 +15,7 @@
  *                   uneven ground, part of the shortfall is taken by lifting its heel (UE5's heel
  *                   lift ratio), the rest by the pelvis (pose.c's reach_drop).
  * ground_pose()     all of it applied to a pose: feet, swing foot, pelvis height and slope lean. */
+#include "gait.h"
 #include "hermite.h"
 #include "knots.h"
 #include "model.h"
@@ -38,6 +39,7 @@
 #define EARLY_KNOTS 3                    /* knots of GROUND_X and GROUND_Z that carry it */
 #define LIFT_OFF_FADE 1.0                /* of the way from lift-off to feet adjacent, over which a lifted foot stops bearing */
 #define MAX_GROUND_RATE 1.0              /* m/s: the most the pelvis filter leads the ground's rate of rise or fall by */
+#define CADENCE_SLOPE 0.15707963267948966 /* 9 degrees: the steepest grade of the cadence's source (configs/default.yaml) */
 #define HEEL_LIFT_FROM 0.015             /* m: a planted leg's shortfall the pelvis alone makes up, so a slope lifts no planted heel */
 #define HEEL_LIFT_DEPTH 0.03            /* m: a foot this far below the pelvis's ground takes its full heel-lift share */
 #define HEEL_PLANTED_RISE 2e-4         /* m: an ankle lifted more than this for its heel is not planted */
@@ -491,6 +493,19 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
         for (int q = 0; q < count; q++) put_knot(cand, q, kt[q], kx[q], kd[q], 1);
         pack_knots(cand, count, y);
     }
+}
+
+/* The step frequency's scale for a step at speed from origin in direction (a unit vector),
+ * pace_at_cadence's cadence: the profile's cadence change for the slope of the ground from there to
+ * a flat-ground step ahead (on stairs, about their pitch), held beyond the steepest grade measured
+ * (CADENCE_SLOPE). Exactly 1 on level ground. */
+double ground_cadence(const gw_model *K, double speed, ground origin, ground direction) {
+    pace flat = pace_at(K, speed);
+    double ahead = 0.5 * (flat.step[0].length + flat.step[1].length);
+    double rise = terrain_height(&K->terrain, origin.x + ahead * direction.x, origin.z + ahead * direction.z) -
+                  terrain_height(&K->terrain, origin.x, origin.z);
+    double slope = clamp(atan(rise / ahead), -CADENCE_SLOPE, CADENCE_SLOPE);
+    return 1.0 + (slope > 0.0 ? K->cadence_uphill * slope : -K->cadence_downhill * slope);
 }
 
 void ground_pose(const gw_model *K, const gw_state *S, long long i, const double *value, int lifted, vec3 *support_ankle, quat *support_rot,
