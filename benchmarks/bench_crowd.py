@@ -17,7 +17,9 @@ For N = 1, 100, 800 and 10,000 walkers this prints, per frame and per skeleton:
   walker of one update.
 
 Times are the best of several rounds of CPU time (``time.process_time``; wall time where threads
-run), so that other processes on a shared machine inflate them less. Usage::
+run), so that other processes on a shared machine inflate them less. The machine line names the
+kernel build timed (AVX2 where the CPU has it; ``GAITWALK_KERNEL=generic`` times the build for any
+x86-64). Usage::
 
     python benchmarks/bench_crowd.py [N ...]
 """

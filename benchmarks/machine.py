@@ -19,7 +19,9 @@ def describe() -> str:
     load = ", ".join(f"{v:.1f}" for v in os.getloadavg()) if hasattr(os, "getloadavg") else "n/a"
     import numpy
 
+    from gaitwalk.gaitlib import _kernel
+
     return (
         f"machine: {model}, {cores} cores usable; load average {load} (other processes share these cores)\n"
-        f"python {platform.python_version()}, numpy {numpy.__version__}"
+        f"python {platform.python_version()}, numpy {numpy.__version__}, gaitwalk kernel build {_kernel.BUILD}"
     )

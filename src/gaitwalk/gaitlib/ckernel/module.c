@@ -1,5 +1,8 @@
 /* gaitwalk.gaitlib._kernel: the Python side of the C kernel.
  *
+ * setup.py builds it twice from the same sources, as _kernel_generic (any CPU of the platform) and,
+ * on x86-64, as _kernel_avx2 (KERNEL_MODULE names it); gaitlib/_kernel.py imports the one the CPU runs.
+ *
  * Arrays come in through the buffer protocol as plain pointers (no numpy headers). The Python
  * layer (gaitwalk/gaitlib/kernel.py, hermite.py, sampling.py, ik.py) checks shapes, dtypes and
  * contiguity; this layer checks only that each buffer is C-contiguous and large enough, then
@@ -10,7 +13,8 @@
  *   State(model, fields)          N walkers' state arrays (a dict), bound once
  *   State.initial / frame / pose / run   loops over walkers (advance.c, pose.c)
  *   evaluate, sample, two_bone_ik, terrain_sample  batched forms of hermite.h, sampler.h, ik.h, terrain.h
- *   scalar(name, args)            one vector or quaternion helper of vec.h, for tests */
+ *   scalar(name, args)            one vector or quaternion helper of vec.h, for tests
+ *   cpu_has_avx2()                whether this CPU and OS run the _kernel_avx2 build */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <stddef.h>
@@ -835,6 +839,16 @@ static PyObject *scalar(PyObject *module, PyObject *args) {
     return tuple_of(r, count);
 }
 
+/* Asked of the generic build, whose own code runs on any CPU, before the AVX2 build is loaded. */
+static PyObject *cpu_has_avx2(PyObject *module, PyObject *unused) {
+#if defined(__GNUC__) && defined(__x86_64__)
+    __builtin_cpu_init();
+    return PyBool_FromLong(__builtin_cpu_supports("avx2")); /* also checks the OS saves the AVX registers */
+#else
+    Py_RETURN_FALSE;
+#endif
+}
+
 static PyMethodDef module_methods[] = {
     {"evaluate", (PyCFunction)(void (*)(void))evaluate, METH_FASTCALL, "evaluate(t, x, dx, k, s, value, slope): Hermite curves, one per row"},
     {"sample", (PyCFunction)(void (*)(void))sample, METH_FASTCALL, "sample(values, slopes, shift, fps, t, derivative, out): a looping clip's channels"},
@@ -845,14 +859,23 @@ static PyMethodDef module_methods[] = {
     {"rasterise", (PyCFunction)(void (*)(void))rasterise, METH_FASTCALL,
      "rasterise(triangles, x0, z0, cell, nx, nz, heights): the top surface of triangles on a height grid"},
     {"scalar", scalar, METH_VARARGS, "scalar(name, args): one vector, quaternion or IK helper on a tuple of floats"},
+    {"cpu_has_avx2", cpu_has_avx2, METH_NOARGS, "cpu_has_avx2(): whether this CPU and OS run the _kernel_avx2 build"},
     {NULL, NULL, 0, NULL},
 };
 
+#ifndef KERNEL_MODULE
+#define KERNEL_MODULE _kernel_generic
+#endif
+#define NAME_OF(name) #name
+#define STRING_OF(name) NAME_OF(name)
+#define INIT_OF(name) PyInit_##name
+#define INIT_FUNCTION(name) INIT_OF(name)
+
 static struct PyModuleDef kernel_module = {
-    PyModuleDef_HEAD_INIT, "_kernel", "The synthesizer's compiled kernel (C): see gaitwalk/gaitlib/kernel.py.", -1, module_methods,
+    PyModuleDef_HEAD_INIT, STRING_OF(KERNEL_MODULE), "The synthesizer's compiled kernel (C): see gaitwalk/gaitlib/kernel.py.", -1, module_methods,
 };
 
-PyMODINIT_FUNC PyInit__kernel(void) {
+PyMODINIT_FUNC INIT_FUNCTION(KERNEL_MODULE)(void) {
     if (PyType_Ready(&ModelType) < 0 || PyType_Ready(&StateType) < 0) return NULL;
     PyObject *m = PyModule_Create(&kernel_module);
     if (m == NULL) return NULL;
