@@ -124,9 +124,13 @@ typedef struct {
     double max_acceleration, max_deceleration, stand_speed, idle;
     double heel_clear; /* m: a heel the clip lifts is kept this far above where it stands (pose.c's rolled_foot) */
     /* Derived from the above once (pose.c's derive_model): per step, the swing leg's clip foot at
-     * T_OT and LIFT_OFF_EPS later, which every re-plan before lift-off starts the swing from; per
-     * leg, its bones for the IK. */
+     * T_OT and LIFT_OFF_EPS later, which every re-plan before lift-off starts the swing from, and
+     * both legs' clip feet at its landing (T_OC) and at its first pelvis extreme, with the clip's
+     * root then, which every re-plan's reach planning reads (plan.c's landing_drop, extreme_drop);
+     * per leg, its bones for the IK. */
     foot lift_off_feet[2][2];
+    foot landing_feet[2][2], extreme_feet[2][2]; /* [step][leg] */
+    double extreme_root[2][3];
     leg_bones bones[2];
 } gw_model;
 

@@ -142,30 +142,27 @@ static double drop_for_reach(const gw_model *K, vec3 root, const double hips[2][
     return drop;
 }
 
-/* The clip's ankle of leg at g, in step k's space. */
-static vec3 step_ankle(const gw_model *K, int k, segment g, int leg) { return sub(clip_foot(K, g, leg).ankle, v3_at(K->anchor[k])); }
+/* A clip foot's ankle in step k's space. */
+static vec3 step_ankle(const gw_model *K, int k, const foot *f) { return sub(f->ankle, v3_at(K->anchor[k])); }
 
 /* drop_for_reach at the landing (T_OC): the pelvis root_y and root_z along the walk and lateral
  * aside from the clip's, the support foot pitched by flex, the landing ankle swing from the clip's. */
 static double landing_drop(const gw_model *K, int k, double root_y, double root_z, double lateral, double flex, vec3 swing) {
-    segment g = seg_at(K, K->events[k][3]);
-    foot support = foot_minus(clip_foot(K, g, k), v3_at(K->anchor[k]));
+    foot support = foot_minus(K->landing_feet[k][k], v3_at(K->anchor[k]));
     support = K->events[k][3] > K->foot_flat[k][1] ? rolled_foot(support, flex, K->foot_ankle[k][1], K->heel_clear) : flex_foot(support, flex, 0);
     vec3 ankles[2];
     ankles[k] = support.ankle;
-    ankles[1 - k] = add(step_ankle(K, k, g, 1 - k), swing);
+    ankles[1 - k] = add(step_ankle(K, k, &K->landing_feet[k][1 - k]), swing);
     const int both[2] = {1, 1};
     return drop_for_reach(K, add(v3_at(K->root_end[k]), v3(lateral, root_y, root_z)), K->step_hips[k][1], ankles, both);
 }
 
-/* drop_for_reach at the step's first pelvis extreme (clip time t, world time w, offset up root_y):
- * the pelvis where the curves out (ROOT_Z, the turn) put it; the trailing foot, while it is still
- * down, where it is held (trailing_foot at its flexion then). */
-static double extreme_drop(const gw_model *K, int k, double t, double w, double root_y, const curve_knots *out, const curve_knots *trailing_flex,
+/* drop_for_reach at the step's first pelvis extreme (world time w, offset up root_y): the pelvis
+ * where the curves out (ROOT_Z, the turn) put it; the trailing foot, while it is still down, where
+ * it is held (trailing_foot at its flexion then). */
+static double extreme_drop(const gw_model *K, int k, double w, double root_y, const curve_knots *out, const curve_knots *trailing_flex,
                            ground trailing_origin, double trailing_heading, ground origin, double heading) {
-    segment g = seg_at(K, t);
-    long long b = 4 * K->joints + CH_ROOT;
-    vec3 root = sub(v3(ch(K, g, b), ch(K, g, b + 1), ch(K, g, b + 2)), v3_at(K->anchor[k]));
+    vec3 root = sub(v3_at(K->extreme_root[k]), v3_at(K->anchor[k]));
     root.y += root_y;
     root.z += hermite_at(out[ROOT_Z].t, out[ROOT_Z].x, out[ROOT_Z].dx, KNOTS, w).value;
     root.x += hermite_at(out[TURN_D].t, out[TURN_D].x, out[TURN_D].dx, KNOTS, w).value;
@@ -173,11 +170,11 @@ static double extreme_drop(const gw_model *K, int k, double t, double w, double 
     double hips[2][3];
     for (int leg = 0; leg < 2; leg++) v3_put(hips[leg], rotate_y(alpha, v3_at(K->step_hips[k][0][leg])));
     vec3 ankles[2];
-    ankles[k] = step_ankle(K, k, g, k);
-    int bearing[2] = {1, t < K->events[k][1]};
+    ankles[k] = step_ankle(K, k, &K->extreme_feet[k][k]);
+    int bearing[2] = {1, K->extremes[k][0] < K->events[k][1]};
     if (bearing[1 - k]) {
         double flex = hermite_at(trailing_flex->t, trailing_flex->x, trailing_flex->dx, KNOTS, w).value;
-        vec3 held = trailing_foot(K, k, clip_foot(K, g, 1 - k), trailing_origin, yaw_of(trailing_heading), flex, 1 - k).ankle;
+        vec3 held = trailing_foot(K, k, K->extreme_feet[k][1 - k], trailing_origin, yaw_of(trailing_heading), flex, 1 - k).ankle;
         ankles[1 - k] = rotate_y(-heading, sub(held, v3(origin.x, 0.0, origin.z)));
     } else {
         ankles[1 - k] = ankles[k];
@@ -264,7 +261,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     /* The pelvis's height, lowered where the legs need it at the first extreme and the landing
      * (drop_for_reach), from where the pelvis, the turn and the feet are planned to be then. */
     double flex_landing = flex_gain * K->flexion_ratio[k][1];
-    double drop_0 = before_ext_0 ? extreme_drop(K, k, ext_0, w_ext_0, ext_value_0, out, trailing_flex, trailing_origin, trailing_heading, origin, heading)
+    double drop_0 = before_ext_0 ? extreme_drop(K, k, w_ext_0, ext_value_0, out, trailing_flex, trailing_origin, trailing_heading, origin, heading)
                                  : 0.0;
     double drop_oc = landing_drop(K, k, y_end.value, end.root_z, end.lateral, flex_landing, v3(ends[0] + end.lateral, ends[1], ends[2]));
     put_knot(cand, 0, w_c, value[ROOT_Y], slope[ROOT_Y], 1);

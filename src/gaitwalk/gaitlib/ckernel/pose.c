@@ -98,8 +98,16 @@ foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw he
 
 /* What gw_model derives from its fields once (its last members), at Model(). */
 void derive_model(gw_model *K) {
-    for (int k = 0; k < 2; k++)
+    for (int k = 0; k < 2; k++) {
         for (int later = 0; later < 2; later++) K->lift_off_feet[k][later] = clip_foot(K, seg_at(K, K->events[k][1] + later * LIFT_OFF_EPS), 1 - k);
+        segment landing = seg_at(K, K->events[k][3]), extreme = seg_at(K, K->extremes[k][0]);
+        for (int leg = 0; leg < 2; leg++) {
+            K->landing_feet[k][leg] = clip_foot(K, landing, leg);
+            K->extreme_feet[k][leg] = clip_foot(K, extreme, leg);
+        }
+        long long root = 4 * K->joints + CH_ROOT;
+        for (int axis = 0; axis < 3; axis++) K->extreme_root[k][axis] = ch(K, extreme, root + axis);
+    }
     for (int leg = 0; leg < 2; leg++)
         K->bones[leg] = bones_of(v3_at(K->rest_offsets + 3 * K->legs[leg][1]), v3_at(K->rest_offsets + 3 * K->legs[leg][2]));
 }
