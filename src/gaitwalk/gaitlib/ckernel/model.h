@@ -127,10 +127,14 @@ typedef struct {
      * T_OT and LIFT_OFF_EPS later, which every re-plan before lift-off starts the swing from, and
      * both legs' clip feet at its landing (T_OC) and at its first pelvis extreme, with the clip's
      * root then, which every re-plan's reach planning reads (plan.c's landing_drop, extreme_drop);
-     * per leg, its bones for the IK. */
+     * per leg, its clip foot at its mid foot-flat relative to its anchor and the heading of its toe
+     * from its ankle on the ground, which standing, starting and stopping walkers read (stand.c's
+     * flat_foot, foot_heading), and its bones for the IK. */
     foot lift_off_feet[2][2];
     foot landing_feet[2][2], extreme_feet[2][2]; /* [step][leg] */
     double extreme_root[2][3];
+    foot flat_feet[2];
+    double flat_headings[2];
     leg_bones bones[2];
 } gw_model;
 

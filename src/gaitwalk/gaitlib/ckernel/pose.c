@@ -108,6 +108,11 @@ void derive_model(gw_model *K) {
         long long root = 4 * K->joints + CH_ROOT;
         for (int axis = 0; axis < 3; axis++) K->extreme_root[k][axis] = ch(K, extreme, root + axis);
     }
+    for (int leg = 0; leg < 2; leg++) {
+        K->flat_feet[leg] = foot_minus(clip_foot(K, seg_at(K, K->flat_time[leg]), leg), v3_at(K->anchor[leg]));
+        vec3 along = sub(K->flat_feet[leg].toe, K->flat_feet[leg].ankle);
+        K->flat_headings[leg] = atan2(along.x, along.z);
+    }
     for (int leg = 0; leg < 2; leg++)
         K->bones[leg] = bones_of(v3_at(K->rest_offsets + 3 * K->legs[leg][1]), v3_at(K->rest_offsets + 3 * K->legs[leg][2]));
 }
@@ -328,7 +333,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
          * their own orientation (solve_skeleton), so their tips clear as the clip's do. */
         double clear_y = f.toe.y - anchor_k.y;
         if (S->mode[i] == MODE_CLOSE || S->mode[i] == MODE_STAND) { /* a closing foot lands flat, not on the clip's heel strike (stand.c) */
-            double flat_toe_y = clip_foot(K, seg_at(K, K->flat_time[swing]), swing).toe.y - K->anchor[swing][1];
+            double flat_toe_y = K->flat_feet[swing].toe.y;
             clear_y -= smoothstep((t_clip - ev[k][2]) / (ev[k][3] - ev[k][2])) * (clear_y - flat_toe_y);
         }
         double deficit = clear_y - (w_ankle.y + qrot(w_rot, v3_at(K->toe_offset[swing])).y);

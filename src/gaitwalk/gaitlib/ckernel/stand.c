@@ -71,8 +71,8 @@ static foot clip_foot_at(const gw_model *K, int leg, double t) {
     return f;
 }
 
-/* Leg's foot at its mid foot-flat (the clip's own flat foot). */
-static foot flat_foot(const gw_model *K, int leg) { return clip_foot_at(K, leg, K->flat_time[leg]); }
+/* Leg's foot at its mid foot-flat (the clip's own flat foot), relative to its anchor (derive_model's). */
+static foot flat_foot(const gw_model *K, int leg) { return K->flat_feet[leg]; }
 
 /* The clip times of the first and last frames of step k in which its support foot has both
  * ankle and toe planted (the clip holds them still there); foot_flat's ends where there are none. */
@@ -98,8 +98,7 @@ static vec3 toe_of(const gw_model *K, int leg, vec3 ankle, quat rot) { return ad
 
 /* A planted foot's heading (the step frame it stands in) from where its ankle and toe are. */
 static double foot_heading(const gw_model *K, int leg, vec3 ankle, quat rot) {
-    foot flat = flat_foot(K, leg);
-    return wrap_angle(ground_heading(sub(toe_of(K, leg, ankle, rot), ankle)) - ground_heading(sub(flat.toe, flat.ankle)));
+    return wrap_angle(ground_heading(sub(toe_of(K, leg, ankle, rot), ankle)) - K->flat_headings[leg]);
 }
 
 /* The anchor frame (origin on the ground, heading) in which leg's clip foot at clip time t
