@@ -7,8 +7,8 @@ left x up), so the window's placement in the world does not enter. What ``prepar
 to change is allowed for, and nothing else:
 
 - the loop closure cross-fades the take's two cycles over the frames beside the seam
-  (:func:`gaitwalk.gaitlib.prep.canonicalize.seam_shares` says how much of each frame is the other
-  cycle): a joint may be off by that share of how far the take's two cycles differ there;
+  (:func:`gaitwalk.gaitlib.prep.canonicalize.seam_shares` says how much of each frame and joint is
+  the other cycle): a joint may be off by that share of how far the take's two cycles differ there;
 - the contact cleaning moves a planted foot by at most the slide prepare reports for it.
 
 Used by ``tests/test_fidelity.py`` and ``benchmarks/fidelity.py``.
@@ -27,7 +27,7 @@ import independent
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.canonical import ANKLE, KNEE, THIGH, to_character
 from gaitwalk.gaitlib.prep import PrepareResult, inplace
-from gaitwalk.gaitlib.prep.canonicalize import seam_margins, seam_shares
+from gaitwalk.gaitlib.prep.canonicalize import seam_blend, seam_margins, seam_shares
 from gaitwalk.gaitlib.quality import knee_flexion_deg
 
 Array = NDArray[np.float64]
@@ -46,7 +46,7 @@ class Window:
     folded into the feet they drive): ``pelvis``, ``legs`` (2, 4) in canonical leg order, the
     hips ``thighs`` (left, right) for the heading frame, the window ``start``/``end`` in the take
     (seconds), the canonical clip's ``duration`` and ``frames``, the cross-fade ``shares`` (frames
-    + 1,), and per canonical leg the slide prepare reports (m)."""
+    + 1, J), and per canonical leg the slide prepare reports (m)."""
 
     path: Path
     animation: str | None
@@ -86,14 +86,14 @@ class Window:
         differ at that point (the take one period later, or earlier, against the window)."""
         t = np.mod(phase, self.duration)
         f = t / self.duration * self.frames
-        share = np.interp(f, np.arange(self.frames + 1), self.shares)
+        share = np.stack([np.interp(f, np.arange(self.frames + 1), column) for column in self.shares.T], axis=1)
         ahead = f < 0.5 * self.frames
         span = self.end - self.start
         own = self.source_at(self.take_times(phase))
         other = self.source_at(self.take_times(phase) + np.where(ahead, span, -span))
         rel_own, rel_other = self.relative(own), self.relative(other)
-        joints = share[:, None] * np.linalg.norm(rel_other - rel_own, axis=-1)
-        knees = share[:, None] * np.abs(self.knees(other) - self.knees(own))
+        joints = share * np.linalg.norm(rel_other - rel_own, axis=-1)
+        knees = share[:, self.legs[:, KNEE]] * np.abs(self.knees(other) - self.knees(own))
         return joints, knees
 
     def relative(self, positions: Array) -> Array:
@@ -142,7 +142,7 @@ def window(path: Path, animation: str | None, loaded: Any, result: PrepareResult
         loop = inplace.loop_period(loaded.clip)
         period = None if loop is None else loop / loaded.clip.fps
     take_frames = loaded.clip.num_frames if period is None else loaded.clip.num_frames * (report.tiled + 1)
-    before, after = seam_margins(take_frames, start * loaded.clip.fps, end * loaded.clip.fps, frames, loaded.clip.fps)
+    before, after = seam_margins(take_frames, start * loaded.clip.fps, end * loaded.clip.fps, frames)
     slides = {s["leg"]: max(s["ankle_mm"], s["toe_mm"]) / 1000.0 for s in report.stance_slide_mm}
     other = "left" if report.leg0 == "right" else "right"
     suffix = path.suffix.lower()
@@ -159,13 +159,27 @@ def window(path: Path, animation: str | None, loaded: Any, result: PrepareResult
         end=end,
         duration=canon.duration,
         frames=frames,
-        shares=seam_shares(frames, before, after),
+        shares=_character_shares(canon, report.seam_carried, before, after),
         slides=(slides.get(report.leg0, 0.0), slides.get(other, 0.0)),
         period=period,
         take_duration=loaded.clip.duration,
         first_key=0.0 if suffix == ".bvh" else float(independent.gltf_animation_times(path, animation, loaded.clip.fps)[0]),
         placement=result.placement,
     )
+
+
+def _character_shares(canon: Any, carried: bool, before: int, after: int) -> Array:
+    """``seam_shares`` of the canonical clip's cross-fade on the character's joints (``carried``:
+    leg 1 kept its stance across the seam, see ``seam_blend``): a joint a virtual one drives takes
+    its share, and the virtual joints go."""
+    fps, events = canon.clip.fps, canon.events
+    swing = (events[0, 1] * fps, events[1, 0] * fps) if carried else None
+    blend = seam_blend(canon.clip.skeleton.parents, canon.legs, fps, before, after, swing)
+    shares = seam_shares(canon.clip.num_frames - 1, before, after, blend)
+    for joint, driven in canon.virtual:
+        if driven >= 0:
+            shares[:, driven] = shares[:, joint]
+    return shares[:, np.setdiff1d(np.arange(shares.shape[1]), canon.virtual[:, 0])]
 
 
 @dataclass(frozen=True)

@@ -180,7 +180,6 @@ def test_the_character_stands_at_its_own_height(walked: Walked) -> None:
 # so each mark goes when its case is fixed: (test, case).
 KNOWN = {
     ("drift", "cmu-on-cesium"): "right toe 1.76 mm, left ankle 1.25 mm through the start and the stop",
-    ("pop", "cmu-on-cesium"): "pop ratio 3.34 through the start and the stop (CesiumMan's pelvis sinks to 0.17 m)",
 }
 
 

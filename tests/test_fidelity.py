@@ -87,13 +87,11 @@ def test_synthesis_at_the_clip_speed_is_the_source_window(prepared) -> None:
     assert not failures, f"{name}: " + "; ".join(failures)
 
 
-# CMU 131_01's two cycles place its right foot 68 mm and 31 degrees apart, and the loop seam falls
-# in that foot's stance: the closure's cross-fade turns the planted foot from one placement to the
-# other, its toe sweeping 50 mm sideways on the floor while the heel is pinned (the take's toe keeps
-# its heading, 2 mm sideways, sliding 17 mm forward). Open in issue 12.
-PIVOTING_TOE = pytest.mark.xfail(
-    strict=True, reason="issue 12: the loop closure turns CMU 131_01's planted right foot between its cycles' placements (35-43 mm)"
-)
+# CMU 131_01's right toe still turns 3-4 mm with its foot while the heel is pinned and the toe is
+# not (0.6x 4.32 mm, 1.5x 3.01): its take slides that toe 17 mm forward over the contact. Open in
+# issue 12. (The loop closure no longer turns the planted foot between the take's two cycles'
+# placements of it, 68 mm and 31 degrees apart: 35-43 mm before.)
+PIVOTING_TOE = pytest.mark.xfail(strict=True, reason="issue 12: CMU 131_01's right toe turns 3-4 mm with its foot while the heel is pinned")
 SPEED_CASES = [
     pytest.param(spec, factor, marks=PIVOTING_TOE) if spec.startswith("bvh/cmu_") else (spec, factor)
     for spec in ["bundled", *(c for c in CLIPS if isinstance(c, str))]
@@ -142,6 +140,42 @@ def test_planted_feet_hold_still_slower_and_faster_than_the_clip(spec: str, fact
             if drifts and max(drifts) > worst:
                 worst, where = max(drifts), names[joint]
     assert worst <= 1.0, f"{spec} at {speed:.2f} m/s: {where} drifts {worst:.2f} mm over a contact's interior"
+
+
+@pytest.mark.parametrize("spec", ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)])
+def test_the_loop_closure_leaves_planted_feet_as_still_as_the_take(spec: str, tmp_path: Path) -> None:
+    """Item 1: prepare moves a planted foot no further than the take itself moves it. Walked
+    straight at the clip's own speed, written to BVH and read back by the independent reader, no
+    ankle or toe slides over a contact's interior (as item 4 measures it) more than 1 mm beyond the
+    most the take's same joint slides over the window (the independent reader of the source). CMU
+    131_01's two cycles place its right foot 68 mm and 31 degrees apart, and the loop's seam falls
+    in that foot's stance: cross-faded there, its toe swept 40 mm sideways on the floor, where the
+    take's slides 17 mm forward."""
+    path, animation = _load(spec)
+    loaded = read_clip(path, animation=animation)
+    result = prepare(loaded.clip)
+    canon = result.canonical
+    win = source_window.window(path, animation, loaded, result)
+    take = win.source_at(win.take_times(np.arange(canon.clip.num_frames) / canon.clip.fps))
+    model = build_model(canon, load_profile())
+    speed = float(np.clip(canon.speed, *model.profile.speed_range))
+    walk = synthesize_trajectory(
+        model, Trajectory.from_segments([Straight(duration=8.0, speed=speed)]), FPS, start_standing=False, stop=False
+    )
+    file = tmp_path / "walk.bvh"
+    write_clip(to_character(walk.clip, canon.virtual), file)
+    read = bvh_world_positions(file)
+    names = canon.clip.skeleton.names
+    for leg in win.legs:
+        for joint in leg[2:]:
+            name = win.names[joint]
+            theirs = take[:, joint]
+            slid = max(Q.interior_drifts_mm(theirs, _standing_height(theirs[:, 1])), default=0.0)
+            ours = read.of([name])[:, 0] if name in names else None
+            if ours is None:
+                continue
+            mine = max(Q.interior_drifts_mm(ours, _standing_height(ours[:, 1])), default=0.0)
+            assert mine <= slid + 1.0, f"{spec}: {name} slides {mine:.1f} mm over a contact's interior, the take's {slid:.1f} mm"
 
 
 # Where the turn is not yet met (issue 12, open): musical's support knee on leaving the arc;

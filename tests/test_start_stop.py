@@ -37,7 +37,7 @@ END_STAND_S = 4.0  # the walker settles (it follows the path a little behind, fr
 
 # Measured and open in issue 14 (strict, so each mark goes when its case is fixed): (test, clip).
 KNOWN = {
-    ("interior", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "right toe 38.5 mm: the clip's own walk drifts 37 mm there too",
+    ("interior", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "right toe 3.33 mm: it turns with its foot while the heel is pinned",
     ("interior", "gltf/RobotExpressive.glb:Walking"): "left ankle 31.3 mm (clip speed 3.2 m/s, beyond the range; issue 12)",
     ("stop", "gltf/CesiumMan.glb"): "its pelvis runs 1.6 cm past where it comes to rest (in-place keyframed cycle, issue 12)",
     (

@@ -179,7 +179,10 @@ def _print_report(clip: Path, output: Path, r: dict[str, Any]) -> None:
     )
     slides = ", ".join(f"{s['leg']} {s['ankle_mm']:.0f}/{s['toe_mm']:.0f}" for s in r["stance_slide_mm"])
     table.add_row("slide before cleaning", f"{slides} mm (ankle/toe per stance); now 0")
-    table.add_row("loop seam", f"{r['seam_residual_mm']:.1f} mm, {r['seam_residual_deg']:.1f}° cross-faded over the frames beside it")
+    seam = f"{r['seam_residual_mm']:.1f} mm, {r['seam_residual_deg']:.1f}° cross-faded over the frames beside it"
+    if r["seam_carried"]:
+        seam += f"; the {'right' if r['leg0'] == 'left' else 'left'} leg keeps its stance across it and changes in its swing"
+    table.add_row("loop seam", seam)
     table.add_row("IK check", f"{r['ik_position_error_mm']:.2g} mm, {r['ik_rotation_error_deg']:.2g}°")
     console.print(table)
     for w in r["warnings"]:

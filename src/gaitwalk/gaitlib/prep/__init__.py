@@ -112,6 +112,8 @@ class PrepareReport:
     stance_slide_mm: list[dict[str, Any]]
     seam_residual_mm: float
     seam_residual_deg: float
+    seam_carried: bool
+    seam_floor_drift_mm: list[float]
     ik_position_error_mm: float
     ik_rotation_error_deg: float
     warnings: list[str] = field(default_factory=list)
@@ -230,16 +232,18 @@ def prepare(clip: Clip, options: PrepareOptions | None = None) -> PrepareResult:
     frames = max(4, round(s2.ic - s0.ic))
     per_frame = frames / (s2.ic - s0.ic)
     # With the take's frames around them: the loop closure cross-fades with those.
-    before, after = canonicalize.seam_margins(work.num_frames, s0.ic, s2.ic, frames, work.fps)
+    before, after = canonicalize.seam_margins(work.num_frames, s0.ic, s2.ic, frames)
     around = canonicalize.rigid_legs(canonicalize.resample(work, s0.ic, s2.ic, frames, before, after), canon_legs)
     sub = canonicalize.window_of(around, before, after)
-    window_planted = canonicalize.window_contacts((s0, s1), s0.ic, s2.ic, frames)
+    mid = (s1.ic - s0.ic) * per_frame
+    closing = canonicalize.close_window(
+        around, found.pelvis, canon_legs, (s0, s1), (s0.ic, s2.ic), (before, after), mid, (chosen.previous_toe_off - s0.ic) * per_frame
+    )
+    window_planted, closure, cleaned = closing.planted, closing.closure, closing.cleaning
     raw_slides = canonicalize.stance_slides(sub, canon_legs, window_planted)
-    closure = canonicalize.close_loop(around, found.pelvis, before, after)
-    cleaned = canonicalize.clean_contacts(closure.clip, canon_legs, window_planted)
-    # Step 0's OT is leg 1's toe-off after the seam (its stance runs across it), step 1's leg 0's own.
-    toe_offs = ((s1.toe_off - s2.ic) * per_frame, (s0.toe_off - s0.ic) * per_frame)
-    events = canonicalize.gait_events(cleaned.clip, found.pelvis, canon_legs, (s1.ic - s0.ic) * per_frame, toe_offs)
+    # Step 0's OT is leg 1's toe-off after the seam, step 1's leg 0's own.
+    toe_offs = (closing.lift, (s0.toe_off - s0.ic) * per_frame)
+    events = canonicalize.gait_events(cleaned.clip, found.pelvis, canon_legs, mid, toe_offs)
     canon = canonicalize.build(drive_originals(cleaned.clip, drives), found.pelvis, canon_legs, cleaned.contacts, events, drives)
 
     ik_mm, ik_deg = ik_reproduction_error(canon)
@@ -288,6 +292,8 @@ def prepare(clip: Clip, options: PrepareOptions | None = None) -> PrepareResult:
         stance_slide_mm=slides,
         seam_residual_mm=closure.position_mm,
         seam_residual_deg=closure.rotation_deg,
+        seam_carried=closing.blend.stance is not None,
+        seam_floor_drift_mm=list(closing.floor_drift_mm),
         ik_position_error_mm=ik_mm,
         ik_rotation_error_deg=ik_deg,
         warnings=warnings,

@@ -12,7 +12,11 @@ the seam (leg 1's, which starts mid-clip and ends after the next IC) is handled 
   take, and every frame further than SEAM_BLEND_S from it is the take's own: closing the loop
   never reaches into the middle of a step (a correction spread over the whole clip bent one
   leg's swing by tens of degrees where the foot's velocity at heel strike differs by a little
-  from one step to the next).
+  from one step to the next). Leg 1 stands across the seam: where the take's cycles place that
+  foot so far apart that the cross-fade turns it on the floor beyond what the cleaning holds
+  (CMU 131: 68 mm and 31 degrees apart, its toe swept 50 mm sideways), the leg keeps the stance
+  the take carries across the window's end and changes placement in its swing instead
+  (close_window picks whichever leaves the feet stiller on the floor).
 - Contact cleaning: each contact is first trimmed to the frames in which its joint is down (within
   REST_BAND of the height at which it stands): a toe peeling off the floor is lifting, and holding
   it down dragged the leg back by centimetres. Each planted ankle is then pinned at the middle of
@@ -38,14 +42,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.canonical import ANKLE, FORWARD, KNEE, TOE, CanonicalClip
 from gaitwalk.gaitlib.ik import swivel_angle, two_bone_ik
 from gaitwalk.gaitlib.prep.contacts import Stance, intervals
-from gaitwalk.gaitlib.skeleton import Clip
+from gaitwalk.gaitlib.skeleton import Clip, forward_kinematics
 
 Array = NDArray[np.float64]
 Bool = NDArray[np.bool_]
@@ -94,24 +98,28 @@ def resample(clip: Clip, start: float, end: float, frames: int, before: int = 0,
     return Clip(clip.skeleton, fps, quat.normalize(rotations), translations[:, 0], jt)
 
 
-def seam_margins(num_frames: int, start: float, end: float, frames: int, fps: float) -> tuple[int, int]:
+def seam_margins(num_frames: int, start: float, end: float, frames: int) -> tuple[int, int]:
     """How many frames of the window's spacing (``resample``) the take holds before ``start`` and
-    after ``end``, up to SEAM_BLEND_S's worth: what the loop closure can cross-fade with."""
+    after ``end``, up to just under half the window: what the loop closure can cross-fade with (a
+    leg's cross-fade reaches through its swing, see :func:`seam_blend`)."""
     step = (end - start) / frames
-    wanted = max(1, round(SEAM_BLEND_S * fps / step))
+    wanted = max(1, (frames - 1) // 2)
     before = int(np.floor(start / step + 1e-9))
     after = int(np.floor((num_frames - 1 - end) / step + 1e-9))
     return min(wanted, before), min(wanted, after)
 
 
-def window_contacts(stances: tuple[Stance, Stance], start: float, end: float, frames: int) -> Bool:
+def window_contacts(stances: tuple[Stance, Stance], start: float, end: float, frames: int, carried: Array | None = None) -> Bool:
     """(frames + 1, 2, 2) planted masks of leg 0's and leg 1's stances on the periodic timeline of
-    ``resample(clip, start, end, frames)``: a stance across the seam is planted on both sides."""
+    ``resample(clip, start, end, frames)``: a stance across the seam is planted on both sides.
+    ``carried`` (frames + 1,): the frames of the take after the window that leg 1's stance plays
+    on each frame after the seam (see :meth:`SeamBlend.carried`; default the frames themselves)."""
     t = np.linspace(start, end, frames + 1)
     period = end - start
+    after = t if carried is None else start + np.asarray(carried) * period / frames
     out = np.zeros((frames + 1, 2, 2), dtype=bool)
     for k, stance in enumerate(stances):
-        out[:, k] = stance.planted(t) | stance.planted(t + period) | stance.planted(t - period)
+        out[:, k] = stance.planted(t) | stance.planted((after if k == 1 else t) + period) | stance.planted(t - period)
     return out
 
 
@@ -146,11 +154,140 @@ class Closure:
     rotation_deg: float  # largest local rotation residual at the seam before closing
 
 
-def close_loop(clip: Clip, pelvis: int, before: int, after: int) -> Closure:
+@dataclass(frozen=True)
+class SeamBlend:
+    """Where the loop closure cross-fades each joint (J,): seam offsets (frames of the window's
+    spacing, negative before the seam) from which the end cycle's weight falls from 1 (``lo``)
+    until it reaches 0 (``hi``). ``chains``: both legs' thigh, knee and ankle. ``stance``: leg 1's
+    joints (its thigh and below) when it keeps the stance the take carries across the window's end
+    (see :func:`seam_blend`), cross-fading in its swing, else None; ``lift``, the window's own
+    toe-off of leg 1 after the seam, ``lead`` how much later that is than the carried stance's."""
+
+    lo: Array
+    hi: Array
+    chains: tuple[tuple[int, int, int], tuple[int, int, int]]
+    stance: Ints | None = None
+    lift: float = 0.0
+    lead: float = 0.0
+
+    def end_weights(self, s: Ints) -> Array:
+        """(len(s), J) the end cycle's weight at seam offsets ``s``: 1 up to ``lo``, falling C1 to 0
+        at ``hi``."""
+        return _smooth_fade((s[:, None] - self.lo) / np.maximum(self.hi - self.lo, 1.0))
+
+    def carried(self, s: ArrayLike) -> Array:
+        """The end cycle's (sub-)frame offsets that leg 1 plays at seam offsets ``s``: after the seam
+        its carried stance retimed C1 to lift off at ``lift``, then the take's pace (a smoothstep's
+        slope reaches 1.5, so a lead of more than two thirds of the lift is cut to that)."""
+        s = np.asarray(s, dtype=np.float64)
+        if self.stance is None:
+            return s
+        lead = max(-self.lead, -self.lift / 1.5 + 1e-3)
+        u = np.clip(s / max(self.lift, 1e-9), 0.0, 1.0)
+        return s + lead * (3.0 * u * u - 2.0 * u**3) * (s >= 0.0)
+
+
+def seam_blend(
+    parents: NDArray[np.int64],
+    legs: NDArray[np.int64],
+    fps: float,
+    before: int,
+    after: int,
+    swing: tuple[float, float] | None = None,
+    carried_lift: float = 0.0,
+) -> SeamBlend:
+    """Where :func:`close_loop` cross-fades each joint of a window with ``before``/``after`` frames
+    of the take around it (at ``fps``, the window's spacing): across the seam, SEAM_BLEND_S to
+    each side. With ``swing`` (leg 1's own lift-off and landing frames after the seam), leg 1,
+    which stands across the seam, keeps the stance the take carries across the window's end
+    (lifting off at ``carried_lift`` there, retimed to the window's own) and changes to its own
+    cycle in that swing: cross-faded at the seam, a planted foot turns from one cycle's placement
+    to the other's on the floor (CMU 131's toe swept 50 mm sideways). A swing the take's margin
+    does not reach keeps the cross-fade at the seam."""
+    wanted = max(1, round(SEAM_BLEND_S * fps))
+    lo = np.full(len(parents), float(-min(before, wanted)))
+    hi = np.full(len(parents), float(min(after, wanted)))
+    chains = ((int(legs[0, 0]), int(legs[0, 1]), int(legs[0, 2])), (int(legs[1, 0]), int(legs[1, 1]), int(legs[1, 2])))
+    if swing is None:
+        return SeamBlend(lo, hi, chains)
+    start, end = float(np.ceil(swing[0] - 1e-6)), min(float(np.floor(swing[1] + 1e-6)), after - 1.0)
+    if end - start < 2.0 or end < hi[0]:
+        return SeamBlend(lo, hi, chains)
+    joints = _below(parents, int(legs[1, 0]))
+    lo[joints], hi[joints] = start, end
+    return SeamBlend(lo, hi, chains, joints, float(swing[0]), float(swing[0] - carried_lift))
+
+
+@dataclass(frozen=True)
+class _SeamLeg:
+    """One leg in :func:`_keep_stance` at its seam offsets: its ``chain`` (thigh, knee, ankle), its
+    ankle ``target`` and ``target_rot`` (world), knee ``swivel``, the world rotations its bones
+    twist as (``refs``), its hip-ankle ``distance`` and how much it stands (``held``, 0 to 1)."""
+
+    chain: tuple[int, int, int]
+    target: Array
+    target_rot: Array
+    swivel: Array
+    refs: Array
+    distance: Array
+    held: Array
+
+
+# A window keeps leg 1's stance across the seam only where that leaves its feet moving on the floor
+# this much less (mm) than the cross-fade at the seam does.
+FLOOR_DRIFT_GAIN_MM = 1.0
+# The least knee flexion the pelvis correction weighs a leg by (radians): a straight knee's
+# degrees per millimetre are unbounded. The damping (per square degree of knee per metre) makes
+# the correction the least movement that meets the standing legs.
+SEAM_KNEE_FLOOR = np.radians(3.0)
+SEAM_SHIFT_DAMPING = 1.0
+
+
+def _standing_shift(hips: list[Array], legs: list[_SeamLeg], trans: Array) -> Array:
+    """(S, 3) how far to move the pelvis (m) so the standing legs' hips (S, 3) are their cycles'
+    hip-ankle distance from their ankle targets: least squares in knee degrees (linearised), the
+    least movement that does it."""
+    normal = np.zeros((len(hips[0]), 3, 3)) + SEAM_SHIFT_DAMPING * np.eye(3)
+    rhs = np.zeros((len(hips[0]), 3))
+    for hip, leg in zip(hips, legs, strict=True):
+        a, b = (float(np.linalg.norm(trans[0, j])) for j in leg.chain[1:])
+        reach = hip - leg.target
+        length = np.maximum(np.linalg.norm(reach, axis=-1), 1e-9)
+        bend = np.arccos(np.clip((leg.distance**2 - a * a - b * b) / (2.0 * a * b), -1.0, 1.0))
+        per_metre = leg.distance / (a * b * np.sin(np.maximum(bend, SEAM_KNEE_FLOOR)))
+        weight = leg.held * per_metre**2
+        along = reach / length[:, None]
+        normal += weight[:, None, None] * along[:, :, None] * along[:, None, :]
+        rhs -= (weight * (length - leg.distance))[:, None] * along
+    return np.asarray(np.linalg.solve(normal, rhs[..., None])[..., 0], dtype=np.float64)
+
+
+def _sampled(values: Array, frames: Array) -> Array:
+    """``values`` (F, ...) at fractional ``frames`` (T,), linearly between the frames around each."""
+    i = np.clip(np.floor(frames).astype(np.int64), 0, len(values) - 2)
+    u = (frames - i).reshape((-1,) + (1,) * (values.ndim - 1))
+    return (1.0 - u) * values[i] + u * values[i + 1]
+
+
+def _sampled_rotations(q: Array, frames: Array) -> Array:
+    """Rotations ``q`` (F, J, 4) at fractional ``frames`` (T,), slerped between the frames around each."""
+    i = np.clip(np.floor(frames).astype(np.int64), 0, len(q) - 2)
+    return quat.slerp(q[i], q[i + 1], np.broadcast_to((frames - i)[:, None], q[i].shape[:-1]))
+
+
+def _below(parents: NDArray[np.int64], joint: int) -> Ints:
+    """``joint`` and every joint below it (parents come before their children)."""
+    inside = np.zeros(len(parents), dtype=bool)
+    inside[joint] = True
+    for j in range(joint + 1, len(parents)):
+        inside[j] = parents[j] >= 0 and inside[parents[j]]
+    return np.flatnonzero(inside)
+
+
+def close_loop(clip: Clip, pelvis: int, before: int, after: int, blend: SeamBlend) -> Closure:
     """The window of ``clip`` (its frames ``before .. len - 1 - after``; the rest are the take
     around it, see ``resample``) closed into a loop: its last frame the first one advanced along
-    +Z, by a cross-fade across the seam (module docstring) over the ``before`` frames preceding
-    the seam and the ``after`` frames following it."""
+    +Z, by a cross-fade across the seam (module docstring) where ``blend`` puts it."""
     skel = clip.skeleton
     n = clip.num_frames - 1 - before - after
     first, last = before, before + n
@@ -168,12 +305,16 @@ def close_loop(clip: Clip, pelvis: int, before: int, after: int) -> Closure:
     out_rot = rot[first : last + 1].copy()
     out_trans = trans[first : last + 1].copy()
     # Seam offsets s = -before .. after: the window's own frame (first + s, or last + s before the
-    # seam) blended with the one a period away, whose weight falls from 1/2 at the seam to 0.
-    s, weight = _seam_weight(before, after)
+    # seam) blended with the one a period away, the end cycle's weight 1 before a joint's
+    # cross-fade and 0 after it.
+    s = np.arange(-before, after + 1)
+    weight = blend.end_weights(s)
     end_cycle_rot, start_cycle_rot = rot[last + s], rot[first + s]
     end_cycle_trans, start_cycle_trans = trans[last + s] - expected, trans[first + s]
-    blend_rot = quat.slerp(start_cycle_rot, end_cycle_rot, weight[:, None])
-    blend_trans = weight[:, None, None] * end_cycle_trans + (1.0 - weight[:, None, None]) * start_cycle_trans
+    blend_rot = quat.slerp(start_cycle_rot, end_cycle_rot, weight)
+    blend_trans = weight[..., None] * end_cycle_trans + (1.0 - weight[..., None]) * start_cycle_trans
+    if blend.stance is not None:
+        _keep_stance(blend, clip, s, first, last, pelvis, weight, expected, blend_rot, blend_trans)
     ahead = s >= 0
     out_rot[s[ahead]] = blend_rot[ahead]
     out_trans[s[ahead]] = blend_trans[ahead]
@@ -192,19 +333,172 @@ def close_loop(clip: Clip, pelvis: int, before: int, after: int) -> Closure:
     )
 
 
-def _seam_weight(before: int, after: int) -> tuple[Ints, Array]:
-    """Seam offsets ``s = -before .. after`` and the end cycle's weight in the cross-fade there:
-    1 ``before`` frames before the seam, falling C1 to 0 ``after`` frames after it."""
+def _keep_stance(
+    blend: SeamBlend,
+    clip: Clip,
+    s: Ints,
+    first: int,
+    last: int,
+    pelvis: int,
+    weight: Array,
+    expected: Array,
+    blend_rot: Array,
+    blend_trans: Array,
+) -> None:
+    """Leg 1's part of :func:`close_loop`, into the cross-faded ``blend_rot`` and ``blend_trans`` at
+    seam offsets ``s``. Up to its swing the leg plays the end cycle's stance carried across the
+    seam (retimed: :meth:`SeamBlend.carried`), its foot where that stance holds it in the world. In
+    its swing the foot follows its own cycle's, moved by how far the carried foot was from its own
+    at the lift by the carried one's share, the height part of that gone sooner (a swing lifted
+    5 mm less). Cross-faded with the take's next swing instead, CMU 131's lifted 3 cm less (its next
+    step is a stopping one); its rotations warped instead, a toe-off's knee bend went into the swing
+    (15 degrees). Leg 0 keeps its foot and knee as the cross-fade has them. A foot held in the world
+    under the cross-faded pelvis is nearer or further than its cycle has it, and near a straight
+    knee a millimetre is degrees of knee (sad's heel strike bent 7 degrees): the pelvis moves the
+    least that keeps both legs' cycle hip-ankle distances (:func:`_standing_shift`), and where it
+    swings with its knee nearly straight the foot keeps that distance and only swings. Thigh and
+    knee by the two-bone IK, the knee's swivel warped like the foot; the joints below the ankle
+    keep their rotations, warped alike."""
+    assert blend.stance is not None
+    skel = clip.skeleton
+    rot = quat.unroll(np.array(clip.rotations), axis=0)
+    trans = clip.local_translations()
+    world_rot, world_pos = clip.world()
+    travel = np.array([0.0, 0.0, float(world_pos[last, pelvis, 2] - world_pos[first, pelvis, 2])])
+    place = np.where(s >= 0, 0.0, 1.0)[:, None, None] * expected
+    fk_rot, fk_pos = forward_kinematics(skel.parents, blend_rot, blend_trans + place)
+    (thigh0, knee0, ankle0), (thigh, knee, ankle) = blend.chains
+    lo, hi = float(blend.lo[thigh]), float(blend.hi[thigh])
+    w = np.where((s >= lo) & (s <= hi), weight[:, thigh], 0.0)
+    cycle = np.where(s < lo, last + blend.carried(s), first + s)
+    mine, anchor = float(first + lo), float(last + blend.carried(np.array([lo]))[0])
+    own_pos = _sampled(world_pos, cycle) - np.where(cycle >= last, 1.0, 0.0)[:, None, None] * travel
+    own_rot = _sampled_rotations(world_rot, cycle)
+    (mine_pos, mine_rot), (other_pos, other_rot) = (
+        (_sampled(world_pos, np.array([f]))[0], _sampled_rotations(world_rot, np.array([f]))[0]) for f in (mine, anchor)
+    )
+    step = other_pos[ankle] - travel - mine_pos[ankle]
+    turn = quat.mul(other_rot[ankle], quat.inv(mine_rot[ankle]))
+    at_other, at_mine = (swivel_angle(p[thigh], p[knee], p[ankle], FORWARD) for p in (other_pos, mine_pos))
+    reach_step = np.linalg.norm(other_pos[thigh] - other_pos[ankle]) - np.linalg.norm(mine_pos[thigh] - mine_pos[ankle])
+    swinging = _SeamLeg(
+        (thigh, knee, ankle), own_pos[:, ankle] + np.stack((w, w**3, w), axis=1) * step,
+        quat.mul(quat.slerp(quat.identity(), turn, w), own_rot[:, ankle]),
+        swivel_angle(own_pos[:, thigh], own_pos[:, knee], own_pos[:, ankle], FORWARD) + w * np.angle(np.exp(1j * (at_other - at_mine))),
+        own_rot, np.linalg.norm(own_pos[:, thigh] - own_pos[:, ankle], axis=-1) + w * reach_step,
+        np.where((s >= lo) & (s <= hi), weight[:, thigh] ** 3, 1.0),
+    )  # fmt: skip
+    hip0, foot0 = fk_pos[:, thigh0], fk_pos[:, ankle0]
+    crossed = _SeamLeg(
+        (thigh0, knee0, ankle0), foot0, fk_rot[:, ankle0], swivel_angle(hip0, fk_pos[:, knee0], foot0, FORWARD), fk_rot,
+        np.linalg.norm(hip0 - foot0, axis=-1), np.ones(len(s)),
+    )  # fmt: skip
+    up = _standing_shift([fk_pos[:, thigh0], fk_pos[:, thigh]], [crossed, swinging], trans)
+    parent = int(skel.parents[pelvis])
+    blend_trans[:, pelvis] += up if parent < 0 else quat.rotate(quat.inv(fk_rot[:, parent]), up)
+    for leg in (crossed, swinging):
+        hip_j, knee_j, ankle_j = leg.chain
+        hip = fk_pos[:, hip_j] + up
+        reach = leg.target - hip
+        kept = hip + reach * (leg.distance / np.maximum(np.linalg.norm(reach, axis=-1), 1e-9))[:, None]
+        l1, l2 = float(np.linalg.norm(trans[0, knee_j])), float(np.linalg.norm(trans[0, ankle_j]))
+        flexion = np.arccos(np.clip((leg.distance**2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2), -1.0, 1.0))
+        straight = 1.0 - _smooth_fade(np.clip((STRAIGHT_KNEE * 2.0 - flexion) / STRAIGHT_KNEE, 0.0, 1.0))
+        target = leg.target + ((1.0 - leg.held) * straight)[:, None] * (kept - leg.target)
+        thigh_w, knee_w = two_bone_ik(
+            hip, target, leg.swivel, FORWARD, leg.refs[:, hip_j], leg.refs[:, knee_j], trans[0, knee_j], trans[0, ankle_j]
+        )
+        above = int(skel.parents[hip_j])
+        parent_w = fk_rot[:, above] if above >= 0 else quat.identity((len(s),))
+        blend_rot[:, hip_j] = quat.mul(quat.inv(parent_w), thigh_w)
+        blend_rot[:, knee_j] = quat.mul(quat.inv(thigh_w), knee_w)
+        blend_rot[:, ankle_j] = quat.mul(quat.inv(knee_w), leg.target_rot)
+    below = _below(skel.parents, ankle)[1:]
+    offset = quat.mul(_sampled_rotations(rot, np.array([anchor]))[0, below], quat.inv(_sampled_rotations(rot, np.array([mine]))[0, below]))
+    blend_rot[:, below] = quat.mul(quat.slerp(quat.identity((len(below),)), offset, w[:, None]), _sampled_rotations(rot, cycle)[:, below])
+
+
+@dataclass(frozen=True)
+class Closing:
+    """The loop a window closes into (:func:`close_window`): the ``blend`` used, the planted masks
+    (frames + 1, 2, 2) of the take's stances on the loop, the ``closure`` and its ``cleaning``,
+    leg 1's toe-off after the seam (``lift``, frames) and each closure's floor drift (mm: the
+    cross-fade at the seam's, then keeping leg 1's stance's; see :func:`floor_drift_mm`)."""
+
+    blend: SeamBlend
+    planted: Bool
+    closure: Closure
+    cleaning: Cleaning
+    lift: float
+    floor_drift_mm: tuple[float, ...]
+
+
+def close_window(
+    around: Clip,
+    pelvis: int,
+    legs: NDArray[np.int64],
+    stances: tuple[Stance, Stance],
+    span: tuple[float, float],
+    margins: tuple[int, int],
+    mid: float,
+    own_lift: float,
+) -> Closing:
+    """The window of ``around`` (``resample``'s, with ``margins``) closed and cleaned, the take's
+    ``stances`` of leg 0 and leg 1 (whose ICs at ``span`` and ``mid`` bound the two steps) planted on
+    it: cross-faded at the seam, or, where that leaves a foot moving on the floor more than
+    FLOOR_DRIFT_GAIN_MM beyond what keeping leg 1's stance across the seam does (its cycles place
+    that foot apart; see :func:`seam_blend`), with leg 1's stance kept (lifting at ``own_lift``, the
+    window's own toe-off)."""
+    frames = around.num_frames - 1 - margins[0] - margins[1]
+    per_frame = frames / (span[1] - span[0])
+    carried_lift = (stances[1].toe_off - span[1]) * per_frame
+    parents = around.skeleton.parents
+    plain = seam_blend(parents, legs, around.fps, *margins)
+    kept = seam_blend(parents, legs, around.fps, *margins, (own_lift, mid), carried_lift)
+    options = []
+    for blend, lift in ((plain, carried_lift), (kept, own_lift)):
+        if blend is kept and kept.stance is None:
+            continue
+        planted = window_contacts(stances, span[0], span[1], frames, blend.carried(np.arange(frames + 1)))
+        closure = close_loop(around, pelvis, *margins, blend)
+        cleaning = clean_contacts(closure.clip, legs, planted)
+        options.append((floor_drift_mm(cleaning.clip, legs, cleaning.contacts), blend, planted, closure, cleaning, lift))
+    drifts = tuple(o[0] for o in options)
+    chosen = options[-1] if len(options) > 1 and drifts[1] < drifts[0] - FLOOR_DRIFT_GAIN_MM else options[0]
+    return Closing(chosen[1], chosen[2], chosen[3], chosen[4], chosen[5], drifts)
+
+
+def floor_drift_mm(clip: Clip, legs: NDArray[np.int64], contacts: Bool) -> float:
+    """How far a foot joint of a cleaned loop (``contacts`` (F, 2, 2): its pinned frames) moves along
+    the floor, at most, over frames in which it and the frames beside it are within REST_BAND of
+    the height it is pinned at, or rests at while the rest of its foot is pinned (mm): a foot on the
+    floor that no pin holds (a toe swept round a pinned heel)."""
+    n = clip.num_frames - 1
+    pos = clip.world()[1]
+    travel = pos[n, legs[0, 0]] - pos[0, legs[0, 0]]
+    worst = 0.0
+    for k in range(2):
+        for column, role in ((0, ANKLE), (1, TOE)):
+            joint, pinned, other = int(legs[k, role]), contacts[:n, k, column], contacts[:n, k, 1 - column]
+            heights = pos[:n, joint, 1]
+            # Where it is pinned, and where only the rest of the foot is (a flat foot's toe).
+            for resting in (pinned, other & ~pinned):
+                if not resting.any():
+                    continue
+                near = np.abs(heights - np.median(heights[resting])) <= REST_BAND
+                interior = near & np.roll(near, 1) & np.roll(near, -1)
+                for a, b in cyclic_runs(interior):
+                    worst = max(worst, _extent_mm(_unwrapped(pos[:, joint], np.arange(a, b), travel) * np.array([1.0, 0.0, 1.0])))
+    return worst
+
+
+def seam_shares(frames: int, before: int, after: int, blend: SeamBlend) -> Array:
+    """(frames + 1, J) how much of each frame and joint of a window closed by :func:`close_loop`
+    is the other cycle's (the take one period away) rather than its own: the correction the
+    closure makes, 0 beyond the cross-fade."""
     s = np.arange(-before, after + 1)
-    return s, _smooth_fade((s + before) / max(before + after, 1))
-
-
-def seam_shares(frames: int, before: int, after: int) -> Array:
-    """(frames + 1,) how much of each frame of a window closed by :func:`close_loop` is the other
-    cycle's (the take one period away) rather than its own: the correction the closure makes, 1/2
-    at the seam, 0 beyond the cross-fade."""
-    s, weight = _seam_weight(before, after)
-    shares = np.zeros(frames + 1)
+    weight = blend.end_weights(s)
+    shares = np.zeros((frames + 1, weight.shape[1]))
     ahead = s >= 0
     shares[s[ahead]] = weight[ahead]
     shares[frames + s[~ahead]] = 1.0 - weight[~ahead]
