@@ -14,7 +14,7 @@ import pytest
 import source_window
 from gaitwalk.api import bundled_clip_path, synthesize_trajectory
 from gaitwalk.gaitlib import quality as Q
-from gaitwalk.gaitlib.canonical import to_character
+from gaitwalk.gaitlib.canonical import CanonicalClip, to_character
 from gaitwalk.gaitlib.model import build_model
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.synthesize import synthesize
@@ -23,7 +23,7 @@ from gaitwalk.io.clips import read_clip
 from gaitwalk.io.export import write_clip
 from gaitwalk.io.profile_file import load_profile
 from gaitwalk.io.trajectory_file import load_trajectory
-from independent import bvh_world_positions, world_positions
+from independent import WorldPositions, bvh_world_positions, world_positions
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 # The two in-place keyframed cycles get their travel rebuilt from feet that slide under the body,
@@ -109,6 +109,25 @@ def _standing_height(heights: np.ndarray) -> float:
     return float(np.median(low[np.abs(low - mode) <= 0.0005]))
 
 
+def _straight_walk(canon: CanonicalClip, factor: float, tmp_path: Path) -> tuple[float, WorldPositions]:
+    """A walk from ``canon`` 8 s straight at ``factor`` times its speed (clamped to the profile's
+    range), written to BVH and read back by the independent reader: the speed and the reading."""
+    model = build_model(canon, load_profile())
+    speed = float(np.clip(factor * model.canon.speed, *model.profile.speed_range))
+    walk = synthesize_trajectory(
+        model, Trajectory.from_segments([Straight(duration=8.0, speed=speed)]), FPS, start_standing=False, stop=False
+    )
+    file = tmp_path / "walk.bvh"
+    write_clip(to_character(walk.clip, model.canon.virtual), file)
+    return speed, bvh_world_positions(file)
+
+
+def _interior_drift(track: np.ndarray) -> float:
+    """The most a joint's track (F, 3) slides over a contact's interior (mm), its standing height
+    found from the track alone (_standing_height)."""
+    return max(Q.interior_drifts_mm(track, _standing_height(track[:, 1])), default=0.0)
+
+
 @pytest.mark.parametrize(("spec", "factor"), SPEED_CASES)
 def test_planted_feet_hold_still_slower_and_faster_than_the_clip(spec: str, factor: float, tmp_path: Path) -> None:
     """Item 4's planted drift: walked straight at 0.6x and 1.5x the clip's speed (clamped to the
@@ -121,24 +140,14 @@ def test_planted_feet_hold_still_slower_and_faster_than_the_clip(spec: str, fact
     benchmarks/fidelity.py measures them.)"""
     path, animation = _load(spec)
     canon = prepare(read_clip(path, animation=animation).clip).canonical
-    model = build_model(canon, load_profile())
-    speed = float(np.clip(factor * canon.speed, *model.profile.speed_range))
-    walk = synthesize_trajectory(
-        model, Trajectory.from_segments([Straight(duration=8.0, speed=speed)]), FPS, start_standing=False, stop=False
-    )
-    file = tmp_path / "walk.bvh"
-    write_clip(to_character(walk.clip, canon.virtual), file)
-    read = bvh_world_positions(file)
+    speed, read = _straight_walk(canon, factor, tmp_path)
     names = canon.clip.skeleton.names
     worst, where = 0.0, ""
     for leg in canon.legs:
         for joint in leg[2:]:
-            track = read.of([names[joint]])[:, 0]
-            heights = track[:, 1]
-            standing = _standing_height(heights)
-            drifts = Q.interior_drifts_mm(track, standing)
-            if drifts and max(drifts) > worst:
-                worst, where = max(drifts), names[joint]
+            drift = _interior_drift(read.of([names[joint]])[:, 0])
+            if drift > worst:
+                worst, where = drift, names[joint]
     assert worst <= 1.0, f"{spec} at {speed:.2f} m/s: {where} drifts {worst:.2f} mm over a contact's interior"
 
 
@@ -157,24 +166,11 @@ def test_the_loop_closure_leaves_planted_feet_as_still_as_the_take(spec: str, tm
     canon = result.canonical
     win = source_window.window(path, animation, loaded, result)
     take = win.source_at(win.take_times(np.arange(canon.clip.num_frames) / canon.clip.fps))
-    model = build_model(canon, load_profile())
-    speed = float(np.clip(canon.speed, *model.profile.speed_range))
-    walk = synthesize_trajectory(
-        model, Trajectory.from_segments([Straight(duration=8.0, speed=speed)]), FPS, start_standing=False, stop=False
-    )
-    file = tmp_path / "walk.bvh"
-    write_clip(to_character(walk.clip, canon.virtual), file)
-    read = bvh_world_positions(file)
-    names = canon.clip.skeleton.names
+    _, read = _straight_walk(canon, 1.0, tmp_path)
     for leg in win.legs:
         for joint in leg[2:]:
             name = win.names[joint]
-            theirs = take[:, joint]
-            slid = max(Q.interior_drifts_mm(theirs, _standing_height(theirs[:, 1])), default=0.0)
-            ours = read.of([name])[:, 0] if name in names else None
-            if ours is None:
-                continue
-            mine = max(Q.interior_drifts_mm(ours, _standing_height(ours[:, 1])), default=0.0)
+            slid, mine = _interior_drift(take[:, joint]), _interior_drift(read.of([name])[:, 0])
             assert mine <= slid + 1.0, f"{spec}: {name} slides {mine:.1f} mm over a contact's interior, the take's {slid:.1f} mm"
 
 
