@@ -6,6 +6,7 @@ joint's standing height from the same walk on flat ground."""
 
 from __future__ import annotations
 
+import functools
 import tempfile
 from pathlib import Path
 
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 
 import terrain_walks
+from gaitwalk.gaitlib.model import GaitModel
 from terrain_oracle import gltf_triangles, ray_heights
 from walk_metrics import contact_runs
 
@@ -37,31 +39,27 @@ def _stands(positions: np.ndarray) -> list[tuple[int, int]]:
 
 # Open (issue 14), strict so each mark goes when its case is fixed.
 OPEN = {
-    **{
-        spec: "standing on the ramp the closing foot stands 6.0-7.4 mm below its height (it lands that low)"
-        for spec in (
-            "bvh/bandai1_walk_normal_001.bvh",
-            "bvh/bandai1_walk_sad_001.bvh",
-            "bvh/bandai1_walk_tired_001.bvh",
-            "gltf/bandai1_walk_normal_001_blender_skeleton_only.glb",
-        )
-    },
     "gltf/CesiumMan.glb": "no still stand on the landing (in-place keyframed cycle, issue 12)",
     "gltf/RobotExpressive.glb:Walking": "no still stand on the ramp or the landing (clip speed 3.2 m/s, beyond the range; issue 12)",
 }
+# Through the whole walk, closing steps included.
+OPEN_BELOW = {
+    "bvh/bandai2_walk_masculine_001.bvh": "the closing foot's ankle dips 7.0 mm below its standing height as its heel comes down "
+    "on the ramp (the swing's ground curve is timed for the clip's swing, the closing foot is over its place sooner)",
+}
 
 
-@pytest.mark.parametrize(
-    "spec",
-    [
-        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=OPEN[s])) if s in OPEN else s
+def _marked(open_cases: dict[str, str]) -> list[object]:
+    return [
+        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=open_cases[s])) if s in open_cases else s
         for s in (None, *terrain_walks.real_clips())
-    ],
-)
-def test_stands_on_the_ramp_and_the_landing_keep_the_feet_on_the_ground_and_still(spec: str | None) -> None:
-    """Three stands (feet and pelvis unmoved for 0.5 s), each within 15 cm of where the path rests, the
-    feet unmoved through each, and every foot joint on the ground at the height it stands at on
-    flat ground (within issue 16's 6 mm for a planted joint)."""
+    ]
+
+
+@functools.cache
+def _walks(spec: str | None) -> tuple[GaitModel, np.ndarray, np.ndarray]:
+    """The model, and every joint's world positions read back from what gaitwalk synth writes for
+    PATH on flat ground and on the strip."""
     clip, anim = (None, None) if spec is None else (terrain_walks.DATA / spec.partition(":")[0], spec.partition(":")[2] or None)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -69,11 +67,29 @@ def test_stands_on_the_ramp_and_the_landing_keep_the_feet_on_the_ground_and_stil
         trajectory.write_text(PATH)
         _, model, flat_p = terrain_walks._written(clip, anim, trajectory, None, folder, "flat", stands=True)
         _, _, p = terrain_walks._written(clip, anim, trajectory, terrain_walks.STRIP, folder, "ground", stands=True)
+    return model, flat_p, p
+
+
+def _feet(model: GaitModel, flat_p: np.ndarray, p: np.ndarray) -> tuple[list[int], list[int], np.ndarray]:
+    """The foot joints (ankle and toe of each leg), which of them the file has (an IK rig's undriven
+    virtual toe is not in it), and each one's standing height on flat ground (its first stand)."""
     legs = model.canon.legs
     feet = [int(legs[leg, col]) for leg in range(2) for col in (2, 3)]
-    shown = [n for n, j in enumerate(feet) if np.isfinite(p[0, j, 0])]  # an IK rig's undriven virtual toe is not in the file
+    shown = [n for n, j in enumerate(feet) if np.isfinite(p[0, j, 0])]
     body = [*feet, model.canon.pelvis]
     standing = np.array([flat_p[_stands(flat_p[:, body])[0][0], j, 1] for j in feet])
+    return feet, shown, standing
+
+
+@pytest.mark.parametrize("spec", _marked(OPEN))
+def test_stands_on_the_ramp_and_the_landing_keep_the_feet_on_the_ground_and_still(spec: str | None) -> None:
+    """Three stands (feet and pelvis unmoved for 0.5 s), each within 15 cm of where the path rests, the
+    feet unmoved through each, and every foot joint on the ground at the height it stands at on
+    flat ground (within issue 16's 6 mm for a planted joint). A closing foot lifted as the clip's
+    heel strike is, not where it stands flat, stood 6.0-7.4 mm low on the ramp (Bandai normal, sad,
+    tired)."""
+    model, flat_p, p = _walks(spec)
+    feet, shown, standing = _feet(model, flat_p, p)
     triangles = gltf_triangles(terrain_walks.STRIP)
     foot_p = p[:, feet][:, shown]
     stands = _stands(p[:, [*(feet[n] for n in shown), model.canon.pelvis]])
@@ -87,3 +103,21 @@ def test_stands_on_the_ramp_and_the_landing_keep_the_feet_on_the_ground_and_stil
         ground = ray_heights(triangles, foot_p[a, :, 0], foot_p[a, :, 2])
         off = (foot_p[a, :, 1] - ground) - standing[shown]
         assert np.abs(off).max() <= 0.006, f"{spec}: standing at {stop} the feet stand {np.round(off * 1000, 1)} mm off their height"
+
+
+@pytest.mark.parametrize("spec", _marked(OPEN_BELOW))
+def test_no_foot_goes_below_the_ground_through_the_starts_and_stops_on_the_ramp(spec: str | None) -> None:
+    """Issue 16's limit through the whole walk, its starts, braking and closing steps included: no
+    foot joint more than 5 mm below its standing height above the ground, beyond what the clip's
+    own feet dip below it in the same walk on flat ground."""
+    model, flat_p, p = _walks(spec)
+    feet, shown, standing = _feet(model, flat_p, p)
+    foot_p = p[:, feet][:, shown]
+    triangles = gltf_triangles(terrain_walks.STRIP)
+    below = standing[shown][None, :] - (foot_p[..., 1] - ray_heights(triangles, foot_p[..., 0], foot_p[..., 2]))
+    flat_below = max(float(np.nanmax(standing[shown][None, :] - flat_p[:, feet][:, shown][..., 1])), 0.0)
+    frame = int(np.nanargmax(np.nanmax(below, axis=1)))
+    assert np.nanmax(below) <= 0.005 + flat_below, (
+        f"{spec}: a foot joint goes {np.nanmax(below) * 1000:.1f} mm below its standing height at frame {frame} "
+        f"(flat ground: {flat_below * 1000:.1f} mm)"
+    )

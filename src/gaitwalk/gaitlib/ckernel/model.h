@@ -295,6 +295,7 @@ void play_one(const gw_model *K, double t_clip, double *world_rot, double *world
 typedef struct { quat rot; vec3 pivot; double lift, pitch, roll, height, heading; int clean; } foot_ground;
 #define GROUND_STATE 23 /* pelvis height and rate, the support's and the trailing foot's foot_ground (10 each), the filter's last target */
 foot_ground ground_under(const gw_model *K, ground origin, double heading, int leg);
+foot_ground ground_standing(const gw_model *K, vec3 ankle, double heading, int leg);
 vec3 on_ground(const foot_ground *g, vec3 x);
 quat ground_rotation(double heading, double pitch, double roll);
 void ground_initial(const gw_model *K, gw_state *S, long long i, ground origin, ground trailing_origin, double heading);
@@ -304,7 +305,7 @@ double ground_cadence(const gw_model *K, double speed, ground origin, ground dir
 double ground_landing(const gw_model *K, int k, double landing, double length, double lateral, double alpha, ground origin, double heading,
                       foot_ground *land);
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,
-                 const foot_ground *land, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
+                 const foot_ground *land, vec3 landing_shift, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
                  candidates *cand);
 double lift_off_weight(const gw_model *K, int k, double t_clip);
 void ground_heel_shares(const gw_model *K, const gw_state *S, long long i, int k, double t_clip, double heel[2]);

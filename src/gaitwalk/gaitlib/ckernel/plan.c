@@ -219,7 +219,21 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
 
     step_end end = *end_in;
     foot_ground landing_ground = {0};
-    if (K->terrain.heights) end.landing = ground_landing(K, k, end.landing, length, end.lateral, end.alpha, origin, heading, &landing_ground);
+    vec3 landing_shift = v3(0.0, 0.0, 0.0); /* what the ground adds to the landing ankle (the GROUND_* curves' ends) */
+    if (K->terrain.heights) {
+        end.landing = ground_landing(K, k, end.landing, length, end.lateral, end.alpha, origin, heading, &landing_ground);
+        landing_shift.y = landing_ground.lift;
+        if (end.swing_x != 0.0 || end.swing_y != 0.0 || end.swing_dz != 0.0) {
+            /* A closing foot comes down flat where it stands, not on the clip's heel strike (the
+             * landing ground's pivot): on the ground as a foot standing there is. Lifted as a heel
+             * strike is, it stood 6-7 mm low on an 8 degree ramp. */
+            vec3 swing = v3(end.swing_x + end.lateral, end.swing_y, end.landing - length_clip + end.swing_dz);
+            vec3 at = rotate_y(heading + end.alpha, add(step_ankle(K, k, &K->landing_feet[k][1 - k]), swing));
+            vec3 ankle = v3(origin.x + at.x, at.y, origin.z + at.z);
+            landing_ground = ground_standing(K, ankle, heading + end.alpha, 1 - k);
+            landing_shift = sub(on_ground(&landing_ground, ankle), ankle);
+        }
+    }
     double landing = end.landing;
     double flex_gain = gait(K, GAIT_FLEXION, landing) - K->flexion_at_clip[k];
     double swivel_scale = gait(K, GAIT_SWIVEL, landing) / pymax(K->swivel_at_clip[k], 1e-9);
@@ -276,7 +290,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     put_knot(cand, 4, w_oc + next.ds * next.duration, flex_gain, 0.0, 1);
     pack_knots(cand, 5, &out[FLEX_SUPPORT]);
     out[FLEX_TRAILING] = *trailing_flex;
-    ground_plan(K, k, w_c, value, slope, w_ot, w_oc, before_ot, &landing_ground, trailing_origin, trailing_heading, trailing_flex, out, cand);
+    ground_plan(K, k, w_c, value, slope, w_ot, w_oc, before_ot, &landing_ground, landing_shift, trailing_origin, trailing_heading, trailing_flex, out, cand);
 }
 
 /* A walking step: every curve from now (plan_step) to where end_of_step() puts the step's end

@@ -147,6 +147,15 @@ foot_ground ground_under(const gw_model *K, ground origin, double heading, int l
     return r;
 }
 
+/* The ground a foot standing flat with its ankle over ankle (x, z) rests on (a stop's closing foot,
+ * which comes down flat where it will stand, not on the clip's heel strike): ground_under in the
+ * frame that puts the clip's flat-standing ankle there. */
+foot_ground ground_standing(const gw_model *K, vec3 ankle, double heading, int leg) {
+    vec3 off = rotate_y(heading, v3_at(K->foot_ankle[leg]));
+    ground frame = {ankle.x - off.x, ankle.z - off.z};
+    return ground_under(K, frame, heading, leg);
+}
+
 void ground_initial(const gw_model *K, gw_state *S, long long i, ground origin, ground trailing_origin, double heading) {
     double *slot = S->ground + GROUND_STATE * i;
     for (int j = 0; j < GROUND_STATE; j++) slot[j] = 0.0;
@@ -381,7 +390,8 @@ static void early_reach(const gw_model *K, int k, double early, double u0, doubl
     for (int c = 0; c < 2; c++) {
         curve_knots *g = &out[curves[c]];
         double x0 = g->x[0] - way[c] * held, dx0 = g->dx[0] - way[c] * held_rate * rate0;
-        double bt[2] = {w0, w_oc}, bx[2] = {x0, 0.0}, bd[2] = {dx0, 0.0};
+        double end = g->x[last_valid_knot(g->t)]; /* where the curve ends at landing, kept */
+        double bt[2] = {w0, w_oc}, bx[2] = {x0, end}, bd[2] = {dx0, 0.0};
         put_knot(cand, 0, w0, g->x[0], g->dx[0], 1);
         int count = 1;
         for (int q = 1; q <= EARLY_KNOTS; q++) {
@@ -393,13 +403,13 @@ static void early_reach(const gw_model *K, int k, double early, double u0, doubl
             double e = early_way(K, k, u, early), e_rate = (early_way(K, k, u + h, early) - early_way(K, k, u - h, early)) / (2.0 * h);
             put_knot(cand, count++, w, base.value + way[c] * e, base.slope + way[c] * e_rate * rate, 1);
         }
-        put_knot(cand, count++, w_oc, 0.0, 0.0, 1);
+        put_knot(cand, count++, w_oc, end, 0.0, 1);
         pack_knots(cand, count, g);
     }
 }
 
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,
-                 const foot_ground *landing_on, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
+                 const foot_ground *landing_on, vec3 landing_shift, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
                  candidates *cand) {
     if (!K->terrain.heights) { /* flat ground: the curves stay zero (one zero curve, copied) */
         two_knots(cand, &out[FIRST_GROUND_CURVE], w_c, 0.0, 0.0, w_c + MIN_GAP, 0.0);
@@ -427,7 +437,7 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
     } else {
         for (int c = 0; c < 5; c++) start_t[c] = w_c, start_x[c] = value[GROUND_X + c], start_dx[c] = slope[GROUND_X + c];
     }
-    const double ends[5] = {0.0, land.lift, 0.0, land.pitch, land.roll};
+    const double ends[5] = {landing_shift.x, landing_shift.y, landing_shift.z, land.pitch, land.roll};
     for (int c = 0; c < 5; c++) two_knots(cand, &out[GROUND_X + c], start_t[c], start_x[c], start_dx[c], w_oc, ends[c]);
 
     /* Clearance: at even times over the rest of the swing, the highest ground under the foot's
@@ -453,18 +463,18 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
      * forward), so the lift the riser asks for has more of the swing to rise in. From a landing
      * EARLY_FROM lower to one as much higher, the one turns into the other. */
     double above = 0.0;
-    for (int j = 1; j < n; j++) above = pymax(above, need[j] - (start_x[1] + (land.lift - start_x[1]) * swing_way(K, k, at_u[j])));
-    double down = clamp((start_x[1] - land.lift) / EARLY_FROM, -1.0, 1.0);
+    for (int j = 1; j < n; j++) above = pymax(above, need[j] - (start_x[1] + (landing_shift.y - start_x[1]) * swing_way(K, k, at_u[j])));
+    double down = clamp((start_x[1] - landing_shift.y) / EARLY_FROM, -1.0, 1.0);
     double early = (down > 0.0 ? EARLY_MOST : LATE_MOST) * down * smoothstep((above - EARLY_FROM) / (EARLY_FULL - EARLY_FROM));
     if (early != 0.0) {
         clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], early, need);
         early_reach(K, k, early, u0, w0, w_oc, tau, land.pivot.x - lift.ankle.x, land.pivot.z - lift.ankle.z, out, cand);
     }
     need[0] = -1e300;
-    for (int j = 1; j < n; j++) need[j] = pymax(need[j], j + 1 < n ? need[j + 1] : land.lift);
+    for (int j = 1; j < n; j++) need[j] = pymax(need[j], j + 1 < n ? need[j + 1] : landing_shift.y);
     /* Knots where the curve falls short, in two passes (each evaluates the curve once per sample):
      * first the worst shortfalls, no two at neighbouring samples, then any left between them. */
-    double kt[2 + CLEARANCE_KNOTS] = {w0, w_oc}, kx[2 + CLEARANCE_KNOTS] = {start_x[1], land.lift}, kd[2 + CLEARANCE_KNOTS] = {start_dx[1], 0.0};
+    double kt[2 + CLEARANCE_KNOTS] = {w0, w_oc}, kx[2 + CLEARANCE_KNOTS] = {start_x[1], landing_shift.y}, kd[2 + CLEARANCE_KNOTS] = {start_dx[1], 0.0};
     int count = 2, taken[SWING_SAMPLES] = {0};
     curve_knots *y = &out[GROUND_Y];
     for (int pass = 0; pass < 2 && count < 2 + CLEARANCE_KNOTS; pass++) {
