@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ import pytest
 
 import terrain_walks
 from gaitwalk.gaitlib.model import GaitModel
+from make_terrain import hill_height  # the hill's own formula, not the map's pixels
 from terrain_oracle import gltf_triangles, ray_heights
 from walk_metrics import contact_runs
 
@@ -57,16 +59,16 @@ def _marked(open_cases: dict[str, str]) -> list[object]:
 
 
 @functools.cache
-def _walks(spec: str | None) -> tuple[GaitModel, np.ndarray, np.ndarray]:
+def _walks(spec: str | None, path: str = PATH, ground: Path = terrain_walks.STRIP) -> tuple[GaitModel, np.ndarray, np.ndarray]:
     """The model, and every joint's world positions read back from what gaitwalk synth writes for
-    PATH on flat ground and on the strip."""
+    path on flat ground and on ground."""
     clip, anim = (None, None) if spec is None else (terrain_walks.DATA / spec.partition(":")[0], spec.partition(":")[2] or None)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         trajectory = folder / "path.yaml"
-        trajectory.write_text(PATH)
+        trajectory.write_text(path)
         _, model, flat_p = terrain_walks._written(clip, anim, trajectory, None, folder, "flat", stands=True)
-        _, _, p = terrain_walks._written(clip, anim, trajectory, terrain_walks.STRIP, folder, "ground", stands=True)
+        _, _, p = terrain_walks._written(clip, anim, trajectory, ground, folder, "ground", stands=True)
     return model, flat_p, p
 
 
@@ -115,6 +117,54 @@ def test_no_foot_goes_below_the_ground_through_the_starts_and_stops_on_the_ramp(
     foot_p = p[:, feet][:, shown]
     triangles = gltf_triangles(terrain_walks.STRIP)
     below = standing[shown][None, :] - (foot_p[..., 1] - ray_heights(triangles, foot_p[..., 0], foot_p[..., 2]))
+    flat_below = max(float(np.nanmax(standing[shown][None, :] - flat_p[:, feet][:, shown][..., 1])), 0.0)
+    frame = int(np.nanargmax(np.nanmax(below, axis=1)))
+    assert np.nanmax(below) <= 0.005 + flat_below, (
+        f"{spec}: a foot joint goes {np.nanmax(below) * 1000:.1f} mm below its standing height at frame {frame} "
+        f"(flat ground: {flat_below * 1000:.1f} mm)"
+    )
+
+
+# Walks that start standing on raised ground: on the hill's flank 0.43 m up, where it slopes 12
+# degrees (its circle's start, a quarter of it walked), and halfway up the strip's ramp.
+RAISED = {
+    "hill": (
+        "start: [-4.5, 0]\nheading: 0\nsegments:\n  - stand: 2\n  - arc: {angle: 90, radius: 3, speed: 1.1}\n  - stand: 2\n",
+        terrain_walks.HILL,
+    ),
+    "ramp": (
+        "start: [0, 4.5]\nheading: 0\nsegments:\n  - stand: 2\n  - straight: {length: 3.2, speed: 1.1}\n  - stand: 2\n",
+        terrain_walks.STRIP,
+    ),
+}
+
+
+def _heights(ground: Path) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    if ground == terrain_walks.HILL:
+        return hill_height
+    triangles = gltf_triangles(ground)
+    return lambda x, z: ray_heights(triangles, x, z)
+
+
+@pytest.mark.parametrize("where", sorted(RAISED))
+@pytest.mark.parametrize("spec", [None, *terrain_walks.real_clips()])
+def test_a_walk_that_starts_standing_on_raised_ground_stands_on_it(spec: str | None, where: str) -> None:
+    """A walk that starts from standing on raised, sloping ground stands on it from its first frame:
+    feet and pelvis still, each foot joint at its flat-ground standing height above the ground
+    (within 6 mm), and through its start and the walk on, no foot joint more than 5 mm below that
+    beyond what the clip's own feet dip on flat ground. Without the ground it stood as on flat
+    ground at y = 0 (0.43 m inside the hill, 0.56 m inside the ramp)."""
+    path, ground = RAISED[where]
+    model, flat_p, p = _walks(spec, path, ground)
+    feet, shown, standing = _feet(model, flat_p, p)
+    height = _heights(ground)
+    stands = _stands(p[:, [*(feet[n] for n in shown), model.canon.pelvis]])
+    assert stands and stands[0][0] == 0, f"{spec}: no still stand from the first frame (stands {stands})"
+    foot_p = p[:, feet][:, shown]
+    above = foot_p[..., 1] - height(foot_p[..., 0], foot_p[..., 2])
+    off = above[0] - standing[shown]
+    assert np.abs(off).max() <= 0.006, f"{spec}: standing at the start the feet stand {np.round(off * 1000, 1)} mm off their height"
+    below = standing[shown][None, :] - above
     flat_below = max(float(np.nanmax(standing[shown][None, :] - flat_p[:, feet][:, shown][..., 1])), 0.0)
     frame = int(np.nanargmax(np.nanmax(below, axis=1)))
     assert np.nanmax(below) <= 0.005 + flat_below, (

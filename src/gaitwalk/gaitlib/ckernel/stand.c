@@ -639,6 +639,11 @@ void initial_standing(const gw_model *K, gw_state *S, gw_scratch *work, long lon
         foot f;
         f.ankle = add(v3(px, 0.0, pz), rotate_y(heading, add(at, flat.ankle)));
         f.rot = qmul(qabout_y(heading), flat.rot);
+        if (K->terrain.heights) { /* on the ground under it, as a closing foot comes to stand */
+            foot_ground under = ground_standing(K, f.ankle, heading, leg);
+            f.ankle = on_ground(&under, f.ankle);
+            f.rot = qmul(under.rot, f.rot);
+        }
         store_foot(S, i, leg, f);
     }
     enter_stand(S, i, 0.0, 0.0);
