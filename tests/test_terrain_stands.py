@@ -171,3 +171,27 @@ def test_a_walk_that_starts_standing_on_raised_ground_stands_on_it(spec: str | N
         f"{spec}: a foot joint goes {np.nanmax(below) * 1000:.1f} mm below its standing height at frame {frame} "
         f"(flat ground: {flat_below * 1000:.1f} mm)"
     )
+
+
+def main() -> None:
+    """Print, for the bundled walk and every shared real clip, each stand's foot joints off their
+    flat-ground standing height above the ground, and the deepest any foot joint goes below it
+    (and on flat ground), for the ramp walk and the raised starts."""
+    walks = {"ramp stops": (PATH, terrain_walks.STRIP), **{f"{name} start": walk for name, walk in RAISED.items()}}
+    for title, (path, ground) in walks.items():
+        print(f"{title}: {'clip':56} stands' feet off their height (mm)   below (flat) mm")
+        height = _heights(ground)
+        for spec in [None, *terrain_walks.real_clips()]:
+            model, flat_p, p = _walks(spec, path, ground)
+            feet, shown, standing = _feet(model, flat_p, p)
+            foot_p = p[:, feet][:, shown]
+            above = foot_p[..., 1] - height(foot_p[..., 0], foot_p[..., 2])
+            stands = _stands(p[:, [*(feet[n] for n in shown), model.canon.pelvis]])
+            off = [float(np.abs(above[a] - standing[shown]).max()) * 1000.0 for a, _ in stands]
+            below = float(np.nanmax(standing[shown][None, :] - above)) * 1000.0
+            flat_below = float(np.nanmax(standing[shown][None, :] - flat_p[:, feet][:, shown][..., 1])) * 1000.0
+            print(f"  {spec or 'bundled':66} {' '.join(f'{o:4.1f}' for o in off):28} {below:5.1f} ({flat_below:4.1f})", flush=True)
+
+
+if __name__ == "__main__":
+    main()
