@@ -44,11 +44,6 @@ OPEN = {
     "gltf/CesiumMan.glb": "no still stand on the landing (in-place keyframed cycle, issue 12)",
     "gltf/RobotExpressive.glb:Walking": "no still stand on the ramp or the landing (clip speed 3.2 m/s, beyond the range; issue 12)",
 }
-# Through the whole walk, closing steps included.
-OPEN_BELOW = {
-    "bvh/bandai2_walk_masculine_001.bvh": "the closing foot's ankle dips 7.0 mm below its standing height as its heel comes down "
-    "on the ramp (the swing's ground curve is timed for the clip's swing, the closing foot is over its place sooner)",
-}
 
 
 def _marked(open_cases: dict[str, str]) -> list[object]:
@@ -107,7 +102,7 @@ def test_stands_on_the_ramp_and_the_landing_keep_the_feet_on_the_ground_and_stil
         assert np.abs(off).max() <= 0.006, f"{spec}: standing at {stop} the feet stand {np.round(off * 1000, 1)} mm off their height"
 
 
-@pytest.mark.parametrize("spec", _marked(OPEN_BELOW))
+@pytest.mark.parametrize("spec", [None, *terrain_walks.real_clips()])
 def test_no_foot_goes_below_the_ground_through_the_starts_and_stops_on_the_ramp(spec: str | None) -> None:
     """Issue 16's limit through the whole walk, its starts, braking and closing steps included: no
     foot joint more than 5 mm below its standing height above the ground, beyond what the clip's

@@ -240,8 +240,9 @@ typedef struct { double x, z; } ground;
 /* Where a step ends (section 4.3, Fig. 1): the turn alpha of the swing space, and in the turned
  * step space the pelvis's forward offset at T_OC, the lateral place of the line of travel and the
  * step length the swing foot lands at. A walking step's swing foot lands on the clip's own foot
- * placement there; a stop's closing step moves it by swing_x, swing_y and swing_dz more. */
-typedef struct { double alpha, root_z, lateral, landing, swing_x, swing_y, swing_dz; } step_end;
+ * placement there; a stop's closing step moves it by swing_x, swing_y and swing_dz more, and has it
+ * over its place once the clip's swing has come place_at of its way (1 for a walking step). */
+typedef struct { double alpha, root_z, lateral, landing, swing_x, swing_y, swing_dz, place_at; } step_end;
 
 /* plan.c: planning a step (sections 4.2-4.4). */
 step_end end_of_step(const gw_model *K, int k, double length, double w_remaining, ground origin, double heading, ground ideal, ground velocity,
@@ -305,7 +306,7 @@ double ground_cadence(const gw_model *K, double speed, ground origin, ground dir
 double ground_landing(const gw_model *K, int k, double landing, double length, double lateral, double alpha, ground origin, double heading,
                       foot_ground *land);
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,
-                 const foot_ground *land, vec3 landing_shift, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
+                 const foot_ground *land, vec3 landing_shift, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
                  candidates *cand);
 double lift_off_weight(const gw_model *K, int k, double t_clip);
 void ground_heel_shares(const gw_model *K, const gw_state *S, long long i, int k, double t_clip, double heel[2]);

@@ -98,6 +98,7 @@ step_end end_of_step(const gw_model *K, int k, double length, double w_remaining
     e.landing = clamp(length + LANDING_GAIN * (placed - length), 0.5 * length, 1.5 * length);
     e.root_z = root_target_z - K->root_end[k][2];
     e.swing_x = e.swing_y = e.swing_dz = 0.0;
+    e.place_at = 1.0;
     return e;
 }
 
@@ -290,7 +291,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     put_knot(cand, 4, w_oc + next.ds * next.duration, flex_gain, 0.0, 1);
     pack_knots(cand, 5, &out[FLEX_SUPPORT]);
     out[FLEX_TRAILING] = *trailing_flex;
-    ground_plan(K, k, w_c, value, slope, w_ot, w_oc, before_ot, &landing_ground, landing_shift, trailing_origin, trailing_heading, trailing_flex, out, cand);
+    ground_plan(K, k, w_c, value, slope, w_ot, w_oc, before_ot, &landing_ground, landing_shift, end.place_at, trailing_origin, trailing_heading, trailing_flex, out, cand);
 }
 
 /* A walking step: every curve from now (plan_step) to where end_of_step() puts the step's end

@@ -434,6 +434,7 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     end.swing_y = flat_s.ankle.y - landed.y;
     end.swing_dz = K->step_length[k] - landed.z;
     end.root_z = centre_z - K->root_end[k][2];
+    end.place_at = CLOSE_PLACE;
     ground origin = {S->origin[2 * i], S->origin[2 * i + 1]};
     ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
     read_knots(S, i, FLEX_TRAILING, &work->trailing_flex);
@@ -444,7 +445,7 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     const int placed[3] = {SWING_Z, SWING_X, TURN_D};
     for (int n = 0; n < 3; n++) {
         curve_knots *c = &plan[placed[n]];
-        progress_curve(K, k, &work->tau, &work->cand, c, c->t[0], c->x[0], c->dx[0], w_oc, c->x[last_valid_knot(c->t)], CLOSE_PLACE, n == 0, placed[n] == SWING_X);
+        progress_curve(K, k, &work->tau, &work->cand, c, c->t[0], c->x[0], c->dx[0], w_oc, c->x[last_valid_knot(c->t)], end.place_at, n == 0, placed[n] == SWING_X);
     }
     rest_curve(&work->cand, &plan[ROOT_Y], w_c, value[ROOT_Y], slope[ROOT_Y], w_oc, K->stand_height - K->root_end[k][1]);
     rest_curve(&work->cand, &plan[ROOT_RY], w_c, value[ROOT_RY], slope[ROOT_RY], w_oc, 0.0);
@@ -530,6 +531,7 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
     double lateral = turned.x - 0.5 * side_of(K, k) * K->stance_width - rel_x;
     end.lateral = clamp(lateral, -MAX_LATERAL * landing, MAX_LATERAL * landing);
     end.swing_x = end.swing_y = end.swing_dz = 0.0;
+    end.place_at = 1.0;
     ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
     read_knots(S, i, FLEX_TRAILING, &work->trailing_flex);
     pace gaits = pace_at(K, speed);
@@ -805,6 +807,7 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     end.root_z = K->beta_p[k] * first - K->root_end[k][2];
     end.lateral = 0.0;
     end.swing_x = end.swing_y = end.swing_dz = 0.0;
+    end.place_at = 1.0;
     plan_step(K, k, 0.0, value, slope, origin, heading, trailing, trailing_heading, &work->trailing_flex, &end, &first_gaits, &work->tau,
               warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
     /* The stepping foot goes forward as the clip's swing foot does, from lift-off: it starts

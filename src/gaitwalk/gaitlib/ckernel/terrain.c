@@ -350,17 +350,18 @@ static double early_way(const gw_model *K, int k, double u, double early) {
 
 /* need[j] for swing fractions at_u[j] (j = 1 .. n-1): the highest ground under the swing foot's
  * heel, toe and tip there, along the straight way from the lift-off ankle to the landing, its way
- * along it taken early (or late) by early. The sole reaches ahead of and behind the ankle as far
+ * along it taken early (or late) by early, and whole once the clip's swing has come place_at of
+ * its way (a closing foot is over its place sooner: step_end). The sole reaches ahead of and behind the ankle as far
  * as the clip's swing toe is ahead of it then (swing_reach): at lift-off, pitched toe down, the
  * foot is short over the ground, and a flat one would already stand over the riser ahead. */
 static void clearance_needs(const gw_model *K, int k, const double *at_u, int n, vec3 from_ankle, const foot_ground *land, double trailing_heading,
-                            double start_pitch, double early, double *need) {
+                            double start_pitch, double early, double place_at, double *need) {
     int swing = 1 - k;
     double from = trailing_heading + K->toe_out[swing], to = land->heading + K->toe_out[swing];
     double from_x = sin(from), from_z = cos(from), to_x = sin(to), to_z = cos(to);
     double L = K->foot_length[swing];
     for (int j = 1; j < n; j++) {
-        double p = swing_way(K, k, at_u[j]) + (early != 0.0 ? early_way(K, k, at_u[j], early) : 0.0);
+        double p = pymin((swing_way(K, k, at_u[j]) + (early != 0.0 ? early_way(K, k, at_u[j], early) : 0.0)) / place_at, 1.0);
         double reach = L * swing_sampled(K->swing_reach[k], at_u[j]);
         const double s[3] = {-HEEL_BACK * reach, reach, (1.0 + TIP_AHEAD) * reach};
         double fx = from_ankle.x + (land->pivot.x - from_ankle.x) * p, fz = from_ankle.z + (land->pivot.z - from_ankle.z) * p;
@@ -409,7 +410,7 @@ static void early_reach(const gw_model *K, int k, double early, double u0, doubl
 }
 
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,
-                 const foot_ground *landing_on, vec3 landing_shift, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
+                 const foot_ground *landing_on, vec3 landing_shift, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
                  candidates *cand) {
     if (!K->terrain.heights) { /* flat ground: the curves stay zero (one zero curve, copied) */
         two_knots(cand, &out[FIRST_GROUND_CURVE], w_c, 0.0, 0.0, w_c + MIN_GAP, 0.0);
@@ -452,7 +453,7 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
     int n = (int)imax(2, imin(SWING_SAMPLES, (long long)ceil(SWING_SAMPLES * (1.0 - u0) - 1e-9)));
     for (int j = 1; j < n; j++)
         at_u[j] = clamp((hermite_at(tau->t, tau->x, tau->dx, KNOTS, w0 + (w_oc - w0) * j / n).value - ev[k][1]) / (ev[k][3] - ev[k][1]), 0.0, 1.0);
-    clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], 0.0, need);
+    clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], 0.0, place_at, need);
     /* Down over an edge (a stair nosing: ground under the way well above the straight line from
      * the foot's start down to its landing), a foot swung as the clip swings it on flat ground
      * passes the edge late and drops onto the lower tread at landing. It reaches over it early
@@ -463,11 +464,11 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
      * forward), so the lift the riser asks for has more of the swing to rise in. From a landing
      * EARLY_FROM lower to one as much higher, the one turns into the other. */
     double above = 0.0;
-    for (int j = 1; j < n; j++) above = pymax(above, need[j] - (start_x[1] + (landing_shift.y - start_x[1]) * swing_way(K, k, at_u[j])));
+    for (int j = 1; j < n; j++) above = pymax(above, need[j] - (start_x[1] + (landing_shift.y - start_x[1]) * pymin(swing_way(K, k, at_u[j]) / place_at, 1.0)));
     double down = clamp((start_x[1] - landing_shift.y) / EARLY_FROM, -1.0, 1.0);
     double early = (down > 0.0 ? EARLY_MOST : LATE_MOST) * down * smoothstep((above - EARLY_FROM) / (EARLY_FULL - EARLY_FROM));
     if (early != 0.0) {
-        clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], early, need);
+        clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], early, place_at, need);
         early_reach(K, k, early, u0, w0, w_oc, tau, land.pivot.x - lift.ankle.x, land.pivot.z - lift.ankle.z, out, cand);
     }
     need[0] = -1e300;
