@@ -29,6 +29,11 @@ FORWARD = np.array([0.0, 0.0, 1.0])
 UP = np.array([0.0, 1.0, 0.0])
 # Leg joint columns in ``CanonicalClip.legs``.
 THIGH, KNEE, ANKLE, TOE = range(4)
+# A canonical clip's foot joint that is not pinned and moves over the floor is this far above where
+# it stands (m): clear of the 3 mm band in which a joint counts as planted, so a heel skidding in to
+# land, or a toe sweeping round a planted heel, lands rather than slides (prepare's cleaning puts
+# it there; the walker keeps a heel it lifts as clear).
+LIFT_HEIGHT = 0.004
 
 
 @dataclass(frozen=True, eq=False)

@@ -17,9 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitwalk.gaitlib import _kernel, quat
-from gaitwalk.gaitlib.canonical import ANKLE, THIGH, TOE, CanonicalClip
+from gaitwalk.gaitlib.canonical import ANKLE, LIFT_HEIGHT, THIGH, TOE, CanonicalClip
 from gaitwalk.gaitlib.kernel import SWING_SAMPLES, kernel_model
-from gaitwalk.gaitlib.prep.canonicalize import LIFT_HEIGHT
 from gaitwalk.gaitlib.profile import GaitProfile, anchor, for_leg_length
 from gaitwalk.gaitlib.sampling import LoopSampler
 from gaitwalk.gaitlib.terrain import Terrain

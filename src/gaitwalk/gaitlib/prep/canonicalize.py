@@ -46,7 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from gaitwalk.gaitlib import quat
-from gaitwalk.gaitlib.canonical import ANKLE, FORWARD, KNEE, TOE, CanonicalClip
+from gaitwalk.gaitlib.canonical import ANKLE, FORWARD, KNEE, LIFT_HEIGHT, TOE, CanonicalClip
 from gaitwalk.gaitlib.ik import swivel_angle, two_bone_ik
 from gaitwalk.gaitlib.prep.contacts import Stance, intervals
 from gaitwalk.gaitlib.skeleton import Clip, forward_kinematics
@@ -66,11 +66,8 @@ DROP_SPREAD_S = 0.05
 # A planted joint is pinned only while it is within this of the height at which it stands (m): a
 # toe that has begun to peel off the floor is lifting, and holding it down dragged the whole leg.
 REST_BAND = 0.003
-# A foot joint that is not pinned and moves over the floor (further than HOLD_RADIUS, m, from
-# where it stands) is kept this far above where it stands (m): clear of the 3 mm band in which a
-# joint counts as planted, so a heel skidding in to land, or a toe sweeping round a planted heel,
-# lands rather than slides.
-LIFT_HEIGHT = 0.004
+# A foot joint that is not pinned and moves over the floor further than this (m) from where it
+# stands is kept LIFT_HEIGHT above it (canonical.py).
 HOLD_RADIUS = 0.0005
 # Within its stance, a joint still below LIFT_HEIGHT and within this (m) of its pin (a heel
 # creeping up through heel-off, a toe settling) is held on the pin instead: lifted, it would hover
