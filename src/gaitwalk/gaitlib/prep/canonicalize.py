@@ -420,7 +420,8 @@ class Closing:
     """The loop a window closes into (:func:`close_window`): the ``blend`` used, the planted masks
     (frames + 1, 2, 2) of the take's stances on the loop, the ``closure`` and its ``cleaning``,
     leg 1's toe-off after the seam (``lift``, frames) and each closure's floor drift (mm: the
-    cross-fade at the seam's, then keeping leg 1's stance's; see :func:`floor_drift_mm`)."""
+    cross-fade at the seam's, then keeping leg 1's stance's where that was tried; see
+    :func:`floor_drift_mm`)."""
 
     blend: SeamBlend
     planted: Bool
@@ -454,7 +455,8 @@ def close_window(
     kept = seam_blend(parents, legs, around.fps, *margins, (own_lift, mid), carried_lift)
     options = []
     for blend, lift in ((plain, carried_lift), (kept, own_lift)):
-        if blend is kept and kept.stance is None:
+        # Only a cross-fade that leaves a foot moving more than the gain could be bettered.
+        if blend is kept and (kept.stance is None or options[0][0] <= FLOOR_DRIFT_GAIN_MM):
             continue
         planted = window_contacts(stances, span[0], span[1], frames, blend.carried(np.arange(frames + 1)))
         closure = close_loop(around, pelvis, *margins, blend)
