@@ -453,7 +453,7 @@ def close_window(
     parents = around.skeleton.parents
     plain = seam_blend(parents, legs, around.fps, *margins)
     kept = seam_blend(parents, legs, around.fps, *margins, (own_lift, mid), carried_lift)
-    options = []
+    options: list[tuple[float, SeamBlend, Bool, Closure, Cleaning, float]] = []
     for blend, lift in ((plain, carried_lift), (kept, own_lift)):
         # Only a cross-fade that leaves a foot moving more than the gain could be bettered.
         if blend is kept and (kept.stance is None or options[0][0] <= FLOOR_DRIFT_GAIN_MM):
