@@ -250,7 +250,7 @@ def _standing_shift(hips: list[Array], legs: list[_SeamLeg], trans: Array) -> Ar
         a, b = (float(np.linalg.norm(trans[0, j])) for j in leg.chain[1:])
         reach = hip - leg.target
         length = np.maximum(np.linalg.norm(reach, axis=-1), 1e-9)
-        bend = np.arccos(np.clip((leg.distance**2 - a * a - b * b) / (2.0 * a * b), -1.0, 1.0))
+        bend = _flexion(leg.distance, a, b)
         per_metre = leg.distance / (a * b * np.sin(np.maximum(bend, SEAM_KNEE_FLOOR)))
         weight = leg.held * per_metre**2
         along = reach / length[:, None]
@@ -311,7 +311,7 @@ def close_loop(clip: Clip, pelvis: int, before: int, after: int, blend: SeamBlen
     blend_rot = quat.slerp(start_cycle_rot, end_cycle_rot, weight)
     blend_trans = weight[..., None] * end_cycle_trans + (1.0 - weight[..., None]) * start_cycle_trans
     if blend.stance is not None:
-        _keep_stance(blend, clip, s, first, last, pelvis, weight, expected, blend_rot, blend_trans)
+        _keep_stance(blend, clip, (rot, trans, world_rot, world_pos), s, (first, last, pelvis), weight, expected, blend_rot, blend_trans)
     ahead = s >= 0
     out_rot[s[ahead]] = blend_rot[ahead]
     out_trans[s[ahead]] = blend_trans[ahead]
@@ -333,17 +333,18 @@ def close_loop(clip: Clip, pelvis: int, before: int, after: int, blend: SeamBlen
 def _keep_stance(
     blend: SeamBlend,
     clip: Clip,
+    channels: tuple[Array, Array, Array, Array],
     s: Ints,
-    first: int,
-    last: int,
-    pelvis: int,
+    frames: tuple[int, int, int],
     weight: Array,
     expected: Array,
     blend_rot: Array,
     blend_trans: Array,
 ) -> None:
     """Leg 1's part of :func:`close_loop`, into the cross-faded ``blend_rot`` and ``blend_trans`` at
-    seam offsets ``s``. Up to its swing the leg plays the end cycle's stance carried across the
+    seam offsets ``s``, from ``clip``'s ``channels`` (its unrolled local rotations, local
+    translations, world rotations and positions) and ``frames`` (the window's first and last frame,
+    the pelvis). Up to its swing the leg plays the end cycle's stance carried across the
     seam (retimed: :meth:`SeamBlend.carried`), its foot where that stance holds it in the world. In
     its swing the foot follows its own cycle's, moved by how far the carried foot was from its own
     at the lift by the carried one's share, the height part of that gone sooner (a swing lifted
@@ -358,9 +359,8 @@ def _keep_stance(
     keep their rotations, warped alike."""
     assert blend.stance is not None
     skel = clip.skeleton
-    rot = quat.unroll(np.array(clip.rotations), axis=0)
-    trans = clip.local_translations()
-    world_rot, world_pos = clip.world()
+    rot, trans, world_rot, world_pos = channels
+    first, last, pelvis = frames
     travel = np.array([0.0, 0.0, float(world_pos[last, pelvis, 2] - world_pos[first, pelvis, 2])])
     place = np.where(s >= 0, 0.0, 1.0)[:, None, None] * expected
     fk_rot, fk_pos = forward_kinematics(skel.parents, blend_rot, blend_trans + place)
@@ -398,9 +398,8 @@ def _keep_stance(
         hip = fk_pos[:, hip_j] + up
         reach = leg.target - hip
         kept = hip + reach * (leg.distance / np.maximum(np.linalg.norm(reach, axis=-1), 1e-9))[:, None]
-        l1, l2 = float(np.linalg.norm(trans[0, knee_j])), float(np.linalg.norm(trans[0, ankle_j]))
-        flexion = np.arccos(np.clip((leg.distance**2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2), -1.0, 1.0))
-        straight = 1.0 - _smooth_fade(np.clip((STRAIGHT_KNEE * 2.0 - flexion) / STRAIGHT_KNEE, 0.0, 1.0))
+        bones = (float(np.linalg.norm(trans[0, knee_j])), float(np.linalg.norm(trans[0, ankle_j])))
+        straight = _nearly_straight(_flexion(leg.distance, *bones))
         target = leg.target + ((1.0 - leg.held) * straight)[:, None] * (kept - leg.target)
         thigh_w, knee_w = two_bone_ik(
             hip, target, leg.swivel, FORWARD, leg.refs[:, hip_j], leg.refs[:, knee_j], trans[0, knee_j], trans[0, ankle_j]
@@ -930,7 +929,7 @@ def _knee_kept_rise(ankle: Array, hip: Array, bones: tuple[float, float]) -> Arr
     l1, l2 = bones
     delta = hip - ankle
     dist = np.linalg.norm(delta, axis=-1)
-    flexion = np.arccos(np.clip((dist**2 - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0))
+    flexion = _flexion(dist, l1, l2)
     allowed = np.sqrt(l1 * l1 + l2 * l2 + 2 * l1 * l2 * np.cos(np.minimum(flexion + LIFT_KNEE, np.pi)))
     horizontal2 = delta[:, 0] ** 2 + delta[:, 2] ** 2
     return np.maximum(delta[:, 1] - np.sqrt(np.maximum(allowed**2 - horizontal2, 0.0)), 0.0)
@@ -986,7 +985,19 @@ def _straightness(leg: _LegFrame, knee: Array) -> Array:
     shin = np.linalg.norm(leg.ankle_p[: len(knee)] - knee, axis=-1)
     reach = np.linalg.norm(leg.ankle_p[: len(knee)] - leg.hip_p, axis=-1)
     flexion = np.pi - np.arccos(np.clip((thigh**2 + shin**2 - reach**2) / (2.0 * thigh * shin), -1.0, 1.0))
+    return _nearly_straight(flexion)
+
+
+def _nearly_straight(flexion: Array) -> Array:
+    """1 where a knee's flexion (radians) is under STRAIGHT_KNEE, 0 where it is bent more than twice
+    that, C1 in between."""
     return 1.0 - _smooth_fade(np.clip((STRAIGHT_KNEE * 2.0 - flexion) / STRAIGHT_KNEE, 0.0, 1.0))
+
+
+def _flexion(distance: Array, thigh: float, shin: float) -> Array:
+    """Knee flexion (radians, 0 straight) of a leg of ``thigh`` and ``shin`` whose hip and ankle are
+    ``distance`` apart."""
+    return np.arccos(np.clip((distance**2 - thigh * thigh - shin * shin) / (2.0 * thigh * shin), -1.0, 1.0))
 
 
 def _travelling_joint(clip: Clip, legs: NDArray[np.int64]) -> int:
@@ -1013,7 +1024,7 @@ def _knee_keeping_drop(clip: Clip, legs: NDArray[np.int64], world_pos: Array, ta
         l1, l2 = float(np.linalg.norm(trans[0, knee])), float(np.linalg.norm(trans[0, ankle]))
         hip = world_pos[:, thigh]
         source = np.linalg.norm(world_pos[:, ankle] - hip, axis=-1)
-        flexion = np.arccos(np.clip((source**2 - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0))
+        flexion = _flexion(source, l1, l2)
         allowed = np.sqrt(l1 * l1 + l2 * l2 + 2 * l1 * l2 * np.cos(np.maximum(flexion - KNEE_GIVE, 0.0)))
         allowed = np.minimum(np.maximum(allowed, source), (l1 + l2) * (1.0 - 1e-6))
         delta = hip - targets[k]
