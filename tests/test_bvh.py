@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 from gaitwalk.gaitlib.skeleton import Clip, Skeleton
 from gaitwalk.io.bvh import BvhFile, format_bvh, parse_bvh, read_bvh, write_bvh
 from gaitwalk.io.errors import InputError
+from prepare_clips import DATA
 
 REAL_FILES = ["cmu_131_01_start_walk_stop_maxfriendly.bvh", "bandai1_walk_normal_001.bvh", "bandai1_walk_tired_001.bvh"]
 ORDERS = ["".join(p) for p in itertools.permutations("XYZ")]
@@ -281,6 +282,27 @@ def test_real_clip_fk_matches_bvhio(shared_data: Path, name: str) -> None:
     assert height > 0
     error = np.max(np.linalg.norm(pos - oracle, axis=-1))
     assert error < 1e-4 * height, f"{name}: worst FK difference {error:.3g} vs height {height:.3g}"
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in (DATA / "bvh").glob("*.bvh")))
+def test_real_clip_rotations_are_scipys_decoding_bit_for_bit(shared_data: Path, name: str) -> None:
+    # The MOTION table read with Python alone, each joint's rotation channels decoded by scipy.
+    path = shared_data / "bvh" / name
+    lines = path.read_text(encoding="utf-8-sig").splitlines()
+    start = next(i for i, line in enumerate(lines) if line.strip().lower().startswith("frame time")) + 1
+    motion = np.array([[float(v) for v in line.split()] for line in lines[start:] if line.strip()])
+    bvh = read_bvh(path)
+    column = 0
+    for j, names in enumerate(bvh.channels):
+        rot = [column + k for k, c in enumerate(names) if c.endswith("rotation")]
+        column += len(names)
+        axes = "".join(c[0] for c in names if c.endswith("rotation"))
+        expected = Rotation.from_euler(axes, motion[:, rot], degrees=True).as_quat()
+        ours = bvh.clip.rotations[:, j]
+        # A Clip keeps its quaternions hemisphere-continuous over time: q or -q, each exactly.
+        expected = np.where(np.sum(ours * expected, axis=-1, keepdims=True) < 0.0, -expected, expected)
+        assert ours.tobytes() == expected.tobytes(), f"{name}: joint {bvh.clip.skeleton.names[j]}"
+    assert column == motion.shape[1]
 
 
 def test_real_clip_quirks_are_read(shared_data: Path) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -123,3 +125,21 @@ def test_identity_shapes(shape: tuple[int, ...]) -> None:
     q = quat.identity(shape)
     assert q.shape == (*shape, 4)
     np.testing.assert_allclose(quat.rotate(q, np.ones((*shape, 3))), np.ones((*shape, 3)))
+
+
+EULER_ORDERS = ["".join(p) for n in (1, 2, 3) for p in itertools.permutations("XYZ", n)]
+
+
+@pytest.mark.parametrize("axes", EULER_ORDERS)
+def test_from_euler_is_scipys_bit_for_bit(axes: str) -> None:
+    # The BVH reader decodes every channel with it: its clips (and the goldens) were scipy's.
+    rng = np.random.default_rng(EULER_ORDERS.index(axes))
+    angles = rng.uniform(-4 * np.pi, 4 * np.pi, size=(5000, len(axes)))
+    # Exact zeros of both signs and quarter turns, as BVH files hold them (-0.000000, 90.000000).
+    special = rng.random(angles.shape) < 0.4
+    angles[special] = rng.choice(np.deg2rad([0.0, -0.0, 90.0, -90.0, 180.0, -180.0, 360.0]), size=int(special.sum()))
+    ours = quat.from_euler(axes, angles)
+    theirs = Rotation.from_euler(axes, angles).as_quat()
+    # Compared as bit patterns, so a zero's sign counts too.
+    np.testing.assert_array_equal(ours.view(np.int64), theirs.view(np.int64))
+    assert quat.from_euler(axes, angles[7]).view(np.int64).tolist() == theirs[7].view(np.int64).tolist()

@@ -70,6 +70,26 @@ def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> Array:
     return np.concatenate((vec, np.broadcast_to(np.cos(half), (*vec.shape[:-1], 1))), axis=-1)
 
 
+def from_euler(axes: str, angles: ArrayLike) -> Array:
+    """Rotation of intrinsic Euler ``angles`` (..., len(axes)) radians about ``axes`` ("ZXY": R =
+    Rz·Rx·Ry, each turn about the axes the turns before it moved), as BVH channels mean them.
+
+    Bit for bit scipy's ``Rotation.from_euler`` with the same upper-case axes: each turn about one
+    axis has exact zeros off that axis, so every product term is formed and summed as scipy does.
+    """
+    angles = np.asarray(angles, dtype=np.float64)
+    turns = []
+    for k, name in enumerate(axes):
+        turn = np.zeros((*angles.shape[:-1], 4))
+        turn[..., 3] = np.cos(0.5 * angles[..., k])
+        turn[..., "XYZ".index(name)] = np.sin(0.5 * angles[..., k])
+        turns.append(turn)
+    q = turns[0]
+    for turn in turns[1:]:
+        q = mul(q, turn)
+    return q
+
+
 def exp(v: ArrayLike) -> Array:
     """Quaternion exponential of a pure quaternion ``v`` (..., 3): ``exp(v) = (sin|v| v/|v|, cos|v|)``.
 

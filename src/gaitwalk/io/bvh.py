@@ -9,7 +9,8 @@ Reading keeps the file's own numbers (units, axes) and maps them onto our data m
   identity (BVH has none) and rest offsets are the ``OFFSET`` lines;
 - local rotations are xyzw quaternions decoded from each joint's own Euler channel order:
   channels ``Zrotation Xrotation Yrotation`` with values (z, x, y) mean R = Rz·Rx·Ry, which is
-  scipy's ``Rotation.from_euler("ZXY", [z, x, y], degrees=True)`` (upper case = intrinsic);
+  :func:`~gaitwalk.gaitlib.quat.from_euler` ("ZXY", intrinsic) and scipy's
+  ``Rotation.from_euler("ZXY", [z, x, y], degrees=True)``;
 - position channels replace the ``OFFSET`` on the axes they name: the root's become
   ``root_translation`` (a root without them stays at its ``OFFSET``), any other joint's go into
   ``joint_translations``;
@@ -26,8 +27,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
+from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.skeleton import Clip, Skeleton
 from gaitwalk.io.atomic import write_text_atomic
 from gaitwalk.io.errors import InputError
@@ -328,7 +329,7 @@ def _build(
         rot = [k for k, c in enumerate(names) if c.endswith("rotation")]
         if rot:
             order = "".join(names[k][0] for k in rot)
-            rotations[:, j] = Rotation.from_euler(order, motion[:, cols[rot]], degrees=True).as_quat()
+            rotations[:, j] = quat.from_euler(order, np.deg2rad(motion[:, cols[rot]]))
         for k, c in enumerate(names):
             if c.endswith("position"):
                 translations[:, j, _AXIS[c[0]]] = motion[:, cols[k]]
@@ -483,6 +484,9 @@ def _channel_columns(clip: Clip, local_t: NDArray[np.float64], j: int, names: tu
     rot_axes = "".join(c[0] for c in names if c.endswith("rotation"))
     # Decompose in the channel order completed with the missing axes; those angles must be zero.
     order = rot_axes + "".join(a for a in "ZXY" if a not in rot_axes)
+    # Imported here: scipy.spatial takes longer to import than reading a clip, and only writing needs it.
+    from scipy.spatial.transform import Rotation
+
     with warnings.catch_warnings():
         # Gimbal lock is harmless here: scipy still returns angles that reproduce the rotation.
         warnings.simplefilter("ignore", UserWarning)
