@@ -43,12 +43,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.canonical import ANKLE, FORWARD, KNEE, LIFT_HEIGHT, TOE, CanonicalClip
 from gaitwalk.gaitlib.ik import swivel_angle, two_bone_ik
 from gaitwalk.gaitlib.prep.contacts import Stance, intervals
+from gaitwalk.gaitlib.prep.filters import gaussian_filter1d, maximum_filter1d
 from gaitwalk.gaitlib.skeleton import Clip, forward_kinematics
 
 Array = NDArray[np.float64]

@@ -29,7 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import gaussian_filter1d, percentile_filter
+
+from gaitwalk.gaitlib.prep.filters import gaussian_filter1d, percentile_filter
 
 Array = NDArray[np.float64]
 Bool = NDArray[np.bool_]

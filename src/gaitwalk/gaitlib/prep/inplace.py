@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import gaussian_filter1d
 
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.prep.canonicalize import with_channels
 from gaitwalk.gaitlib.prep.contacts import foot_contacts
+from gaitwalk.gaitlib.prep.filters import gaussian_filter1d
 from gaitwalk.gaitlib.skeleton import Clip
 
 Array = NDArray[np.float64]
