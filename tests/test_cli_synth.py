@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +31,24 @@ def test_synth_help_has_examples() -> None:
     result = runner.invoke(app, ["synth", "--help"])
     assert result.exit_code == 0
     assert "gaitwalk synth --clip" in result.output
+
+
+# Each takes longer to import than the default walk takes to prepare and write; only other paths need them.
+SLOW_IMPORTS = ("scipy", "pygltflib", "usd", "pxr", "matplotlib")
+
+
+def test_default_synth_imports_none_of_the_slow_packages(tmp_path: Path) -> None:
+    out = tmp_path / "walk.glb"
+    script = (
+        "import sys\n"
+        "from gaitwalk.cli.app import main\n"
+        f"sys.argv = ['gaitwalk', 'synth', '-o', {str(out)!r}]\n"
+        "try:\n    main()\nexcept SystemExit as e:\n    assert not e.code, e.code\n"
+        f"print(sorted({{m.split('.')[0] for m in sys.modules}} & {set(SLOW_IMPORTS)!r}))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    assert result.stdout.splitlines()[-1] == "[]", result.stdout
+    assert read_gltf(out).clip.num_frames > 100
 
 
 def test_synth_with_no_arguments_writes_walk_glb(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

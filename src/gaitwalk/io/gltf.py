@@ -28,16 +28,18 @@ import struct
 import urllib.parse
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath, PureWindowsPath
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-import pygltflib
 from numpy.typing import NDArray
 
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.skeleton import Clip, Skeleton, local_from_world
 from gaitwalk.io.errors import InputError
 from gaitwalk.io.files import read_limited
+
+if TYPE_CHECKING:
+    import pygltflib
 
 Array = NDArray[np.float64]
 
@@ -166,6 +168,9 @@ def load_document(path: Path) -> tuple[pygltflib.GLTF2, tuple[bytes, ...]]:
         bad = next((i for i, item in enumerate(items) if not isinstance(item, dict)), None)
         if bad is not None:
             raise InputError(path, f"/{key}/{bad}", f"must be an object, got {type(items[bad]).__name__}")
+    # Imported here: pygltflib takes longer to import than writing a walk, which does not need it.
+    import pygltflib
+
     try:
         doc = pygltflib.GLTF2.from_json(json.dumps(raw), infer_missing=True)
     except Exception as e:  # pygltflib raises whatever its decoder meets; all of it is bad input here
@@ -189,6 +194,8 @@ def load_document(path: Path) -> tuple[pygltflib.GLTF2, tuple[bytes, ...]]:
 def _decode_failure(raw: dict[str, object]) -> str | None:
     """The JSON pointer of the value pygltflib cannot decode (``/accessors/0/count``), found by
     decoding the top-level arrays' items and then their keys one at a time; None if not found."""
+
+    import pygltflib
 
     def fails(key: str, value: object) -> bool:
         try:

@@ -25,7 +25,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pygltflib
 
 from gaitwalk import __version__
 from gaitwalk.gaitlib import quat
@@ -408,6 +407,8 @@ class _Copier:
 def _character_document(clip: Clip, asset: GltfAsset, binary: _Binary, animation_name: str) -> dict[str, Any]:
     if clip.skeleton.names != asset.clip.skeleton.names:
         raise InputError(asset.source, None, "the clip's joints are not the character's: retarget the clip to this skeleton first")
+    import pygltflib  # only a character's own document needs it (see gltf.load_document)
+
     doc: dict[str, Any] = pygltflib.delete_empty_keys(json.loads(asset.document.to_json()))
     used = [e for e in doc.get("extensionsUsed", []) if e in _UNSUPPORTED_EXTENSIONS]
     if used:
