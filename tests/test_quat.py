@@ -143,3 +143,13 @@ def test_from_euler_is_scipys_bit_for_bit(axes: str) -> None:
     # Compared as bit patterns, so a zero's sign counts too.
     np.testing.assert_array_equal(ours.view(np.int64), theirs.view(np.int64))
     assert quat.from_euler(axes, angles[7]).view(np.int64).tolist() == theirs[7].view(np.int64).tolist()
+
+
+def test_cross_is_numpys_bit_for_bit() -> None:
+    rng = np.random.default_rng(5)
+    for a_shape, b_shape in [((3,), (3,)), ((40, 3), (3,)), ((3,), (7, 5, 3)), ((6, 1, 3), (1, 4, 3))]:
+        a = rng.normal(size=a_shape) * 10.0 ** rng.uniform(-5, 5, size=a_shape)
+        b = np.where(rng.random(b_shape) < 0.3, -0.0, rng.normal(size=b_shape))
+        ours, theirs = quat.cross(a, b), np.cross(a, b)
+        assert ours.shape == theirs.shape
+        np.testing.assert_array_equal(ours.view(np.int64), theirs.view(np.int64))

@@ -51,14 +51,24 @@ def inv(q: ArrayLike) -> Array:
     return q * np.array([-1.0, -1.0, -1.0, 1.0])
 
 
+def cross(a: ArrayLike, b: ArrayLike) -> Array:
+    """Cross products of 3-vectors (..., 3), broadcast: ``np.cross`` bit for bit (each component
+    formed in its order), without its axis handling, which takes most of its time on a few vectors."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 def rotate(q: ArrayLike, v: ArrayLike) -> Array:
     """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4)."""
     q = np.asarray(q, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     u = q[..., :3]
     w = q[..., 3:4]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    t = 2.0 * cross(u, v)
+    return v + w * t + cross(u, t)
 
 
 def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> Array:
@@ -190,14 +200,14 @@ def between(u: ArrayLike, v: ArrayLike) -> Array:
     v = np.asarray(v, dtype=np.float64)
     u = u / np.linalg.norm(u, axis=-1, keepdims=True)
     v = v / np.linalg.norm(v, axis=-1, keepdims=True)
-    c = np.cross(u, v)
+    c = cross(u, v)
     d = np.sum(u * v, axis=-1, keepdims=True)
     q = np.concatenate((c, 1.0 + d), axis=-1)
     # Opposite directions: any axis perpendicular to u works; take the one least aligned with u.
     opposite = (1.0 + d[..., 0]) < 1e-9
     if np.any(opposite):
         helper = np.where(np.abs(u[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-        perp = np.cross(u, helper)
+        perp = cross(u, helper)
         q = np.where(opposite[..., None], np.concatenate((perp, np.zeros_like(d)), -1), q)
     return normalize(q)
 
