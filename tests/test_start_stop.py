@@ -157,6 +157,23 @@ def test_start_and_stop_do_not_pop(stop_walk, request: pytest.FixtureRequest) ->
         assert window.max() / steady <= 3.0, f"{name}: {label} pop ratio {window.max() / steady:.1f}"
 
 
+def test_the_start_and_the_stop_keep_the_pelvis_up(stop_walk, request: pytest.FixtureRequest) -> None:
+    """Through the start from standing and through the stop, the pelvis comes no more than 3 cm
+    lower than the lower of the clip's own lowest and the steady walk's between them (issue 12's
+    pelvis criterion). A first step from standing once took the CMU walker 41 cm down into a squat
+    and up again: its plan counted the swinging foot as one still to be reached (and not the
+    support foot) at the step's first pelvis extreme."""
+    name, model, _, pos = stop_walk
+    _known(request, "pelvis", name)
+    height = pos[:, model.canon.pelvis, 1]
+    start = round(STAND_S * FPS)
+    walk_end = start + round(WALK_M / SPEED * FPS)
+    floor = min(float(model.canon.world[1][:, model.canon.pelvis, 1].min()), float(height[start + 60 : walk_end - 15].min())) - 0.03
+    begins = _begins(pos)
+    for label, window in (("start", height[begins : begins + 50]), ("stop", height[walk_end - 15 :])):
+        assert window.min() >= floor, f"{name}: through the {label} the pelvis is {100 * (floor + 0.03 - window.min()):.1f} cm below"
+
+
 def test_steps_to_stop_and_to_speed(stop_walk, request: pytest.FixtureRequest) -> None:
     """At most two steps from 1.3 m/s to standing (steps counted from where the input stops), and
     the walk reaches the asked-for speed within two steps of the start."""

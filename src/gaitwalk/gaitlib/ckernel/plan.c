@@ -172,7 +172,9 @@ static double extreme_drop(const gw_model *K, int k, double w, double root_y, co
     for (int leg = 0; leg < 2; leg++) v3_put(hips[leg], rotate_y(alpha, v3_at(K->step_hips[k][0][leg])));
     vec3 ankles[2];
     ankles[k] = step_ankle(K, k, &K->extreme_feet[k][k]);
-    int bearing[2] = {1, K->extremes[k][0] < K->events[k][1]};
+    int bearing[2];
+    bearing[k] = 1;
+    bearing[1 - k] = K->extremes[k][0] < K->events[k][1];
     if (bearing[1 - k]) {
         double flex = hermite_at(trailing_flex->t, trailing_flex->x, trailing_flex->dx, KNOTS, w).value;
         vec3 held = trailing_foot(K, k, K->extreme_feet[k][1 - k], trailing_origin, yaw_of(trailing_heading), flex, 1 - k).ankle;
