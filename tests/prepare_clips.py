@@ -22,6 +22,17 @@ BUNDLED = Path(__file__).resolve().parents[1] / "src" / "gaitwalk" / "data" / "w
 GENERATOR = Path(__file__).resolve().parents[1] / "examples" / "make_bundled_walk.py"
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 CMU_UNIT = 0.0254 / 0.45
+# Every shared real clip as "folder/file[:animation]" (none when the shared data is absent).
+SHARED_CLIPS = (
+    [
+        *(f"bvh/{p.name}" for p in sorted((DATA / "bvh").glob("*.bvh"))),
+        "gltf/CesiumMan.glb",
+        "gltf/RobotExpressive.glb:Walking",
+        "gltf/bandai1_walk_normal_001_blender_skeleton_only.glb",
+    ]
+    if DATA.exists()
+    else []
+)
 
 # The bundled walk's own numbers (examples/make_bundled_walk.py): 1.3 m/s, left IC at frame 0.
 BUNDLED_SPEED = 1.3

@@ -19,21 +19,10 @@ from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.prep.canonicalize import LIFT_HEIGHT, LIFT_KNEE, _Pin, _rigid, lift_off_floor
 from gaitwalk.io.clips import read_clip
-from prepare_clips import DATA
-
-CLIPS = (
-    [
-        *(f"bvh/{p.name}" for p in sorted((DATA / "bvh").glob("*.bvh"))),
-        "gltf/CesiumMan.glb",
-        "gltf/RobotExpressive.glb:Walking",
-        "gltf/bandai1_walk_normal_001_blender_skeleton_only.glb",
-    ]
-    if DATA.exists()
-    else []
-)
+from prepare_clips import DATA, SHARED_CLIPS
 
 
-@pytest.mark.parametrize("spec", CLIPS)
+@pytest.mark.parametrize("spec", SHARED_CLIPS)
 def test_canonical_feet_hold_still_on_their_interior_frames(spec: str) -> None:
     rel, _, animation = spec.partition(":")
     canon = prepare(read_clip(DATA / rel, animation=animation or None).clip).canonical

@@ -10,7 +10,7 @@ from gaitwalk.gaitlib.prep import filters
 from gaitwalk.gaitlib.prep.contacts import FLOOR_QUANTILE, FLOOR_S, SMOOTH_S
 from gaitwalk.gaitlib.prep.inplace import TRAVEL_SMOOTH_S
 from gaitwalk.io.clips import read_clip
-from prepare_clips import DATA
+from prepare_clips import DATA, SHARED_CLIPS
 
 MODES = ("nearest", "wrap")
 
@@ -80,19 +80,7 @@ def test_unsupported_modes_and_percentiles_are_refused() -> None:
         filters.percentile_filter(np.zeros(5), 101.0, 3)
 
 
-CLIPS = (
-    [
-        *(f"bvh/{p.name}" for p in sorted((DATA / "bvh").glob("*.bvh"))),
-        "gltf/CesiumMan.glb",
-        "gltf/RobotExpressive.glb:Walking",
-        "gltf/bandai1_walk_normal_001_blender_skeleton_only.glb",
-    ]
-    if DATA.exists()
-    else []
-)
-
-
-@pytest.mark.parametrize("spec", CLIPS)
+@pytest.mark.parametrize("spec", SHARED_CLIPS)
 def test_filters_on_a_real_clips_joints_are_scipys(spec: str) -> None:
     # prepare's own settings on every joint's world track (its raw file units: what prepare sees
     # before placing it differs only by a scale).
