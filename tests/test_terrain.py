@@ -185,13 +185,12 @@ def test_the_whole_strip_down_the_stairs(spec: str | None) -> None:
 
 
 # Up the stairs (the strip walked back) the clearance looks where the swing toe is and the swing takes
-# its way late over a riser: the trailing foot's lift-off still pops for the bundled walk (3.28),
-# musical (3.01) and CMU (4.82), lifting it 30 cm (two treads) from a leg at full stretch;
-# RobotExpressive's planted foot stands 56 mm off its height on a tread.
+# its way as late over a riser as its lift needs (terrain.c LIFT_ACCEL): RobotExpressive's planted foot
+# stands 56 mm off its height on a tread; CesiumMan's nearly straight legs, two treads a step, bring
+# its pelvis down 40 cm below its standing height and pop 3.17 there.
 STAIRS_UP_OPEN: dict[str | None, str] = {
-    **{spec: "up the stairs the lift-off pops" for spec in (None, "bvh/bandai1_walk_musical_001.bvh", CMU)},
     "gltf/RobotExpressive.glb:Walking": "up the stairs a planted foot stands 56 mm off its height",
-    "gltf/CesiumMan.glb": "up the stairs it pops 3.31",
+    "gltf/CesiumMan.glb": "up the stairs it pops 3.17",
 }
 
 

@@ -35,7 +35,9 @@
 #define EARLY_FROM 0.03                  /* m: ground this far above a swing's straight way down (or up) has an edge the foot steps over, */
 #define EARLY_FULL 0.15                  /* and from this far on, the swing reaches over it early: */
 #define EARLY_MOST 0.3                   /* it is over its landing horizontally this much of the swing before it lands */
-#define LATE_MOST 0.3                    /* up over one (a riser), late: its way is that at the swing fraction to the power 1 / (1 - this) */
+#define LATE_MOST 0.75                   /* up over one (a riser), late: its way at most that at the swing fraction to the power 1 / (1 - this), */
+#define LATE_STEP 0.05                   /* as late as it must be, tried in these steps, */
+#define LIFT_ACCEL 10.0                  /* m/s^2: for its lift to the ground ahead to need no more than this mean acceleration from lift-off */
 #define EARLY_KNOTS 3                    /* knots of GROUND_X and GROUND_Z that carry it */
 #define LIFT_OFF_FADE 1.0                /* of the way from lift-off to feet adjacent, over which a lifted foot stops bearing */
 #define MAX_GROUND_RATE 1.0              /* m/s: the most the pelvis filter leads the ground's rate of rise or fall by */
@@ -342,9 +344,12 @@ static double swing_sampled(const double *samples, double u) {
 static double swing_way(const gw_model *K, int k, double u) { return swing_sampled(K->swing_progress[k], u); }
 
 /* What taking the way early (early > 0: the way at u / (1 - early), whole from there) or late
- * (early < 0: at u to the power 1 / (1 + early), whole at landing) adds to it at u. */
+ * (early < 0: at u to the power 1 / (1 + early), blended back to u by smoothstep(u): monotone, C1,
+ * whole at landing) adds to it at u. Caught up only in the last frames (the power alone), a late
+ * way rushed the foot down onto its tread (a landing pop as large as the lift-off's it took away). */
 static double early_way(const gw_model *K, int k, double u, double early) {
-    double taken = early >= 0.0 ? u / (1.0 - early) : pow(clamp(u, 0.0, 1.0), 1.0 / (1.0 + early));
+    double c = clamp(u, 0.0, 1.0), late = pow(c, 1.0 / (1.0 + early));
+    double taken = early >= 0.0 ? u / (1.0 - early) : late + (c - late) * smoothstep(c);
     return swing_way(K, k, taken) - swing_way(K, k, u);
 }
 
@@ -374,6 +379,18 @@ static void clearance_needs(const gw_model *K, int k, const double *at_u, int n,
         for (int q = 0; q < 3; q++) highest = pymax(highest, terrain_height(&K->terrain, fx + dx * d * s[q], fz + dz * d * s[q]) - s[q] * rise);
         need[j] = highest;
     }
+}
+
+/* The mean acceleration (2 rise / time^2) a lift from start at w0 needs to be over the ground
+ * need[j] asks for by sample j (or the next one's, as GROUND_Y keeps above it: ground_plan), at
+ * the worst sample. */
+static double steepest_lift(const double *need, int n, double start, double landing, double w0, double w_oc) {
+    double worst = 0.0;
+    for (int j = 1; j < n; j++) {
+        double ahead = pymax(need[j], j + 1 < n ? need[j + 1] : landing), dt = (w_oc - w0) * j / n;
+        worst = pymax(worst, 2.0 * (ahead - start) / (dt * dt));
+    }
+    return worst;
 }
 
 /* GROUND_X and GROUND_Z (two knots from w0 to w_oc) carry the swing foot early along its way
@@ -461,14 +478,22 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
      * faster swing fraction), so it is over its landing that much before it lands and comes down
      * onto it; the clearance looks where it is. Up over one (a riser just ahead of the lifting
      * foot), it takes its way late instead (as people step up stairs: the foot rises before it goes
-     * forward), so the lift the riser asks for has more of the swing to rise in. From a landing
-     * EARLY_FROM lower to one as much higher, the one turns into the other. */
+     * forward), as late as it must (up to LATE_MOST) for the lift the ground ahead asks for to need
+     * no more than LIFT_ACCEL from lift-off. Taken late by a fixed amount, a trailing foot two
+     * treads below, its toe 10 cm from the riser, rose 15 cm in the first two frames of its swing,
+     * and the pelvis lowered for that stretched leg with it. From a landing EARLY_FROM lower to one
+     * as much higher, the one turns into the other. */
     double above = 0.0;
     for (int j = 1; j < n; j++) above = pymax(above, need[j] - (start_x[1] + (landing_shift.y - start_x[1]) * pymin(swing_way(K, k, at_u[j]) / place_at, 1.0)));
     double down = clamp((start_x[1] - landing_shift.y) / EARLY_FROM, -1.0, 1.0);
-    double early = (down > 0.0 ? EARLY_MOST : LATE_MOST) * down * smoothstep((above - EARLY_FROM) / (EARLY_FULL - EARLY_FROM));
-    if (early != 0.0) {
+    double early = down > 0.0 ? EARLY_MOST * down * smoothstep((above - EARLY_FROM) / (EARLY_FULL - EARLY_FROM)) : 0.0;
+    for (double late = LATE_STEP; down < 0.0 && late < LATE_MOST + 0.5 * LATE_STEP; late += LATE_STEP) {
+        if (steepest_lift(need, n, start_x[1], landing_shift.y, w0, w_oc) <= LIFT_ACCEL) break;
+        early = late * down;
         clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], early, place_at, need);
+    }
+    if (early != 0.0) {
+        if (down > 0.0) clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], early, place_at, need);
         early_reach(K, k, early, u0, w0, w_oc, tau, land.pivot.x - lift.ankle.x, land.pivot.z - lift.ankle.z, out, cand);
     }
     need[0] = -1e300;
