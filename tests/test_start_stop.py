@@ -51,6 +51,8 @@ KNOWN = {
         "gltf/RobotExpressive.glb:Walking",
     ): "0.26 m RMS off the path, 0.20 m from its end (clip speed 3.2 m/s, beyond the range; issue 12)",
     ("corner", "gltf/RobotExpressive.glb:Walking"): "stops 0.49 m from the path's end (clip speed 3.2 m/s, beyond the range; issue 12)",
+    ("turning start", "gltf/CesiumMan.glb"): "0.16 m RMS off the path (in-place keyframed cycle, issue 12)",
+    ("turning start", "gltf/RobotExpressive.glb:Walking"): "0.21 m RMS off the path, 0.21 m from its end (clip speed 3.2 m/s; issue 12)",
 }
 CLIPS = (
     [
@@ -232,6 +234,25 @@ def test_a_stop_after_a_corner_lands_on_the_path_end(spec: str, request: pytest.
     _known(request, "corner", spec)
     _, end = _path_errors(spec, Path(__file__).resolve().parents[1] / "configs/trajectories/corner.yaml")
     assert end <= 0.15, f"{spec}: came to rest {end:.3f} m from the path's end"
+
+
+@pytest.mark.parametrize("spec", ["bundled", *CLIPS])
+def test_a_start_begun_early_into_a_turn_keeps_to_the_path_and_stops_on_its_end(spec: str, request: pytest.FixtureRequest) -> None:
+    """Stand 2 s, a 90 degree arc of 3 m radius at 1.1 m/s from the start on, stand 2 s: the start
+    begun early runs the input ahead of its path along the start's way, and the walker's ramp
+    steers onto where the path is, the path turning under it. Counted along the heading of the
+    moment instead, that lead left the walker beside the path by up to 1.2 m (0.70-0.80 m RMS),
+    and it came to rest 0.85-0.89 m from the path's end. It keeps within 0.15 m RMS of the path
+    from 1.5 s after the path sets off, and comes to rest within 15 cm of its end."""
+    _known(request, "turning start", spec)
+    with tempfile.TemporaryDirectory() as tmp:
+        trajectory = Path(tmp) / "arc.yaml"
+        trajectory.write_text(
+            "start: [-4.5, 0]\nheading: 0\nsegments:\n  - stand: 2\n  - arc: {angle: 90, radius: 3, speed: 1.1}\n  - stand: 2\n"
+        )
+        off, end = _path_errors(spec, trajectory)
+    rms = float(np.sqrt(np.mean(off**2)))
+    assert rms <= 0.15 and end <= 0.15, f"{spec}: {rms:.3f} m RMS off the path, {end:.3f} m from its end"
 
 
 @pytest.mark.parametrize("spec", ["bundled", *CLIPS])

@@ -729,7 +729,7 @@ static int pivot_frame(const gw_model *K, gw_state *S, long long i, double dt) {
  * the clip time where the support foot is flat, at rest; then the first step planned: a weight
  * shift while the standing weight falls to 0, a swing to a first, shorter step, landing at the
  * speed the walker has reached at max_acceleration. */
-static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double vx, double vz) {
+static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double vx, double vz, double lead) {
     double raw = sqrt(vx * vx + vz * vz);
     double target_heading = atan2(vx, vz);
     double asked = clamp(raw, K->speed_lo, K->speed_hi);
@@ -846,8 +846,14 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     set_ideal_path(S, i, from, zero, to, v_end, w_oc);
     S->ideal[2 * i] = from.x;
     S->ideal[2 * i + 1] = from.z;
-    S->input_ideal[2 * i] = from.x;
-    S->input_ideal[2 * i + 1] = from.z;
+    /* The input's own ideal (follow_input) is where its path is: an input run ahead of its path
+     * (a start begun early, lead seconds at this start's velocity) has it that far back along
+     * the start's way. Counted instead as lead seconds along the heading of the moment, a path
+     * turning during the ramp put it beside the path (0.88 m at the end of a 90 degree arc, where
+     * the walker stopped). */
+    double back = lead * asked / raw;
+    S->input_ideal[2 * i] = from.x - vx * back;
+    S->input_ideal[2 * i + 1] = from.z - vz * back;
     S->follow[i] = 0.0;
     S->mode[i] = MODE_START;
     S->blend[4 * i + 2] = shift;
@@ -878,10 +884,8 @@ static int walking_frame(const gw_model *K, gw_state *S, gw_scratch *work, long 
          * comes down to the input's as the walker arrives; not with a stop point ahead, which
          * it would reach too fast to brake for (its pelvis would run 3-12 cm past the feet). */
         follow_input(K, S, i, dt, vx, vz);
-        /* An input run ahead of its path (a start begun early) is caught up with where it was lead seconds before. */
-        double ahead = asked * lead;
         double dx = S->input_ideal[2 * i] - S->ideal[2 * i], dz = S->input_ideal[2 * i + 1] - S->ideal[2 * i + 1];
-        double lag = dx * sin(heading) + dz * cos(heading) - ahead;
+        double lag = dx * sin(heading) + dz * cos(heading);
         double catch_up = has_rest ? 0.0 : pymin(sqrt(2.0 * CATCH_UP_EASE * K->max_acceleration * pymax(lag, 0.0)), CATCH_UP_MAX * asked);
         speed = pymin(pymin(asked + catch_up, K->speed_hi), S->follow[i] + K->max_acceleration * dt);
         S->follow[i] = speed;
@@ -891,10 +895,11 @@ static int walking_frame(const gw_model *K, gw_state *S, gw_scratch *work, long 
         aside = dx * cos(heading) - dz * sin(heading);
         sideways = clamp(aside / CATCH_UP_ASIDE_S, -CATCH_UP_MAX * asked, CATCH_UP_MAX * asked);
         /* On the input's ideal again: walking as the paper does, the ideal moved onto it (the last
-         * mm); run ahead, the ideal is where the path is, once aside too, and stays. */
-        if (lag <= CAUGHT_UP && (ahead == 0.0 || fabs(aside) <= CAUGHT_UP) && speed >= asked - 1e-9) {
+         * mm); after a start begun early (run ahead), the ideal is where the path is, once aside
+         * too, and stays. */
+        if (lag <= CAUGHT_UP && (lead == 0.0 || fabs(aside) <= CAUGHT_UP) && speed >= asked - 1e-9) {
             S->mode[i] = MODE_WALK;
-            if (ahead == 0.0) {
+            if (lead == 0.0) {
                 S->ideal[2 * i] = S->input_ideal[2 * i];
                 S->ideal[2 * i + 1] = S->input_ideal[2 * i + 1];
             }
@@ -1015,7 +1020,7 @@ int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
             begin_pivot(K, S, i, atan2(vx, vz));
             return 0;
         }
-        if (!halt) begin_start(K, S, work, i, vx, vz);
+        if (!halt) begin_start(K, S, work, i, vx, vz, lead);
         return 0;
     }
     }
