@@ -53,6 +53,9 @@ KNOWN = {
     ("corner", "gltf/RobotExpressive.glb:Walking"): "stops 0.49 m from the path's end (clip speed 3.2 m/s, beyond the range; issue 12)",
     ("turning start", "gltf/CesiumMan.glb"): "0.16 m RMS off the path (in-place keyframed cycle, issue 12)",
     ("turning start", "gltf/RobotExpressive.glb:Walking"): "0.21 m RMS off the path, 0.21 m from its end (clip speed 3.2 m/s; issue 12)",
+    ("curve circle.yaml", "gltf/RobotExpressive.glb:Walking"): "stops 0.17 m from the path's end (clip speed 3.2 m/s; issue 12)",
+    ("curve positions.csv", "gltf/RobotExpressive.glb:Walking"): "stops 0.30 m from the path's end (clip speed 3.2 m/s; issue 12)",
+    ("curve positions.csv", "gltf/CesiumMan.glb"): "its pelvis runs 2.5 cm past where it comes to rest (in-place cycle, issue 12)",
 }
 CLIPS = (
     [
@@ -191,19 +194,25 @@ def test_steps_to_stop_and_to_speed(stop_walk, request: pytest.FixtureRequest) -
     assert speed >= 0.9 * SPEED, f"{name}: {speed:.2f} m/s after two steps"
 
 
-def _path_errors(spec: str, trajectory: Path) -> tuple[np.ndarray, float]:
+def _written_pelvis(spec: str, trajectory: Path) -> tuple[GaitModel, np.ndarray]:
     """The walk along the trajectory file from standing to standing, as ``gaitwalk synth`` writes
-    it, read back from the glTF by tests/independent.py's reader: the pelvis's distance on the
-    ground from where the path is at each frame from 1.5 s after the path sets off to where it
-    stops, and from the path's end when it has come to rest."""
-    from gaitwalk.api import load_trajectory
-
+    it, read back from the glTF by tests/independent.py's reader: its model and (F, 2) the pelvis
+    on the ground."""
     rel, _, animation = spec.partition(":")
     clip = None if rel == "bundled" else DATA / rel
     with tempfile.TemporaryDirectory() as tmp:
         _, model, positions = terrain_walks._written(clip, animation or None, trajectory, None, Path(tmp), "walk", stands=True)
+    return model, positions[:, model.canon.pelvis][:, [0, 2]]
+
+
+def _path_errors(spec: str, trajectory: Path) -> tuple[np.ndarray, float]:
+    """The walk along the trajectory file as written (:func:`_written_pelvis`): the pelvis's
+    distance on the ground from where the path is at each frame from 1.5 s after the path sets
+    off to where it stops, and from the path's end when it has come to rest."""
+    from gaitwalk.api import load_trajectory
+
+    model, pelvis = _written_pelvis(spec, trajectory)
     path = load_trajectory(trajectory)
-    pelvis = positions[:, model.canon.pelvis][:, [0, 2]]
     t = np.arange(len(pelvis)) / FPS
     off = np.linalg.norm(pelvis - path.positions_at(np.minimum(t, path.duration)), axis=1)
     moving = np.nonzero(np.linalg.norm(path.frame_velocities(FPS), axis=1) >= model.stand_speed)[0]
@@ -253,6 +262,31 @@ def test_a_start_begun_early_into_a_turn_keeps_to_the_path_and_stops_on_its_end(
         off, end = _path_errors(spec, trajectory)
     rms = float(np.sqrt(np.mean(off**2)))
     assert rms <= 0.15 and end <= 0.15, f"{spec}: {rms:.3f} m RMS off the path, {end:.3f} m from its end"
+
+
+@pytest.mark.parametrize("trajectory", ["circle.yaml", "positions.csv"])
+@pytest.mark.parametrize("spec", ["bundled", *CLIPS])
+def test_a_stop_at_the_end_of_a_curve_lands_on_the_path_end(spec: str, trajectory: str, request: pytest.FixtureRequest) -> None:
+    """Paths that curve on to their end (configs/trajectories): one circle of 1.5 m radius at
+    1 m/s, and the weave of positions.csv, whose last 1.6 m bend by 64 degrees. The walker plans
+    its stop from the way left along the curve and turns its braking steps toward the point:
+    planned from the point's distance ahead along its heading, the circle's stop began 3.7 m of
+    path before its end and came to rest 2.4-2.8 m from it (but musical's, 0.12 m); braking
+    straight on, the weave's came to rest 0.24-0.39 m off it. It comes to rest within 15 cm of the
+    path's end, and its pelvis never went more than 1 cm past its rest point, along the way it
+    came to it from 0.5 m off."""
+    _known(request, f"curve {trajectory}", spec)
+    from gaitwalk.api import load_trajectory
+
+    file = Path(__file__).resolve().parents[1] / "configs/trajectories" / trajectory
+    _, pelvis = _written_pelvis(spec, file)
+    path = load_trajectory(file)
+    rest = pelvis[-1]
+    end = float(np.linalg.norm(rest - path.positions_at(np.array([path.duration]))[0]))
+    approach = np.nonzero(np.linalg.norm(pelvis - rest, axis=1) > 0.5)[0][-1]
+    direction = (rest - pelvis[approach]) / np.linalg.norm(rest - pelvis[approach])
+    past = float(((pelvis[approach:] - rest) @ direction).max())
+    assert end <= 0.15 and past <= 0.01, f"{spec}: came to rest {end:.3f} m from the path's end, {past * 100:.1f} cm past its rest point"
 
 
 @pytest.mark.parametrize("spec", ["bundled", *CLIPS])

@@ -471,6 +471,38 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     S->plan_heading[i] = S->velocity_heading[i];
 }
 
+/* Where, beside the support foot k (in its frame), a stop's stance centres when the next foot
+ * lands without a lateral offset: between that landing and the closing foot beside it. */
+static double stance_line(const gw_model *K, int k) { return K->next_anchor[k][0] - K->anchor[k][0] + 0.5 * side_of(K, k) * K->stance_width; }
+
+/* alpha, or the turn nearest it about support foot k whose step still centres the stance on the
+ * stop point (local: in that foot's frame) with a lateral offset of at most reach. */
+static double toward_stop(const gw_model *K, int k, vec3 local, double alpha, double reach) {
+    double r = hypot(local.x, local.z), line = stance_line(K, k);
+    if (local.z <= 0.0 || r <= fabs(line) + reach) return alpha;
+    double bearing = atan2(local.x, local.z);
+    return clamp(alpha, bearing - asin((line + reach) / r), bearing - asin((line - reach) / r));
+}
+
+/* A braking step's landing ahead of the support foot, for the last two feet z_feet ahead of it:
+ * there, no longer than the steady step (half way when further: two braking steps; mid-step, the
+ * steady step), never within CLOSE_REACH steps nor behind the swing foot (at swing_z). */
+static double braking_landing(double z_feet, double longest, double length, double swing_z, int mid_step) {
+    double landing = z_feet <= longest ? z_feet : pymin(longest, mid_step ? longest : 0.5 * z_feet);
+    return pymax(landing, pymax(CLOSE_REACH * length, swing_z + 0.02));
+}
+
+/* How far the walker has to go to the stop point (local: in support foot k's frame): along the arc
+ * from the stance's line, tangent to the heading, that reaches it. A path curving to its point
+ * takes about that way (exactly, on a circle), and straight ahead it is the distance; the point's
+ * own z along the heading falls short of it, on a 1.5 m circle 0.8 m for 3.7 m of path, and a stop
+ * planned from that braked at once, 2.6 m short. A point not ahead: its z (due now). */
+static double way_to_stop(const gw_model *K, int k, vec3 local) {
+    if (local.z <= 0.0) return local.z;
+    double aside = local.x - stance_line(K, k), chord = hypot(aside, local.z), half_turn = atan2(fabs(aside), local.z);
+    return half_turn > 1e-6 ? chord * half_turn / sin(half_turn) : chord;
+}
+
 /* The stop's next step, planned from now: the closing step if the stop point is at the support
  * foot (within CLOSE_REACH steps) and the swing foot has not passed it; else a braking step
  * landing where the stop point puts the last support foot, no longer than the steady step (half
@@ -503,8 +535,14 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
         foot f = clip_foot(K, seg_at(K, t_c), 1 - k);
         swing_z = f.ankle.z - K->anchor[k][2] + value[SWING_Z];
     }
-    double landing = z_feet <= longest ? z_feet : pymin(longest, mid_step ? longest : 0.5 * z_feet);
-    landing = pymax(landing, pymax(CLOSE_REACH * length, swing_z + 0.02));
+    /* The step turns as the walk was turning, or further toward the point where its landing could
+     * not reach it aside: a path that curves to its point curves on past the heading the stop began
+     * with (a weave's last 1.6 m by 64 degrees: braking straight on stopped 0.37 m off it). */
+    double alpha = clamp(wrap_angle(S->velocity_heading[i] - heading), -K->max_turn, K->max_turn);
+    double landing = braking_landing(rotate_y(-alpha, local).z - centre_z, longest, length, swing_z, mid_step);
+    alpha = clamp(toward_stop(K, k, local, alpha, MAX_LATERAL * landing), -K->max_turn, K->max_turn);
+    vec3 turned = rotate_y(-alpha, local);
+    landing = braking_landing(turned.z - centre_z, longest, length, swing_z, mid_step);
 
     /* Timing: the pelvis slows uniformly to rest at the stop point; this step ends at its bias
      * between the feet, at the speed that leaves (mid-step: the timing it has). */
@@ -513,7 +551,7 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
     /* At a step's start, from the walking speed: the clip's pelvis may be surging there (a bouncy
      * take's at 1.5x its mean), and braking from that would time a quicker, faster step. */
     if (!mid_step) pelvis_speed = pymin(pelvis_speed, S->mode[i] == MODE_RAMP ? S->follow[i] : S->plan_speed[i]);
-    double to_go = pymax(local.z - pelvis_z, 1e-3), in_step = pymax(K->beta_p[k] * landing - pelvis_z, 1e-3);
+    double to_go = pymax(turned.z - pelvis_z, 1e-3), in_step = pymax(K->beta_p[k] * landing - pelvis_z, 1e-3);
     double braking = pelvis_speed * pelvis_speed / (2.0 * to_go);
     double leaving = sqrt(pymax(pelvis_speed * pelvis_speed - 2.0 * braking * pymin(in_step, to_go), 0.09 * pelvis_speed * pelvis_speed));
     double speed = clamp(0.5 * (pelvis_speed + leaving), K->speed_lo, K->speed_hi);
@@ -522,13 +560,11 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
         timed_tau(K, k, w_c, t_c, slope[TAU], 2.0 * in_step / pymax(pelvis_speed + leaving, 0.1), leaving / pymax(clip_root_rate(K, ev[k][3]), 1e-3),
                   &work->cand, &work->tau);
     step_end end;
-    end.alpha = clamp(wrap_angle(S->velocity_heading[i] - heading), -K->max_turn, K->max_turn);
+    end.alpha = alpha;
     end.landing = landing;
     end.root_z = K->beta_p[k] * landing - K->root_end[k][2];
     /* Aim the landing so the closing foot, beside it, centres the stance on the stop point. */
-    vec3 turned = rotate_y(-(heading + end.alpha), v3(to.x - origin.x, 0.0, to.z - origin.z));
-    double rel_x = K->next_anchor[k][0] - K->anchor[k][0];
-    double lateral = turned.x - 0.5 * side_of(K, k) * K->stance_width - rel_x;
+    double lateral = turned.x - stance_line(K, k);
     end.lateral = clamp(lateral, -MAX_LATERAL * landing, MAX_LATERAL * landing);
     end.swing_x = end.swing_y = end.swing_dz = 0.0;
     end.place_at = 1.0;
@@ -543,7 +579,7 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
     store_replan(K, S, i, work->plan);
     S->mode[i] = MODE_BRAKE;
     S->plan_speed[i] = speed;
-    S->plan_heading[i] = S->velocity_heading[i];
+    S->plan_heading[i] = wrap_angle(heading + alpha);
 }
 
 /* A stop is due at this step's start when the stop point is within a steady step, or when
@@ -553,14 +589,14 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
 static int stop_due(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, ground to) {
     int k = (int)S->step[i];
     ground origin = {S->origin[2 * i], S->origin[2 * i + 1]};
-    vec3 local = rotate_y(-S->heading[i], v3(to.x - origin.x, 0.0, to.z - origin.z));
+    double way = way_to_stop(K, k, rotate_y(-S->heading[i], v3(to.x - origin.x, 0.0, to.z - origin.z)));
     double longest = steady(K, S->plan_speed[i], k).length;
-    if (local.z <= longest) return 1;
+    if (way <= longest) return 1;
     curves_at(K, S, i, S->time[i], work->value, work->slope);
     double pelvis = ch(K, seg_at(K, work->value[TAU]), 4 * K->joints + CH_ROOT + 2) - K->anchor[k][2] + work->value[ROOT_Z];
     double v = S->mode[i] == MODE_RAMP ? S->follow[i] : S->plan_speed[i];
-    double room = local.z - longest - pelvis; /* to brake in, once the next step has been walked */
-    return local.z <= 2.0 * longest && room < v * v / (2.0 * PLANNED_BRAKING * K->max_deceleration);
+    double room = way - longest - pelvis; /* to brake in, once the next step has been walked */
+    return way <= 2.0 * longest && room < v * v / (2.0 * PLANNED_BRAKING * K->max_deceleration);
 }
 
 /* At a step's start with the stop point rest (x, z) ahead: if the stop is due, this step is re-planned
