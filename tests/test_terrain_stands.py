@@ -168,10 +168,41 @@ def test_a_walk_that_starts_standing_on_raised_ground_stands_on_it(spec: str | N
     )
 
 
+def _settling(model: GaitModel, flat_p: np.ndarray, p: np.ndarray) -> tuple[int, np.ndarray]:
+    """The walk's last settling into standing: the frame after its closing foot has come down (the
+    last frame in which a foot joint moves more than 1 mm, and the one that ends it), and from there
+    (F,) the most any foot joint the file has moves each frame."""
+    feet, shown, _ = _feet(model, flat_p, p)
+    step = np.nanmax(np.abs(np.diff(p[:, feet][:, shown], axis=0)), axis=(1, 2))
+    down = int(np.nonzero(step > 1e-3)[0][-1]) + 2
+    return down, step[down:]
+
+
+# The hill's stop settles with its feet moving (issue 14), strict so each mark goes when its case is fixed.
+SETTLE_OPEN = {
+    "gltf/CesiumMan.glb": "its feet move 0.84 mm a frame over 27 frames (in-place keyframed cycle, issue 12)",
+    "gltf/RobotExpressive.glb:Walking": "its feet move 0.86 mm a frame over 5 frames (clip speed 3.2 m/s, beyond the range; issue 12)",
+}
+
+
+@pytest.mark.parametrize("spec", _marked(SETTLE_OPEN))
+def test_a_stop_on_the_hill_settles_into_standing_without_moving_the_feet(spec: str | None) -> None:
+    """The hill walk (a quarter of its circle across the flank, from standing to standing): once
+    the closing foot is down, no foot joint moves (beyond the file's float32 keys) while the pose
+    settles into standing. The feet stand flat on the ground as the walk stood them; measured flat
+    by the ground's slope between ankle and toe instead, both feet rolled 0.8 degrees about their
+    toes as they settled, the ankles moving 0.08-0.26 mm a frame over 15-23 frames."""
+    path, ground = RAISED["hill"]
+    down, moves = _settling(*_walks(spec, path, ground))
+    frames = np.count_nonzero(moves > FILE_EPS)
+    assert moves.max() <= FILE_EPS, f"{spec}: the feet move {moves.max() * 1000:.3f} mm a frame settling from {down} ({frames} frames)"
+
+
 def main() -> None:
     """Print, for the bundled walk and every shared real clip, each stand's foot joints off their
     flat-ground standing height above the ground, and the deepest any foot joint goes below it
-    (and on flat ground), for the ramp walk and the raised starts."""
+    (and on flat ground), for the ramp walk and the raised starts; and how much the feet move as
+    the hill walk's stop settles into standing."""
     walks = {"ramp stops": (PATH, terrain_walks.STRIP), **{f"{name} start": walk for name, walk in RAISED.items()}}
     for title, (path, ground) in walks.items():
         print(f"{title}: {'clip':56} stands' feet off their height (mm)   below (flat) mm")
@@ -186,6 +217,11 @@ def main() -> None:
             below = float(np.nanmax(standing[shown][None, :] - above)) * 1000.0
             flat_below = float(np.nanmax(standing[shown][None, :] - flat_p[:, feet][:, shown][..., 1])) * 1000.0
             print(f"  {spec or 'bundled':66} {' '.join(f'{o:4.1f}' for o in off):28} {below:5.1f} ({flat_below:4.1f})", flush=True)
+    path, ground = RAISED["hill"]
+    print(f"the hill's stop settling into standing: {'clip':40} feet's largest move a frame (mm), frames over {FILE_EPS * 1000:g} mm")
+    for spec in [None, *terrain_walks.real_clips()]:
+        _, moves = _settling(*_walks(spec, path, ground))
+        print(f"  {spec or 'bundled':78} {moves.max() * 1000:6.3f} {np.count_nonzero(moves > FILE_EPS):4d}", flush=True)
 
 
 if __name__ == "__main__":

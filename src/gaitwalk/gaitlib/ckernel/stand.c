@@ -114,16 +114,36 @@ static void foot_frame(const gw_model *K, int leg, vec3 ankle, quat rot, double 
 /* The ground's height under a point (0 without a terrain). */
 static double ground_at(const gw_model *K, vec3 at) { return K->terrain.heights ? terrain_height(&K->terrain, at.x, at.z) : 0.0; }
 
-/* A foot on the ground rolled flat on it (along the ground's slope under the foot), about its toe
- * where its heel is up, else about its ankle; set_down: and set down on the ground where that joint
- * stands flat (the trailing foot of a start that stopped before it lifted: its heel was rising, and
- * its toe may be a few mm up too). */
+/* The elevation of leg's ankle-to-toe line when the foot f stands flat on the ground: the clip's
+ * flat foot tilted as ground_under stands a foot (the sole's slope fitted heel to tip, and its
+ * roll), turned so its toe points where f's does (a rolled foot's toe line turns with the roll, so
+ * the heading read from it is corrected until the two agree). A foot planted flat there is flat
+ * already: measured by the ground's slope between ankle and toe instead, the feet of a stop on the
+ * hill rolled 0.8 degrees about their toes as they settled, the ankles creeping up to 0.26 mm a
+ * frame for 0.5-0.8 s. */
+static double ground_flat_elevation(const gw_model *K, int leg, foot f) {
+    foot flat = flat_foot(K, leg);
+    vec3 toe_line = sub(flat.toe, flat.ankle);
+    if (!K->terrain.heights) return elevation(toe_line);
+    double heading = foot_heading(K, leg, f.ankle, f.rot), standing = 0.0;
+    for (int n = 0; n < 3; n++) {
+        foot_ground under = ground_standing(K, f.ankle, heading, leg);
+        vec3 line = qrot(under.rot, rotate_y(heading, toe_line));
+        standing = elevation(line);
+        heading += wrap_angle(ground_heading(sub(f.toe, f.ankle)) - ground_heading(line));
+    }
+    return standing;
+}
+
+/* A foot on the ground rolled flat on it (ground_flat_elevation), about its toe where its heel is
+ * up, else about its ankle; set_down: and set down on the ground where that joint stands flat (the
+ * trailing foot of a start that stopped before it lifted: its heel was rising, and its toe may be
+ * a few mm up too). */
 static foot flattened(const gw_model *K, int leg, foot f, int set_down) {
     foot flat = flat_foot(K, leg);
     double under_ankle = ground_at(K, f.ankle), under_toe = ground_at(K, f.toe);
-    double slope = atan2(under_toe - under_ankle, hypot(f.toe.x - f.ankle.x, f.toe.z - f.ankle.z));
     int toe_pivot = f.ankle.y - under_ankle - flat.ankle.y > f.toe.y - under_toe - flat.toe.y;
-    foot r = flex_foot(f, elevation(sub(f.toe, f.ankle)) - elevation(sub(flat.toe, flat.ankle)) - slope, toe_pivot);
+    foot r = flex_foot(f, elevation(sub(f.toe, f.ankle)) - ground_flat_elevation(K, leg, f), toe_pivot);
     if (set_down) {
         double down = toe_pivot ? r.toe.y - under_toe - flat.toe.y : r.ankle.y - under_ankle - flat.ankle.y;
         r.ankle.y -= down;
