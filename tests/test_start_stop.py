@@ -39,7 +39,6 @@ END_STAND_S = 4.0  # the walker settles (it follows the path a little behind, fr
 KNOWN = {
     ("interior", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "right toe 3.33 mm: it turns with its foot while the heel is pinned",
     ("interior", "gltf/RobotExpressive.glb:Walking"): "left ankle 31.3 mm (clip speed 3.2 m/s, beyond the range; issue 12)",
-    ("stop", "gltf/CesiumMan.glb"): "its pelvis runs 1.6 cm past where it comes to rest (in-place keyframed cycle, issue 12)",
     (
         "standing",
         "gltf/RobotExpressive.glb:Walking",
@@ -53,9 +52,7 @@ KNOWN = {
     ("corner", "gltf/RobotExpressive.glb:Walking"): "stops 0.49 m from the path's end (clip speed 3.2 m/s, beyond the range; issue 12)",
     ("turning start", "gltf/CesiumMan.glb"): "0.16 m RMS off the path (in-place keyframed cycle, issue 12)",
     ("turning start", "gltf/RobotExpressive.glb:Walking"): "0.21 m RMS off the path, 0.21 m from its end (clip speed 3.2 m/s; issue 12)",
-    ("curve circle.yaml", "gltf/RobotExpressive.glb:Walking"): "stops 0.17 m from the path's end (clip speed 3.2 m/s; issue 12)",
-    ("curve positions.csv", "gltf/RobotExpressive.glb:Walking"): "stops 0.30 m from the path's end (clip speed 3.2 m/s; issue 12)",
-    ("curve positions.csv", "gltf/CesiumMan.glb"): "its pelvis runs 2.5 cm past where it comes to rest (in-place cycle, issue 12)",
+    ("curve positions.csv", "gltf/RobotExpressive.glb:Walking"): "stops 0.16 m from the path's end (clip speed 3.2 m/s; issue 12)",
 }
 CLIPS = (
     [

@@ -413,6 +413,31 @@ static void progress_curve(const gw_model *K, int k, const curve_knots *tau, can
     pack_knots(cand, 6, out);
 }
 
+/* The closing step's ROOT_Z from (w0, x0, dx0): the pelvis eases to rest on one monotone cubic,
+ * from where it is at its speed (z0, v0: pelvis_now's) to over the middle of the feet (z1) at
+ * w1, the offset taking the clip pelvis's own travel out of it at even times through the step.
+ * The offset alone eased, the pelvis followed the clip's through the step, and a take whose
+ * pelvis stalls and surges within a step (CesiumMan's, 0.45 to 1.22 m/s) ran 1.6 cm past where it
+ * came to rest and back. */
+static void eased_root_z(const gw_model *K, int k, const curve_knots *tau, candidates *cand, curve_knots *out, double w0, double x0,
+                         double dx0, double z0, double v0, double w1, double z1) {
+    long long c = 4 * K->joints + CH_ROOT + 2;
+    double span = w1 - w0;
+    if (!(span > KNOTS * MIN_GAP)) {
+        rest_curve(cand, out, w0, x0, dx0, w1, z1 - K->root_end[k][2]);
+        return;
+    }
+    double t[2] = {w0, w1}, p[2] = {z0, z1}, dp[2] = {clamp(v0, 0.0, 3.0 * pymax(z1 - z0, 0.0) / span), 0.0};
+    put_knot(cand, 0, w0, x0, dx0, 1);
+    for (int n = 1; n < KNOTS; n++) {
+        double w = w0 + span * n / (KNOTS - 1);
+        hermite_vs eased = hermite_at(t, p, dp, 2, w), clip_t = hermite_at(tau->t, tau->x, tau->dx, KNOTS, w);
+        segment g = seg_at(K, clip_t.value);
+        put_knot(cand, n, w, eased.value - (ch(K, g, c) - K->anchor[k][2]), eased.slope - channel_rate(&K->clip, g, c) * clip_t.slope, 1);
+    }
+    pack_knots(cand, KNOTS, out);
+}
+
 /* The closing step from now: the swing foot comes down beside the support foot at the stance
  * width (landing_z ahead of it), flat, at the end of the time warp, which slows to rest there
  * (T_OC with slope 0); the pelvis comes to rest over the middle of the feet at the standing
@@ -467,6 +492,8 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
         curve_knots *c = &plan[placed[n]];
         progress_curve(K, k, &work->tau, &work->cand, c, c->t[0], c->x[0], c->dx[0], w_oc, c->x[last_valid_knot(c->t)], end.place_at, n == 0, placed[n] == SWING_X);
     }
+    eased_root_z(K, k, &work->tau, &work->cand, &plan[ROOT_Z], plan[ROOT_Z].t[0], plan[ROOT_Z].x[0], plan[ROOT_Z].dx[0], pelvis_z, pelvis_speed, w_oc,
+                 centre_z);
     rest_curve(&work->cand, &plan[ROOT_Y], w_c, value[ROOT_Y], slope[ROOT_Y], w_oc, K->stand_height - K->root_end[k][1]);
     rest_curve(&work->cand, &plan[ROOT_RY], w_c, value[ROOT_RY], slope[ROOT_RY], w_oc, 0.0);
     rest_curve(&work->cand, &plan[FLEX_SWING], plan[FLEX_SWING].t[0], plan[FLEX_SWING].x[0], plan[FLEX_SWING].dx[0], w_oc,
