@@ -91,6 +91,12 @@ def _feet(model: GaitModel, positions: np.ndarray) -> np.ndarray:
     return positions[:, [legs[0, 2], legs[0, 3], legs[1, 2], legs[1, 3]]]
 
 
+def _walk_frames() -> tuple[int, int]:
+    """The stop_walk's first frame after its opening stand and its first after the walk."""
+    start = round(STAND_S * FPS)
+    return start, start + round(WALK_M / SPEED * FPS)
+
+
 def _begins(pos: np.ndarray) -> int:
     """The first frame in which any joint has moved from where it stood: where the start begins."""
     return int(np.argmax(np.abs(pos - pos[0]).max(axis=(1, 2)) > 1e-9))
@@ -151,8 +157,7 @@ def test_start_and_stop_do_not_pop(stop_walk, request: pytest.FixtureRequest) ->
     name, _, _, pos = stop_walk
     _known(request, "pop", name)
     d2 = second_differences(pos)
-    start = round(STAND_S * FPS)
-    walk_end = start + round(WALK_M / SPEED * FPS)
+    start, walk_end = _walk_frames()
     steady = np.percentile(d2[start + 60 : walk_end - 15], 99)
     begins = _begins(pos)
     for label, window in (("start", d2[begins - 5 : begins + 50]), ("stop", d2[walk_end - 15 :])):
@@ -168,8 +173,7 @@ def test_the_start_and_the_stop_keep_the_pelvis_up(stop_walk, request: pytest.Fi
     name, model, _, pos = stop_walk
     _known(request, "pelvis", name)
     height = pos[:, model.canon.pelvis, 1]
-    start = round(STAND_S * FPS)
-    walk_end = start + round(WALK_M / SPEED * FPS)
+    start, walk_end = _walk_frames()
     floor = min(float(model.canon.world[1][:, model.canon.pelvis, 1].min()), float(height[start + 60 : walk_end - 15].min())) - 0.03
     begins = _begins(pos)
     for label, window in (("start", height[begins : begins + 50]), ("stop", height[walk_end - 15 :])):
