@@ -6,6 +6,7 @@ compared and what is allowed for."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ import pytest
 import source_window
 from gaitwalk.api import bundled_clip_path, synthesize_trajectory
 from gaitwalk.gaitlib import quality as Q
-from gaitwalk.gaitlib.canonical import CanonicalClip, to_character
+from gaitwalk.gaitlib.canonical import ANKLE, CanonicalClip, to_character
 from gaitwalk.gaitlib.model import build_model
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.synthesize import synthesize
@@ -183,13 +184,27 @@ TURN_OPEN = {
 }
 
 
-def _knees_against_the_take(spec: str, factor: float, turn: bool, tmp_path: Path) -> tuple[float, float, float, float]:
+@dataclass(frozen=True)
+class _AgainstTheTake:
+    """A walk synthesised from a clip, written to BVH and read back by the independent reader
+    (``ours``), beside the take over the window prepare chose and 0.6 of it on each side, as
+    gaitwalk check's reference walk (``take``: (F, J, 3) in canonical space, at ``take_fps``);
+    ``ratio``: the walk's speed over the clip's."""
+
+    ours: WorldPositions
+    take: np.ndarray
+    take_fps: float
+    window: source_window.Window
+    ratio: float
+
+    def joints(self, columns: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """The window's joints ``columns`` (canonical skeleton indices): ours (F, K, 3) and the take's."""
+        return self.ours.of([self.window.names[c] for c in columns]), self.take[:, columns]
+
+
+def _against_the_take(spec: str, factor: float, turn: bool, tmp_path: Path) -> _AgainstTheTake:
     """A walk at ``factor`` times the clip's speed (clamped to the profile's range), 8 s straight or
-    (``turn``) 2 m straight, half a circle of 2.5 m radius and 2 m straight, written to BVH and read
-    back by the independent reader: its knees' peak acceleration and its pop ratio, the take's
-    knees' peak acceleration (the independent reader at the take's own frames, over the window
-    prepare chose and 0.6 of it on each side, as gaitwalk check's reference walk), and the walk's
-    speed over the clip's."""
+    (``turn``) 2 m straight, half a circle of 2.5 m radius and 2 m straight, beside the take."""
     path, animation = _load(spec)
     loaded = read_clip(path, animation=animation)
     result = prepare(loaded.clip)
@@ -208,12 +223,15 @@ def _knees_against_the_take(spec: str, factor: float, turn: bool, tmp_path: Path
     frames = world_positions(path, animation=animation).times - (win.first_key if path.suffix.lower() != ".bvh" else 0.0)
     frames = frames[(frames >= win.start - margin) & (frames <= win.end + margin)]
     take_fps = 1.0 / float(np.median(np.diff(frames)))
-    take = win.source_at(frames)
-    knees = [int(leg[1]) for leg in win.legs]
-    theirs = Q.peak_acceleration(take[:, knees], take_fps)
-    ours = bvh_world_positions(file)
-    mine = Q.peak_acceleration(ours.of([win.names[knee] for knee in knees]), FPS)
-    return mine, Q.pop_ratio(ours.positions), theirs, speed / float(canon.speed)
+    return _AgainstTheTake(bvh_world_positions(file), win.source_at(frames), take_fps, win, speed / float(canon.speed))
+
+
+def _knees_against_the_take(spec: str, factor: float, turn: bool, tmp_path: Path) -> tuple[float, float, float, float]:
+    """The knees' peak acceleration of a walk (see :func:`_against_the_take`) and its pop ratio,
+    the take's knees' peak acceleration, and the walk's speed over the clip's."""
+    walk = _against_the_take(spec, factor, turn, tmp_path)
+    mine, theirs = walk.joints([int(leg[1]) for leg in walk.window.legs])
+    return Q.peak_acceleration(mine, FPS), Q.pop_ratio(walk.ours.positions), Q.peak_acceleration(theirs, walk.take_fps), walk.ratio
 
 
 @pytest.mark.parametrize(
@@ -227,6 +245,30 @@ def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path) -> None:
     """Item 4 on a turn at the clip's speed: the knees' peak acceleration is at most 1.5 times the take's own."""
     mine, _, theirs, _ = _knees_against_the_take(spec, 1.0, True, tmp_path)
     assert mine <= 1.5 * theirs, f"{spec}: the knees peak at {mine:.1f} m/s² on the turn, the take's at {theirs:.1f}"
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason="issue 12: clip speed 3.2 m/s, beyond the profile's range"))
+        if s.startswith("gltf/RobotExpressive")
+        else s
+        for s in ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)]
+    ],
+)
+def test_the_pelvis_keeps_its_height_round_a_turn(spec: str, tmp_path: Path) -> None:
+    """Item 4's pelvis on the 2.5 m turn at the clip's speed: never more than 3 cm below the take's
+    own lowest, each above where its ankles stand. The outer leg reaches further on a turn (its
+    foot on a wider circle, its hip carried on by the pelvis turning over it), and CesiumMan,
+    walked near its legs' reach, came down 5.1 cm below its take for it; the turn now quickens
+    the steps instead (1.6 cm below)."""
+    walk = _against_the_take(spec, 1.0, True, tmp_path)
+    ankles = [int(leg[ANKLE]) for leg in walk.window.legs]
+    mine, theirs = walk.joints([walk.window.pelvis])
+    mine_ankles, their_ankles = walk.joints(ankles)
+    ours = float(mine[:, 0, 1].min() - np.percentile(mine_ankles[..., 1], 5.0))
+    take = float(theirs[:, 0, 1].min() - np.percentile(their_ankles[..., 1], 5.0))
+    assert ours >= take - 0.03, f"{spec}: the pelvis comes down to {ours * 100:.1f} cm on the turn, the take's to {take * 100:.1f}"
 
 
 @pytest.mark.parametrize("spec", ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)])

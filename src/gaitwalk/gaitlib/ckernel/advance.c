@@ -50,8 +50,8 @@ void curves_at(const gw_model *K, const gw_state *S, long long i, double w, doub
 
 /* Both steps' steady gait at speed for a step from origin in direction: on a terrain, at the
  * cadence of the slope ahead (terrain.c's ground_cadence). */
-static pace pace_on(const gw_model *K, double speed, ground origin, ground direction) {
-    return K->terrain.heights ? pace_at_cadence(K, speed, ground_cadence(K, speed, origin, direction)) : pace_at(K, speed);
+static pace pace_on(const gw_model *K, double speed, ground origin, ground direction, double lean) {
+    return pace_turning(K, speed, K->terrain.heights ? ground_cadence(K, speed, origin, direction) : 1.0, turn_stretch(K, speed, lean));
 }
 
 void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double px, double pz, double heading, double start_speed) {
@@ -163,7 +163,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         vec3 shift = sub(v3_at(K->next_anchor[k]), v3_at(K->anchor[k]));
         vec3 moved = rotate_y(head, rotate_y(alpha, v3(shift.x + value[TURN_D], shift.y, shift.z + value[SWING_Z])));
         ground new_origin = {origin.x + moved.x, origin.z + moved.z};
-        gaits = pace_on(K, speed, new_origin, direction);
+        gaits = pace_on(K, speed, new_origin, direction, lean);
         int new_k = 1 - k;
         /* The landing foot becomes the support foot: carry the pelvis and flexion curves over. */
         double *carried = work->carried, *carried_slope = work->carried_slope;
@@ -198,7 +198,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         if (K->terrain.heights) ground_switch(K, S, i, new_origin, head + alpha, new_k);
     } else {
         /* Re-plan from now (Table 4): the input changed. */
-        gaits = pace_on(K, speed, origin, direction);
+        gaits = pace_on(K, speed, origin, direction, lean);
         curves_at(K, S, i, time, value, slope);
         value[TAU] = pymin(value[TAU], ev[k][3] - 1e-6);
         copy_knots(S, i, FLEX_TRAILING, &work->trailing_flex);

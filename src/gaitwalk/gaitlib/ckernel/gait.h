@@ -6,10 +6,10 @@
 
 /* The factor (at most 1) by which step frequency freq at speed is to be divided so that neither
  * step is longer than the legs can take (model.py's _max_step_length). */
-static inline double reach_factor(const gw_model *K, double speed, double freq) {
+static inline double reach_factor(const gw_model *K, double speed, double freq, double stretch) {
     double factor = 1.0;
     for (int k = 0; k < 2; k++) {
-        double length = speed * K->duration_ratio[k] / freq * K->length_ratio[k];
+        double length = stretch * speed * K->duration_ratio[k] / freq * K->length_ratio[k];
         if (length > K->max_step_length[k]) factor = pymin(factor, K->max_step_length[k] / length);
     }
     return factor;
@@ -23,11 +23,13 @@ static inline double reach_factor(const gw_model *K, double speed, double freq) 
  * they share are most of the cost. cadence scales the step frequency of the walk on flat ground
  * (1 there; terrain.c's ground_cadence on a slope), the step lengths inversely since the path sets
  * the speed; slower steps no longer than the legs can take. */
-static inline pace pace_at_cadence(const gw_model *K, double speed, double cadence) {
-    double freq = gait(K, GAIT_FREQ, speed);
-    freq /= reach_factor(K, speed, freq);
+static inline pace pace_turning(const gw_model *K, double speed, double cadence, double stretch) {
+    double asked = gait(K, GAIT_FREQ, speed);
+    double freq = asked / reach_factor(K, speed, asked, 1.0);
+    /* A turn quickens the steps no further than the profile's quickest, at its top speed. */
+    if (stretch > 1.0) freq = pymax(freq, pymin(asked / reach_factor(K, speed, asked, stretch), gait(K, GAIT_FREQ, K->speed_hi)));
     freq *= cadence;
-    if (cadence < 1.0) freq /= reach_factor(K, speed, freq);
+    if (cadence < 1.0) freq /= reach_factor(K, speed, freq, 1.0);
     /* Scaled, not shifted, per step: a clip whose one step has almost no double support keeps
      * some at every speed (shifted, it went below zero and broke the time warp). */
     double ds = gait(K, GAIT_DS, freq);
@@ -41,7 +43,21 @@ static inline pace pace_at_cadence(const gw_model *K, double speed, double caden
     return p;
 }
 
+static inline pace pace_at_cadence(const gw_model *K, double speed, double cadence) { return pace_turning(K, speed, cadence, 1.0); }
+
 static inline pace pace_at(const gw_model *K, double speed) { return pace_at_cadence(K, speed, 1.0); }
+
+/* How much further the outer leg reaches on a turn than on a straight line at the same speed and
+ * step, to first order in the turn's curvature (from the lean into it: tan(lean) = v^2 k / g): its
+ * foot is outside the pelvis's path by the lean's sway and half the stance width, so its circle is
+ * wider by as much, and the pelvis turning over the trailing foot carries that leg's hip forward
+ * by its half-width per radian, against a trailing reach of about half a step. */
+static inline double turn_stretch(const gw_model *K, double speed, double lean) {
+    if (lean == 0.0) return 1.0;
+    double curvature = GRAVITY * tan(fabs(lean)) / pymax(speed * speed, 1e-6);
+    double hips = 0.5 * fabs(K->step_hips[0][1][0][0] - K->step_hips[0][1][1][0]);
+    return pymin(1.0 + curvature * (K->root_end[0][1] * sin(fabs(lean)) + 0.5 * K->stance_width + 2.0 * hips), 1.1);
+}
 
 static inline steady_gait steady(const gw_model *K, double speed, int step) { return pace_at(K, speed).step[step]; }
 
