@@ -1,9 +1,9 @@
 """Walkers spread over the cores: the kernel releases the GIL and walkers never touch each
-other's state, so ranges of walkers run on persistent worker threads, the first in the caller."""
+other's state, so ranges of walkers run on persistent worker threads and in the caller, each
+thread taking the next range left."""
 
 from __future__ import annotations
 
-import itertools
 import os
 import threading
 from collections.abc import Callable
@@ -13,6 +13,10 @@ from typing import Any
 # Crowds at least this large spread their walkers over the cores, one thread per core; below it,
 # handing work to a thread costs about what it saves (measured: benchmarks/bench_crowd.py).
 PARALLEL_MIN_WALKERS = 400
+# A crowd's walkers go to the threads in ranges of at most MAX_RANGE_WALKERS, at least
+# RANGES_PER_THREAD ranges a thread: a call costs a few microseconds, a walker's frame about as much.
+MAX_RANGE_WALKERS = 256
+RANGES_PER_THREAD = 4
 
 
 def cores() -> int:
@@ -21,18 +25,25 @@ def cores() -> int:
 
 
 def over_walkers(loop: Callable[..., None], n: int, threads: int, *args: Any) -> None:
-    """Call ``loop(lo, hi, *args)`` over ranges of the ``n`` walkers: the first range in the
-    calling thread, the others on the worker threads (the kernel releases the GIL, each call has
-    its own scratch, and walkers never touch each other's state)."""
+    """Call ``loop(lo, hi, *args)`` over ranges of the ``n`` walkers, which the calling thread and
+    the worker threads take in turn until none is left (the kernel releases the GIL, each call has
+    its own scratch, and walkers never touch each other's state). Taken in turn, not split once:
+    on cores other processes share, a thread the system holds back leaves its ranges to the others
+    instead of the whole frame waiting for its half."""
     threads = max(1, min(threads, n))
     if threads == 1:
         loop(0, n, *args)
         return
-    bounds = [n * t // threads for t in range(threads + 1)]
-    ranges = list(itertools.pairwise(bounds))
-    jobs = [_workers().submit(loop, lo, hi, *args) for lo, hi in ranges[1:]]
+    size = max(1, min(MAX_RANGE_WALKERS, -(-n // (RANGES_PER_THREAD * threads))))
+    ranges = iter([(lo, min(lo + size, n)) for lo in range(0, n, size)])  # next() on it is atomic under the GIL
+
+    def take_ranges() -> None:
+        for lo, hi in ranges:
+            loop(lo, hi, *args)
+
+    jobs = [_workers().submit(take_ranges) for _ in range(threads - 1)]
     try:
-        loop(*ranges[0], *args)
+        take_ranges()
     finally:
         for job in jobs:
             job.result()
