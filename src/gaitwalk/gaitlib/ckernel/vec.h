@@ -82,13 +82,29 @@ static inline quat qnormalize(quat q) {
     return q4(q.x / n, q.y / n, q.z / n, q.w / n);
 }
 
-/* Rotation by angle about a unit axis. */
-static inline quat qaxis(vec3 axis, double angle) {
-    double s = sin(0.5 * angle);
-    return q4(axis.x * s, axis.y * s, axis.z * s, cos(0.5 * angle));
+/* The sine and cosine of one angle in one call: GCC merges a sin and a cos into it only where it
+ * sees both together, and glibc's sincos returns sin's and cos's results to the last bit. */
+static inline void sin_cos(double angle, double *s, double *c) {
+#if defined(__GNUC__)
+    __builtin_sincos(angle, s, c);
+#else
+    *s = sin(angle);
+    *c = cos(angle);
+#endif
 }
 
-static inline quat qabout_y(double angle) { return q4(0.0, sin(0.5 * angle), 0.0, cos(0.5 * angle)); }
+/* Rotation by angle about a unit axis. */
+static inline quat qaxis(vec3 axis, double angle) {
+    double s, c;
+    sin_cos(0.5 * angle, &s, &c);
+    return q4(axis.x * s, axis.y * s, axis.z * s, c);
+}
+
+static inline quat qabout_y(double angle) {
+    double s, c;
+    sin_cos(0.5 * angle, &s, &c);
+    return q4(0.0, s, 0.0, c);
+}
 
 /* Heading of a rotation: the angle of its +Z about +Y (+Z turning toward +X). */
 static inline double qheading(quat q) {
@@ -114,13 +130,19 @@ static inline quat qbetween(vec3 u, vec3 v) {
 }
 
 /* The direction on the ground of a heading: +Z turned toward +X by angle. */
-static inline vec3 heading_direction(double angle) { return v3(sin(angle), 0.0, cos(angle)); }
+static inline vec3 heading_direction(double angle) {
+    double s, c;
+    sin_cos(angle, &s, &c);
+    return v3(s, 0.0, c);
+}
 
 /* A turn about +Y by an angle, as rotate_y, qabout_y and heading_direction take it: the sine and
  * cosine of the angle and of half of it, for a heading kept over many frames (model.h's heading_yaw). */
 typedef struct { double s, c, half_s, half_c; } yaw;
 static inline yaw yaw_of(double angle) {
-    yaw y = {sin(angle), cos(angle), sin(0.5 * angle), cos(0.5 * angle)};
+    yaw y;
+    sin_cos(angle, &y.s, &y.c);
+    sin_cos(0.5 * angle, &y.half_s, &y.half_c);
     return y;
 }
 static inline vec3 yaw_rotate(yaw y, vec3 v) { return v3(y.c * v.x + y.s * v.z, v.y, -y.s * v.x + y.c * v.z); }
@@ -129,7 +151,8 @@ static inline vec3 yaw_direction(yaw y) { return v3(y.s, 0.0, y.c); }
 
 /* Rotate v about +Y by angle: +Z turns toward +X. */
 static inline vec3 rotate_y(double angle, vec3 v) {
-    double c = cos(angle), s = sin(angle);
+    double s, c;
+    sin_cos(angle, &s, &c);
     return v3(c * v.x + s * v.z, v.y, -s * v.x + c * v.z);
 }
 
