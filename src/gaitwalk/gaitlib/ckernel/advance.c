@@ -89,6 +89,7 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     double w_oc = warp_end(K, 0, work->tau.t, work->tau.x, work->tau.dx);
     plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, &gaits, heading, direction, 0.0, &work->tau,
          w_oc, work->plan, &work->cand);
+    if (!K->terrain.heights) flat_ground_curves(&work->cand, work->plan, 0.0);
     /* The pelvis height offset at T_IC: the value the periodic extension gives at T_OC. */
     work->plan[ROOT_Y].x[0] = work->plan[ROOT_Y].x[last_valid_knot(work->plan[ROOT_Y].t)];
     store_plan(S, i, work->plan, NUM_CURVES, w_oc);

@@ -305,6 +305,8 @@ void ground_filter(const gw_model *K, gw_state *S, long long i, double dt);
 double ground_cadence(const gw_model *K, double speed, ground origin, ground direction);
 double ground_landing(const gw_model *K, int k, double landing, double length, double lateral, double alpha, ground origin, double heading,
                       foot_ground *land);
+void flat_ground_curves(candidates *cand, curve_knots *out, double w_c);
+/* On terrain only (plan_step): the GROUND_* curves of a plan. */
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,
                  const foot_ground *land, vec3 landing_shift, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
                  candidates *cand);

@@ -199,7 +199,8 @@ static void swing_curve(candidates *cand, curve_knots *out, int curve, int befor
 /* New knots out (t, x, dx per curve) for every curve from the current configuration: step k at
  * w_c under the time warp tau (which reaches T_OC at w_oc: warp_end), every curve's value and
  * slope now and the walker's placement, to the step's end; the steady gait of gaits' speed times
- * the next step. trailing_flex is the trailing foot's flexion curve; cand is scratch. */
+ * the next step. trailing_flex is the trailing foot's flexion curve; cand is scratch. On flat
+ * ground the GROUND_* curves are not planned (terrain.c's flat_ground_curves: zero, never read). */
 void plan_step(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading,
                ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, const step_end *end_in, const pace *gaits,
                const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand) {
@@ -293,7 +294,8 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     put_knot(cand, 4, w_oc + next.ds * next.duration, flex_gain, 0.0, 1);
     pack_knots(cand, 5, &out[FLEX_SUPPORT]);
     out[FLEX_TRAILING] = *trailing_flex;
-    ground_plan(K, k, w_c, value, slope, w_ot, w_oc, before_ot, &landing_ground, landing_shift, end.place_at, trailing_origin, trailing_heading, trailing_flex, out, cand);
+    if (K->terrain.heights)
+        ground_plan(K, k, w_c, value, slope, w_ot, w_oc, before_ot, &landing_ground, landing_shift, end.place_at, trailing_origin, trailing_heading, trailing_flex, out, cand);
 }
 
 /* A walking step: every curve from now (plan_step) to where end_of_step() puts the step's end

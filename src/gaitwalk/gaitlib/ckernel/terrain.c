@@ -426,14 +426,16 @@ static void early_reach(const gw_model *K, int k, double early, double u0, doubl
     }
 }
 
+/* On flat ground the GROUND_* curves stay zero: one zero curve from w_c, copied (initial_one stores
+ * them once; a re-plan neither plans nor stores them, model.h's walked_curves). */
+void flat_ground_curves(candidates *cand, curve_knots *out, double w_c) {
+    two_knots(cand, &out[FIRST_GROUND_CURVE], w_c, 0.0, 0.0, w_c + MIN_GAP, 0.0);
+    for (int c = FIRST_GROUND_CURVE + 1; c < NUM_CURVES; c++) out[c] = out[FIRST_GROUND_CURVE];
+}
+
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,
                  const foot_ground *landing_on, vec3 landing_shift, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
                  candidates *cand) {
-    if (!K->terrain.heights) { /* flat ground: the curves stay zero (one zero curve, copied) */
-        two_knots(cand, &out[FIRST_GROUND_CURVE], w_c, 0.0, 0.0, w_c + MIN_GAP, 0.0);
-        for (int c = FIRST_GROUND_CURVE + 1; c < NUM_CURVES; c++) out[c] = out[FIRST_GROUND_CURVE];
-        return;
-    }
     int swing = 1 - k;
     const double(*ev)[4] = K->events;
     foot_ground land = *landing_on;
