@@ -6,6 +6,7 @@ real clip on examples/terrain/strip.glb."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 import tempfile
@@ -68,7 +69,8 @@ class WalkFigures:
     surface; drift_mm: the worst planted drift; below_mm: the deepest any foot joint goes below its
     standing height above the surface (positive: below), and flat_below_mm the same on flat ground
     (some clips' own feet dip below their standing height: RobotExpressive's ankle by 8.6 mm); pelvis_cm: the worst difference on the ramp
-    between the pelvis's height above the ground and the flat walk's at that frame; pop_ratio and
+    between the pelvis's height above the ground and the flat walk's at the same place in the same
+    step (_flat_at_phase); pop_ratio and
     flat_pop_ratio; path_worst_m, path_end_m: the pelvis's largest distance from the path, and at the
     last loop end; quarter_stride_m: the flat-ground limit of the first (tests/test_walker.py)."""
 
@@ -176,7 +178,8 @@ def figures(
         pz = p[:frames, pelvis, 2]
         over = (pz > pelvis_over[0]) & (pz < pelvis_over[1])
         pelvis_above = p[:frames, pelvis, 1] - height(p[:frames, pelvis, 0], pz)
-        pelvis_cm = float(np.abs(pelvis_above - flat_p[:frames, pelvis, 1])[over].max()) * 100.0
+        flat_there = _flat_at_phase(flat, flat_p[:, pelvis], pelvis_over, walk.step[:frames])
+        pelvis_cm = float(np.nanmax(np.abs(pelvis_above - flat_there)[over])) * 100.0
     err = np.linalg.norm(walk.root[:, [0, 2]] - walk.ideal, axis=1)
     loop_ends = np.nonzero((walk.step[1:] == 0) & (walk.step[:-1] == 1))[0] + 1
     loop_ends = loop_ends[loop_ends < min(walk.driven_frames + 1, len(walk.step))]
@@ -192,6 +195,42 @@ def figures(
         path_end_m=float(err[loop_ends[-1]]),
         quarter_stride_m=0.25 * 2.0 * float(model.profile.step_length(np.array(1.1))),
     )
+
+
+def _phases(step: NDArray[np.int64]) -> Array:
+    """Each frame's place in its step: the canonical step (0 or 1) plus how far the frame is from
+    that step's first frame to the next step's (NaN after the last step's start)."""
+    starts = np.concatenate(([0], np.nonzero(step[1:] != step[:-1])[0] + 1))
+    phase = np.full(len(step), np.nan)
+    for a, b in itertools.pairwise(starts):
+        phase[a:b] = step[a] + (np.arange(a, b) - a) / (b - a)
+    return phase
+
+
+def _flat_at_phase(flat: Synthesis, flat_pelvis: Array, over: tuple[float, float], step: NDArray[np.int64]) -> Array:
+    """The flat walk's pelvis height at the same place in the same canonical step as each frame of
+    a walk whose steps are ``step``: the mean over the flat walk's steps whose frames all lie over
+    z in ``over``, each interpolated at that place. A walk whose steps quicken on a slope (the
+    profile's cadence, or a step shortened to what its legs reach) is compared at the same point
+    of its gait, not at the same frame, where the flat walk is elsewhere in its bob."""
+    flat_phase = _phases(flat.step)
+    inside = (flat_pelvis[:, 2] > over[0]) & (flat_pelvis[:, 2] < over[1])
+    curves: list[list[tuple[Array, Array]]] = [[], []]
+    for whole in np.unique(np.floor(flat_phase[np.isfinite(flat_phase)])):
+        starts = np.nonzero(np.floor(flat_phase) == whole)[0]
+        for run in np.split(starts, np.nonzero(np.diff(starts) > 1)[0] + 1):
+            if inside[run].all():
+                # The step's curve from its first frame to the next step's first (phase 1).
+                ends = np.append(flat_phase[run] - whole, 1.0)
+                heights = flat_pelvis[np.append(run, run[-1] + 1), 1]
+                curves[int(whole)].append((ends, heights))
+    phase = _phases(step)
+    there = np.full(len(step), np.nan)
+    for k in range(2):
+        at = np.floor(phase) == k
+        if curves[k]:
+            there[at] = np.mean([np.interp(phase[at] - k, u, y) for u, y in curves[k]], axis=0)
+    return there
 
 
 @dataclass(frozen=True)
