@@ -168,14 +168,24 @@ def test_a_walk_that_starts_standing_on_raised_ground_stands_on_it(spec: str | N
     )
 
 
-def _settling(model: GaitModel, flat_p: np.ndarray, p: np.ndarray) -> tuple[int, np.ndarray]:
-    """The walk's last settling into standing: the frame after its closing foot has come down (the
-    last frame in which a foot joint moves more than 1 mm, and the one that ends it), and from there
-    (F,) the most any foot joint the file has moves each frame."""
+def _settlings(model: GaitModel, flat_p: np.ndarray, p: np.ndarray) -> list[tuple[int, np.ndarray]]:
+    """Each settling into standing after a stop: the frame after its closing foot has come down
+    (a frame in which a foot joint moves more than 1 mm, then at least STILL_S with none that
+    does, and the one that ends it), and (F,) the most any foot joint the file has moves each
+    frame from there to the end of the stand that follows (_stands, feet and pelvis still) or,
+    where none does, to the next move over 1 mm."""
     feet, shown, _ = _feet(model, flat_p, p)
     step = np.nanmax(np.abs(np.diff(p[:, feet][:, shown], axis=0)), axis=(1, 2))
-    down = int(np.nonzero(step > 1e-3)[0][-1]) + 2
-    return down, step[down:]
+    big = np.nonzero(step > 1e-3)[0]
+    ends = [b for _, b in _stands(p[:, [*(feet[n] for n in shown), model.canon.pelvis]])]
+    settlings = []
+    for moved, next_moved in zip(big, [*big[1:], len(step)], strict=True):
+        if next_moved - moved < STILL_S * FPS:
+            continue
+        down = int(moved) + 2
+        end = min((b for b in ends if down <= b <= next_moved), default=int(next_moved))
+        settlings.append((down, step[down:end]))
+    return settlings
 
 
 # The hill's stop settles with its feet moving (issue 14), strict so each mark goes when its case is fixed.
@@ -193,16 +203,38 @@ def test_a_stop_on_the_hill_settles_into_standing_without_moving_the_feet(spec: 
     by the ground's slope between ankle and toe instead, both feet rolled 0.8 degrees about their
     toes as they settled, the ankles moving 0.08-0.26 mm a frame over 15-23 frames."""
     path, ground = RAISED["hill"]
-    down, moves = _settling(*_walks(spec, path, ground))
+    down, moves = _settlings(*_walks(spec, path, ground))[-1]
     frames = np.count_nonzero(moves > FILE_EPS)
     assert moves.max() <= FILE_EPS, f"{spec}: the feet move {moves.max() * 1000:.3f} mm a frame settling from {down} ({frames} frames)"
+
+
+# The ramp walk's stops settle with their feet moving (issue 14), strict so each mark goes when its case is fixed.
+RAMP_SETTLE_OPEN = {
+    "gltf/CesiumMan.glb": "its feet move 0.75 mm a frame over 4 frames settling on the landing (in-place keyframed cycle, issue 12)",
+    "gltf/RobotExpressive.glb:Walking": "no still stand on the landing to settle into (clip speed 3.2 m/s, beyond the range; issue 12)",
+}
+
+
+@pytest.mark.parametrize("spec", _marked(RAMP_SETTLE_OPEN))
+def test_the_stops_on_the_ramp_and_the_landing_settle_into_standing_without_moving_the_feet(spec: str | None) -> None:
+    """The ramp walk's two stops (halfway up the ramp, and on the landing): once each closing
+    foot is down, no foot joint moves (beyond the file's float32 keys) while the pose settles into
+    standing. Pitched by canonical.py's foot pitch, which interpolates linearly between frames, a
+    closing foot landed up to 0.4 degrees off the flat foot the kernel samples and rolled flat
+    about its ankle as it settled: sad's toe moved up to 0.08 mm a frame for 23 frames."""
+    settlings = _settlings(*_walks(spec))
+    assert len(settlings) == len(STOPS) - 1, f"{spec}: {len(settlings)} settlings into standing after a stop"
+    for (down, moves), stop in zip(settlings, STOPS[1:], strict=True):
+        frames = np.count_nonzero(moves > FILE_EPS)
+        moved = moves.max() * 1000
+        assert moves.max() <= FILE_EPS, f"{spec}: settling at {stop} from {down} the feet move {moved:.3f} mm a frame ({frames} frames)"
 
 
 def main() -> None:
     """Print, for the bundled walk and every shared real clip, each stand's foot joints off their
     flat-ground standing height above the ground, and the deepest any foot joint goes below it
     (and on flat ground), for the ramp walk and the raised starts; and how much the feet move as
-    the hill walk's stop settles into standing."""
+    the ramp walk's and the hill walk's stops settle into standing."""
     walks = {"ramp stops": (PATH, terrain_walks.STRIP), **{f"{name} start": walk for name, walk in RAISED.items()}}
     for title, (path, ground) in walks.items():
         print(f"{title}: {'clip':56} stands' feet off their height (mm)   below (flat) mm")
@@ -217,10 +249,14 @@ def main() -> None:
             below = float(np.nanmax(standing[shown][None, :] - above)) * 1000.0
             flat_below = float(np.nanmax(standing[shown][None, :] - flat_p[:, feet][:, shown][..., 1])) * 1000.0
             print(f"  {spec or 'bundled':66} {' '.join(f'{o:4.1f}' for o in off):28} {below:5.1f} ({flat_below:4.1f})", flush=True)
+    print(f"the ramp walk's stops settling into standing: {'clip':34} feet's largest move a frame (mm), frames over {FILE_EPS * 1000:g} mm")
+    for spec in [None, *terrain_walks.real_clips()]:
+        figures = [f"{moves.max() * 1000:6.3f} {np.count_nonzero(moves > FILE_EPS):4d}" for _, moves in _settlings(*_walks(spec))]
+        print(f"  {spec or 'bundled':78} {'   '.join(figures)}", flush=True)
     path, ground = RAISED["hill"]
     print(f"the hill's stop settling into standing: {'clip':40} feet's largest move a frame (mm), frames over {FILE_EPS * 1000:g} mm")
     for spec in [None, *terrain_walks.real_clips()]:
-        _, moves = _settling(*_walks(spec, path, ground))
+        _, moves = _settlings(*_walks(spec, path, ground))[-1]
         print(f"  {spec or 'bundled':78} {moves.max() * 1000:6.3f} {np.count_nonzero(moves > FILE_EPS):4d}", flush=True)
 
 

@@ -226,7 +226,6 @@ def kernel_model(
         stand_bend=f64(parts["stand_bend"]),
         stance_width=float(parts["stance_width"]),
         flat_time=f64(parts["flat_time"]),
-        closing_pitch=f64(parts["closing_pitch"]),
         left_leg=int(parts["left_leg"]),
         max_acceleration=float(profile.max_acceleration),
         max_deceleration=float(profile.max_deceleration),

@@ -92,7 +92,6 @@ class GaitModel:
     stand_bend: Array  # (2, 2) knee bend per leg standing (as canonical's knee_bend)
     stance_width: float  # ankle to ankle, standing (m)
     flat_time: Array  # (2,) clip time of each leg's mid foot-flat
-    closing_pitch: Array  # (2, 2) per step: support and swing foot pitch at T_OC
     left_leg: int  # the leg on +X
     stand_speed: float  # m/s: slower input asks the walker to stand
     heel_clear: float  # m: a heel the clip lifts is kept this far above where it stands (prepare's LIFT_HEIGHT)
@@ -327,8 +326,6 @@ def _standing(canon: CanonicalClip, events: Array, anchors: Array) -> dict[str, 
     flat_time = events[:, 1:3].mean(axis=1)
     left = int(np.argmax(anchors[:, 0]))
     width = max(abs(float(anchors[0, 0] - anchors[1, 0])), STANCE_MIN * canon.leg_length)
-    pitch = canon.foot_pitch
-    closing = np.array([[canon.sample_positions(pitch[:, leg], events[k, 3]) for leg in (k, 1 - k)] for k in range(2)])
 
     world_rot, world_pos = canon.world
     pelvis = canon.pelvis
@@ -353,7 +350,6 @@ def _standing(canon: CanonicalClip, events: Array, anchors: Array) -> dict[str, 
         stand_bend=stand_bend,
         stance_width=width,
         flat_time=flat_time,
-        closing_pitch=closing,
         left_leg=left,
     )
 

@@ -119,7 +119,6 @@ typedef struct {
     double stand_bend[2][2];            /* knee bend per leg standing (CH_BEND's r cos, r sin) */
     double stance_width;                /* lateral distance between the standing ankles */
     double flat_time[2];                /* clip time of each leg's mid foot-flat (its anchor) */
-    double closing_pitch[2][2];         /* per step: support and swing foot pitch at T_OC */
     long long left_leg;                 /* the leg on +X */
     double max_acceleration, max_deceleration, stand_speed, idle;
     double heel_clear; /* m: a heel the clip lifts is kept this far above where it stands (pose.c's rolled_foot) */
@@ -129,12 +128,15 @@ typedef struct {
      * root then, which every re-plan's reach planning reads (plan.c's landing_drop, extreme_drop);
      * per leg, its clip foot at its mid foot-flat relative to its anchor and the heading of its toe
      * from its ankle on the ground, which standing, starting and stopping walkers read (stand.c's
-     * flat_foot, foot_heading), and its bones for the IK. */
+     * flat_foot, foot_heading), and its bones for the IK; per step, the support and swing feet's
+     * pitch at T_OC off their mid foot-flat (toe down positive), which a closing step flexes out
+     * (stand.c's plan_closing). */
     foot lift_off_feet[2][2];
     foot landing_feet[2][2], extreme_feet[2][2]; /* [step][leg] */
     double extreme_root[2][3];
     foot flat_feet[2];
     double flat_headings[2];
+    double closing_pitch[2][2]; /* [step][support, swing] */
     leg_bones bones[2];
 } gw_model;
 

@@ -155,7 +155,6 @@ static const field MODEL_FIELDS[] = {
     {COPIED(stand_bend)},
     {"stance_width", REAL, M(stance_width), 0},
     {COPIED(flat_time)},
-    {COPIED(closing_pitch)},
     {"left_leg", INTEGER, M(left_leg), 0},
     {"max_acceleration", REAL, M(max_acceleration), 0},
     {"max_deceleration", REAL, M(max_deceleration), 0},

@@ -113,6 +113,15 @@ void derive_model(gw_model *K) {
         vec3 along = sub(K->flat_feet[leg].toe, K->flat_feet[leg].ankle);
         K->flat_headings[leg] = atan2(along.x, along.z);
     }
+    /* Sampled as the walker samples the clip: from canonical.py's foot pitch, interpolated linearly
+     * between frames, a closing foot landed up to 0.4 degrees off flat (sad's toe up 1.2-1.7 mm)
+     * and rolled flat about its ankle as it settled into standing. */
+    for (int k = 0; k < 2; k++)
+        for (int n = 0; n < 2; n++) {
+            int leg = n == 0 ? k : 1 - k;
+            const foot *landed = &K->landing_feet[k][leg], *flat = &K->flat_feet[leg];
+            K->closing_pitch[k][n] = elevation(sub(flat->toe, flat->ankle)) - elevation(sub(landed->toe, landed->ankle));
+        }
     for (int leg = 0; leg < 2; leg++)
         K->bones[leg] = bones_of(v3_at(K->rest_offsets + 3 * K->legs[leg][1]), v3_at(K->rest_offsets + 3 * K->legs[leg][2]));
 }

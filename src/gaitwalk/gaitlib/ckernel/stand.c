@@ -90,7 +90,6 @@ static void flat_frames(const gw_model *K, int k, double *from, double *to) {
     }
 }
 
-static double elevation(vec3 d) { return atan2(d.y, sqrt(d.x * d.x + d.z * d.z)); }
 static double ground_heading(vec3 d) { return atan2(d.x, d.z); }
 static int side_of(const gw_model *K, int leg) { return leg == K->left_leg ? 1 : -1; }
 

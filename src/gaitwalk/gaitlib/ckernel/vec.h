@@ -129,6 +129,9 @@ static inline quat qbetween(vec3 u, vec3 v) {
     return qnormalize(q4(c.x, c.y, c.z, 1.0 + d));
 }
 
+/* The angle of d above the ground plane. */
+static inline double elevation(vec3 d) { return atan2(d.y, sqrt(d.x * d.x + d.z * d.z)); }
+
 /* The direction on the ground of a heading: +Z turned toward +X by angle. */
 static inline vec3 heading_direction(double angle) {
     double s, c;
