@@ -168,12 +168,13 @@ def test_a_walk_that_starts_standing_on_raised_ground_stands_on_it(spec: str | N
     )
 
 
-def _settlings(model: GaitModel, flat_p: np.ndarray, p: np.ndarray) -> list[tuple[int, np.ndarray]]:
+def _settlings(model: GaitModel, flat_p: np.ndarray, p: np.ndarray, from_rest: bool = False) -> list[tuple[int, np.ndarray]]:
     """Each settling into standing after a stop: the frame after its closing foot has come down
     (a frame in which a foot joint moves more than 1 mm, then at least STILL_S with none that
-    does, and the one that ends it), and (F,) the most any foot joint the file has moves each
-    frame from there to the end of the stand that follows (_stands, feet and pelvis still) or,
-    where none does, to the next move over 1 mm."""
+    does, and the one that ends it; from_rest: the first frame after that move in which none
+    moves beyond the file's float32 keys), and (F,) the most any foot joint the file has moves
+    each frame from there to the end of the stand that follows (_stands, feet and pelvis still)
+    or, where none does, to the next move over 1 mm."""
     feet, shown, _ = _feet(model, flat_p, p)
     step = np.nanmax(np.abs(np.diff(p[:, feet][:, shown], axis=0)), axis=(1, 2))
     big = np.nonzero(step > 1e-3)[0]
@@ -183,6 +184,8 @@ def _settlings(model: GaitModel, flat_p: np.ndarray, p: np.ndarray) -> list[tupl
         if next_moved - moved < STILL_S * FPS:
             continue
         down = int(moved) + 2
+        if from_rest:
+            down = int(moved) + 1 + int(np.argmax(step[moved + 1 : next_moved] <= FILE_EPS))
         end = min((b for b in ends if down <= b <= next_moved), default=int(next_moved))
         settlings.append((down, step[down:end]))
     return settlings
@@ -190,8 +193,8 @@ def _settlings(model: GaitModel, flat_p: np.ndarray, p: np.ndarray) -> list[tupl
 
 # The hill's stop settles with its feet moving (issue 14), strict so each mark goes when its case is fixed.
 SETTLE_OPEN = {
-    "gltf/CesiumMan.glb": "its feet move 0.84 mm a frame over 27 frames (in-place keyframed cycle, issue 12)",
-    "gltf/RobotExpressive.glb:Walking": "its feet move 0.86 mm a frame over 5 frames (clip speed 3.2 m/s, beyond the range; issue 12)",
+    "gltf/CesiumMan.glb": "0.82 mm a frame over 3 frames: the closing step's last, its foot still coming down (in-place cycle, issue 12)",
+    "gltf/RobotExpressive.glb:Walking": "0.80 mm a frame over 14 frames: a 5.5 s closing step's last, its feet coming down (issue 12)",
 }
 
 
@@ -210,7 +213,7 @@ def test_a_stop_on_the_hill_settles_into_standing_without_moving_the_feet(spec: 
 
 # The ramp walk's stops settle with their feet moving (issue 14), strict so each mark goes when its case is fixed.
 RAMP_SETTLE_OPEN = {
-    "gltf/CesiumMan.glb": "its feet move 0.75 mm a frame over 4 frames settling on the landing (in-place keyframed cycle, issue 12)",
+    "gltf/CesiumMan.glb": "0.75 mm a frame over 4 frames on the landing, its closing foot still coming down (in-place cycle, issue 12)",
     "gltf/RobotExpressive.glb:Walking": "no still stand on the landing to settle into (clip speed 3.2 m/s, beyond the range; issue 12)",
 }
 
@@ -228,6 +231,42 @@ def test_the_stops_on_the_ramp_and_the_landing_settle_into_standing_without_movi
         frames = np.count_nonzero(moves > FILE_EPS)
         moved = moves.max() * 1000
         assert moves.max() <= FILE_EPS, f"{spec}: settling at {stop} from {down} the feet move {moved:.3f} mm a frame ({frames} frames)"
+
+
+# Walks with stops that settle into standing, and how many: the ramp walk's two, the hill walk's one.
+SETTLING_WALKS = {"ramp": (PATH, terrain_walks.STRIP, len(STOPS) - 1), "hill": (*RAISED["hill"], 1)}
+# Open (issue 14), strict so each mark goes when its case is fixed.
+REST_SETTLE_OPEN = {
+    ("gltf/CesiumMan.glb", "hill"): "its feet move 0.10 mm in a frame settling, its downhill leg at the most the IK gives it",
+    ("gltf/RobotExpressive.glb:Walking", "hill"): "its feet move 0.52 mm in a frame settling, its downhill leg at the most the IK gives it",
+    ("gltf/RobotExpressive.glb:Walking", "ramp"): "no still stand on the landing to settle into (clip speed 3.2 m/s; issue 12)",
+}
+
+
+@pytest.mark.parametrize(
+    ("spec", "where"),
+    [
+        pytest.param(s, w, marks=pytest.mark.xfail(strict=True, reason=REST_SETTLE_OPEN[s, w])) if (s, w) in REST_SETTLE_OPEN else (s, w)
+        for s in (None, *terrain_walks.real_clips())
+        for w in sorted(SETTLING_WALKS)
+    ],
+)
+def test_a_stop_settles_into_standing_without_moving_the_feet_once_they_have_come_to_rest(spec: str | None, where: str) -> None:
+    """Each stop's settling into standing, from the first frame after its closing step in which
+    no foot joint moves (the standing weight rises from rest, so a settling that moves the feet
+    shows from there): no foot joint moves until the stand ends. The measures above count from
+    the frame after the last move over 1 mm instead, where a closing foot may still be coming
+    down (CesiumMan's its last 2 mm, at up to 0.8 mm a frame over 4 frames). Read from a
+    steep toe line on the slope (CesiumMan's, 56-63 degrees down) and corrected three times, the
+    heading stand.c stood each foot flat by was off by up to 0.8 degrees of elevation: on the
+    hill both CesiumMan's feet rolled about their toes as it settled, the ankles moving up to
+    0.04 mm a frame for 25 frames."""
+    path, ground, count = SETTLING_WALKS[where]
+    settlings = _settlings(*_walks(spec, path, ground), from_rest=True)
+    assert len(settlings) == count, f"{spec}: {len(settlings)} settlings into standing after a stop"
+    for down, moves in settlings:
+        frames = np.count_nonzero(moves > FILE_EPS)
+        assert moves.max() <= FILE_EPS, f"{spec}: settling from {down} the feet move {moves.max() * 1000:.3f} mm a frame ({frames} frames)"
 
 
 def main() -> None:

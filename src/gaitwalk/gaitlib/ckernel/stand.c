@@ -42,6 +42,7 @@
 #define CLOSE_REACH 0.15    /* a stop point within this many step lengths of the support foot closes now */
 #define CLOSE_STAGGER 0.06  /* m: the most a closing foot lands ahead of the support foot */
 #define CLOSE_PLACE 0.85    /* of the clip swing's progress: where the closing foot has come over its place */
+#define FLAT_HEADING_ROUNDS 32 /* at most: ground_flat_elevation's heading corrections (each leaves a third or less of the heading still off) */
 #define PIVOT_MIN 0.35      /* radians: a standing heading off by less is not turned (20 degrees) */
 #define START_TURN 0.8      /* radians: a start turning more first pivots (46 degrees) */
 #define PIVOT_MAX 1.0472    /* radians a pivot step turns at most (60 degrees: at 90, about the stance centre, the first foot lands on the other's heel) */
@@ -116,20 +117,27 @@ static double ground_at(const gw_model *K, vec3 at) { return K->terrain.heights 
 /* The elevation of leg's ankle-to-toe line when the foot f stands flat on the ground: the clip's
  * flat foot tilted as ground_under stands a foot (the sole's slope fitted heel to tip, and its
  * roll), turned so its toe points where f's does (a rolled foot's toe line turns with the roll, so
- * the heading read from it is corrected until the two agree). A foot planted flat there is flat
- * already: measured by the ground's slope between ankle and toe instead, the feet of a stop on the
- * hill rolled 0.8 degrees about their toes as they settled, the ankles creeping up to 0.26 mm a
- * frame for 0.5-0.8 s. */
+ * the heading is corrected until the two agree, first read from f's line with the tilt taken out).
+ * A foot planted flat there is flat already: measured by the ground's slope between ankle and toe
+ * instead, the feet of a stop on the hill rolled 0.8 degrees about their toes as they settled, the
+ * ankles creeping up to 0.26 mm a frame for 0.5-0.8 s. The heading read from the tilted line and
+ * corrected three times fell short of agreeing where the toe line is steep (CesiumMan's, 56-63
+ * degrees down: 18 degrees off at first, 0.8 degrees of elevation at the end), and its feet
+ * rolled that much about their toes. */
 static double ground_flat_elevation(const gw_model *K, int leg, foot f) {
     foot flat = flat_foot(K, leg);
-    vec3 toe_line = sub(flat.toe, flat.ankle);
+    vec3 toe_line = sub(flat.toe, flat.ankle), line_now = sub(f.toe, f.ankle);
     if (!K->terrain.heights) return elevation(toe_line);
-    double heading = foot_heading(K, leg, f.ankle, f.rot), standing = 0.0;
-    for (int n = 0; n < 3; n++) {
+    double heading = foot_heading(K, leg, f.ankle, f.rot);
+    heading += wrap_angle(ground_heading(qrot(qinv(ground_standing(K, f.ankle, heading, leg).rot), line_now)) - ground_heading(line_now));
+    double standing = 0.0;
+    for (int n = 0; n < FLAT_HEADING_ROUNDS; n++) {
         foot_ground under = ground_standing(K, f.ankle, heading, leg);
         vec3 line = qrot(under.rot, rotate_y(heading, toe_line));
         standing = elevation(line);
-        heading += wrap_angle(ground_heading(sub(f.toe, f.ankle)) - ground_heading(line));
+        double off = wrap_angle(ground_heading(line_now) - ground_heading(line));
+        heading += off;
+        if (fabs(off) < 1e-12) break;
     }
     return standing;
 }
