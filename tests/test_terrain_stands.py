@@ -237,8 +237,6 @@ def test_the_stops_on_the_ramp_and_the_landing_settle_into_standing_without_movi
 SETTLING_WALKS = {"ramp": (PATH, terrain_walks.STRIP, len(STOPS) - 1), "hill": (*RAISED["hill"], 1)}
 # Open (issue 14), strict so each mark goes when its case is fixed.
 REST_SETTLE_OPEN = {
-    ("gltf/CesiumMan.glb", "hill"): "its feet move 0.10 mm in a frame settling, its downhill leg at the most the IK gives it",
-    ("gltf/RobotExpressive.glb:Walking", "hill"): "its feet move 0.52 mm in a frame settling, its downhill leg at the most the IK gives it",
     ("gltf/RobotExpressive.glb:Walking", "ramp"): "no still stand on the landing to settle into (clip speed 3.2 m/s; issue 12)",
 }
 
@@ -260,7 +258,10 @@ def test_a_stop_settles_into_standing_without_moving_the_feet_once_they_have_com
     steep toe line on the slope (CesiumMan's, 56-63 degrees down) and corrected three times, the
     heading stand.c stood each foot flat by was off by up to 0.8 degrees of elevation: on the
     hill both CesiumMan's feet rolled about their toes as it settled, the ankles moving up to
-    0.04 mm a frame for 25 frames."""
+    0.04 mm a frame for 25 frames. With the standing pelvis as high over the ground under it on
+    the hill's flank as on flat ground, the downhill leg of CesiumMan and of RobotExpressive
+    reached the most the IK gives it as the pose settled, and that foot moved 0.10 and 0.52 mm in
+    a frame."""
     path, ground, count = SETTLING_WALKS[where]
     settlings = _settlings(*_walks(spec, path, ground), from_rest=True)
     assert len(settlings) == count, f"{spec}: {len(settlings)} settlings into standing after a stop"

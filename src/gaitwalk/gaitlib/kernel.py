@@ -223,6 +223,8 @@ def kernel_model(
         stand_rotations=f64(parts["stand_rotations"]),
         stand_root_rot=f64(parts["stand_root_rotation"]),
         stand_height=float(parts["stand_height"]),
+        stand_hips=f64(parts["stand_hips"]),
+        stand_reach=f64(parts["stand_reach"]),
         stand_bend=f64(parts["stand_bend"]),
         stance_width=float(parts["stance_width"]),
         flat_time=f64(parts["flat_time"]),

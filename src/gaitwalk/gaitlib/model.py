@@ -89,6 +89,8 @@ class GaitModel:
     stand_rotations: Array  # (J, 4) local rotations of the standing pose
     stand_root_rotation: Array  # (4,) the pelvis's world rotation standing, heading +Z
     stand_height: float  # pelvis height standing (m)
+    stand_hips: Array  # (2, 3) each hip in the standing pelvis's frame (m)
+    stand_reach: Array  # (2,) each leg's hip-to-ankle length standing (m)
     stand_bend: Array  # (2, 2) knee bend per leg standing (as canonical's knee_bend)
     stance_width: float  # ankle to ankle, standing (m)
     flat_time: Array  # (2,) clip time of each leg's mid foot-flat
@@ -313,7 +315,9 @@ def _standing(canon: CanonicalClip, events: Array, anchors: Array) -> dict[str, 
     side at the clip's step width (at least STANCE_MIN leg lengths), toes along the heading as the
     clip sets them; the knee bend (as the walker samples it) is its mean over those frames; the pelvis stands over the
     middle of the feet, as high as lets each leg be as long, hip to ankle, as the clip's over its
-    foot-flat frames (so the knees bend as the clip's do in mid-stance)."""
+    foot-flat frames (so the knees bend as the clip's do in mid-stance); each hip in the pelvis's
+    frame and that length are kept too (stand_hips, stand_reach), by which the walker lowers the
+    pelvis over a slope, where the downhill leg would be longer."""
     clip = canon.clip
     times = clip.times
     double_support = np.zeros(clip.num_frames, dtype=bool)
@@ -330,12 +334,14 @@ def _standing(canon: CanonicalClip, events: Array, anchors: Array) -> dict[str, 
     world_rot, world_pos = canon.world
     pelvis = canon.pelvis
     height = np.inf
+    hips, reaches = np.zeros((2, 3)), np.zeros(2)
     for leg in range(2):
         thigh, ankle, toe = (int(canon.legs[leg, j]) for j in (THIGH, ANKLE, TOE))
         # The hip in the pelvis's frame, and how long the leg is, hip to ankle, with its foot flat.
         hip = quat.rotate(quat.inv(world_rot[double_support, pelvis]), world_pos[double_support, thigh] - world_pos[double_support, pelvis])
         flat = (times >= canon.events[leg, 1] - 1e-9) & (times <= canon.events[leg, 2] + 1e-9)
         reach = float(np.median(np.linalg.norm(world_pos[flat, ankle] - world_pos[flat, thigh], axis=-1)))
+        hips[leg], reaches[leg] = hip.mean(axis=0), reach
         foot_ankle = canon.sample_positions(world_pos[:, ankle], flat_time[leg]) - anchors[leg]
         foot_toe = canon.sample_positions(world_pos[:, toe], flat_time[leg]) - anchors[leg]
         middle = 0.5 * (foot_ankle + foot_toe)
@@ -347,6 +353,8 @@ def _standing(canon: CanonicalClip, events: Array, anchors: Array) -> dict[str, 
         stand_rotations=rotations,
         stand_root_rotation=pelvis_rot,
         stand_height=height,
+        stand_hips=hips,
+        stand_reach=reaches,
         stand_bend=stand_bend,
         stance_width=width,
         flat_time=flat_time,

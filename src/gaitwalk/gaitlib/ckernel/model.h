@@ -116,6 +116,8 @@ typedef struct {
     const double *stand_rotations;      /* (J, 4) local rotations of the standing pose */
     double stand_root_rot[4];           /* the pelvis's world rotation standing, heading +Z */
     double stand_height;                /* pelvis height standing */
+    double stand_hips[2][3];            /* each hip in the standing pelvis's frame */
+    double stand_reach[2];              /* each leg's hip-to-ankle length standing (on flat ground the longer one's, at stand_height) */
     double stand_bend[2][2];            /* knee bend per leg standing (CH_BEND's r cos, r sin) */
     double stance_width;                /* lateral distance between the standing ankles */
     double flat_time[2];                /* clip time of each leg's mid foot-flat (its anchor) */

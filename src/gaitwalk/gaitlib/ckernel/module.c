@@ -152,6 +152,8 @@ static const field MODEL_FIELDS[] = {
     {"stand_rotations", POINTER, M(stand_rotations), 0},
     {COPIED(stand_root_rot)},
     {"stand_height", REAL, M(stand_height), 0},
+    {COPIED(stand_hips)},
+    {COPIED(stand_reach)},
     {COPIED(stand_bend)},
     {"stance_width", REAL, M(stance_width), 0},
     {COPIED(flat_time)},

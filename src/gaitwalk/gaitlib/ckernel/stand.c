@@ -219,7 +219,29 @@ static double standing_pelvis(const gw_model *K, const gw_state *S, long long i,
     }
     double heading = h[0] + 0.5 * wrap_angle(h[1] - h[0]);
     vec3 p = v3(centre.x + shift.x, K->stand_height, centre.z + shift.z);
-    p.y += ground_at(K, p);
+    quat pelvis_rot = qmul(qabout_y(heading), q4_at(K->stand_root_rot));
+    if (K->terrain.heights) {
+        /* On a slope the downhill foot stands lower than the ground under the pelvis: the pelvis
+         * comes down by as much as that leg, hip to ankle, would be longer than it stands on flat
+         * ground (its length there, stand_reach, stand_height gives the longer leg for the feet
+         * as initial_standing puts them), beyond what the same stance asks for on flat ground (a
+         * closing foot may land a little apart), so a flat ground mesh stands as flat ground does.
+         * Held at stand_height over the ground under the stance, on the hill's 12 degree flank
+         * the downhill leg of CesiumMan (its clip's knee all but straight) and of RobotExpressive
+         * reached the most the IK gives it as the pose settled into standing, and that foot
+         * slipped 0.10 and 0.52 mm. */
+        double ground_p = ground_at(K, p);
+        p.y += ground_p;
+        double drop[2] = {0.0, 0.0};
+        for (int leg = 0; leg < 2; leg++) {
+            vec3 hip = add(p, qrot(pelvis_rot, v3_at(K->stand_hips[leg]))), ankle = feet[leg].ankle;
+            double reach2 = K->stand_reach[leg] * K->stand_reach[leg], across2 = (hip.x - ankle.x) * (hip.x - ankle.x) + (hip.z - ankle.z) * (hip.z - ankle.z);
+            double allowed = sqrt(pymax(reach2 - across2, 0.0));
+            drop[0] = pymax(drop[0], hip.y - ankle.y - allowed);
+            drop[1] = pymax(drop[1], hip.y - (ankle.y - ground_at(K, ankle) + ground_p) - allowed);
+        }
+        p.y -= pymax(drop[0] - drop[1], 0.0);
+    }
     if (K->idle > 0.0) {
         double t = S->stand_time[i], fade = smoothstep(t / 1.0);
         vec3 sway = rotate_y(heading, v3(IDLE_SWAY * K->stand_height * sin(2.0 * PI * IDLE_SWAY_HZ * t), 0.0, 0.0));
@@ -227,7 +249,7 @@ static double standing_pelvis(const gw_model *K, const gw_state *S, long long i,
         p.y += fade * K->idle * IDLE_BREATH * K->stand_height * sin(2.0 * PI * IDLE_BREATH_HZ * t);
     }
     *pos = p;
-    *rot = qmul(qabout_y(heading), q4_at(K->stand_root_rot));
+    *rot = pelvis_rot;
     return heading;
 }
 
