@@ -50,7 +50,6 @@ KNOWN = {
         "gltf/RobotExpressive.glb:Walking",
     ): "0.26 m RMS off the path, 0.20 m from its end (clip speed 3.2 m/s, beyond the range; issue 12)",
     ("corner", "gltf/RobotExpressive.glb:Walking"): "stops 0.49 m from the path's end (clip speed 3.2 m/s, beyond the range; issue 12)",
-    ("turning start", "gltf/CesiumMan.glb"): "0.16 m RMS off the path (in-place keyframed cycle, issue 12)",
     ("turning start", "gltf/RobotExpressive.glb:Walking"): "0.21 m RMS off the path, 0.21 m from its end (clip speed 3.2 m/s; issue 12)",
     ("curve positions.csv", "gltf/RobotExpressive.glb:Walking"): "stops 0.16 m from the path's end (clip speed 3.2 m/s; issue 12)",
 }
