@@ -15,7 +15,7 @@ import pytest
 import source_window
 from gaitwalk.api import bundled_clip_path, synthesize_trajectory
 from gaitwalk.gaitlib import quality as Q
-from gaitwalk.gaitlib.canonical import ANKLE, CanonicalClip, to_character
+from gaitwalk.gaitlib.canonical import ANKLE, KNEE, CanonicalClip, to_character
 from gaitwalk.gaitlib.model import build_model
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.synthesize import synthesize
@@ -230,7 +230,7 @@ def _knees_against_the_take(spec: str, factor: float, turn: bool, tmp_path: Path
     """The knees' peak acceleration of a walk (see :func:`_against_the_take`) and its pop ratio,
     the take's knees' peak acceleration, and the walk's speed over the clip's."""
     walk = _against_the_take(spec, factor, turn, tmp_path)
-    mine, theirs = walk.joints([int(leg[1]) for leg in walk.window.legs])
+    mine, theirs = walk.joints([int(leg[KNEE]) for leg in walk.window.legs])
     return Q.peak_acceleration(mine, FPS), Q.pop_ratio(walk.ours.positions), Q.peak_acceleration(theirs, walk.take_fps), walk.ratio
 
 
@@ -260,8 +260,8 @@ def test_the_pelvis_keeps_its_height_round_a_turn(spec: str, tmp_path: Path) -> 
     """Item 4's pelvis on the 2.5 m turn at the clip's speed: never more than 3 cm below the take's
     own lowest, each above where its ankles stand. The outer leg reaches further on a turn (its
     foot on a wider circle, its hip carried on by the pelvis turning over it), and CesiumMan,
-    walked near its legs' reach, came down 5.1 cm below its take for it; the turn now quickens
-    the steps instead (1.6 cm below)."""
+    walked near its legs' reach, came down 6.7 cm below its take for it; the turn now quickens
+    the steps instead (2.8 cm below)."""
     walk = _against_the_take(spec, 1.0, True, tmp_path)
     ankles = [int(leg[ANKLE]) for leg in walk.window.legs]
     mine, theirs = walk.joints([walk.window.pelvis])

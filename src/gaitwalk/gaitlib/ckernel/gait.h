@@ -5,7 +5,8 @@
 #include "model.h"
 
 /* The factor (at most 1) by which step frequency freq at speed is to be divided so that neither
- * step is longer than the legs can take (model.py's _max_step_length). */
+ * step, stretched by stretch (a turn's reach: turn_stretch), is longer than the legs can take
+ * (model.py's _max_step_length). */
 static inline double reach_factor(const gw_model *K, double speed, double freq, double stretch) {
     double factor = 1.0;
     for (int k = 0; k < 2; k++) {
