@@ -56,17 +56,23 @@ RIGHT_IC = 0.5  # the right foot strikes half a stride after the left.
 # the rockers; swing keys make the foot keep plantarflexing just after toe-off, level out at mid
 # swing and reach toe-up before the heel strikes.
 HEEL_STRIKE_PITCH = 18.0  # dorsiflexed foot at IC (15–20°).
+PUSH_OFF = (0.50, -18.0)  # the heel rises slowly in terminal stance, then pushes off in double support
 TOE_OFF_PITCH = -58.0  # plantarflexed foot at toe-off (40–60°): the ankle rises, so the trailing knee can bend.
 FOOT_PITCH_KEYS = (
     (0.0, HEEL_STRIKE_PITCH),
     (FOOT_FLAT, 0.0),
     (HEEL_OFF, 0.0),
-    (0.50, -18.0),  # the heel rises slowly in terminal stance, then pushes off in double support
+    PUSH_OFF,
     (TOE_OFF, TOE_OFF_PITCH),
-    (0.64, -61.0),  # the push-off carries on for a moment after the toe leaves the ground
+    (0.64, -64.0),  # the push-off carries on for a moment after the toe leaves (far enough to stay monotone at its rate)
     (0.82, 0.0),  # level foot as it passes the support foot
     (0.94, 24.0),  # terminal swing: toes up, then the foot rotates down onto the heel
 )
+# The foot still pitches at the push-off's mean rate (degrees per stride) as the toe leaves the
+# ground. The monotone tangent there (a third of it) slowed the toe rocker just before toe-off,
+# so the trailing ankle's forward speed dipped to 40 % for a frame, and the trailing knee
+# snapped straight there whenever the walker stretched the step.
+TOE_OFF_PITCH_RATE = (TOE_OFF_PITCH - PUSH_OFF[1]) / (TOE_OFF - PUSH_OFF[0])
 TOE_RELAX = 0.14  # the toe joint straightens within this much of the stride after toe-off.
 SWING_LIFT_PHASE = 0.69  # the ankle is highest early in swing (the knee's peak flexion follows) ...
 SWING_LIFT_HEIGHT = 0.25  # ... at this height (m), for about 60° of knee flexion ...
@@ -158,18 +164,20 @@ def end_sites(skel: Skeleton) -> tuple[tuple[int, Array], ...]:
     return tuple((skel.index(n), np.array(o)) for n, o in END_SITES.items())
 
 
-def periodic(keys: Sequence[tuple[float, float]]) -> Hermite:
+def periodic(keys: Sequence[tuple[float, float]], pinned: dict[float, float] | None = None) -> Hermite:
     """A period-1 Hermite curve through ``(phase, value)`` keys, phases in [0, 1).
 
     Tangents are Fritsch–Carlson (monotone between keys, zero at a key whose neighbours are both
-    above or both below it), computed with the keys wrapped around so the seam is C1 too.
-    Evaluate at ``phase % 1``.
+    above or both below it), computed with the keys wrapped around so the seam is C1 too, but for
+    the keys ``pinned`` gives a tangent (phase: slope per stride). Evaluate at ``phase % 1``.
     """
     t = np.array([k[0] for k in keys], dtype=np.float64)
     x = np.array([k[1] for k in keys], dtype=np.float64)
     tt = np.concatenate(([t[-1] - 1.0], t, [t[0] + 1.0]))
     xx = np.concatenate(([x[-1]], x, [x[0]]))
     m = monotone_slopes(tt, xx)
+    for phase, slope in (pinned or {}).items():
+        m[1 + int(np.flatnonzero(t == phase)[0])] = slope
     m[0], m[-1] = m[-2], m[1]  # the wrapped copies take their originals' tangents
     return Hermite(tt, xx, m)
 
@@ -227,7 +235,7 @@ class FootPose:
 
 def foot_curves() -> FootCurves:
     """Build the foot curves; the mid-swing ankle height is solved so the toes clear by ``TOE_CLEARANCE``."""
-    pitch = periodic([(t, np.radians(v)) for t, v in FOOT_PITCH_KEYS])
+    pitch = periodic([(t, np.radians(v)) for t, v in FOOT_PITCH_KEYS], {TOE_OFF: np.radians(TOE_OFF_PITCH_RATE)})
     # Swing starts in the toe-rocker state at toe-off and ends in the heel-rocker state at the next
     # IC: matching values and slopes there makes the foot C1 through both events.
     at = np.array([TOE_OFF, 0.0])

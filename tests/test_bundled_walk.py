@@ -161,12 +161,19 @@ def test_heel_strike_is_dorsiflexed_and_toe_off_plantarflexed(gen: ModuleType, c
 
 
 def test_swing_knee_flexion_and_no_hyperextension(gen: ModuleType, clip: Clip, world: tuple[Array, Array]) -> None:
+    """Swing flexion in the textbook range, never straighter than MIN_KNEE_FLEXION, and the pelvis
+    fitted as high as that allows: some knee reaches it, to within 0.1 degrees at 600 fps (the
+    straightest moment, just before heel strike, lasts less than a frame at 60 fps)."""
+    fine = gen.author_walk(fps=600)
+    fine_world = fine.world()
+    straightest = []
     for side in ("Left", "Right"):
         heel_down, toe_down, _ = _contact(gen, clip, world, side)
         knee = _knee_flexion(clip, world, side)
         assert 50.0 <= knee[~(heel_down | toe_down)].max() <= 70.0
         assert knee.min() >= gen.MIN_KNEE_FLEXION - 1e-6
-        assert knee.min() < gen.MIN_KNEE_FLEXION + 1.0  # the pelvis is fitted as high as that allows
+        straightest.append(_knee_flexion(fine, fine_world, side).min())
+    assert gen.MIN_KNEE_FLEXION - 1e-6 <= min(straightest) < gen.MIN_KNEE_FLEXION + 0.1
 
 
 def test_pelvis_bobs_with_nadir_after_contact_and_apex_after_feet_adjacent(gen: ModuleType, clip: Clip) -> None:

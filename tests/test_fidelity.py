@@ -294,7 +294,6 @@ CONFIG_PATHS = sorted(
 PATHS_OPEN = {
     ("waypoints.yaml", True): "a corner late in a swing turns the swing foot 38 cm in a frame: pop ratio 4.08",
     ("waypoints.yaml", False): "a corner late in a swing turns the swing foot 38 cm in a frame: pop ratio 5.93",
-    ("velocities.csv", False): "the trailing knee straightens for a frame at lift-off: pop ratio 3.01",
 }
 
 

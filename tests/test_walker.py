@@ -51,8 +51,8 @@ def test_clip_speed_reproduces_the_clip(model: GaitModel) -> None:
     """At the clip's own speed every warp is the identity: the clip comes back, frame for frame."""
     canon = model.canon
     result = walk(model, np.full(seconds(3.0), canon.speed))
-    clip_fps = canon.clip.fps
-    assert clip_fps == FPS
+    # The window's ends are interpolated event times, so the loop's rate is the take's to rounding.
+    assert canon.clip.fps == pytest.approx(FPS, rel=1e-12)
     pos = result.clip.world()[1]
     ref = canon.world[1]
     period = canon.clip.num_frames - 1
