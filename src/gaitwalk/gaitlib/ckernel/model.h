@@ -49,9 +49,10 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
 #define SWING_DROP_END 0.8 /* of the way from feet adjacent to landing, where the pelvis comes down for the swing leg fully (pose.c) */
 #define CLOSE_DOWN 0.6     /* of the way from feet adjacent to landing, from where a closing foot eases onto its place, forward and sideways (pose.c) */
 #define SWING_EASE 0.03 /* m short of the clip's longest reach, the furthest a swinging foot's reach eases from (pose.c) */
-#define SMOOTH_MAX 5e-4
+#define SMOOTH_MAX 5e-4 /* m: the smooth maximum of the legs' reach needs is within this of the maximum (pose.c) */
 #define HEEL_SOFTNESS 5e-4 /* m: how softly a rolling foot's heel is kept off the floor (pose.c) */
-#define CLEARANCE_SOFTNESS 1e-3 /* m: how softly the swing foot's toe is kept above the clip's (pose.c) */   /* m: the smooth maximum of the legs' reach needs is within this of the maximum */
+#define CLEARANCE_SOFTNESS 1e-3 /* m: how softly the swing foot's toe is kept above the clip's (pose.c) */
+#define PELVIS_ACCELERATION 3.0 /* m/s^2: the most the pelvis height's offset accelerates toward its next extreme (plan.c) */
 #define MAX_CHAIN 32      /* the pelvis and the joints between it and the thighs */
 #define SWING_SAMPLES 12  /* intervals of a swing at which its clearance over the ground is checked (terrain.c) */
 
