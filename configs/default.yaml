@@ -82,3 +82,12 @@ terrain:
   # (0.91 / 0.91 / 0.92 Hz: 0 here). Beyond 9 degrees (stairs) the slope is held at 9.
   cadence_uphill: 0.0
   cadence_downhill: 0.0077
+  # Step length on slopes: the cadence above sets it (length = speed / cadence). People keep their step
+  # length up slopes of up to 9 degrees at a set speed (Franz & Kram 2012, Table 1: stride frequency
+  # within 1 % of level) and shorten it coming down (the same table; Sun, Walters, Svensson & Lloyd
+  # 1996, Ergonomics 39:677-692: 2400 pedestrians on a ramp of up to 9 degrees, step length shorter in
+  # descent). A clip whose legs are nearly straight at push-off on flat ground, its heel already high
+  # (CesiumMan), cannot reach the lower ground behind it uphill: the kernel makes such a step no longer
+  # than its legs reach (with the pelvis down at most 2 cm) and quicker, but no shorter than this
+  # share of its flat-ground length (ours: a 30 % shorter step is still a walk, not a shuffle).
+  shortest_uphill_step: 0.7

@@ -70,6 +70,11 @@ def test_stylised_profiles_look_clearly_different(canon) -> None:
         (lambda t: t.replace("version: 1", "version: 7"), "version", "unsupported gait profile version"),
         (lambda t: t.replace("    - [1.25, 0.249, -0.105]", "    - [1.25, 0.249]"), "double_support.knots[0]", "[x, value, slope]"),
         (lambda t: t.replace("cadence_downhill: 0.0077", "cadence_downhill: 0.2"), "terrain.cadence_downhill", "must lie in [-0.05, 0.05]"),
+        (
+            lambda t: t.replace("shortest_uphill_step: 0.7", "shortest_uphill_step: 0.3"),
+            "terrain.shortest_uphill_step",
+            "must lie in [0.5, 1]",
+        ),
     ],
 )
 def test_broken_profiles_name_the_line_and_key(edit, where: str, problem: str) -> None:

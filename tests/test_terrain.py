@@ -137,13 +137,9 @@ def test_beyond_the_grid_the_ground_keeps_its_edge_height() -> None:
 # --- walks -------------------------------------------------------------------------------------
 
 CLIPS = [None, *terrain_walks.real_clips()]
-# Open (issue 16), strict so the marks go when fixed. On the ramp and down the stairs:
+# Open (issue 16), strict so the marks go when fixed.
 CMU = "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"
 CESIUM = "gltf/CesiumMan.glb"
-RAMP_OPEN = {
-    # Nearly straight knees and 0.9 m steps: the pelvis comes down 10.8 cm on the ramp for the trailing leg.
-    CESIUM: "pelvis 10.8 cm low on the ramp",
-}
 
 
 def _marked(open_cases: dict[str | None, str] | dict[str, str]) -> list[object]:
@@ -166,7 +162,7 @@ def _assert_issue_figures(f: terrain_walks.WalkFigures) -> None:
 
 # Masculine's pelvis is 17 mm off its path at every loop end on flat ground; at the last one before the
 # stairs, where its steps quicken for them (cadence_downhill), 22 mm (the limit 20 mm).
-BEFORE_STAIRS_OPEN = {**RAMP_OPEN, "bvh/bandai2_walk_masculine_001.bvh": "22 mm off the path where its steps quicken for the stairs"}
+BEFORE_STAIRS_OPEN = {"bvh/bandai2_walk_masculine_001.bvh": "22 mm off the path where its steps quicken for the stairs"}
 
 
 @pytest.mark.parametrize("spec", _marked(BEFORE_STAIRS_OPEN))
@@ -176,21 +172,21 @@ def test_the_strip_up_the_ramp_to_the_stairs(spec: str | None) -> None:
     _assert_issue_figures(terrain_walks.figures(spec, until_z=terrain_walks.STAIRS - 0.5))
 
 
-@pytest.mark.parametrize("spec", _marked(RAMP_OPEN))
+@pytest.mark.parametrize("spec", CLIPS)
 def test_the_whole_strip_down_the_stairs(spec: str | None) -> None:
     """The whole strip: the ramp, the landing and the four steps down. The long-stepping clips
     (masculine, CMU) take one tread a step, their steps quickened by the slope ahead (the profile's
-    cadence_downhill)."""
+    cadence_downhill); CesiumMan two, a step too long for its tread shortened only to the nearest
+    clean landing (terrain.c's ground_landing), which kept its pelvis over its feet (pop 4.32 -> 2.21)."""
     _assert_issue_figures(terrain_walks.figures(spec))
 
 
 # Up the stairs (the strip walked back) the clearance looks where the swing toe is and the swing takes
 # its way as late over a riser as its lift needs (terrain.c LIFT_ACCEL): RobotExpressive's planted foot
-# stands 56 mm off its height on a tread; CesiumMan's nearly straight legs, two treads a step, bring
-# its pelvis down 40 cm below its standing height and pop 3.17 there.
+# stands 56 mm off its height on a tread. (CesiumMan's steps up them are shortened to what its legs
+# reach, as up the ramp: pop 3.17 -> 2.58.)
 STAIRS_UP_OPEN: dict[str | None, str] = {
     "gltf/RobotExpressive.glb:Walking": "up the stairs a planted foot stands 56 mm off its height",
-    "gltf/CesiumMan.glb": "up the stairs it pops 3.17",
 }
 
 
@@ -208,23 +204,56 @@ def test_the_hill_on_a_circle(spec: str | None) -> None:
     _assert_issue_figures(f)
 
 
+# Up the ramp, the clips whose legs cannot reach the lower ground behind at their flat-ground step
+# (model.py's _uphill_reach; CesiumMan's at 1.1 m/s is 21 % longer than its clip's, its knees nearly
+# straight and its heel high at push-off) take shorter, quicker steps, down to the profile's
+# shortest_uphill_step.
+REACH_SHORTENED = {CESIUM, "bvh/bandai1_walk_sad_001.bvh"}
+
+
+def _uphill_profile(folder: Path, cadence_uphill: float = 0.0, shortest_uphill_step: float = 0.7) -> Path:
+    profile = folder / "uphill.yaml"
+    text = (REPO / "configs" / "default.yaml").read_text()
+    assert "  cadence_uphill: 0.0\n" in text and "  shortest_uphill_step: 0.7\n" in text
+    text = text.replace("  cadence_uphill: 0.0\n", f"  cadence_uphill: {cadence_uphill}\n")
+    profile.write_text(text.replace("  shortest_uphill_step: 0.7\n", f"  shortest_uphill_step: {shortest_uphill_step}\n"))
+    return profile
+
+
 @pytest.mark.parametrize("spec", CLIPS)
 def test_steps_quicken_and_shorten_on_slopes_as_the_profile_says(spec: str | None, tmp_path: Path) -> None:
     """The 8 degree ramp walked down with the default profile (Franz & Kram's +0.77 % cadence per
     degree downhill) and up with one whose uphill cadence is +1 % per degree: at the path's speed,
-    steps on the ramp are shorter than on flat ground by 1 / (1 + rate x 8), and quicker."""
-    profile = tmp_path / "uphill.yaml"
-    text = (REPO / "configs" / "default.yaml").read_text()
-    assert "  cadence_uphill: 0.0\n" in text
-    profile.write_text(text.replace("  cadence_uphill: 0.0\n", "  cadence_uphill: 0.01\n"))
+    steps on the ramp are shorter than on flat ground by 1 / (1 + rate x 8), and quicker; up it,
+    a clip whose legs cannot reach steps shorter still, but no shorter than 0.7 of its flat step."""
+    profile = _uphill_profile(tmp_path, cadence_uphill=0.01)
     for path_text, rate, file in ((terrain_walks.STRIP_BACK_PATH, 0.0077, None), (terrain_walks.STRIP_PATH, 0.01, profile)):
         steps = terrain_walks.ramp_steps(spec, path_text, file)
         expected = 1.0 / (1.0 + rate * 8.0)
         assert steps.steps >= 2, steps
+        if spec in REACH_SHORTENED and path_text == terrain_walks.STRIP_PATH:
+            assert 0.7 - 0.015 <= steps.length_ratio < expected - 0.015, (path_text, steps)
+            assert abs(steps.time_ratio - steps.length_ratio) <= 0.05, (path_text, steps)
+            continue
         assert abs(steps.length_ratio - expected) <= 0.015, (path_text, steps)
         # Landings fall on whole frames, and RobotExpressive's rolling ankle stops late by a frame or
         # two (its time ratio up the ramp: 0.974 against 0.926); steps of unchanged time would be 1.
         assert abs(steps.time_ratio - expected) <= 0.05, (path_text, steps)
+
+
+@pytest.mark.parametrize("spec", CLIPS)
+def test_up_the_ramp_only_legs_that_cannot_reach_take_shorter_steps(spec: str | None, tmp_path: Path) -> None:
+    """The default profile (no uphill cadence change, Franz & Kram): up the ramp each clip keeps
+    its flat-ground step, but those whose legs cannot reach it there (REACH_SHORTENED), whose steps
+    shorten (a profile with shortest_uphill_step: 1 keeps them)."""
+    steps = terrain_walks.ramp_steps(spec)
+    assert steps.steps >= 2, steps
+    if spec not in REACH_SHORTENED:
+        assert abs(steps.length_ratio - 1.0) <= 0.015, steps
+        return
+    assert 0.7 - 0.015 <= steps.length_ratio <= 0.95, steps
+    kept = terrain_walks.ramp_steps(spec, profile=_uphill_profile(tmp_path, shortest_uphill_step=1.0))
+    assert abs(kept.length_ratio - 1.0) <= 0.015, kept
 
 
 def _flat_mesh(folder: Path) -> Path:

@@ -7,6 +7,7 @@ KNOTS: int
 MAX_CHAIN: int
 GROUND_STATE: int
 SWING_SAMPLES: int
+UPHILL_GRADES: int
 
 class Model:
     def __init__(self, fields: dict[str, Any], /) -> None: ...

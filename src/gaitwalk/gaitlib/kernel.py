@@ -42,6 +42,7 @@ NUM_CURVES = _kernel.NUM_CURVES
 KNOTS = _kernel.KNOTS  # knots per curve
 GROUND_STATE = _kernel.GROUND_STATE  # per walker: the pelvis's ground filter and the planted feet's ground
 SWING_SAMPLES = _kernel.SWING_SAMPLES  # a swing's clearance checks (model.h)
+UPHILL_GRADES = _kernel.UPHILL_GRADES  # slopes of 0 to 9 degrees a step's reach uphill is known at (model.h)
 
 
 class CrowdState(NamedTuple):
@@ -165,6 +166,7 @@ def kernel_model(
             ("toe_offset", "toe_offset"),
             ("leg_reach", "leg_reach"),
             ("max_step_length", "max_step_length"),
+            ("uphill_reach", "uphill_reach"),
             ("foot_pivot", "foot_pivot"),
             ("foot_ankle", "foot_ankle"),
             ("foot_toe", "foot_toe"),
@@ -218,6 +220,7 @@ def kernel_model(
         lean_downhill=float(profile.ground.lean_downhill),
         cadence_uphill=float(profile.ground.cadence_uphill),
         cadence_downhill=float(profile.ground.cadence_downhill),
+        shortest_uphill_step=float(profile.ground.shortest_uphill_step),
         toe_out_cos=f64(np.cos(parts["toe_out"])),
         toe_out_sin=f64(np.sin(parts["toe_out"])),
         stand_rotations=f64(parts["stand_rotations"]),

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from gaitwalk.gaitlib import _kernel, quat
 from gaitwalk.gaitlib.canonical import ANKLE, LIFT_HEIGHT, THIGH, TOE, CanonicalClip
-from gaitwalk.gaitlib.kernel import SWING_SAMPLES, kernel_model
+from gaitwalk.gaitlib.kernel import SWING_SAMPLES, UPHILL_GRADES, kernel_model
 from gaitwalk.gaitlib.profile import GaitProfile, anchor, for_leg_length
 from gaitwalk.gaitlib.sampling import LoopSampler
 from gaitwalk.gaitlib.terrain import Terrain
@@ -35,6 +35,13 @@ PELVIS_GIVE = 0.03
 STANCE_MIN = 0.12
 # Input slower than this share of the slowest walking speed asks the walker to stand.
 STAND_SPEED = 0.1
+# Up a slope (terrain.c's ground_cadence): the most (m) the pelvis may come down for a bearing leg
+# that cannot reach its foot on the lower ground behind, a third of the 6 cm issue 16 allows on a
+# ramp (the pelvis filter's lead and lag take more: CesiumMan 4.9 cm), and the steepest a lifted heel puts the ankle over the
+# toe (terrain.c's MAX_HEEL_ELEVATION).
+UPHILL_PELVIS_DROP = 0.02
+MAX_HEEL_ELEVATION = np.radians(70.0)
+UPHILL_LONGEST = 3.0  # the longest step ratio tried
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,6 +79,7 @@ class GaitModel:
     hip_chain: tuple[int, ...]  # joints from the pelvis (exclusive) to the thigh parents, in order
     toe_offset: Array  # (2, 3) each toe joint's offset in its ankle's frame
     leg_reach: Array  # (2, 2) per leg: the clip's longest hip-ankle distance, and the most we allow
+    uphill_reach: Array  # (2, UPHILL_GRADES) per step: its longest step, of the clip's, up 0 to 9 degrees (_uphill_reach)
     max_step_length: Array  # (2,) the longest step each can take (see _max_step_length): beyond it, quicker steps
     stride_speed: float  # the speed from which the steps are that long and only get quicker (inf: never in range)
     # per leg, for terrain (the kernel's terrain.c): the ankle at its step's initial contact, its
@@ -252,6 +260,7 @@ def build_model(canon: CanonicalClip, profile: GaitProfile, terrain: Terrain | N
         leg_reach=np.array([_leg_reach(canon, leg) for leg in range(2)]),
     )
     parts["max_step_length"] = _max_step_length(canon, parts["leg_reach"][:, 0])
+    parts["uphill_reach"] = _uphill_reach(canon, parts["leg_reach"][:, 0], anchored.ground.heel_lift_ratio)
     parts["stride_speed"] = _stride_speed(anchored, parts)
     parts.update(_feet(canon, sampler, flat))
     parts.update(_standing(canon, events, anchors))
@@ -400,6 +409,47 @@ def _max_step_length(canon: CanonicalClip, reach: Array) -> Array:
                 if across > 1e-6 and reach[leg] > down:
                     factor = min(factor, np.sqrt(reach[leg] ** 2 - down**2) / across)
         longest[k] = canon.step_lengths[k] * max(factor, 1.0) if np.isfinite(factor) else np.inf
+    return longest
+
+
+def _uphill_reach(canon: CanonicalClip, reach: Array, heel_lift_ratio: float) -> Array:
+    """(2, UPHILL_GRADES) per step, the longest step (as a ratio to the clip's own) whose legs still
+    reach the ground up a slope of 0, 1, ... 9 degrees (kernel terrain.c's ground_cadence makes an
+    uphill step no longer). Up a slope a bearing foot a distance b behind its hip stands b x grade
+    lower than the ground under the hip, which the pelvis follows. A leg takes that out of its
+    slack (how much lower its ankle could be before the leg is longer than the clip's longest,
+    ``reach``), then lifts its heel for heel_lift_ratio of the rest (up to the steepest heel,
+    MAX_HEEL_ELEVATION) and lowers the pelvis for the remainder, by at most UPHILL_PELVIS_DROP. The
+    horizontal distances scale with the step (ratio q): b and the slack's own across the ground.
+    Over the step's frames: its support leg's, and its trailing leg's up to lift-off. A clip
+    straight-legged at push-off on flat ground with its heel already high (CesiumMan) has the
+    least; a step its legs reach at every ratio tried is UPHILL_LONGEST."""
+    pos = canon.world[1]
+    fps = canon.clip.fps
+    share = heel_lift_ratio / max(1.0 - heel_lift_ratio, 1e-9) * UPHILL_PELVIS_DROP
+    grades = np.tan(np.radians(np.arange(UPHILL_GRADES)))
+    ratios = np.linspace(0.05, UPHILL_LONGEST, 600)
+    longest = np.full((2, UPHILL_GRADES), UPHILL_LONGEST)
+    for k in range(2):
+        ic, ot, oc = canon.events[k, 0], canon.events[k, 1], canon.events[k, 3]
+        for leg, end in ((k, oc), (1 - k, ot)):
+            frames = np.arange(int(np.ceil(ic * fps - 1e-9)), int(np.floor(end * fps + 1e-9)) + 1) % canon.clip.num_frames
+            thigh, ankle, toe = (int(canon.legs[leg, j]) for j in (THIGH, ANKLE, TOE))
+            delta = pos[frames, thigh] - pos[frames, ankle]
+            behind, across2, down = delta[:, 2], delta[:, 0] ** 2 + delta[:, 2] ** 2, delta[:, 1]
+            heel = pos[frames, ankle] - pos[frames, toe]
+            elevation = np.arctan2(heel[:, 1], np.hypot(heel[:, 0], heel[:, 2]))
+            heel_room = np.maximum(np.linalg.norm(heel, axis=1) * (np.sin(MAX_HEEL_ELEVATION) - np.sin(elevation)), 0.0)
+            bearing = behind > 1e-3
+            if not bearing.any():
+                continue
+            q = ratios[:, None]
+            slack = np.sqrt(np.maximum(reach[leg] ** 2 - q**2 * across2[bearing], 0.0)) - down[bearing]
+            allowed = slack + UPHILL_PELVIS_DROP + np.minimum(heel_room[bearing], share)
+            for g, grade in enumerate(grades):
+                short = np.any(q * behind[bearing] * grade > allowed, axis=1)
+                if short.any():
+                    longest[k, g] = min(longest[k, g], ratios[max(int(np.argmax(short)) - 1, 0)])
     return longest
 
 

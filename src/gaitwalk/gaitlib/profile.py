@@ -69,7 +69,10 @@ class GroundResponse:
     up and back going down (radians per radian). cadence_uphill, cadence_downhill: the step
     frequency's relative change per radian of slope climbed or descended (positive: quicker steps);
     the path sets the speed, so the steps shorten as the cadence rises. The kernel holds the slope
-    at 9 degrees beyond it, the steepest grade the defaults were measured on.
+    at 9 degrees beyond it, the steepest grade the defaults were measured on. shortest_uphill_step:
+    the shortest an uphill step may be made, as a fraction of its length on flat ground, for a clip
+    whose legs cannot reach a trailing foot on the lower ground behind (a step no longer than its
+    legs reach, quicker at the path's speed); 1 keeps the cadence settings' step lengths.
     """
 
     pelvis_stiffness: float = 30.0
@@ -78,6 +81,7 @@ class GroundResponse:
     lean_downhill: float = 0.15
     cadence_uphill: float = 0.0
     cadence_downhill: float = math.degrees(0.0077)
+    shortest_uphill_step: float = 0.7
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.pelvis_stiffness) and self.pelvis_stiffness > 0.0):
@@ -91,6 +95,9 @@ class GroundResponse:
             per_degree = math.radians(getattr(self, name))
             if not -0.05 <= per_degree <= 0.05:
                 raise ProfileError(f"terrain.{name}", f"must lie in [-0.05, 0.05] per degree of slope, got {per_degree:g}")
+        if not 0.5 <= self.shortest_uphill_step <= 1.0:
+            got = self.shortest_uphill_step
+            raise ProfileError("terrain.shortest_uphill_step", f"must lie in [0.5, 1] of the flat-ground step, got {got:g}")
 
 
 @dataclass(frozen=True, eq=False)

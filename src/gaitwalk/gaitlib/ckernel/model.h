@@ -54,6 +54,7 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
 #define CLEARANCE_SOFTNESS 1e-3 /* m: how softly the swing foot's toe is kept above the clip's (pose.c) */
 #define PELVIS_ACCELERATION 3.0 /* m/s^2: the most the pelvis height's offset accelerates toward its next extreme (plan.c) */
 #define MAX_CHAIN 32      /* the pelvis and the joints between it and the thighs */
+#define UPHILL_GRADES 10  /* slopes of 0, 1, .. 9 degrees at which a step's reach uphill is known (model.py's _uphill_reach) */
 #define SWING_SAMPLES 12  /* intervals of a swing at which its clearance over the ground is checked (terrain.c) */
 
 #define LIFT_OFF_EPS 1e-3 /* s of clip time: the step over which the swing foot's motion at lift-off is differenced (plan.c, terrain.c) */
@@ -113,6 +114,8 @@ typedef struct {
     double pelvis_stiffness, heel_lift_ratio;
     double lean_uphill, lean_downhill; /* radians of trunk lean per radian of slope: uphill forward, downhill */
     double cadence_uphill, cadence_downhill; /* step frequency's change per radian of slope climbed, descended */
+    double uphill_reach[2][UPHILL_GRADES]; /* per step: the longest step, of the clip's, its legs reach up 0, 1, .. 9 degrees (model.py) */
+    double shortest_uphill_step;        /* the shortest an uphill step is made for them, of its flat length */
     /* Standing (stand.c; model.py's _standing says how each comes from the clip). */
     const double *stand_rotations;      /* (J, 4) local rotations of the standing pose */
     double stand_root_rot[4];           /* the pelvis's world rotation standing, heading +Z */

@@ -149,6 +149,8 @@ static const field MODEL_FIELDS[] = {
     {"lean_downhill", REAL, M(lean_downhill), 0},
     {"cadence_uphill", REAL, M(cadence_uphill), 0},
     {"cadence_downhill", REAL, M(cadence_downhill), 0},
+    {COPIED(uphill_reach)},
+    {"shortest_uphill_step", REAL, M(shortest_uphill_step), 0},
     {"stand_rotations", POINTER, M(stand_rotations), 0},
     {COPIED(stand_root_rot)},
     {"stand_height", REAL, M(stand_height), 0},
@@ -891,5 +893,6 @@ PyMODINIT_FUNC INIT_FUNCTION(KERNEL_MODULE)(void) {
     PyModule_AddIntConstant(m, "MAX_CHAIN", MAX_CHAIN);
     PyModule_AddIntConstant(m, "GROUND_STATE", GROUND_STATE);
     PyModule_AddIntConstant(m, "SWING_SAMPLES", SWING_SAMPLES);
+    PyModule_AddIntConstant(m, "UPHILL_GRADES", UPHILL_GRADES);
     return m;
 }

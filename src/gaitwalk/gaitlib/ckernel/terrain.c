@@ -42,6 +42,7 @@
 #define LIFT_OFF_FADE 1.0                /* of the way from lift-off to feet adjacent, over which a lifted foot stops bearing */
 #define MAX_GROUND_RATE 1.0              /* m/s: the most the pelvis filter leads the ground's rate of rise or fall by */
 #define CADENCE_SLOPE 0.15707963267948966 /* 9 degrees: the steepest grade of the cadence's source (configs/default.yaml) */
+#define DEGREE 0.017453292519943295    /* radians */
 #define HEEL_LIFT_FROM 0.015             /* m: a planted leg's shortfall the pelvis alone makes up, so a slope lifts no planted heel */
 #define HEEL_LIFT_DEPTH 0.03            /* m: a foot this far below the pelvis's ground takes its full heel-lift share */
 #define HEEL_PLANTED_RISE 2e-4         /* m: an ankle lifted more than this for its heel is not planted */
@@ -292,7 +293,13 @@ static foot_ground landing_ground(const gw_model *K, int k, double landing, doub
  * at which it does (within the step lengths a step may take: half to one and a half times the
  * steady one, and no longer than the legs allow), so the sole keeps the most room to both edges
  * of its tread: the heel to the nosing it stepped down over, the toe to the riser it steps up
- * next. None: it stays, and the sole overhangs the edge. The landing's ground goes to land. */
+ * next. Down a step (a tread EARLY_FROM or more below the support foot's ground) a landing that
+ * is too long only shortens to the nearest: the heel has the most room to the nosing behind there,
+ * and the walker falls behind its path by the least. Moved on to the middle, CesiumMan's two-tread
+ * steps down the strip came 10 cm shorter each, 20 cm behind its path in two steps: its pelvis, still
+ * planned to its place on the path, was lowered 11 cm for the stretched support leg at one landing
+ * (that knee folded over) and 32 cm at the next, a longer step to catch up (pop 4.32). None: it
+ * stays, and the sole overhangs the edge. The landing's ground goes to land. */
 double ground_landing(const gw_model *K, int k, double landing, double length, double lateral, double alpha, ground origin, double heading,
                       foot_ground *land) {
     *land = landing_ground(K, k, landing, lateral, alpha, origin, heading);
@@ -308,6 +315,13 @@ double ground_landing(const gw_model *K, int k, double landing, double length, d
                 double further = tried + sign * m * LANDING_STEP;
                 if (further < lo || further > hi || !landing_ground(K, k, further, lateral, alpha, origin, heading).clean) break;
                 far = further;
+            }
+            if (sign < 0) {
+                foot_ground nearest = landing_ground(K, k, tried, lateral, alpha, origin, heading);
+                if (nearest.height <= ground_under(K, origin, heading, k).height - EARLY_FROM) {
+                    *land = nearest;
+                    return tried;
+                }
             }
             double middle = 0.5 * (tried + far);
             *land = landing_ground(K, k, middle, lateral, alpha, origin, heading);
@@ -536,14 +550,30 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
 /* The step frequency's scale for a step at speed from origin in direction (a unit vector),
  * pace_at_cadence's cadence: the profile's cadence change for the slope of the ground from there to
  * a flat-ground step ahead (on stairs, about their pitch), held beyond the steepest grade measured
- * (CADENCE_SLOPE). Exactly 1 on level ground. */
+ * (CADENCE_SLOPE). Uphill, quicker still where a step that long is longer than the clip's legs
+ * reach up that slope (model.py's _uphill_reach), down to the profile's shortest_uphill_step of its
+ * flat length. Exactly 1 on level ground. */
 double ground_cadence(const gw_model *K, double speed, ground origin, ground direction) {
     pace flat = pace_at(K, speed);
     double ahead = 0.5 * (flat.step[0].length + flat.step[1].length);
-    double rise = terrain_height(&K->terrain, origin.x + ahead * direction.x, origin.z + ahead * direction.z) -
-                  terrain_height(&K->terrain, origin.x, origin.z);
+    double here = terrain_height(&K->terrain, origin.x, origin.z);
+    double rise = terrain_height(&K->terrain, origin.x + ahead * direction.x, origin.z + ahead * direction.z) - here;
     double slope = clamp(atan(rise / ahead), -CADENCE_SLOPE, CADENCE_SLOPE);
-    return 1.0 + (slope > 0.0 ? K->cadence_uphill * slope : -K->cadence_downhill * slope);
+    double cadence = 1.0 + (slope > 0.0 ? K->cadence_uphill * slope : -K->cadence_downhill * slope);
+    /* The legs reach back to the trailing foot, a step behind: the grade from there up to here, or
+     * on to a step ahead, the steeper (at the top of a ramp the trailing foot is still below). */
+    double below = here - terrain_height(&K->terrain, origin.x - ahead * direction.x, origin.z - ahead * direction.z);
+    double degrees = clamp(atan(pymax(rise, below) / ahead), 0.0, CADENCE_SLOPE) / DEGREE;
+    if (!(degrees > 0.0)) return cadence;
+    int g = (int)imin((long long)degrees, UPHILL_GRADES - 2);
+    double f = degrees - g;
+    for (int k = 0; k < 2; k++) {
+        /* Of a flat walk already longer than its legs reach on level ground, only the slope's part. */
+        const double *reach = K->uphill_reach[k];
+        double longest = reach[g] + (reach[g + 1] - reach[g]) * f, ratio = pymin(flat.step[k].length / K->step_length[k], reach[0]);
+        cadence = pymax(cadence, pymin(ratio / longest, 1.0 / K->shortest_uphill_step));
+    }
+    return cadence;
 }
 
 void ground_pose(const gw_model *K, const gw_state *S, long long i, const double *value, int lifted, vec3 *support_ankle, quat *support_rot,
