@@ -136,13 +136,16 @@ typedef struct {
      * from its ankle on the ground, which standing, starting and stopping walkers read (stand.c's
      * flat_foot, foot_heading), and its bones for the IK; per step, the support and swing feet's
      * pitch at T_OC off their mid foot-flat (toe down positive), which a closing step flexes out
-     * (stand.c's plan_closing). */
+     * (stand.c's plan_closing), and how far behind its ankle the swing foot's heel is, on the
+     * floor, for the foot at its mid foot-flat turned about it to stand as the clip's lands (pose.c's
+     * heel_rise). */
     foot lift_off_feet[2][2];
     foot landing_feet[2][2], extreme_feet[2][2]; /* [step][leg] */
     double extreme_root[2][3];
     foot flat_feet[2];
     double flat_headings[2];
     double closing_pitch[2][2]; /* [step][support, swing] */
+    double closing_heel[2];     /* [step] */
     leg_bones bones[2];
 } gw_model;
 
@@ -290,6 +293,7 @@ typedef struct { double weight; const double *rotations; double bend[2][2]; } up
 foot clip_foot(const gw_model *K, segment g, int leg);
 foot flex_foot(foot f, double delta, int toe_pivot);
 foot rolled_foot(foot f, double delta, double standing, double heel_clear);
+double heel_rise(const gw_model *K, int k, double phi);
 foot foot_minus(foot f, vec3 base);
 double eased_reach(const gw_model *K, int leg, double dist);
 foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw heading, double flex, int leg);

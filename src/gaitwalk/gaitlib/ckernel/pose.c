@@ -122,6 +122,17 @@ void derive_model(gw_model *K) {
             const foot *landed = &K->landing_feet[k][leg], *flat = &K->flat_feet[leg];
             K->closing_pitch[k][n] = elevation(sub(flat->toe, flat->ankle)) - elevation(sub(landed->toe, landed->ankle));
         }
+    /* The heel a closing foot lands on: the point on the floor, d behind the ankle of the foot at its
+     * mid foot-flat (its ankle h up), about which that foot pitched toe up by the landing's pitch
+     * theta stands as the clip's does at T_OC, its ankle at h cos(theta) + d sin(theta) (within the
+     * foot's length, for a landing all but flat). */
+    for (int k = 0; k < 2; k++) {
+        const foot *landed = &K->landing_feet[k][1 - k], *flat = &K->flat_feet[1 - k];
+        double theta = -K->closing_pitch[k][1], h = flat->ankle.y;
+        vec3 along = sub(flat->toe, flat->ankle);
+        double length = norm(along);
+        K->closing_heel[k] = fabs(sin(theta)) > 1e-3 ? clamp((landed->ankle.y - h * cos(theta)) / sin(theta), -length, length) : 0.0;
+    }
     for (int leg = 0; leg < 2; leg++)
         K->bones[leg] = bones_of(v3_at(K->rest_offsets + 3 * K->legs[leg][1]), v3_at(K->rest_offsets + 3 * K->legs[leg][2]));
 }
@@ -276,6 +287,13 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
     }
 }
 
+/* How far a closing foot's ankle rises, pitched toe up by phi from its mid foot-flat about step
+ * k's closing heel (on the floor, closing_heel behind the ankle) rather than about the ankle. */
+double heel_rise(const gw_model *K, int k, double phi) {
+    double h = K->flat_feet[1 - k].ankle.y;
+    return h * cos(phi) + K->closing_heel[k] * sin(phi) - h;
+}
+
 /* Curve c's value at the end of walker i's step: its last knot's. */
 static double end_value(const gw_state *S, long long i, int c) { return knots_x(S, i, c)[last_valid_knot(knots_t(S, i, c))]; }
 
@@ -336,6 +354,17 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         }
         vec3 axis = unit(cross(v3(0.0, 1.0, 0.0), sub(f.toe, f.ankle)));
         quat w_rot = qmul(qabout_y(value[SWING_YAW]), qmul(qaxis(axis, value[FLEX_SWING]), f.rot));
+        if (S->mode[i] == MODE_CLOSE || S->mode[i] == MODE_STAND) {
+            /* A closing foot comes down on its heel as the clip's does, and its flexion turns it flat
+             * about that heel as it comes down onto its place (CLOSE_DOWN on): its ankle goes down
+             * with the pitch it loses. Turned about the ankle, the whole way lowered by what the
+             * clip's landing pitch lifts it, the ankle went 1.3 mm under where it stands as the
+             * clip's heel struck (bandai-on-robot: the clip's ankle is lowest there, before T_OC,
+             * its toe still rising, 9 mm above where it stands at T_OC). */
+            double clip_pitch = elevation(sub(f.toe, f.ankle)) - elevation(sub(K->flat_feet[swing].toe, K->flat_feet[swing].ankle));
+            double turned = smoothstep(((t_clip - ev[k][2]) / (ev[k][3] - ev[k][2]) - CLOSE_DOWN) / (1.0 - CLOSE_DOWN));
+            w_ankle.y += turned * (heel_rise(K, k, clip_pitch - value[FLEX_SWING]) - heel_rise(K, k, clip_pitch));
+        }
         /* Clearance: the swing foot's flexion pitches it about the ankle; where that would carry
          * the toe lower than the clip's toe is at this point of the swing, the foot is raised by
          * the difference (a smooth positive part, so nothing pops where it starts). The toes keep

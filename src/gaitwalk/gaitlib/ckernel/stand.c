@@ -527,6 +527,10 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     rest_curve(&work->cand, &plan[ROOT_RY], w_c, value[ROOT_RY], slope[ROOT_RY], w_oc, 0.0);
     rest_curve(&work->cand, &plan[FLEX_SWING], plan[FLEX_SWING].t[0], plan[FLEX_SWING].x[0], plan[FLEX_SWING].dx[0], w_oc,
                -K->closing_pitch[k][1]);
+    /* The ankle comes down the rest of its way to where it stands as the foot turns flat about its
+     * heel (pose.c's heel_rise): all of it, unless the heel is further than the foot is long. */
+    rest_curve(&work->cand, &plan[SWING_Y], plan[SWING_Y].t[0], plan[SWING_Y].x[0], plan[SWING_Y].dx[0], w_oc,
+               end.swing_y + heel_rise(K, k, -K->closing_pitch[k][1]));
     const double *tt = work->tau.t, *tx = work->tau.x, *tdx = work->tau.dx;
     int before_flat = t_c < K->foot_flat[k][0], before_heel_off = t_c < K->foot_flat[k][1];
     put_knot(&work->cand, 0, w_c, value[FLEX_SUPPORT], slope[FLEX_SUPPORT], 1);
