@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import terrain_walks
@@ -476,6 +476,7 @@ def test_turns_on_the_spot_with_pivot_steps(turn_deg: float, speed: float) -> No
         max_size=6,
     )
 )
+@example([(1.9, 0.0, 1.0), (0.7, 2.0, 1.0), (0.0, 0.0, 3.0)])  # a sharp turn slowing down leaves it behind at the stop
 def test_random_stops_and_starts_keep_every_promise(schedule: list[tuple[float, float, float]]) -> None:
     """Random sequences of standing, slow turning and walking, online: nothing is non-finite, a
     planted foot never slides more than 1 mm, and 2.5 s into a stand the walker stands still."""

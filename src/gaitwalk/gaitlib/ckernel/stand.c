@@ -998,11 +998,21 @@ static int walking_frame(const gw_model *K, gw_state *S, gw_scratch *work, long 
         /* Faster than asked while the start has left the walker behind where the input puts it:
          * by as much as max_acceleration can take away again over the way left, so the speed
          * comes down to the input's as the walker arrives; not with a stop point ahead, which
-         * it would reach too fast to brake for (its pelvis would run 3-12 cm past the feet). */
+         * it would reach too fast to brake for (its pelvis would run 3-12 cm past the feet).
+         * Without a lead (online, or a path that sets off at once) nothing runs ahead of the
+         * walker, so an input's ideal behind it along the heading is an input that turned by
+         * more than a right angle while the start left the walker behind: it walks as much
+         * slower, so that ideal comes up to it. After a start begun early, the path behind the
+         * walker is the lead it was given, which the path makes up as the walker ramps up. */
         follow_input(K, S, i, dt, vx, vz);
+        int unled = lead == 0.0;
         double dx = S->input_ideal[2 * i] - S->ideal[2 * i], dz = S->input_ideal[2 * i + 1] - S->ideal[2 * i + 1];
         double lag = dx * sin(heading) + dz * cos(heading);
-        double catch_up = has_rest ? 0.0 : pymin(sqrt(2.0 * CATCH_UP_EASE * K->max_acceleration * pymax(lag, 0.0)), CATCH_UP_MAX * asked);
+        double catch_up = pymin(sqrt(2.0 * CATCH_UP_EASE * K->max_acceleration * fabs(lag)), CATCH_UP_MAX * asked);
+        if (lag < 0.0)
+            catch_up = unled ? -catch_up : 0.0;
+        else if (has_rest)
+            catch_up = 0.0;
         speed = pymin(pymin(asked + catch_up, K->speed_hi), S->follow[i] + K->max_acceleration * dt);
         S->follow[i] = speed;
         /* Aside of the input's ideal (the input turned while the start left the walker behind: it
@@ -1010,12 +1020,17 @@ static int walking_frame(const gw_model *K, gw_state *S, gw_scratch *work, long 
          * with a stop point ahead too: a turn costs no room to brake in. */
         aside = dx * cos(heading) - dz * sin(heading);
         sideways = clamp(aside / CATCH_UP_ASIDE_S, -CATCH_UP_MAX * asked, CATCH_UP_MAX * asked);
-        /* On the input's ideal again: walking as the paper does, the ideal moved onto it (the last
-         * mm); after a start begun early (run ahead), the ideal is where the path is, once aside
-         * too, and stays. */
-        if (lag <= CAUGHT_UP && (lead == 0.0 || fabs(aside) <= CAUGHT_UP) && speed >= asked - 1e-9) {
+        /* On the input's ideal again, along and aside: walking as the paper does, the ideal moved
+         * onto it (the last mm); after a start begun early (run ahead), the ideal is where the
+         * path is, and stays. Without a lead, caught up once no longer behind along the heading,
+         * a walker whose input had turned by 115 degrees had its ideal moved 1.5 m, beside and
+         * behind it, where the paper's steps, kept within reach, could not take it: it was 0.9 m
+         * off when the input stopped, and walked on to there for 2.6 s. */
+        int caught = unled ? hypot(lag, aside) <= CAUGHT_UP && (lag < 0.0 || speed >= asked - 1e-9)
+                           : lag <= CAUGHT_UP && fabs(aside) <= CAUGHT_UP && speed >= asked - 1e-9;
+        if (caught) {
             S->mode[i] = MODE_WALK;
-            if (lead == 0.0) {
+            if (unled) {
                 S->ideal[2 * i] = S->input_ideal[2 * i];
                 S->ideal[2 * i + 1] = S->input_ideal[2 * i + 1];
             }
