@@ -49,9 +49,7 @@ KNOWN = {
         "on time",
         "gltf/RobotExpressive.glb:Walking",
     ): "0.26 m RMS off the path, 0.20 m from its end (clip speed 3.2 m/s, beyond the range; issue 12)",
-    ("corner", "gltf/RobotExpressive.glb:Walking"): "stops 0.49 m from the path's end (clip speed 3.2 m/s, beyond the range; issue 12)",
     ("turning start", "gltf/RobotExpressive.glb:Walking"): "0.21 m RMS off the path, 0.21 m from its end (clip speed 3.2 m/s; issue 12)",
-    ("curve positions.csv", "gltf/RobotExpressive.glb:Walking"): "stops 0.16 m from the path's end (clip speed 3.2 m/s; issue 12)",
 }
 CLIPS = (
     [
@@ -477,6 +475,8 @@ def test_turns_on_the_spot_with_pivot_steps(turn_deg: float, speed: float) -> No
     )
 )
 @example([(1.9, 0.0, 1.0), (0.7, 2.0, 1.0), (0.0, 0.0, 3.0)])  # a sharp turn slowing down leaves it behind at the stop
+# A closing step begun all but still, after a reversal:
+@example([(0.0, -2.49, 2.03), (1.3, -2.15, 2.74), (0.7, 1.1, 1.87), (0.7, -1.86, 1.61), (0.0, 0.0, 3.0)])
 def test_random_stops_and_starts_keep_every_promise(schedule: list[tuple[float, float, float]]) -> None:
     """Random sequences of standing, slow turning and walking, online: nothing is non-finite, a
     planted foot never slides more than 1 mm, and 2.5 s into a stand the walker stands still."""

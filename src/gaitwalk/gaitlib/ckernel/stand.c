@@ -467,6 +467,18 @@ static void eased_root_z(const gw_model *K, int k, const curve_knots *tau, candi
     pack_knots(cand, KNOTS, out);
 }
 
+/* How long a pelvis at speed takes to come to rest the way on: slowing uniformly where braking
+ * from that speed at max_deceleration takes at least the way, else as quickly as the profile
+ * lets it (speeding up at max_acceleration, then braking at max_deceleration). Slowed uniformly
+ * from any speed, a pelvis all but still after a reversal at 0.7 m/s (0.24 m/s, 0.25 m to go)
+ * took 2.1 s over its closing step. */
+static double rest_time(const gw_model *K, double way, double speed) {
+    double up = K->max_acceleration, down = K->max_deceleration;
+    if (speed * speed >= 2.0 * down * way) return 2.0 * way / pymax(speed, 1e-6);
+    double peak = sqrt((2.0 * way * up * down + speed * speed * down) / (up + down));
+    return (peak - speed) / up + peak / down;
+}
+
 /* The closing step from now: the swing foot comes down beside the support foot at the stance
  * width (landing_z ahead of it), flat, at the end of the time warp, which slows to rest there
  * (T_OC with slope 0); the pelvis comes to rest over the middle of the feet at the standing
@@ -479,8 +491,8 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     double *value = work->value, *slope = work->slope;
     double t_c = value[TAU], rate = slope[TAU];
     double lo = K->speed_lo;
-    /* The time warp: the pelvis slows uniformly to rest over the middle of the feet, the clip's
-     * time with it, no quicker than the slowest steady swing. */
+    /* The time warp: the pelvis comes to rest over the middle of the feet (rest_time), the
+     * clip's time with it, no quicker than the slowest steady swing. */
     foot flat_s = flat_foot(K, s), flat_k = flat_foot(K, k);
     double centre_z = 0.25 * (flat_k.ankle.z + flat_k.toe.z + flat_s.ankle.z + flat_s.toe.z) + 0.5 * landing_z;
     double pelvis_z, pelvis_speed;
@@ -488,7 +500,7 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     pace slowest_gaits = pace_at(K, lo);
     steady_gait slowest = slowest_gaits.step[k];
     double shortest = (ev[k][3] - t_c) / (ev[k][3] - ev[k][0]) * slowest.duration;
-    double remaining = pymax(2.0 * pymax(centre_z - pelvis_z, 0.0) / pymax(pelvis_speed, 0.05), shortest);
+    double remaining = pymax(rest_time(K, pymax(centre_z - pelvis_z, 0.0), pelvis_speed), shortest);
     (void)mid_step;
     timed_tau(K, k, w_c, t_c, rate, remaining, 0.0, &work->cand, &work->tau);
     double w_oc = work->tau.t[last_valid_knot(work->tau.t)];
