@@ -42,6 +42,7 @@
 #define CLOSE_REACH 0.15    /* a stop point within this many step lengths of the support foot closes now */
 #define CLOSE_STAGGER 0.06  /* m: the most a closing foot lands ahead of the support foot */
 #define CLOSE_PLACE 0.85    /* of the clip swing's progress: where the closing foot has come over its place */
+#define EASE_SAMPLES 48     /* even times through a closing step at which its pelvis curves are sampled for their knots */
 #define FLAT_HEADING_ROUNDS 32 /* at most: ground_flat_elevation's heading corrections (each leaves a third or less of the heading still off) */
 #define PIVOT_MIN 0.35      /* radians: a standing heading off by less is not turned (20 degrees) */
 #define START_TURN 0.8      /* radians: a start turning more first pivots (46 degrees) */
@@ -442,27 +443,57 @@ static void progress_curve(const gw_model *K, int k, const curve_knots *tau, can
     pack_knots(cand, 6, out);
 }
 
-/* The closing step's ROOT_Z from (w0, x0, dx0): the pelvis eases to rest on one monotone cubic,
- * from where it is at its speed (z0, v0: pelvis_now's) to over the middle of the feet (z1) at
- * w1, the offset taking the clip pelvis's own travel out of it at even times through the step.
- * The offset alone eased, the pelvis followed the clip's through the step, and a take whose
- * pelvis stalls and surges within a step (CesiumMan's, 0.45 to 1.22 m/s) ran 1.6 cm past where it
- * came to rest and back. */
-static void eased_root_z(const gw_model *K, int k, const curve_knots *tau, candidates *cand, curve_knots *out, double w0, double x0,
-                         double dx0, double z0, double v0, double w1, double z1) {
-    long long c = 4 * K->joints + CH_ROOT + 2;
+/* The closing step's ROOT_Z (axis 2) or ROOT_Y (axis 1) from (w0, x0, dx0): the pelvis eases to
+ * rest on one monotone cubic, from where it is at its speed (p0, v0) to p1 at w1, the offset
+ * taking the clip pelvis's own travel along that axis out of it. The offset alone eased, the
+ * pelvis followed the clip's through the step: forward, a take whose pelvis stalls and surges
+ * within a step (CesiumMan's, 0.45 to 1.22 m/s) ran 1.6 cm past where it came to rest and back;
+ * up, the clip's bob showed through the settling, up to 6.9 cm above the standing height
+ * (bandai2 active's) before coming down onto it. */
+static void eased_root(const gw_model *K, int k, int axis, const curve_knots *tau, candidates *cand, curve_knots *out, double w0, double x0,
+                       double dx0, double p0, double v0, double w1, double p1) {
+    long long c = 4 * K->joints + CH_ROOT + axis;
     double span = w1 - w0;
     if (!(span > KNOTS * MIN_GAP)) {
-        rest_curve(cand, out, w0, x0, dx0, w1, z1 - K->root_end[k][2]);
+        rest_curve(cand, out, w0, x0, dx0, w1, p1 - K->root_end[k][axis]);
         return;
     }
-    double t[2] = {w0, w1}, p[2] = {z0, z1}, dp[2] = {clamp(v0, 0.0, 3.0 * pymax(z1 - z0, 0.0) / span), 0.0};
-    put_knot(cand, 0, w0, x0, dx0, 1);
-    for (int n = 1; n < KNOTS; n++) {
-        double w = w0 + span * n / (KNOTS - 1);
+    double most = 3.0 * (p1 - p0) / span;
+    double t[2] = {w0, w1}, p[2] = {p0, p1}, dp[2] = {clamp(v0, pymin(most, 0.0), pymax(most, 0.0)), 0.0};
+    /* The offset the eased pelvis asks for, at EASE_SAMPLES even times: knots go, one at a time,
+     * where the curve through the knots so far is furthest from it (even times between them
+     * missed the clip pelvis's stalls and surges: CesiumMan's closing pelvis slowed to 0.18 m/s
+     * and surged to 0.52 m/s again). */
+    double sw[EASE_SAMPLES + 1], sx[EASE_SAMPLES + 1], sdx[EASE_SAMPLES + 1];
+    for (int n = 0; n <= EASE_SAMPLES; n++) {
+        double w = w0 + span * n / EASE_SAMPLES;
         hermite_vs eased = hermite_at(t, p, dp, 2, w), clip_t = hermite_at(tau->t, tau->x, tau->dx, KNOTS, w);
         segment g = seg_at(K, clip_t.value);
-        put_knot(cand, n, w, eased.value - (ch(K, g, c) - K->anchor[k][2]), eased.slope - channel_rate(&K->clip, g, c) * clip_t.slope, 1);
+        sw[n] = w;
+        sx[n] = eased.value - (ch(K, g, c) - K->anchor[k][axis]);
+        sdx[n] = eased.slope - channel_rate(&K->clip, g, c) * clip_t.slope;
+    }
+    sx[0] = x0, sdx[0] = dx0;
+    int chosen[KNOTS] = {0, EASE_SAMPLES}, count = 2;
+    while (count < KNOTS) {
+        double kt[KNOTS], kx[KNOTS], kdx[KNOTS], worst = -1.0;
+        for (int a = 0; a < count; a++) kt[a] = sw[chosen[a]], kx[a] = sx[chosen[a]], kdx[a] = sdx[chosen[a]];
+        int pick = -1;
+        for (int n = 1; n < EASE_SAMPLES; n++) {
+            int taken = 0;
+            for (int a = 0; a < count; a++) taken |= chosen[a] == n;
+            if (taken) continue;
+            double off = fabs(hermite_at(kt, kx, kdx, count, sw[n]).value - sx[n]);
+            if (off > worst) worst = off, pick = n;
+        }
+        if (pick < 0) break;
+        int a = count++;
+        while (a > 0 && chosen[a - 1] > pick) chosen[a] = chosen[a - 1], a--;
+        chosen[a] = pick;
+    }
+    for (int a = 0; a < KNOTS; a++) {
+        int n = a < count ? chosen[a] : EASE_SAMPLES;
+        put_knot(cand, a, sw[n], sx[n], sdx[n], a < count);
     }
     pack_knots(cand, KNOTS, out);
 }
@@ -533,9 +564,12 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
         curve_knots *c = &plan[placed[n]];
         progress_curve(K, k, &work->tau, &work->cand, c, c->t[0], c->x[0], c->dx[0], w_oc, c->x[last_valid_knot(c->t)], end.place_at, n == 0, placed[n] == SWING_X);
     }
-    eased_root_z(K, k, &work->tau, &work->cand, &plan[ROOT_Z], plan[ROOT_Z].t[0], plan[ROOT_Z].x[0], plan[ROOT_Z].dx[0], pelvis_z, pelvis_speed, w_oc,
-                 centre_z);
-    rest_curve(&work->cand, &plan[ROOT_Y], w_c, value[ROOT_Y], slope[ROOT_Y], w_oc, K->stand_height - K->root_end[k][1]);
+    eased_root(K, k, 2, &work->tau, &work->cand, &plan[ROOT_Z], plan[ROOT_Z].t[0], plan[ROOT_Z].x[0], plan[ROOT_Z].dx[0], pelvis_z, pelvis_speed, w_oc,
+               centre_z);
+    segment g_now = seg_at(K, t_c);
+    long long c_y = 4 * K->joints + CH_ROOT + 1;
+    double height = ch(K, g_now, c_y) - K->anchor[k][1] + value[ROOT_Y], rising = channel_rate(&K->clip, g_now, c_y) * rate + slope[ROOT_Y];
+    eased_root(K, k, 1, &work->tau, &work->cand, &plan[ROOT_Y], w_c, value[ROOT_Y], slope[ROOT_Y], height, rising, w_oc, K->stand_height);
     rest_curve(&work->cand, &plan[ROOT_RY], w_c, value[ROOT_RY], slope[ROOT_RY], w_oc, 0.0);
     rest_curve(&work->cand, &plan[FLEX_SWING], plan[FLEX_SWING].t[0], plan[FLEX_SWING].x[0], plan[FLEX_SWING].dx[0], w_oc,
                -K->closing_pitch[k][1]);
