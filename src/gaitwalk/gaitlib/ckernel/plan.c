@@ -196,20 +196,6 @@ static void swing_curve(candidates *cand, curve_knots *out, int curve, int befor
     pack_knots(cand, 2, &out[curve]);
 }
 
-/* The value *x1 of the pelvis height's next knot, h seconds on and arriving with slope m1, from
- * its offset x0 and slope m0 now: the planned one, moved no further from where a constant
- * acceleration from m0 to m1 arrives (x0 + (m0 + m1) h / 2) than keeps the cubic's acceleration
- * within PELVIS_ACCELERATION. A step switch or a re-plan a few milliseconds before a knot
- * otherwise asked the pelvis for a new height in that time: at a landing 20 ms before the nadir
- * in a steady 1.7 m/s walk, at 30 m/s^2; braking for a stop, at 90. Returns 0 where that constant
- * acceleration already exceeds it (*x1 is then where it arrives). */
-static int reachable(double x0, double m0, double h, double m1, double *x1) {
-    double spare = PELVIS_ACCELERATION - fabs(m1 - m0) / h;
-    double steady = x0 + 0.5 * (m0 + m1) * h, room = pymax(spare, 0.0) * h * h / 6.0;
-    *x1 = steady + clamp(*x1 - steady, -room, room);
-    return spare > 0.0;
-}
-
 /* New knots out (t, x, dx per curve) for every curve from the current configuration: step k at
  * w_c under the time warp tau (which reaches T_OC at w_oc: warp_end), every curve's value and
  * slope now and the walker's placement, to the step's end; the steady gait of gaits' speed times
@@ -296,14 +282,10 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     double drop_0 = before_ext_0 ? extreme_drop(K, k, w_ext_0, ext_value_0, out, trailing_flex, trailing_origin, trailing_heading, origin, heading)
                                  : 0.0;
     double drop_oc = landing_drop(K, k, y_end.value, end.root_z, end.lateral, flex_landing, v3(ends[0] + end.lateral, ends[1], ends[2]));
-    /* Only the first knot after now is brought within reach: an extreme that cannot be (the pelvis
-     * cannot stop in time) is left out, and the next is kept as planned. */
-    double pelvis_t[3] = {w_ext_0, w_ext_1, w_oc}, pelvis_x[3] = {ext_value_0 - drop_0, ext_value_1, y_end.value - drop_oc}, pelvis_dx[3] = {0.0, 0.0, y_end.slope};
-    int pelvis_at[3] = {before_ext_0, before_ext_1, 1};
-    int first = before_ext_0 ? 0 : before_ext_1 ? 1 : 2;
-    if (!reachable(value[ROOT_Y], slope[ROOT_Y], pelvis_t[first] - w_c, pelvis_dx[first], &pelvis_x[first]) && first < 2) pelvis_at[first] = 0;
     put_knot(cand, 0, w_c, value[ROOT_Y], slope[ROOT_Y], 1);
-    for (int n = 0; n < 3; n++) put_knot(cand, n + 1, pelvis_t[n], pelvis_x[n], pelvis_dx[n], pelvis_at[n]);
+    put_knot(cand, 1, w_ext_0, ext_value_0 - drop_0, 0.0, before_ext_0);
+    put_knot(cand, 2, w_ext_1, ext_value_1, 0.0, before_ext_1);
+    put_knot(cand, 3, w_oc, y_end.value - drop_oc, y_end.slope, 1);
     pack_knots(cand, 4, &out[ROOT_Y]);
     put_knot(cand, 0, w_c, value[FLEX_SUPPORT], slope[FLEX_SUPPORT], 1);
     put_knot(cand, 1, w_flat, 0.0, 0.0, before_flat);
