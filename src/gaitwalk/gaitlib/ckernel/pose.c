@@ -351,20 +351,17 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
             double down = smoothstep(((t_clip - ev[k][2]) / (ev[k][3] - ev[k][2]) - CLOSE_DOWN) / (1.0 - CLOSE_DOWN));
             w_ankle.x += down * (place_x - w_ankle.x);
             w_ankle.z += down * (place_z - w_ankle.z);
+            /* It comes down on its heel as the clip's does, and its flexion turns it flat about
+             * that heel as it comes down onto its place: its ankle goes down with the pitch it
+             * loses. Turned about the ankle, the whole way lowered by what the clip's landing
+             * pitch lifts it, the ankle went 1.3 mm under where it stands as the clip's heel
+             * struck (bandai-on-robot: the clip's ankle is lowest there, before T_OC, its toe
+             * still rising, 9 mm above where it stands at T_OC). */
+            double clip_pitch = elevation(sub(f.toe, f.ankle)) - elevation(sub(K->flat_feet[swing].toe, K->flat_feet[swing].ankle));
+            w_ankle.y += down * (heel_rise(K, k, clip_pitch - value[FLEX_SWING]) - heel_rise(K, k, clip_pitch));
         }
         vec3 axis = unit(cross(v3(0.0, 1.0, 0.0), sub(f.toe, f.ankle)));
         quat w_rot = qmul(qabout_y(value[SWING_YAW]), qmul(qaxis(axis, value[FLEX_SWING]), f.rot));
-        if (S->mode[i] == MODE_CLOSE || S->mode[i] == MODE_STAND) {
-            /* A closing foot comes down on its heel as the clip's does, and its flexion turns it flat
-             * about that heel as it comes down onto its place (CLOSE_DOWN on): its ankle goes down
-             * with the pitch it loses. Turned about the ankle, the whole way lowered by what the
-             * clip's landing pitch lifts it, the ankle went 1.3 mm under where it stands as the
-             * clip's heel struck (bandai-on-robot: the clip's ankle is lowest there, before T_OC,
-             * its toe still rising, 9 mm above where it stands at T_OC). */
-            double clip_pitch = elevation(sub(f.toe, f.ankle)) - elevation(sub(K->flat_feet[swing].toe, K->flat_feet[swing].ankle));
-            double turned = smoothstep(((t_clip - ev[k][2]) / (ev[k][3] - ev[k][2]) - CLOSE_DOWN) / (1.0 - CLOSE_DOWN));
-            w_ankle.y += turned * (heel_rise(K, k, clip_pitch - value[FLEX_SWING]) - heel_rise(K, k, clip_pitch));
-        }
         /* Clearance: the swing foot's flexion pitches it about the ankle; where that would carry
          * the toe lower than the clip's toe is at this point of the swing, the foot is raised by
          * the difference (a smooth positive part, so nothing pops where it starts). The toes keep
