@@ -8,6 +8,7 @@ MAX_CHAIN: int
 GROUND_STATE: int
 SWING_SAMPLES: int
 UPHILL_GRADES: int
+MAX_HEEL_ELEVATION: float
 
 class Model:
     def __init__(self, fields: dict[str, Any], /) -> None: ...

@@ -43,6 +43,7 @@ KNOTS = _kernel.KNOTS  # knots per curve
 GROUND_STATE = _kernel.GROUND_STATE  # per walker: the pelvis's ground filter and the planted feet's ground
 SWING_SAMPLES = _kernel.SWING_SAMPLES  # a swing's clearance checks (model.h)
 UPHILL_GRADES = _kernel.UPHILL_GRADES  # slopes of 0 to 9 degrees a step's reach uphill is known at (model.h)
+MAX_HEEL_ELEVATION = _kernel.MAX_HEEL_ELEVATION  # radians: the steepest a lifted heel puts the ankle over the toe (model.h)
 
 
 class CrowdState(NamedTuple):

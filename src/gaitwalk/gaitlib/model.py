@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from gaitwalk.gaitlib import _kernel, quat
 from gaitwalk.gaitlib.canonical import ANKLE, LIFT_HEIGHT, THIGH, TOE, CanonicalClip
-from gaitwalk.gaitlib.kernel import SWING_SAMPLES, UPHILL_GRADES, kernel_model
+from gaitwalk.gaitlib.kernel import MAX_HEEL_ELEVATION, SWING_SAMPLES, UPHILL_GRADES, kernel_model
 from gaitwalk.gaitlib.profile import GaitProfile, anchor, for_leg_length
 from gaitwalk.gaitlib.sampling import LoopSampler
 from gaitwalk.gaitlib.terrain import Terrain
@@ -37,10 +37,8 @@ STANCE_MIN = 0.12
 STAND_SPEED = 0.1
 # Up a slope (terrain.c's ground_cadence): the most (m) the pelvis may come down for a bearing leg
 # that cannot reach its foot on the lower ground behind, a third of the 6 cm issue 16 allows on a
-# ramp (the pelvis filter's lead and lag take more: CesiumMan 4.9 cm), and the steepest a lifted heel puts the ankle over the
-# toe (terrain.c's MAX_HEEL_ELEVATION).
+# ramp (the pelvis filter's lead and lag take more: CesiumMan 4.9 cm).
 UPHILL_PELVIS_DROP = 0.02
-MAX_HEEL_ELEVATION = np.radians(70.0)
 UPHILL_LONGEST = 3.0  # the longest step ratio tried
 
 

@@ -53,6 +53,7 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
 #define HEEL_SOFTNESS 5e-4 /* m: how softly a rolling foot's heel is kept off the floor (pose.c) */
 #define CLEARANCE_SOFTNESS 1e-3 /* m: how softly the swing foot's toe is kept above the clip's (pose.c) */
 #define MAX_CHAIN 32      /* the pelvis and the joints between it and the thighs */
+#define MAX_HEEL_ELEVATION 1.2217304763960306 /* 70 degrees: the steepest a lifted heel puts the ankle over the toe (terrain.c, model.py's _uphill_reach) */
 #define UPHILL_GRADES 10  /* slopes of 0, 1, .. 9 degrees at which a step's reach uphill is known (model.py's _uphill_reach) */
 #define SWING_SAMPLES 12  /* intervals of a swing at which its clearance over the ground is checked (terrain.c) */
 

@@ -894,5 +894,11 @@ PyMODINIT_FUNC INIT_FUNCTION(KERNEL_MODULE)(void) {
     PyModule_AddIntConstant(m, "GROUND_STATE", GROUND_STATE);
     PyModule_AddIntConstant(m, "SWING_SAMPLES", SWING_SAMPLES);
     PyModule_AddIntConstant(m, "UPHILL_GRADES", UPHILL_GRADES);
+    PyObject *heel = PyFloat_FromDouble(MAX_HEEL_ELEVATION);
+    if (heel == NULL || PyModule_AddObject(m, "MAX_HEEL_ELEVATION", heel) < 0) {
+        Py_XDECREF(heel);
+        Py_DECREF(m);
+        return NULL;
+    }
     return m;
 }

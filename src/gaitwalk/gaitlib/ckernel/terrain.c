@@ -46,7 +46,6 @@
 #define HEEL_LIFT_FROM 0.015             /* m: a planted leg's shortfall the pelvis alone makes up, so a slope lifts no planted heel */
 #define HEEL_LIFT_DEPTH 0.03            /* m: a foot this far below the pelvis's ground takes its full heel-lift share */
 #define HEEL_PLANTED_RISE 2e-4         /* m: an ankle lifted more than this for its heel is not planted */
-#define MAX_HEEL_ELEVATION 1.2217304763960306 /* 70 degrees: the steepest a lifted heel puts the ankle over the toe */
 
 static void ground_put(double *slot, const foot_ground *g) {
     q4_put(slot, g->rot);
