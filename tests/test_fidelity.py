@@ -176,11 +176,12 @@ def test_the_loop_closure_leaves_planted_feet_as_still_as_the_take(spec: str, tm
 
 
 # Where the turn is not yet met (issue 12, open): musical's support knee on leaving the arc;
-# CesiumMan's straight-kneed keyframes; RobotExpressive walks 3.2 m/s, beyond the profile's range.
+# CesiumMan's straight-kneed keyframes; RobotExpressive's knees (723 m/s² while its lifted support
+# foot pulled the pelvis down).
 TURN_OPEN = {
     "bvh/bandai1_walk_musical_001.bvh": "support knee as the walker leaves the arc",
     "gltf/CesiumMan.glb": "in-place keyframed cycle with straight knees",
-    "gltf/RobotExpressive.glb:Walking": "clip speed 3.2 m/s, beyond the profile's range",
+    "gltf/RobotExpressive.glb:Walking": "the knees peak at 294 m/s² on the turn, the take's at 107",
 }
 
 
@@ -250,7 +251,7 @@ def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     "spec",
     [
-        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason="issue 12: clip speed 3.2 m/s, beyond the profile's range"))
+        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason="issue 12: 7.9 cm below the take's lowest, 4.7 of it its 16° lean"))
         if s.startswith("gltf/RobotExpressive")
         else s
         for s in ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)]
@@ -269,6 +270,34 @@ def test_the_pelvis_keeps_its_height_round_a_turn(spec: str, tmp_path: Path) -> 
     ours = float(mine[:, 0, 1].min() - np.percentile(mine_ankles[..., 1], 5.0))
     take = float(theirs[:, 0, 1].min() - np.percentile(their_ankles[..., 1], 5.0))
     assert ours >= take - 0.03, f"{spec}: the pelvis comes down to {ours * 100:.1f} cm on the turn, the take's to {take * 100:.1f}"
+
+
+def _pelvis_over_the_ankles(walk: _AgainstTheTake) -> float:
+    """Our walk's lowest pelvis above where its ankles stand (their 5th percentile), m."""
+    pelvis = walk.ours.of([walk.window.names[walk.window.pelvis]])[:, 0, 1]
+    ankles = walk.ours.of([walk.window.names[int(leg[ANKLE])] for leg in walk.window.legs])[..., 1]
+    return float(pelvis.min() - np.percentile(ankles, 5.0))
+
+
+@pytest.mark.parametrize("spec", ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)])
+def test_a_turn_lowers_the_pelvis_no_more_than_its_lean(spec: str, tmp_path: Path) -> None:
+    """On the 2.5 m turn at the clip's speed (clamped to the profile's range) the pelvis comes down
+    at most 3 cm more than leaning into the turn tilts it (the walker's steady lean, the inverted
+    pendulum's atan(v² / (g r)), about the ground: h (1 - cos)) below the same walk's lowest on a
+    straight line, both read back by the independent reader. RobotExpressive's take is in the air
+    between its steps, each step's support foot lifted up to 38 cm before the other lands: held as
+    bearing weight, on the turn the pelvis came down 90 cm to let that leg reach it (25.7 cm above
+    the ankles, 115.5 walking straight; 108.9 now, its 16 degree lean taking 4.7 cm of it)."""
+    straight = _pelvis_over_the_ankles(_against_the_take(spec, 1.0, False, tmp_path))
+    turn = _against_the_take(spec, 1.0, True, tmp_path)
+    path, animation = _load(spec)
+    speed = turn.ratio * float(prepare(read_clip(path, animation=animation).clip).canonical.speed)
+    lean = np.arctan(speed**2 / (9.81 * 2.5))
+    lowest = _pelvis_over_the_ankles(turn)
+    allowed = straight * np.cos(lean) - 0.03
+    assert lowest >= allowed, (
+        f"{spec}: the pelvis {lowest * 100:.1f} cm up on the turn, {straight * 100:.1f} straight, {allowed * 100:.1f} allowed"
+    )
 
 
 @pytest.mark.parametrize("spec", ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)])

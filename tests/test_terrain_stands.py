@@ -194,7 +194,6 @@ def _settlings(model: GaitModel, flat_p: np.ndarray, p: np.ndarray, from_rest: b
 # The hill's stop settles with its feet moving (issue 14), strict so each mark goes when its case is fixed.
 SETTLE_OPEN = {
     "gltf/CesiumMan.glb": "0.82 mm a frame over 3 frames: the closing step's last, its foot still coming down (in-place cycle, issue 12)",
-    "gltf/RobotExpressive.glb:Walking": "0.80 mm a frame over 14 frames: a 5.5 s closing step's last, its feet coming down (issue 12)",
 }
 
 

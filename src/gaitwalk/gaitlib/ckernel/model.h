@@ -46,6 +46,12 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
 #define EPS_CHANGE 1e-9
 #define MAX_LATERAL 0.4   /* step lengths the pelvis's end-of-step target may lie beside the support foot */
 #define LANDING_GAIN 0.5  /* how much of the pelvis target's landing a step takes over the steady one (plan.c) */
+/* Of the leg's length (its longest hip-ankle reach in the clip): a foot whose lower point, ankle or
+ * toe, is higher than AIRBORNE_LOW above where it stands flat is leaving the floor, and by
+ * AIRBORNE_LOW + AIRBORNE_SPAN it bears nothing (pose.c's foot_bearing). A rolling human foot's toe rises
+ * 3.3 cm at most before the other foot lands (bandai2 active); RobotExpressive's, in flight, 38 cm. */
+#define AIRBORNE_LOW 0.05
+#define AIRBORNE_SPAN 0.05
 #define SWING_DROP_END 0.8 /* of the way from feet adjacent to landing, where the pelvis comes down for the swing leg fully (pose.c) */
 #define CLOSE_DOWN 0.6     /* of the way from feet adjacent to landing, from where a closing foot eases onto its place, forward and sideways (pose.c) */
 #define SWING_EASE 0.03 /* m short of the clip's longest reach, the furthest a swinging foot's reach eases from (pose.c) */
@@ -295,6 +301,7 @@ foot flex_foot(foot f, double delta, int toe_pivot);
 foot rolled_foot(foot f, double delta, double standing, double heel_clear);
 double heel_rise(const gw_model *K, int k, double phi);
 foot foot_minus(foot f, vec3 base);
+double foot_bearing(const gw_model *K, int leg, foot f);
 double eased_reach(const gw_model *K, int leg, double dist);
 foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw heading, double flex, int leg);
 void derive_model(gw_model *K);

@@ -132,13 +132,13 @@ static lift_off swing_at_lift_off(const gw_model *K, int k, int before_ot, doubl
  * the pelvis down ahead of the feet's reach; the runtime reach limit (pose.c's reach_drop), which
  * sees the legs only as they reach, dropped it in the last frames of a swing, after snapping the
  * knee straight. Zero at the clip's own step. */
-static double drop_for_reach(const gw_model *K, vec3 root, const double hips[2][3], const vec3 ankles[2], const int bearing[2]) {
+static double drop_for_reach(const gw_model *K, vec3 root, const double hips[2][3], const vec3 ankles[2], const double bearing[2]) {
     double drop = 0.0;
     for (int leg = 0; leg < 2; leg++) {
-        if (!bearing[leg]) continue;
+        if (bearing[leg] <= 0.0) continue;
         vec3 delta = sub(add(root, v3_at(hips[leg])), ankles[leg]);
         double reach = eased_reach(K, leg, norm(delta)), horizontal2 = delta.x * delta.x + delta.z * delta.z;
-        drop = pymax(drop, delta.y - sqrt(pymax(reach * reach - horizontal2, 0.0)));
+        drop = pymax(drop, bearing[leg] * (delta.y - sqrt(pymax(reach * reach - horizontal2, 0.0))));
     }
     return drop;
 }
@@ -149,13 +149,15 @@ static vec3 step_ankle(const gw_model *K, int k, const foot *f) { return sub(f->
 /* drop_for_reach at the landing (T_OC): the pelvis root_y and root_z along the walk and lateral
  * aside from the clip's, the support foot pitched by flex, the landing ankle swing from the clip's. */
 static double landing_drop(const gw_model *K, int k, double root_y, double root_z, double lateral, double flex, vec3 swing) {
-    foot support = foot_minus(K->landing_feet[k][k], v3_at(K->anchor[k]));
-    support = K->events[k][3] > K->foot_flat[k][1] ? rolled_foot(support, flex, K->foot_ankle[k][1], K->heel_clear) : flex_foot(support, flex, 0);
+    foot clip = foot_minus(K->landing_feet[k][k], v3_at(K->anchor[k]));
+    foot support = K->events[k][3] > K->foot_flat[k][1] ? rolled_foot(clip, flex, K->foot_ankle[k][1], K->heel_clear) : flex_foot(clip, flex, 0);
     vec3 ankles[2];
     ankles[k] = support.ankle;
     ankles[1 - k] = add(step_ankle(K, k, &K->landing_feet[k][1 - k]), swing);
-    const int both[2] = {1, 1};
-    return drop_for_reach(K, add(v3_at(K->root_end[k]), v3(lateral, root_y, root_z)), K->step_hips[k][1], ankles, both);
+    double bearing[2];
+    bearing[k] = foot_bearing(K, k, clip);
+    bearing[1 - k] = 1.0;
+    return drop_for_reach(K, add(v3_at(K->root_end[k]), v3(lateral, root_y, root_z)), K->step_hips[k][1], ankles, bearing);
 }
 
 /* drop_for_reach at the step's first pelvis extreme (world time w, offset up root_y): the pelvis
@@ -172,10 +174,11 @@ static double extreme_drop(const gw_model *K, int k, double w, double root_y, co
     for (int leg = 0; leg < 2; leg++) v3_put(hips[leg], rotate_y(alpha, v3_at(K->step_hips[k][0][leg])));
     vec3 ankles[2];
     ankles[k] = step_ankle(K, k, &K->extreme_feet[k][k]);
-    int bearing[2];
-    bearing[k] = 1;
-    bearing[1 - k] = K->extremes[k][0] < K->events[k][1];
-    if (bearing[1 - k]) {
+    double bearing[2];
+    bearing[k] = foot_bearing(K, k, foot_minus(K->extreme_feet[k][k], v3_at(K->anchor[k])));
+    int trailing_down = K->extremes[k][0] < K->events[k][1];
+    bearing[1 - k] = trailing_down ? foot_bearing(K, 1 - k, foot_minus(K->extreme_feet[k][1 - k], v3_at(K->anchor[1 - k]))) : 0.0;
+    if (trailing_down) {
         double flex = hermite_at(trailing_flex->t, trailing_flex->x, trailing_flex->dx, KNOTS, w).value;
         vec3 held = trailing_foot(K, k, K->extreme_feet[k][1 - k], trailing_origin, yaw_of(trailing_heading), flex, 1 - k).ankle;
         ankles[1 - k] = rotate_y(-heading, sub(held, v3(origin.x, 0.0, origin.z)));

@@ -137,6 +137,17 @@ void derive_model(gw_model *K) {
         K->bones[leg] = bones_of(v3_at(K->rest_offsets + 3 * K->legs[leg][1]), v3_at(K->rest_offsets + 3 * K->legs[leg][2]));
 }
 
+/* How much a leg whose clip foot is f (in its own step's space, less its anchor) bears: fully
+ * while the lower of its ankle and toe is within AIRBORNE_LOW of where it stands flat, nothing by
+ * AIRBORNE_SPAN higher (C1). A take with flight phases (RobotExpressive's) has a step's support
+ * foot in the air well before the step ends; held as bearing, on a turn the pelvis came down 90 cm
+ * (to 25 cm off the floor) for the leg to reach a foot the clip had already lifted 60 cm. */
+double foot_bearing(const gw_model *K, int leg, foot f) {
+    double off = pymin(f.ankle.y - K->flat_feet[leg].ankle.y, f.toe.y - K->flat_feet[leg].toe.y);
+    double scale = K->leg_reach[leg][0];
+    return 1.0 - smoothstep((off - AIRBORNE_LOW * scale) / (AIRBORNE_SPAN * scale));
+}
+
 /* The hip-ankle distance a leg asked for dist is given: dist up to start, beyond it eased C1
  * toward the most the leg may take (leg_reach), never a straight knee. */
 static double eased_from(const gw_model *K, int leg, double dist, double start) {
@@ -391,15 +402,18 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         ground_pose(K, S, i, value, t_clip >= ev[k][1], &support_ankle, &support_rot, &support_base, &swing_ankle, &swing_rot, &swing_base,
                     swing_heading, &root_world, &root_rot_world);
     /* How much each leg's reach counts for the pelvis (reach_drop): the support leg's and the
-     * trailing leg's until lift-off fully; the swing leg's fading to nothing over the first half
-     * of the way to feet adjacent (C1 across lift-off, where the trailing leg is longest), then
+     * trailing leg's until lift-off fully, while the clip has their feet on the floor
+     * (foot_bearing); the swing leg's fading to nothing over the first half of the way to feet
+     * adjacent (C1 across lift-off, where the trailing leg is longest), then
      * from feet adjacent back to fully at SWING_DROP_END of the way to landing, where it takes the
      * weight. While it counts for less, the swing leg reaches only as far as its eased reach
      * (swing_target); by landing, for the foot itself. */
-    p->weights[k] = p->exact[k] = 1.0;
+    p->weights[k] = p->exact[k] = foot_bearing(K, k, planted);
     double lifted = (t_clip - ev[k][1]) / (0.5 * (ev[k][2] - ev[k][1]));
     double late = (t_clip - ev[k][2]) / (ev[k][3] - ev[k][2]);
-    double leaving = 1.0 - smoothstep(lifted);
+    /* The trailing foot bears as the clip's does up to lift-off, and what it bears then fades. */
+    foot trailing_clip = t_clip < ev[k][1] ? foot_of_channels(K, clip, swing) : K->lift_off_feet[k][0];
+    double leaving = (1.0 - smoothstep(lifted)) * foot_bearing(K, swing, foot_minus(trailing_clip, v3_at(K->anchor[swing])));
     p->weights[swing] = pymax(leaving, smoothstep(late / SWING_DROP_END));
     p->exact[swing] = pymax(leaving, smoothstep((late - SWING_DROP_END) / (1.0 - SWING_DROP_END)));
     if (K->terrain.heights) ground_heel_shares(K, S, i, k, t_clip, work->heel_lift);
