@@ -29,8 +29,10 @@ from independent import WorldPositions, bvh_world_positions, world_positions
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 # The two in-place keyframed cycles get their travel rebuilt from feet that slide under the body,
 # and pinning those feet still moves their nearly straight knees 9-11 degrees (CesiumMan) and a leg
-# 7 cm (RobotExpressive, whose clip speed, 3.2 m/s, is also beyond the profile's range): open in
-# issue 12, and strict, so the marks go when that is fixed.
+# 7 cm (RobotExpressive): open in issue 12, and strict, so the marks go when that is fixed. Item 3
+# cannot hold for RobotExpressive as it stands: its clip speed, 3.2 m/s (Froude 0.68, its take in
+# the air between its steps), is beyond the profile's 2.69, so its walk "at the clip's speed" runs
+# at 0.84 of it and falls out of phase with the take (the comparison reads joints up to 7.7 m off).
 IN_PLACE = pytest.mark.xfail(strict=True, reason="issue 12: in-place keyframed cycles, travel rebuilt from sliding feet")
 CLIPS = (
     [

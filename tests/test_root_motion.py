@@ -146,7 +146,7 @@ ROOTED_CLIPS = [
     "gltf/RobotExpressive.glb:Walking",
 ]
 ROOTED_KNOWN = {
-    "gltf/RobotExpressive.glb:Walking": "the root is 0.27 m from the body as it starts (clip speed 3.2 m/s, beyond the range; issue 12)"
+    "gltf/RobotExpressive.glb:Walking": "the pelvis up to 0.25 m from the root on the ground (at 1.3 m/s, inside its range; issue 12)"
 }
 
 

@@ -42,7 +42,7 @@ def _stands(positions: np.ndarray) -> list[tuple[int, int]]:
 # Open (issue 14), strict so each mark goes when its case is fixed.
 OPEN = {
     "gltf/CesiumMan.glb": "no still stand on the landing (in-place keyframed cycle, issue 12)",
-    "gltf/RobotExpressive.glb:Walking": "no still stand on the ramp or the landing (clip speed 3.2 m/s, beyond the range; issue 12)",
+    "gltf/RobotExpressive.glb:Walking": "no still stand on the ramp or the landing (at 1.1 m/s, inside its range; issue 12)",
 }
 
 
@@ -213,7 +213,7 @@ def test_a_stop_on_the_hill_settles_into_standing_without_moving_the_feet(spec: 
 # The ramp walk's stops settle with their feet moving (issue 14), strict so each mark goes when its case is fixed.
 RAMP_SETTLE_OPEN = {
     "gltf/CesiumMan.glb": "0.75 mm a frame over 4 frames on the landing, its closing foot still coming down (in-place cycle, issue 12)",
-    "gltf/RobotExpressive.glb:Walking": "no still stand on the landing to settle into (clip speed 3.2 m/s, beyond the range; issue 12)",
+    "gltf/RobotExpressive.glb:Walking": "no still stand on the landing to settle into (at 1.1 m/s, inside its range; issue 12)",
 }
 
 
@@ -236,7 +236,7 @@ def test_the_stops_on_the_ramp_and_the_landing_settle_into_standing_without_movi
 SETTLING_WALKS = {"ramp": (PATH, terrain_walks.STRIP, len(STOPS) - 1), "hill": (*RAISED["hill"], 1)}
 # Open (issue 14), strict so each mark goes when its case is fixed.
 REST_SETTLE_OPEN = {
-    ("gltf/RobotExpressive.glb:Walking", "ramp"): "no still stand on the landing to settle into (clip speed 3.2 m/s; issue 12)",
+    ("gltf/RobotExpressive.glb:Walking", "ramp"): "no still stand on the landing to settle into (at 1.1 m/s, inside its range; issue 12)",
 }
 
 
