@@ -240,14 +240,23 @@ def _animation(doc: pygltflib.GLTF2, animation: str | int | None) -> pygltflib.A
     return next(a for a in animations if a.name == animation)
 
 
-def gltf_world_positions(path: str | Path, times: Array, animation: str | int | None = None, rest: bool = False) -> WorldPositions:
+def gltf_world_positions(
+    path: str | Path, times: Array, animation: str | int | None = None, rest: bool = False, period: float | None = None
+) -> WorldPositions:
     """World positions of every node of the default scene at ``times`` (s), animated by ``animation``
     (name or index; the only one when None), or at rest (the nodes' own transforms) with ``rest``.
-    Nodes are named as in the file (``node_<i>`` if unnamed)."""
+    Nodes are named as in the file (``node_<i>`` if unnamed). With ``period`` (s), the animation
+    loops: times wrap onto one period from its first key, and a channel whose last key falls short
+    of the first one period on runs from its last key back to its first over that gap (a take
+    keyed 0.042..2.0 s looping every 2 s is not held still for the last 1/24 s)."""
     path = Path(path)
     doc = gltf_document(path)
     buffers = _buffers(doc, path)
     times = np.asarray(times, dtype=np.float64)
+    anim = pygltflib.Animation() if rest else _animation(doc, animation)
+    first = min((float(_accessor(doc, buffers, s.input)[0, 0]) for s in anim.samplers), default=0.0)
+    if period is not None:
+        times = first + np.mod(times - first, period)
     nodes = doc.nodes
     frames = len(times)
     trs = []
@@ -259,7 +268,6 @@ def gltf_world_positions(path: str | Path, times: Array, animation: str | int | 
                 np.tile(np.array(node.scale or [1.0, 1.0, 1.0], dtype=np.float64), (frames, 1)),
             ]
         )
-    anim = pygltflib.Animation() if rest else _animation(doc, animation)
     for channel in anim.channels:
         sampler = anim.samplers[channel.sampler]
         key_times = _accessor(doc, buffers, sampler.input)[:, 0]
@@ -269,6 +277,8 @@ def gltf_world_positions(path: str | Path, times: Array, animation: str | int | 
             continue
         if sampler.interpolation == "CUBICSPLINE":
             values = values.reshape(len(key_times), 3, -1)
+        elif period is not None and key_times[-1] < key_times[0] + period - 1e-6:
+            key_times, values = np.append(key_times, key_times[0] + period), np.concatenate([values, values[:1]])
         slot = ("translation", "rotation", "scale").index(path_name)
         trs[channel.target.node][slot] = sample(sampler.interpolation or "LINEAR", key_times, values, times, path_name == "rotation")
 

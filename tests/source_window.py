@@ -69,11 +69,14 @@ class Window:
 
     def source_at(self, take_times: Array) -> Array:
         """(T, J, 3) the take's positions at ``take_times`` (seconds, held at its ends), in canonical space."""
-        times = np.mod(take_times, self.period) if self.period is not None else np.clip(take_times, 0.0, self.take_duration)
         if self.path.suffix.lower() == ".bvh":
+            times = np.mod(take_times, self.period) if self.period is not None else np.clip(take_times, 0.0, self.take_duration)
             points = independent.bvh_world_positions(self.path, times).of(list(self.names))
         else:
-            points = independent.gltf_world_positions(self.path, self.first_key + times, self.animation).of_nodes(self.nodes)
+            times = take_times if self.period is not None else np.clip(take_times, 0.0, self.take_duration)
+            points = independent.gltf_world_positions(self.path, self.first_key + times, self.animation, period=self.period).of_nodes(
+                self.nodes
+            )
         return quat.rotate(self.placement.rotation, points * self.placement.scale) + self.placement.translation
 
     def take_times(self, phase: Array) -> Array:

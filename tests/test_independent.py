@@ -178,3 +178,35 @@ def test_gltf_oracle_cubicspline_step_and_scene_root(tmp_path: Path) -> None:
     grid = I.gltf_animation_times(path, None, 30.0)
     error = np.linalg.norm(I.gltf_world_positions(path, grid).of_nodes(asset.joint_nodes) - asset.clip.world()[1], axis=-1).max()
     assert error < TOLERANCE_M
+
+
+def test_gltf_oracle_looping_runs_from_the_last_key_back_to_the_first(tmp_path: Path) -> None:
+    """A take keyed 0.5, 1.0, 1.5 s (a joint at x = 0, 10, 20) looping every 1.5 s: between its last
+    key and its first one period on (1.5 to 2.0 s) the joint runs back from 20 to 0, as the take
+    tiled does; without a period it holds its last key."""
+    data = struct.pack("<3f", 0.5, 1.0, 1.5) + struct.pack("<9f", 0, 0, 0, 10, 0, 0, 20, 0, 0)
+    doc = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"name": "Hips"}],
+        "buffers": [{"byteLength": len(data), "uri": "data:application/octet-stream;base64," + base64.b64encode(data).decode()}],
+        "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 12}, {"buffer": 0, "byteOffset": 12, "byteLength": 36}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "SCALAR", "min": [0.5], "max": [1.5]},
+            {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC3"},
+        ],
+        "animations": [
+            {
+                "samplers": [{"input": 0, "output": 1, "interpolation": "LINEAR"}],
+                "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}],
+            }
+        ],
+    }
+    path = tmp_path / "loop.gltf"
+    path.write_text(json.dumps(doc))
+    times = np.array([0.75, 1.75, 2.0, 2.25, 3.25])
+    looped = I.gltf_world_positions(path, times, period=1.5).positions[:, 0, 0]
+    np.testing.assert_allclose(looped, [5.0, 10.0, 0.0, 5.0, 10.0], atol=1e-6)
+    held = I.gltf_world_positions(path, times).positions[:, 0, 0]
+    np.testing.assert_allclose(held, [5.0, 20.0, 20.0, 20.0, 20.0], atol=1e-6)
