@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 import source_window
 from gaitwalk.api import bundled_clip_path, synthesize_trajectory
@@ -24,7 +25,7 @@ from gaitwalk.io.clips import read_clip
 from gaitwalk.io.export import write_clip
 from gaitwalk.io.profile_file import load_profile
 from gaitwalk.io.trajectory_file import load_trajectory
-from independent import WorldPositions, bvh_world_positions, world_positions
+from independent import Array, WorldPositions, bvh_world_positions, world_positions
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 # The two in-place keyframed cycles get their travel rebuilt from feet that slide under the body,
@@ -34,16 +35,17 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 # the air between its steps), is beyond the profile's 2.69, so its walk "at the clip's speed" runs
 # at 0.84 of it and falls out of phase with the take (the comparison reads joints up to 7.7 m off).
 IN_PLACE = pytest.mark.xfail(strict=True, reason="issue 12: in-place keyframed cycles, travel rebuilt from sliding feet")
-CLIPS = (
+SHARED = (
     [
         *(f"bvh/{name}" for name in sorted(p.name for p in (DATA / "bvh").glob("*.bvh"))),
-        pytest.param("gltf/CesiumMan.glb", marks=IN_PLACE),
-        pytest.param("gltf/RobotExpressive.glb:Walking", marks=IN_PLACE),
+        "gltf/CesiumMan.glb",
+        "gltf/RobotExpressive.glb:Walking",
         "gltf/bandai1_walk_normal_001_blender_skeleton_only.glb",
     ]
     if DATA.exists()
     else []
 )
+CLIPS = [pytest.param(spec, marks=IN_PLACE) if spec.startswith(("gltf/CesiumMan", "gltf/RobotExpressive")) else spec for spec in SHARED]
 FPS = 30.0
 
 
@@ -349,3 +351,37 @@ def test_the_bundled_walk_does_not_pop_on_any_bundled_path(path: Path, stands: b
     write_clip(to_character(walk.clip, model.canon.virtual), file)
     pops = Q.pop_ratio(world_positions(file).positions)
     assert pops <= 3.0, f"{path.name}: pop ratio {pops:.2f}"
+
+
+def _knee_plane_turns(positions: Array, legs: NDArray[np.int64], leg: int) -> Array:
+    """Degrees the plane of hip, knee and ankle turns frame to frame; zero where the knee is within
+    5 cm of the hip-ankle line in either frame (a straight leg has no plane)."""
+    hip, knee, ankle = (positions[:, legs[leg, c]] for c in range(3))
+    normal = np.cross(knee - hip, ankle - hip)
+    bent = np.linalg.norm(normal, axis=1) / np.linalg.norm(ankle - hip, axis=1) >= 0.05
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    turns = np.degrees(np.arccos(np.clip(np.sum(normal[1:] * normal[:-1], axis=1), -1.0, 1.0)))
+    return np.where(bent[1:] & bent[:-1], turns, 0.0)
+
+
+@pytest.mark.parametrize("spec", ["bundled", *SHARED])
+def test_the_knee_turns_with_the_foot_at_lift_off(spec: str) -> None:
+    """On corner.yaml, walking throughout: over the frames around each lift-off the plane of the
+    lifting leg's hip, knee and ankle turns no faster than the walk's own 99th percentile of both
+    knees' turns frame to frame. The swing foot goes on from the trailing foot's yaw; the knee took
+    the step's heading at once, and its plane swung 85-94 degrees in the lift-off frame (the bundled
+    walk, bandai1 normal and its glTF; sad 6.8), against 99th percentiles of 3.4-4.7."""
+    path, animation = _load(spec)
+    model = build_model(prepare(read_clip(path, animation=animation).clip).canonical, load_profile())
+    corner = Path(__file__).resolve().parents[1] / "configs" / "trajectories" / "corner.yaml"
+    walk = synthesize_trajectory(model, load_trajectory(corner), FPS, start_standing=False, stop=False)
+    positions = walk.clip.world()[1]
+    turns = [_knee_plane_turns(positions, model.canon.legs, leg) for leg in range(2)]
+    usual = float(np.percentile(np.concatenate(turns), 99))
+    for leg in range(2):
+        toe = walk.contacts[:, leg, 1]
+        lifts = [f for f in np.nonzero(toe[:-1] & ~toe[1:])[0] + 1 if 2 <= f < len(turns[leg]) - 2]
+        worst = max(float(turns[leg][f - 2 : f + 2].max()) for f in lifts)
+        assert worst <= usual, (
+            f"{spec} leg {leg}: its knee's plane turns {worst:.1f} degrees a frame at lift-off, 99th percentile {usual:.1f}"
+        )

@@ -388,7 +388,11 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         swing_rot = qmul(qabout_y(heading + alpha), w_rot);
         swing_base = qmul(qabout_y(heading + alpha), qmul(qabout_y(value[SWING_YAW]), f.base));
         swing_heading = heading + alpha;
-        swing_forward = heading_direction(swing_heading);
+        /* The knee's plane turns with the swing foot (SWING_YAW from the trailing foot's heading at
+         * lift-off), as it turned with the trailing foot until then: taken from the step's heading,
+         * it swung by the foot's whole yaw in the lift-off frame (after a late corner the knee went
+         * 12 cm in a frame). */
+        swing_forward = heading_direction(swing_heading + value[SWING_YAW]);
     } else {
         ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
         foot f = trailing_foot(K, k, foot_of_channels(K, clip, swing), trailing, heading_yaw(S, i, 1), value[FLEX_TRAILING], swing);
