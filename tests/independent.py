@@ -254,8 +254,8 @@ def gltf_world_positions(
     buffers = _buffers(doc, path)
     times = np.asarray(times, dtype=np.float64)
     anim = pygltflib.Animation() if rest else _animation(doc, animation)
-    first = min((float(_accessor(doc, buffers, s.input)[0, 0]) for s in anim.samplers), default=0.0)
     if period is not None:
+        first = min((float(_accessor(doc, buffers, s.input)[0, 0]) for s in anim.samplers), default=0.0)
         times = first + np.mod(times - first, period)
     nodes = doc.nodes
     frames = len(times)

@@ -156,7 +156,7 @@ def test_planted_feet_hold_still_slower_and_faster_than_the_clip(spec: str, fact
     assert worst <= 1.0, f"{spec} at {speed:.2f} m/s: {where} drifts {worst:.2f} mm over a contact's interior"
 
 
-@pytest.mark.parametrize("spec", ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)])
+@pytest.mark.parametrize("spec", ["bundled", *SHARED])
 def test_the_loop_closure_leaves_planted_feet_as_still_as_the_take(spec: str, tmp_path: Path) -> None:
     """Item 1: prepare moves a planted foot no further than the take itself moves it. Walked
     straight at the clip's own speed, written to BVH and read back by the independent reader, no
@@ -243,7 +243,7 @@ def _knees_against_the_take(spec: str, factor: float, turn: bool, tmp_path: Path
     "spec",
     [
         pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=f"issue 12: {TURN_OPEN[s]}")) if s in TURN_OPEN else s
-        for s in ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)]
+        for s in ["bundled", *SHARED]
     ],
 )
 def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path) -> None:
@@ -258,7 +258,7 @@ def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path) -> None:
         pytest.param(s, marks=pytest.mark.xfail(strict=True, reason="issue 12: 7.9 cm below the take's lowest, 4.7 of it its 16° lean"))
         if s.startswith("gltf/RobotExpressive")
         else s
-        for s in ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)]
+        for s in ["bundled", *SHARED]
     ],
 )
 def test_the_pelvis_keeps_its_height_round_a_turn(spec: str, tmp_path: Path) -> None:
@@ -283,7 +283,7 @@ def _pelvis_over_the_ankles(walk: _AgainstTheTake) -> float:
     return float(pelvis.min() - np.percentile(ankles, 5.0))
 
 
-@pytest.mark.parametrize("spec", ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)])
+@pytest.mark.parametrize("spec", ["bundled", *SHARED])
 def test_a_turn_lowers_the_pelvis_no_more_than_its_lean(spec: str, tmp_path: Path) -> None:
     """On the 2.5 m turn at the clip's speed (clamped to the profile's range) the pelvis comes down
     at most 3 cm more than leaning into the turn tilts it (the walker's steady lean, the inverted
@@ -304,7 +304,7 @@ def test_a_turn_lowers_the_pelvis_no_more_than_its_lean(spec: str, tmp_path: Pat
     )
 
 
-@pytest.mark.parametrize("spec", ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)])
+@pytest.mark.parametrize("spec", ["bundled", *SHARED])
 def test_a_longer_step_reaches_without_snapping_the_knee(spec: str, tmp_path: Path) -> None:
     """Item 4 at 1.5x the clip's speed: the legs reach the longer step through the pelvis, never by
     straightening the knee into a snap. The knees' peak acceleration is at most 1.5 times the

@@ -350,8 +350,9 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     quat swing_rot, swing_base;
     double swing_heading;
     vec3 swing_forward;
+    foot swing_clip = foot_of_channels(K, clip, swing);
     if (t_clip >= ev[k][1]) {
-        foot f = foot_of_channels(K, clip, swing);
+        foot f = swing_clip;
         vec3 w_ankle = sub(f.ankle, anchor_k);
         w_ankle = v3(w_ankle.x + value[SWING_X] + value[TURN_D], w_ankle.y + value[SWING_Y], w_ankle.z + value[SWING_Z]);
         if (S->mode[i] == MODE_CLOSE || S->mode[i] == MODE_STAND) { /* a closing foot comes straight down onto its place (stand.c) */
@@ -395,7 +396,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         swing_forward = heading_direction(swing_heading + value[SWING_YAW]);
     } else {
         ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
-        foot f = trailing_foot(K, k, foot_of_channels(K, clip, swing), trailing, heading_yaw(S, i, 1), value[FLEX_TRAILING], swing);
+        foot f = trailing_foot(K, k, swing_clip, trailing, heading_yaw(S, i, 1), value[FLEX_TRAILING], swing);
         swing_ankle = f.ankle;
         swing_rot = f.rot;
         swing_base = f.base;
@@ -416,7 +417,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     double lifted = (t_clip - ev[k][1]) / (0.5 * (ev[k][2] - ev[k][1]));
     double late = (t_clip - ev[k][2]) / (ev[k][3] - ev[k][2]);
     /* The trailing foot bears as the clip's does up to lift-off, and what it bears then fades. */
-    foot trailing_clip = t_clip < ev[k][1] ? foot_of_channels(K, clip, swing) : K->lift_off_feet[k][0];
+    foot trailing_clip = t_clip < ev[k][1] ? swing_clip : K->lift_off_feet[k][0];
     double leaving = (1.0 - smoothstep(lifted)) * foot_bearing(K, swing, foot_minus(trailing_clip, v3_at(K->anchor[swing])));
     p->weights[swing] = pymax(leaving, smoothstep(late / SWING_DROP_END));
     p->exact[swing] = pymax(leaving, smoothstep((late - SWING_DROP_END) / (1.0 - SWING_DROP_END)));
