@@ -38,21 +38,15 @@ END_STAND_S = 4.0  # the walker settles (it follows the path a little behind, fr
 # Measured and open in issue 14 (strict, so each mark goes when its case is fixed): (test, clip).
 KNOWN = {
     ("interior", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "right toe 3.33 mm: it turns with its foot while the heel is pinned",
-    ("interior", "gltf/RobotExpressive.glb:Walking"): "left ankle 31.5 mm (at 1.3 m/s, inside its range: not its clip speed; issue 12)",
-    (
-        "standing",
-        "gltf/RobotExpressive.glb:Walking",
-    ): "its stored feet move 15-28 cm standing (at 1.3 m/s, inside its range; issue 12)",
-    ("stop", "gltf/RobotExpressive.glb:Walking"): "stops 74 cm short of the path's end",
-    ("on time", "gltf/CesiumMan.glb"): "0.19 m RMS off the path (in-place keyframed cycle, issue 12)",
+    ("on time", "gltf/CesiumMan.glb"): "0.20 m RMS: the path's last 5 m ask 1.8 m/s, beyond its 1.60, and it falls 0.76 m behind",
     (
         "on time",
         "gltf/RobotExpressive.glb:Walking",
-    ): "0.26 m RMS off the path (at 1.3 m/s, inside its range; issue 12)",
+    ): "0.18 m RMS: its pelvis surges within each 1.5 m step (the take's 0.33-1.7x its mean speed), up to 0.3 m either way",
     (
         "turning start",
         "gltf/RobotExpressive.glb:Walking",
-    ): "0.18 m RMS off the path, 0.21 m from its end (at 1.3 m/s, inside its range; issue 12)",
+    ): "0.18 m RMS (its pelvis surges within each 1.5 m step, as on time), 0.21 m from its end",
 }
 CLIPS = (
     [

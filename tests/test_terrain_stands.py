@@ -39,13 +39,7 @@ def _stands(positions: np.ndarray) -> list[tuple[int, int]]:
     return [(a - 1, b) for a, b in contact_runs(still) if b - a + 2 >= STILL_S * FPS]
 
 
-# Open (issue 14), strict so each mark goes when its case is fixed.
-OPEN = {
-    "gltf/CesiumMan.glb": "no still stand on the landing (in-place keyframed cycle, issue 12)",
-    "gltf/RobotExpressive.glb:Walking": "no still stand on the ramp or the landing (at 1.1 m/s, inside its range; issue 12)",
-}
-
-
+# Open cases (issue 14) are marked strict, so each mark goes when its case is fixed.
 def _marked(open_cases: dict[str, str]) -> list[object]:
     return [
         pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=open_cases[s])) if s in open_cases else s
@@ -78,7 +72,7 @@ def _feet(model: GaitModel, flat_p: np.ndarray, p: np.ndarray) -> tuple[list[int
     return feet, shown, standing
 
 
-@pytest.mark.parametrize("spec", _marked(OPEN))
+@pytest.mark.parametrize("spec", [None, *terrain_walks.real_clips()])
 def test_stands_on_the_ramp_and_the_landing_keep_the_feet_on_the_ground_and_still(spec: str | None) -> None:
     """Three stands (feet and pelvis unmoved for 0.5 s), each within 15 cm of where the path rests, the
     feet unmoved through each, and every foot joint on the ground at the height it stands at on
@@ -213,7 +207,6 @@ def test_a_stop_on_the_hill_settles_into_standing_without_moving_the_feet(spec: 
 # The ramp walk's stops settle with their feet moving (issue 14), strict so each mark goes when its case is fixed.
 RAMP_SETTLE_OPEN = {
     "gltf/CesiumMan.glb": "0.75 mm a frame over 4 frames on the landing, its closing foot still coming down (in-place cycle, issue 12)",
-    "gltf/RobotExpressive.glb:Walking": "no still stand on the landing to settle into (at 1.1 m/s, inside its range; issue 12)",
 }
 
 
@@ -234,20 +227,9 @@ def test_the_stops_on_the_ramp_and_the_landing_settle_into_standing_without_movi
 
 # Walks with stops that settle into standing, and how many: the ramp walk's two, the hill walk's one.
 SETTLING_WALKS = {"ramp": (PATH, terrain_walks.STRIP, len(STOPS) - 1), "hill": (*RAISED["hill"], 1)}
-# Open (issue 14), strict so each mark goes when its case is fixed.
-REST_SETTLE_OPEN = {
-    ("gltf/RobotExpressive.glb:Walking", "ramp"): "no still stand on the landing to settle into (at 1.1 m/s, inside its range; issue 12)",
-}
 
 
-@pytest.mark.parametrize(
-    ("spec", "where"),
-    [
-        pytest.param(s, w, marks=pytest.mark.xfail(strict=True, reason=REST_SETTLE_OPEN[s, w])) if (s, w) in REST_SETTLE_OPEN else (s, w)
-        for s in (None, *terrain_walks.real_clips())
-        for w in sorted(SETTLING_WALKS)
-    ],
-)
+@pytest.mark.parametrize(("spec", "where"), [(s, w) for s in (None, *terrain_walks.real_clips()) for w in sorted(SETTLING_WALKS)])
 def test_a_stop_settles_into_standing_without_moving_the_feet_once_they_have_come_to_rest(spec: str | None, where: str) -> None:
     """Each stop's settling into standing, from the first frame after its closing step in which
     no foot joint moves (the standing weight rises from rest, so a settling that moves the feet

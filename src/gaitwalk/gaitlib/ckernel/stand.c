@@ -674,9 +674,10 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
      * between the feet, at the speed that leaves (mid-step: the timing it has). */
     double pelvis_z, pelvis_speed;
     pelvis_now(K, k, value, slope, &pelvis_z, &pelvis_speed);
-    /* At a step's start, from the walking speed: the clip's pelvis may be surging there (a bouncy
-     * take's at 1.5x its mean), and braking from that would time a quicker, faster step. */
-    if (!mid_step) pelvis_speed = pymin(pelvis_speed, S->mode[i] == MODE_RAMP ? S->follow[i] : S->plan_speed[i]);
+    /* At a step's start, from the walking speed, not the clip's pelvis there: a bouncy take's
+     * surges to 1.5x its mean (braking from that timed a quicker, faster step), and
+     * RobotExpressive's lags at 0.33x (its two braking steps took 4 and 11 s, 74 cm short). */
+    if (!mid_step) pelvis_speed = S->mode[i] == MODE_RAMP ? S->follow[i] : S->plan_speed[i];
     double to_go = pymax(turned.z - pelvis_z, 1e-3), in_step = pymax(K->beta_p[k] * landing - pelvis_z, 1e-3);
     double braking = pelvis_speed * pelvis_speed / (2.0 * to_go);
     double leaving = sqrt(pymax(pelvis_speed * pelvis_speed - 2.0 * braking * pymin(in_step, to_go), 0.09 * pelvis_speed * pelvis_speed));
