@@ -46,7 +46,7 @@ KNOWN = {
     (
         "turning start",
         "gltf/RobotExpressive.glb:Walking",
-    ): "0.18 m RMS (its pelvis surges within each 1.5 m step, as on time), 0.21 m from its end",
+    ): "0.16 m RMS: its pelvis surges within each 1.5 m step, as on time",
 }
 CLIPS = (
     [

@@ -40,6 +40,7 @@
 #define CLOSE_TURN 0.5      /* radians a closing step may turn */
 #define PLANNED_BRAKING 0.6 /* of max_deceleration: how hard a stop known ahead plans to brake */
 #define CLOSE_REACH 0.15    /* a stop point within this many step lengths of the support foot closes now */
+#define CLOSE_AHEAD 0.3     /* step lengths: a stop that a steady step on would leave closer than this brakes now */
 #define CLOSE_STAGGER 0.06  /* m: the most a closing foot lands ahead of the support foot */
 #define CLOSE_PLACE 0.85    /* of the clip swing's progress: where the closing foot has come over its place */
 #define EASE_SAMPLES 48     /* even times through a closing step at which its pelvis curves are sampled for their knots */
@@ -339,6 +340,12 @@ static double clip_root_rate(const gw_model *K, double t) {
 
 /* --- stopping ---------------------------------------------------------------------------------- */
 
+/* Where the middle of the two feet stands, flat, ahead of support foot k's anchor, closing beside it. */
+static double stance_centre_z(const gw_model *K, int k) {
+    foot flat_k = flat_foot(K, k), flat_s = flat_foot(K, 1 - k);
+    return 0.25 * (flat_k.ankle.z + flat_k.toe.z + flat_s.ankle.z + flat_s.toe.z);
+}
+
 /* The stop's ideal: from where it is, at speed, to the stop point, at rest (a uniform deceleration). */
 static void start_stop_ideal(gw_state *S, long long i, double speed) {
     ground here = {S->ideal[2 * i], S->ideal[2 * i + 1]};
@@ -524,8 +531,8 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     double lo = K->speed_lo;
     /* The time warp: the pelvis comes to rest over the middle of the feet (rest_time), the
      * clip's time with it, no quicker than the slowest steady swing. */
-    foot flat_s = flat_foot(K, s), flat_k = flat_foot(K, k);
-    double centre_z = 0.25 * (flat_k.ankle.z + flat_k.toe.z + flat_s.ankle.z + flat_s.toe.z) + 0.5 * landing_z;
+    foot flat_s = flat_foot(K, s);
+    double centre_z = stance_centre_z(K, k) + 0.5 * landing_z;
     double pelvis_z, pelvis_speed;
     pelvis_now(K, k, value, slope, &pelvis_z, &pelvis_speed);
     pace slowest_gaits = pace_at(K, lo);
@@ -647,8 +654,7 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
     double heading = S->heading[i];
     ground to = {S->stop_point[2 * i], S->stop_point[2 * i + 1]};
     vec3 local = rotate_y(-heading, v3(to.x - origin.x, 0.0, to.z - origin.z));
-    foot flat_k = flat_foot(K, k), flat_s = flat_foot(K, 1 - k);
-    double centre_z = 0.25 * (flat_k.ankle.z + flat_k.toe.z + flat_s.ankle.z + flat_s.toe.z);
+    double centre_z = stance_centre_z(K, k);
     double z_feet = local.z - centre_z; /* where the last two feet stand, ahead of the support foot */
     double length = K->step_length[k];
     if (t_c < ev[k][2] && z_feet <= CLOSE_REACH * length) {
@@ -712,7 +718,9 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
 /* A stop is due at this step's start when the stop point is within a steady step, or when
  * waiting another step would leave too little room to brake at PLANNED_BRAKING of max_deceleration
  * (harder, a walker on time for the point at full speed brakes in one step that brings its pelvis
- * next to the point still moving, and the closing step carries it a few cm past). */
+ * next to the point still moving, and the closing step carries it a few cm past), or would leave
+ * its last feet within CLOSE_AHEAD steps of it, where the next step closes short of it instead of
+ * braking onto it (RobotExpressive's 1.5 m steps: 0.2 m short after a 3 m arc). */
 static int stop_due(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, ground to) {
     int k = (int)S->step[i];
     ground origin = {S->origin[2 * i], S->origin[2 * i + 1]};
@@ -723,7 +731,8 @@ static int stop_due(const gw_model *K, const gw_state *S, gw_scratch *work, long
     double pelvis = ch(K, seg_at(K, work->value[TAU]), 4 * K->joints + CH_ROOT + 2) - K->anchor[k][2] + work->value[ROOT_Z];
     double v = S->mode[i] == MODE_RAMP ? S->follow[i] : S->plan_speed[i];
     double room = way - longest - pelvis; /* to brake in, once the next step has been walked */
-    return way <= 2.0 * longest && room < v * v / (2.0 * PLANNED_BRAKING * K->max_deceleration);
+    double beyond = way - longest - stance_centre_z(K, k); /* where a steady step on leaves the last feet short of it */
+    return way <= 2.0 * longest && (room < v * v / (2.0 * PLANNED_BRAKING * K->max_deceleration) || beyond < CLOSE_AHEAD * K->step_length[k]);
 }
 
 /* At a step's start with the stop point rest (x, z) ahead: if the stop is due, this step is re-planned
