@@ -158,6 +158,18 @@ def test_start_and_stop_do_not_pop(stop_walk, request: pytest.FixtureRequest) ->
         assert window.max() / steady <= 3.0, f"{name}: {label} pop ratio {window.max() / steady:.1f}"
 
 
+def test_the_start_moves_the_pelvis_only_forward(stop_walk) -> None:
+    """From standing, through the weight shift and the start's first two steps, the pelvis never
+    goes back along the path by more than 5 mm from the furthest it has come. RobotExpressive's
+    went 32 cm back first and sad's 1.0 cm: the start's pelvis offset was eased over the first
+    step alone, and their clip pelvises stall and surge within it."""
+    name, _, result, pos = stop_walk
+    switches = np.nonzero(np.diff(result.step) != 0)[0] + 1  # the first is the start's first step
+    forward = result.root[_begins(pos) : switches[2], 2]  # the path runs along +Z
+    back = float((np.maximum.accumulate(forward) - forward).max())
+    assert back <= 0.005, f"{name}: the pelvis goes {back * 100:.1f} cm back"
+
+
 def test_the_start_and_the_stop_keep_the_pelvis_up(stop_walk, request: pytest.FixtureRequest) -> None:
     """Through the start from standing and through the stop, the pelvis comes no more than 3 cm
     lower than the lower of the clip's own lowest and the steady walk's between them (issue 12's

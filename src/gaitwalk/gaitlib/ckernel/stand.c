@@ -450,23 +450,25 @@ static void progress_curve(const gw_model *K, int k, const curve_knots *tau, can
     pack_knots(cand, 6, out);
 }
 
-/* The closing step's ROOT_Z (axis 2) or ROOT_Y (axis 1) from (w0, x0, dx0): the pelvis eases to
- * rest on one monotone cubic, from where it is at its speed (p0, v0) to p1 at w1, the offset
- * taking the clip pelvis's own travel along that axis out of it. The offset alone eased, the
- * pelvis followed the clip's through the step: forward, a take whose pelvis stalls and surges
+/* A closing step's or a start's ROOT_Z (axis 2), or a closing step's ROOT_Y (axis 1), from
+ * (w0, x0, dx0), after the lead knots already in cand: the pelvis eases on one cubic from where it
+ * is at its speed (p0, v0) to p1 at w1 at speed v1 (0: at rest), the offset taking the clip
+ * pelvis's own travel along that axis out of it. The offset alone eased, the pelvis followed the clip's through the step: forward, a take whose pelvis stalls and surges
  * within a step (CesiumMan's, 0.45 to 1.22 m/s) ran 1.6 cm past where it came to rest and back;
  * up, the clip's bob showed through the settling, up to 6.9 cm above the standing height
  * (bandai2 active's) before coming down onto it. */
 static void eased_root(const gw_model *K, int k, int axis, const curve_knots *tau, candidates *cand, curve_knots *out, double w0, double x0,
-                       double dx0, double p0, double v0, double w1, double p1) {
+                       double dx0, double p0, double v0, double w1, double p1, double v1, int lead) {
     long long c = 4 * K->joints + CH_ROOT + axis;
     double span = w1 - w0;
     if (!(span > KNOTS * MIN_GAP)) {
-        rest_curve(cand, out, w0, x0, dx0, w1, p1 - K->root_end[k][axis]);
+        put_knot(cand, lead, w0, x0, dx0, 1);
+        put_knot(cand, lead + 1, w1, p1 - K->root_end[k][axis], 0.0, 1);
+        pack_knots(cand, lead + 2, out);
         return;
     }
     double most = 3.0 * (p1 - p0) / span;
-    double t[2] = {w0, w1}, p[2] = {p0, p1}, dp[2] = {clamp(v0, pymin(most, 0.0), pymax(most, 0.0)), 0.0};
+    double t[2] = {w0, w1}, p[2] = {p0, p1}, dp[2] = {clamp(v0, pymin(most, 0.0), pymax(most, 0.0)), v1};
     /* The offset the eased pelvis asks for, at EASE_SAMPLES even times: knots go, one at a time,
      * where the curve through the knots so far is furthest from it (even times between them
      * missed the clip pelvis's stalls and surges: CesiumMan's closing pelvis slowed to 0.18 m/s
@@ -482,7 +484,7 @@ static void eased_root(const gw_model *K, int k, int axis, const curve_knots *ta
     }
     sx[0] = x0, sdx[0] = dx0;
     int chosen[KNOTS] = {0, EASE_SAMPLES}, count = 2;
-    while (count < KNOTS) {
+    while (count < KNOTS - lead) {
         double kt[KNOTS], kx[KNOTS], kdx[KNOTS], worst = -1.0;
         for (int a = 0; a < count; a++) kt[a] = sw[chosen[a]], kx[a] = sx[chosen[a]], kdx[a] = sdx[chosen[a]];
         int pick = -1;
@@ -498,9 +500,9 @@ static void eased_root(const gw_model *K, int k, int axis, const curve_knots *ta
         while (a > 0 && chosen[a - 1] > pick) chosen[a] = chosen[a - 1], a--;
         chosen[a] = pick;
     }
-    for (int a = 0; a < KNOTS; a++) {
+    for (int a = 0; a < KNOTS - lead; a++) {
         int n = a < count ? chosen[a] : EASE_SAMPLES;
-        put_knot(cand, a, sw[n], sx[n], sdx[n], a < count);
+        put_knot(cand, lead + a, sw[n], sx[n], sdx[n], a < count);
     }
     pack_knots(cand, KNOTS, out);
 }
@@ -572,11 +574,11 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
         progress_curve(K, k, &work->tau, &work->cand, c, c->t[0], c->x[0], c->dx[0], w_oc, c->x[last_valid_knot(c->t)], end.place_at, n == 0, placed[n] == SWING_X);
     }
     eased_root(K, k, 2, &work->tau, &work->cand, &plan[ROOT_Z], plan[ROOT_Z].t[0], plan[ROOT_Z].x[0], plan[ROOT_Z].dx[0], pelvis_z, pelvis_speed, w_oc,
-               centre_z);
+               centre_z, 0.0, 0);
     segment g_now = seg_at(K, t_c);
     long long c_y = 4 * K->joints + CH_ROOT + 1;
     double height = ch(K, g_now, c_y) - K->anchor[k][1] + value[ROOT_Y], rising = channel_rate(&K->clip, g_now, c_y) * rate + slope[ROOT_Y];
-    eased_root(K, k, 1, &work->tau, &work->cand, &plan[ROOT_Y], w_c, value[ROOT_Y], slope[ROOT_Y], height, rising, w_oc, K->stand_height);
+    eased_root(K, k, 1, &work->tau, &work->cand, &plan[ROOT_Y], w_c, value[ROOT_Y], slope[ROOT_Y], height, rising, w_oc, K->stand_height, 0.0, 0);
     rest_curve(&work->cand, &plan[ROOT_RY], w_c, value[ROOT_RY], slope[ROOT_RY], w_oc, 0.0);
     rest_curve(&work->cand, &plan[FLEX_SWING], plan[FLEX_SWING].t[0], plan[FLEX_SWING].x[0], plan[FLEX_SWING].dx[0], w_oc,
                -K->closing_pitch[k][1]);
@@ -988,13 +990,16 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     int z_last = last_valid_knot(z->t);
     progress_curve(K, k, &work->tau, &work->cand, z, z->t[0], z->x[0], z->dx[0], z->t[z_last], z->x[z_last], 1.0, 1, 0);
     /* The pelvis through the weight shift: it eases forward from rest, to START_LIFT_OFF of the
-     * speed the step lands at by lift-off, however much of its stride the clip's pelvis covers. */
+     * speed the step lands at by lift-off (the clip's time all but held, its pelvis with it); then on
+     * one cubic to that speed where the step lands, however the clip's pelvis surges and stalls
+     * within the step. The offset eased alone, RobotExpressive's pelvis (its clip's at 0.33x its
+     * mean speed at the step's start, 1.7x mid-swing) went 27 cm back first. */
     double lift_off_speed = START_LIFT_OFF * reached, shift_travel = 0.5 * lift_off_speed * w_ot;
     double clip_shift = ch(K, g_ot, rb + 2) - ch(K, g_s, rb + 2);
+    double shift_x = value[ROOT_Z] + shift_travel - clip_shift, shift_dx = lift_off_speed - clip_root_rate(K, ev[k][1]) * ot_rate;
     put_knot(&work->cand, 0, 0.0, value[ROOT_Z], 0.0, 1);
-    put_knot(&work->cand, 1, w_ot, value[ROOT_Z] + shift_travel - clip_shift, lift_off_speed - clip_root_rate(K, ev[k][1]) * ot_rate, 1);
-    put_knot(&work->cand, 2, w_oc, end.root_z, 0.0, 1);
-    pack_knots(&work->cand, 3, &work->plan[ROOT_Z]);
+    eased_root(K, k, 2, &work->tau, &work->cand, &work->plan[ROOT_Z], w_ot, shift_x, shift_dx, local.z + shift_travel, lift_off_speed, w_oc,
+               K->beta_p[k] * first, root_rate * end_rate, 1);
     S->step[i] = k;
     S->time[i] = 0.0;
     S->origin[2 * i] = origin.x;
