@@ -39,6 +39,7 @@ REPO = Path(__file__).resolve().parents[1]
 DATA = REPO.parent / "shared" / "data"
 STRIP = REPO / "examples" / "terrain" / "strip.glb"
 FPS = 30.0
+PATH_FPS = 300.0  # the walk the pelvis's distance from the path is read from (WalkFigures)
 # The strip (examples/make_terrain.py): the ramp's ground from z = 3 to 6.96 m; straight along it at 1.1 m/s.
 RAMP = (3.0, 3.0 + 4.0 * np.cos(np.radians(8.0)))
 STAIRS = RAMP[1] + 1.5  # the first riser down, after the 1.5 m landing
@@ -72,7 +73,11 @@ class WalkFigures:
     between the pelvis's height above the ground and the flat walk's at the same place in the same
     step (_flat_at_phase); pop_ratio and
     flat_pop_ratio; path_worst_m, path_end_m: the pelvis's largest distance from the path, and at the
-    last loop end; quarter_stride_m: the flat-ground limit of the first (tests/test_walker.py)."""
+    last loop end, read from the walk synthesized at PATH_FPS (at the file's 30 fps a loop end
+    shows on the first frame after it, and the pelvis's own surge and sway over up to that frame
+    read as distance from the path: bandai2 masculine's 17 mm at every loop end on flat ground,
+    1 mm at the loop end itself); quarter_stride_m: the flat-ground limit of the first
+    (tests/test_walker.py)."""
 
     planted_mm: float
     drift_mm: float
@@ -148,11 +153,14 @@ def figures(
         trajectory = folder / "path.yaml"
         trajectory.write_text(path_text)
         flat, model, flat_p = _written(clip, anim, trajectory, None, folder, "flat")
-        walk, _, p = _written(clip, anim, trajectory, ground, folder, "ground")
+        walk, ground_model, p = _written(clip, anim, trajectory, ground, folder, "ground")
+        fine = synthesize_trajectory(ground_model, load_trajectory(trajectory), PATH_FPS, start_standing=False, stop=False)
     past = np.nonzero(p[:, model.canon.pelvis, 2] > until_z)[0]
+    fine_frames = len(fine.step)
     if past.size:
         end = int(past[0])
-        p, walk = p[:end], replace(walk, contacts=walk.contacts[:end], root=walk.root[:end], ideal=walk.ideal[:end], step=walk.step[:end])
+        fine_frames = int(np.ceil(end / FPS * PATH_FPS))
+        p, walk = p[:end], replace(walk, contacts=walk.contacts[:end], step=walk.step[:end])
     legs = model.canon.legs
     read = np.isfinite(p[0, :, 0])  # every joint but an IK rig's undriven virtual ones
     feet = [int(legs[leg, col]) for leg in range(2) for col in (2, 3)]
@@ -180,9 +188,10 @@ def figures(
         pelvis_above = p[:frames, pelvis, 1] - height(p[:frames, pelvis, 0], pz)
         flat_there = _flat_at_phase(flat, flat_p[:, pelvis], pelvis_over, walk.step[:frames])
         pelvis_cm = float(np.nanmax(np.abs(pelvis_above - flat_there)[over])) * 100.0
-    err = np.linalg.norm(walk.root[:, [0, 2]] - walk.ideal, axis=1)
-    loop_ends = np.nonzero((walk.step[1:] == 0) & (walk.step[:-1] == 1))[0] + 1
-    loop_ends = loop_ends[loop_ends < min(walk.driven_frames + 1, len(walk.step))]
+    err = np.linalg.norm(fine.root[:fine_frames, [0, 2]] - fine.ideal[:fine_frames], axis=1)
+    step = fine.step[:fine_frames]
+    loop_ends = np.nonzero((step[1:] == 0) & (step[:-1] == 1))[0] + 1
+    loop_ends = loop_ends[loop_ends < min(fine.driven_frames + 1, fine_frames)]
     return WalkFigures(
         planted_mm=planted_off * 1000.0,
         drift_mm=drift * 1000.0,

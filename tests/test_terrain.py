@@ -160,12 +160,7 @@ def _assert_issue_figures(f: terrain_walks.WalkFigures) -> None:
     assert f.path_worst_m < f.quarter_stride_m and f.path_end_m <= 0.02, f
 
 
-# Masculine's pelvis is 17 mm off its path at every loop end on flat ground; at the last one before the
-# stairs, where its steps quicken for them (cadence_downhill), 22 mm (the limit 20 mm).
-BEFORE_STAIRS_OPEN = {"bvh/bandai2_walk_masculine_001.bvh": "22 mm off the path where its steps quicken for the stairs"}
-
-
-@pytest.mark.parametrize("spec", _marked(BEFORE_STAIRS_OPEN))
+@pytest.mark.parametrize("spec", CLIPS)
 def test_the_strip_up_the_ramp_to_the_stairs(spec: str | None) -> None:
     """The issue's figures over flat ground, the 8 degree ramp and the landing (to 0.5 m before
     the first riser)."""
