@@ -181,7 +181,10 @@ def test_the_whole_strip_down_the_stairs(spec: str | None) -> None:
 # stands 56 mm off its height on a tread. (CesiumMan's steps up them are shortened to what its legs
 # reach, as up the ramp: pop 3.17 -> 2.58.)
 STAIRS_UP_OPEN: dict[str | None, str] = {
-    "gltf/RobotExpressive.glb:Walking": "up the stairs a planted foot stands 56 mm off its height",
+    "gltf/RobotExpressive.glb:Walking": (
+        "up the stairs a planted ankle stands 56 mm off its height: its sole and clearances (0.5 m) do not fit a 35 cm tread,"
+        " so no landing is clean and the foot overhangs the riser"
+    ),
 }
 
 
