@@ -6,8 +6,8 @@ For each chosen shared clip, first the reference walk (prepare's window of the s
 benchmarks/fidelity.py measures it) and then our walk in each chosen case of that benchmark, at
 its analysis rate (30 fps): per leg and foot point (ankle, toe, toe tip) the height it stands at,
 its planted frames and the spread of their heights, its lowest frame and how far that is below
-where it stands (penetration), its worst interior drift and on which frames, and each swing's toe
-clearance. Then the canonical clip (at its own rate) against the source window read by
+where it stands (penetration), its worst interior drift and on which frames, and each swing's minimum
+toe clearance per toe point. Then the canonical clip (at its own rate) against the source window read by
 tests/independent.py (bvhio; pygltflib + numpy), not by our readers: per leg and point the
 lowest frame of each and the largest height difference, and where the canonical clip pins
 each joint. Heights are absolute (mm, Y up, in prepare's placement).
@@ -58,10 +58,12 @@ def describe(label: str, motion: Q.Motion) -> None:
                 f"  lowest {h[low] * 1000:6.1f} at {low:3d} ({max(0.0, standing - h[low]) * 1000:4.1f} below)"
                 f"  interior drift {drift:5.1f} on {b}..{e}"
             )
-        clearance = a.feet[:, leg, Q.TOE_POINT :, 1] - a.standing[leg, Q.TOE_POINT :]
-        lowest = np.min(clearance, axis=1)
-        swings = Q.swings(a.foot_down[:, leg])
-        print(f"    {side:5s} swings {swings}  toe clearance {[round(c, 1) for c in Q.swing_clearances_mm(lowest, a.foot_down[:, leg])]}")
+        speed = Q.ground_speeds(a.feet[:, leg, Q.TOE_POINT], Q.ANALYSIS_FPS)
+        troughs = {
+            Q.POINTS[k]: [round(c, 1) for c in Q.swing_clearances_mm(a.feet[:, leg, k, 1] - a.standing[leg, k], a.foot_down[:, leg], speed)]
+            for k in range(Q.TOE_POINT, a.feet.shape[2])
+        }
+        print(f"    {side:5s} swings {Q.swings(a.foot_down[:, leg])}  minimum toe clearance per swing {troughs}")
 
 
 def canonical_against_source(path: Path, animation: str | None, loaded: object, result: object, tips: dict[str, np.ndarray]) -> None:

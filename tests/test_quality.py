@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from numpy.typing import NDArray
 
 from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib.prep import axes
@@ -203,6 +204,25 @@ def test_a_known_dip_reads_its_depth_and_standing_height_is_the_planted_median()
     assert Q.penetration_mm(heights[:, 0] + 0.01, 0.05) == 0.0
 
 
+def test_a_toe_tip_rocking_up_through_its_stance_stands_where_it_rests() -> None:
+    """A tip resting at 44 mm for 10 frames (1 mm of noise), then rocking up 14 mm and back over
+    20 planted frames as the toes bend (slowly enough to count as planted), then dipping to
+    40 mm after toe-off: it stands within a millimetre of 44 mm and dips about 4 mm below. The median of every planted frame
+    (the old reading) stood it above 50 mm and read a dip of more than 10 mm."""
+    rest = 0.044 + 0.001 * np.sin(np.arange(10))
+    rock = 0.044 + 0.014 * np.sin(np.pi * np.arange(1, 21) / 21)
+    tip = np.concatenate((rest, rock, [0.04, 0.08, 0.15]))[:, None]
+    planted = np.arange(len(tip))[:, None] < 30
+    standing = float(Q.standing_heights(tip, planted)[0])
+    assert standing == pytest.approx(0.044, abs=1e-3)
+    assert Q.penetration_mm(tip[:, 0], standing) == pytest.approx(4.0, abs=1.0)
+    assert float(np.median(tip[planted[:, 0], 0])) > 0.05  # what the median of all planted frames read
+    # A joint that stands still reads its height whatever the detector keeps; one never planted, its floor.
+    still = np.full((30, 1), 0.1)
+    assert Q.standing_heights(still, np.arange(30)[:, None] % 3 == 0) == pytest.approx([0.1])
+    assert Q.standing_heights(tip, np.zeros_like(planted)) == pytest.approx(np.percentile(tip, 5.0, axis=0))
+
+
 def test_a_knee_bent_to_a_known_angle_reads_it() -> None:
     angles = np.radians(np.array([0.0, 30.0, 90.0, 150.0]))
     hip = np.tile([0.0, 1.0, 0.0], (4, 1))
@@ -233,12 +253,12 @@ def test_walking_speed_toe_clearance_and_cycles() -> None:
     t = np.arange(120) / fps
     pelvis = np.stack((0.02 * np.sin(2 * np.pi * t), np.ones_like(t), 1.1 * t), axis=-1)  # sways, walks 1.1 m/s
     assert Q.walking_speed(pelvis, fps) == pytest.approx(1.1, abs=1e-9)
-    # Down 0..9, swing 10..39 (its middle third 20..29 no lower than 12 mm), down 40..
-    clearance = np.concatenate((np.zeros(10), 0.05 + 0.0 * np.arange(30), np.zeros(20)))
-    clearance[20:30] = np.linspace(0.03, 0.012, 10)
-    down = clearance < 0.001
+    # Down 0..9, a swing 10..39 whose toe rises, comes down to a 15 mm trough and rises again, down 40..
+    frames = np.arange(60, dtype=np.float64)
+    down = (frames < 10) | (frames >= 40)
+    clearance = np.where(down, 0.0, _swing_toe((frames - 10) / 30.0, 0.5))
     assert Q.swings(down) == [(10, 40)]
-    assert Q.swing_clearances_mm(clearance, down) == pytest.approx([12.0])
+    assert Q.swing_clearances_mm(clearance, down, _foot_speed(frames, 25.0)) == pytest.approx([15.0], abs=1.2)
     assert Q.initial_contacts(down) == [40]
     flex = 30 + 30 * np.sin(2 * np.pi * np.arange(100) / 30.0)
     cycles = Q.cycle_curves(flex, [10, 40, 70])
@@ -256,9 +276,57 @@ def test_toe_clearance_is_the_troughs_depth_wherever_the_frames_fall(phase: floa
     bottom = 30.0 + phase
     down = (frames < 10) | (frames >= 50)
     parabola = np.where(down, 0.0, depth + curvature * 1e-4 * (frames - bottom) ** 2)
-    assert Q.swing_clearances_mm(parabola, down) == pytest.approx([depth * 1000.0], abs=1e-9)
+    speed = _foot_speed(frames, bottom)
+    assert Q.swing_clearances_mm(parabola, down, speed) == pytest.approx([depth * 1000.0], abs=1e-9)
     cosine = np.where(down, 0.0, depth + 0.04 * (1.0 - np.cos((frames - bottom) / 20.0)))
-    assert Q.swing_clearances_mm(cosine, down) == pytest.approx([depth * 1000.0], abs=1e-3)
+    assert Q.swing_clearances_mm(cosine, down, speed) == pytest.approx([depth * 1000.0], abs=1e-3)
+
+
+def _swing_toe(s: NDArray[np.float64], trough: float) -> NDArray[np.float64]:
+    """Toe clearance (m) over a swing's share ``s`` (0..1), smooth and with level turns: up to a
+    peak of 60 mm at a quarter of the swing, down to a 15 mm trough at ``trough``, up to 90 mm at
+    ``trough`` + 0.15, down to the floor at its end."""
+
+    def ease(u: NDArray[np.float64]) -> NDArray[np.float64]:
+        return 0.5 - 0.5 * np.cos(np.pi * np.clip(u, 0.0, 1.0))
+
+    peak = trough + 0.15
+    up = 0.06 * ease(s / 0.25)
+    down = 0.06 - 0.045 * ease((s - 0.25) / (trough - 0.25))
+    climb = 0.015 + 0.075 * ease((s - trough) / (peak - trough))
+    land = 0.09 * (1.0 - ease((s - peak) / (1.0 - peak)))
+    return np.select([s < 0.25, s < trough, s < peak], [up, down, climb], land)
+
+
+def _foot_speed(frames: NDArray[np.float64], fastest: float) -> NDArray[np.float64]:
+    """A swinging foot's speed along the ground (m/s), fastest at frame ``fastest``."""
+    return 4.0 * np.exp(-(((frames - fastest) / 8.0) ** 2))
+
+
+def test_minimum_toe_clearance_is_the_mid_swing_trough_not_the_middle_thirds_least() -> None:
+    """Minimum toe clearance is the local minimum the toe's height reaches about mid-swing, where
+    the foot moves fastest (Winter 1991; Moosabhoy & Gard 2006; Schulz 2011: a local minimum
+    while the foot's speed is in its swing's upper quartile). A swing of 30 frames whose 15 mm
+    trough falls at 78 % of it, where the foot is fastest: the middle third (frames 10..19 of the
+    swing) is all on the way down, and its least (the old reading) is a point of that descent,
+    23-26 mm wherever the frames fall; the trough reads 15 mm, within the 1.2 mm a parabola
+    through three frames misses a trough this narrow by. A dip while the foot is slow (a toe tip
+    just after toe-off) is not the minimum toe clearance, and a swing lifted once and set down
+    (one peak, no trough) has none."""
+    frames = np.arange(50, dtype=np.float64)
+    down = (frames < 10) | (frames >= 40)
+    for phase in (0.0, 0.25, 0.5, 0.75):
+        clearance = np.where(down, 0.0, _swing_toe((frames - 10 - phase) / 30.0, 0.78))
+        speed = _foot_speed(frames, 10 + phase + 0.78 * 30)
+        middle = clearance[20:30]
+        assert middle.min() > 0.022 and np.all(np.diff(middle) < 0)  # the old reading: a point of the descent
+        assert Q.swing_clearances_mm(clearance, down, speed) == pytest.approx([15.0], abs=1.2)
+        tip = clearance.copy()
+        tip[11:13] = -0.005  # dips 5 mm below where it stands as the toe leaves the floor
+        assert Q.swing_clearances_mm(tip, down, speed) == pytest.approx([15.0], abs=1.2)
+    once = np.where(down, 0.0, 0.1 * np.sin(np.pi * (frames - 9.5) / 31.0))
+    assert Q.minimum_clearance(once[10:40], _foot_speed(frames, 25.0)[10:40]) is None
+    assert Q.swing_clearances_mm(once, down, _foot_speed(frames, 25.0)) == []
 
 
 def test_foot_down_fills_short_gaps_and_drops_skims() -> None:

@@ -22,12 +22,14 @@ so a pipeline can call them on any motion, captured or synthesised:
 Issue 12's fidelity criteria (:func:`fidelity`), read at :data:`ANALYSIS_FPS` samples:
 
 - **standing height** of each foot joint (ankle, toe, toe tip where the skeleton has one): the
-  median of its heights over its planted frames; **interior drift**: the largest horizontal
-  drift over the frames of a contact where the joint and its neighbours stand within 3 mm of it;
-  **penetration**: its deepest dip below it; **toe clearance**: the least height of the toe (and
-  tip) above where they stand over the middle third of each swing, between frames where the
-  trough falls between them (:func:`swing_clearances_mm`; heights above the ground under
-  each joint, for a motion on uneven ground: :attr:`Motion.ground`);
+  median of its heights over the planted frames in which it rests on the floor, within 3 mm of
+  their bottom (:func:`standing_heights`); **interior drift**: the largest horizontal drift over the frames
+  of a contact where the joint and its neighbours stand within 3 mm of it; **penetration**: its
+  deepest dip below it; **toe clearance**: the minimum toe clearance of each swing, the least
+  local minimum of the toe's (and the tip's) height above where it stands while the foot moves
+  fastest (its speed in the swing's upper quartile), between frames where the trough falls
+  (:func:`swing_clearances_mm`; heights above the ground under each joint, for a motion on
+  uneven ground: :attr:`Motion.ground`);
 - **knee flexion** (angle between thigh and shin, 0 = straight), its least, and the shares of
   frames at its least and at full extension; the knees' **peak acceleration**; the **pop ratio**
   (largest per-frame second difference of any joint over the 99th percentile of all of them);
@@ -68,6 +70,9 @@ FOOT_JOINTS = ("ankle", "toe")
 # depend on the rate, so every motion is resampled to it before they are compared.
 ANALYSIS_FPS = 30.0
 INTERIOR_BAND = 0.003  # m: a contact's interior frames are this close to the joint's standing height
+# A planted joint rests near the bottom of its planted heights, this low percentile of them (as
+# prepare's contacts.REST_QUANTILE): a rare frame deeper is a dip below where it stands, not its floor.
+REST_PERCENTILE = 20.0
 PINNED_DEG = 0.5  # a knee within this of full extension (or of its own minimum) sits pinned there
 POP_PERCENTILE = 99.0
 CYCLE_SAMPLES = 101  # a gait cycle's curve, 0..100 %
@@ -303,12 +308,25 @@ def at_rate(values: Array, fps: float, rate: float = ANALYSIS_FPS) -> Array:
     return (1.0 - u) * v[i] + u * v[i + 1]
 
 
-def standing_heights(heights: Array, planted: Bool) -> Array:
-    """(K,) the height each of K joints stands at: the median of its heights (F, K) over its
-    planted frames (F, K); its floor (a low percentile) when it never plants."""
+def standing_heights(heights: Array, planted: Bool, band: float = INTERIOR_BAND) -> Array:
+    """(K,) the height each of K joints stands at: the median of its heights (F, K) over the
+    planted frames (F, K) in which it rests, within ``band`` of the bottom of its planted heights
+    (their :data:`REST_PERCENTILE`); its floor (a low percentile of all its heights) when it
+    never plants.
+
+    A planted frame more than ``band`` above that bottom is the joint lifting slowly enough to
+    count as planted (a toe tip rocking up as the toes bend through the stance, a toe held clear
+    of the floor while its heel is down, a heel creeping up at heel-off), not where it stands:
+    the median of every planted frame depended on how many of those the detector kept (CMU 131's
+    toe tip stood 50.7 mm high in our walk, 44.4 in the take, resting on the floor at 46.0 and
+    44.1), and read the tip's return to the floor as penetration."""
     h = np.asarray(heights, dtype=np.float64)
-    floor = np.percentile(h, ContactThresholds.floor_percentile, axis=0)
-    return np.array([np.median(h[planted[:, k], k]) if planted[:, k].any() else floor[k] for k in range(h.shape[1])])
+    out = np.percentile(h, ContactThresholds.floor_percentile, axis=0)
+    for k in range(h.shape[1]):
+        mine = h[planted[:, k], k]
+        if mine.size:
+            out[k] = np.median(mine[mine <= np.percentile(mine, REST_PERCENTILE) + band])
+    return out
 
 
 def interior_runs(heights: Array, standing: float, band: float = INTERIOR_BAND) -> list[tuple[int, int]]:
@@ -346,24 +364,37 @@ def swings(down: Bool) -> list[tuple[int, int]]:
     return [(b, c) for (_, b), (c, _) in itertools.pairwise(runs)]
 
 
-def swing_clearances_mm(clearance: Array, down: Bool) -> list[float]:
-    """Per whole swing of a foot (``down`` (F,)): the least of ``clearance`` (F,) (its lowest
-    point's height above where that point stands, m) over the middle third of the swing, in mm.
-    A least sample inside that third is refined to the bottom of the parabola through it and its
-    neighbours: the trough's own depth, not where the frames happen to fall in it (a walk of many
-    swings would otherwise read a lower minimum than a take of three at the same motion)."""
+def minimum_clearance(clearance: Array, speed: Array) -> float | None:
+    """The minimum toe clearance of one swing of one foot point (``clearance`` (S,): its height
+    above where it stands over the swing, m; ``speed`` (S,): the foot's speed along the ground),
+    or None when the swing has none. Minimum toe clearance is the local minimum the toe's height
+    reaches about halfway through swing, where the foot moves fastest (Winter 1991; Moosabhoy &
+    Gard 2006); an MTC event is a local minimum while the foot's speed is in the upper quartile of
+    its swing's (Schulz 2011, who counts swings without one as having no MTC event): the least
+    such, refined to the bottom of the parabola through it and its neighbours, the trough's own
+    depth wherever the frames fall in it. A slow foot's dip (the toe tip at toe-off, a foot
+    settling to land) is not one."""
+    c = np.asarray(clearance, dtype=np.float64)
+    fast = np.asarray(speed) >= np.percentile(speed, 75.0)
+    troughs = [i for i in range(1, len(c) - 1) if fast[i] and c[i] <= c[i - 1] and c[i] <= c[i + 1]]
+    if not troughs:
+        return None
+    i = min(troughs, key=lambda f: float(c[f]))
+    before, least, after = float(c[i - 1]), float(c[i]), float(c[i + 1])
+    curvature = before - 2.0 * least + after
+    if curvature > 0.0:
+        least -= (before - after) ** 2 / (8.0 * curvature)
+    return least
+
+
+def swing_clearances_mm(clearance: Array, down: Bool, speed: Array) -> list[float]:
+    """Per whole swing of a foot (``down`` (F,)) that has one: the :func:`minimum_clearance` of one
+    of its points (``clearance`` (F,): its height above where it stands, m; ``speed`` (F,): the
+    foot's speed along the ground, m/s), in mm."""
     out = []
     for a, b in swings(down):
-        third = (b - a) // 3
-        if third >= 1:
-            lo, hi = a + third, b - third
-            i = lo + int(np.argmin(clearance[lo:hi]))
-            least = float(clearance[i])
-            if lo < i < hi - 1:
-                before, after = float(clearance[i - 1]), float(clearance[i + 1])
-                curvature = before - 2.0 * least + after
-                if curvature > 0.0:
-                    least -= (before - after) ** 2 / (8.0 * curvature)
+        least = minimum_clearance(clearance[a:b], speed[a:b])
+        if least is not None:
             out.append(least * 1000.0)
     return out
 
@@ -614,13 +645,16 @@ ANKLE_POINT, TOE_POINT, TIP_POINT = range(3)
 class FootJoint:
     """One foot joint (``left ankle``, ``right toe tip``...): the height it stands at (m, Y), how
     many contacts have interior frames, the largest horizontal drift over one contact's interior
-    frames (mm) and its deepest dip below its standing height (mm)."""
+    frames (mm), its deepest dip below its standing height (mm) and, for a toe or tip, the least
+    minimum toe clearance of its swings (mm; None for an ankle, or without one: see
+    :func:`swing_clearances_mm`)."""
 
     label: str
     standing_m: float
     contacts: int
     drift_mm: float
     penetration_mm: float
+    clearance_mm: float | None = None
 
 
 @dataclass(frozen=True)
@@ -641,8 +675,9 @@ class Fidelity:
 
     speed: median pelvis ground speed (m/s). feet: per leg its ankle, toe and toe tip (when the
     skeleton has one). planted_drift_mm: the worst interior drift of an ankle or toe;
-    penetration_mm: the deepest dip of any foot joint. toe_clearance_mm: per leg, the least mid-swing
-    clearance of its toe (and tip) above where they stand (None without a whole swing). knees: per
+    penetration_mm: the deepest dip of any foot joint. toe_clearance_mm: per leg, the least minimum
+    toe clearance of its swings, the mid-swing trough of its toe (and tip) above where they stand
+    (None without a whole swing that has one, see :func:`swing_clearances_mm`). knees: per
     leg with a thigh and knee. knee_accel: the knee joints' peak acceleration (m/s²). pop_ratio: see
     :func:`pop_ratio`. Pelvis heights are above the toes' standing level (m).
     """
@@ -698,13 +733,18 @@ def _fidelity(motion: Motion, a: _Analysis) -> Fidelity:
     feet: list[FootJoint] = []
     clearance: list[float | None] = []
     for leg, side in enumerate(SIDES):
+        speed = ground_speeds(a.feet[:, leg, TOE_POINT], fps)
+        least: list[float] = []
         for k in range(a.feet.shape[2]):
-            drifts = interior_drifts_mm(a.feet[:, leg, k], float(a.standing[leg, k]))
-            dip = penetration_mm(a.feet[:, leg, k, 1], float(a.standing[leg, k]))
-            feet.append(FootJoint(f"{side} {POINTS[k]}", float(a.standing[leg, k]), len(drifts), max(drifts, default=0.0), dip))
-        lowest = np.min(a.feet[:, leg, TOE_POINT:, 1] - a.standing[leg, TOE_POINT:], axis=1)
-        clearances = swing_clearances_mm(lowest, a.foot_down[:, leg])
-        clearance.append(min(clearances) if clearances else None)
+            standing = float(a.standing[leg, k])
+            drifts = interior_drifts_mm(a.feet[:, leg, k], standing)
+            dip = penetration_mm(a.feet[:, leg, k, 1], standing)
+            swung = swing_clearances_mm(a.feet[:, leg, k, 1] - standing, a.foot_down[:, leg], speed) if k >= TOE_POINT else []
+            trough = min(swung) if swung else None
+            if trough is not None:
+                least.append(trough)
+            feet.append(FootJoint(f"{side} {POINTS[k]}", standing, len(drifts), max(drifts, default=0.0), dip, trough))
+        clearance.append(min(least) if least else None)
     knees = []
     for leg, flex in enumerate(a.flexion):
         if flex is not None and flex.size:
@@ -792,8 +832,9 @@ class Comparison:
 
     reference: the reference's own :class:`Fidelity`. speed_ratio: our speed over the reference's.
     penetration_excess_mm: the most a foot joint dips below where it stands beyond what the same
-    joint does in the reference. toe_clearance_deficit_mm: how much less mid-swing toe clearance
-    than the reference's (0 when at least as much). knee_overextension_deg: how far a knee extends
+    joint does in the reference. toe_clearance_deficit_mm: per leg, how much less minimum toe
+    clearance ours has at the toe point lowest at the reference's (0 when at least as much; None
+    when no leg has one in both). knee_overextension_deg: how far a knee extends
     past the reference's least flexion. knee_pinned_share: the share of frames a knee sits at full
     extension, on a leg whose reference knee never straightens. knee_curve_rms_deg/max_deg: knee
     flexion against the reference's mean gait cycle, per gait cycle (worst cycle; None without a
@@ -848,8 +889,15 @@ def compare(ours: Motion, reference: ReferenceWalk, thresholds: ContactThreshold
     mine, theirs = _fidelity(ours, a), _fidelity(reference.motion, r)
     dips = {j.label: j.penetration_mm for j in theirs.feet}
     excess = max((j.penetration_mm - dips[j.label] for j in mine.feet if j.label in dips), default=0.0)
-    pairs = zip(mine.toe_clearance_mm, theirs.toe_clearance_mm, strict=True)
-    deficits = [max(0.0, t - m) for m, t in pairs if m is not None and t is not None]
+    # Like with like, as for the dips: per leg, the trough of the reference's lowest toe point at
+    # mid-swing against the same point's (a toe joint's trough above its tip's is no clearance).
+    ours = {j.label: j.clearance_mm for j in mine.feet}
+    deficits = []
+    for side in SIDES:
+        points = [(j.clearance_mm, j.label) for j in theirs.feet if j.label.startswith(side) and j.clearance_mm is not None]
+        least = min(points, default=None)
+        if least is not None and (m := ours.get(least[1])) is not None:
+            deficits.append(max(0.0, least[0] - m))
     by_leg = {k.leg: k for k in theirs.knees}
     over = [max(0.0, by_leg[k.leg].min_deg - k.min_deg) for k in mine.knees if k.leg in by_leg]
     pinned = [k.straight_share for k in mine.knees if k.leg in by_leg and by_leg[k.leg].min_deg > PINNED_DEG]
