@@ -15,8 +15,10 @@ from numpy.typing import NDArray
 
 import source_window
 from gaitwalk.api import bundled_clip_path, synthesize_trajectory
+from gaitwalk.cli.check import end_sites
 from gaitwalk.gaitlib import quality as Q
-from gaitwalk.gaitlib.canonical import ANKLE, KNEE, CanonicalClip, to_character
+from gaitwalk.gaitlib import quat
+from gaitwalk.gaitlib.canonical import ANKLE, KNEE, TOE, CanonicalClip, to_character
 from gaitwalk.gaitlib.model import build_model
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.synthesize import synthesize
@@ -72,6 +74,53 @@ def test_canonical_clip_is_the_source_window(prepared) -> None:
     phase = np.arange(canon.clip.num_frames) / canon.clip.fps
     failures = source_window.against(win, positions, phase).failures()
     assert not failures, f"{name}: " + "; ".join(failures)
+
+
+# Every shared clip whose toes have a tip (a BVH End Site, or one child joint), without the in-place marks.
+TIPPED = ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)]
+
+
+@pytest.mark.parametrize("spec", TIPPED)
+def test_a_pinned_toe_lies_as_the_takes_does(spec: str) -> None:
+    """The cleaning turns a foot about its pinned toe through heel-off; the toe segment stays where
+    the take has it on the floor. On every canonical frame on which leg 0's toe is pinned and the
+    seam's cross-fade does not reach, its toe segment (the toe joint to its End Site, or to its one
+    child joint, where that has a length) points where the take's does, read by the independent
+    reader, within 0.5 degree. Turning with the foot, CMU 131's was up to 3 degrees off and its
+    tip dipped 8 mm lower than the take's at toe-off. (Leg 1 stands across the seam, where the
+    loop closure places its foot from the take's two cycles: the bundled walk's right toe is 3
+    degrees off the take's there, as it was before.)"""
+    path, animation = _load(spec)
+    loaded = read_clip(path, animation=animation)
+    result = prepare(loaded.clip)
+    win = source_window.window(path, animation, loaded, result)
+    canon = result.canonical
+    character = to_character(canon.clip, canon.virtual)
+    rot, pos = character.world()
+    times = win.take_times(np.arange(canon.clip.num_frames) / canon.clip.fps)
+    take = win.source_at(times)
+    sites = end_sites(path) if path.suffix.lower() == ".bvh" else {}
+    checked = 0
+    for leg in (0,):
+        toe = int(win.legs[leg, TOE])
+        name = character.skeleton.names[toe]
+        children = np.flatnonzero(character.skeleton.parents == toe)
+        if name in sites:
+            tip = bvh_world_positions(path, times).of([f"{name} End Site"])[:, 0]
+            take_segment = quat.rotate(win.placement.rotation, tip * win.placement.scale) + win.placement.translation - take[:, toe]
+            ours_segment = quat.rotate(rot[:, toe], np.asarray(sites[name]) * result.report.scale)
+        elif len(children) == 1:
+            take_segment, ours_segment = take[:, children[0]] - take[:, toe], pos[:, children[0]] - pos[:, toe]
+        else:
+            continue
+        frames = canon.contacts[:, leg, 1] & (win.shares[:, toe] == 0.0) & (np.linalg.norm(take_segment, axis=1) > 1e-3)
+        a, b = take_segment[frames], ours_segment[frames]
+        cos = np.sum(a * b, axis=1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+        turned = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+        assert turned.max(initial=0.0) <= 0.5, f"{spec}: leg {leg}'s pinned toe segment {turned.max():.2f} deg off the take's"
+        checked += int(frames.sum())
+    if not checked:
+        pytest.skip(f"{spec}: no toe with a tip, or no pinned toe frame beyond the seam")
 
 
 def test_synthesis_at_the_clip_speed_is_the_source_window(prepared) -> None:

@@ -24,7 +24,8 @@ the seam (leg 1's, which starts mid-clip and ends after the next IC) is handled 
   their median height), one foot bone apart, so no frame moves along the floor further than half
   its slide; the ankle rotation turns so the toe lands there during foot-flat, and while only the
   toe is down the foot turns about the pinned toe to keep the ankle nearest the take's (at the
-  take's hip-ankle distance, so the knee keeps its bend). The corrections fade out C1
+  take's hip-ankle distance, so the knee keeps its bend), and the pinned toe keeps the take's
+  world rotation, lying on the floor as the take's does. The corrections fade out C1
   outside the contacts, keeping the take's hip-ankle distance there (near a straight knee a
   millimetre of leg length is degrees of knee), and the analytic two-bone IK (with the data's own
   knee swivel) turns them into thigh and knee rotations, so the result is exact by construction.
@@ -886,6 +887,15 @@ def clean_contacts(clip: Clip, legs: NDArray[np.int64], planted: Bool) -> Cleani
         rot[:n, thigh] = quat.mul(quat.inv(parent_w), thigh_w)
         rot[:n, knee] = quat.mul(quat.inv(thigh_w), knee_w)
         rot[:n, ankle] = quat.mul(quat.inv(knee_w), target_rots[k])
+        toe = int(legs[k, TOE])
+        if skel.parents[toe] == ankle:
+            # A pinned toe lies on the floor as the take's does: it keeps the take's world rotation
+            # while the foot turns about it (turning with the foot, CMU 131's toe segment pitched
+            # 6 degrees further down than the take's and its tip dipped 8 mm lower at toe-off);
+            # off the floor its joint angle comes back, C1 over FADE_S.
+            kept = quat.mul(quat.inv(target_rots[k]), world_rot[:n, toe])
+            turn = quat.to_rotvec(quat.mul(quat.inv(rot[:n, toe]), kept))
+            rot[:n, toe] = quat.mul(rot[:n, toe], quat.from_rotvec(fill_periodic(contacts[:n, k, 1], turn, fade)))
     rot[n] = rot[0]
     contacts[n] = contacts[0]
     cleaned = Clip(skel, clip.fps, quat.normalize(rot), trans[:, 0], trans)
