@@ -111,6 +111,13 @@ CRITERIA = (
         lambda f, c, k: None if c.toe_clearance_deficit_mm is None else c.toe_clearance_deficit_mm <= 1.0,
     ),
     Criterion(
+        "swing height",
+        "mm",
+        lambda f, c: _worst(f.swing_height_mm),
+        lambda f, c: _worst(c.reference.swing_height_mm),
+        lambda f, c, k: None if c.swing_height_deficit_mm is None else c.swing_height_deficit_mm <= 1.0,
+    ),
+    Criterion(
         "knee min",
         "deg",
         lambda f, c: min((n.min_deg for n in f.knees), default=None),

@@ -7,7 +7,7 @@ benchmarks/fidelity.py measures it) and then our walk in each chosen case of tha
 its analysis rate (30 fps): per leg and foot point (ankle, toe, toe tip) the height it stands at,
 its planted frames and the spread of their heights, its lowest frame and how far that is below
 where it stands (penetration), its worst interior drift and on which frames, and each swing's minimum
-toe clearance per toe point. Then the canonical clip (at its own rate) against the source window read by
+toe clearance and apex per toe point. Then the canonical clip (at its own rate) against the source window read by
 tests/independent.py (bvhio; pygltflib + numpy), not by our readers: per leg and point the
 lowest frame of each and the largest height difference, and where the canonical clip pins
 each joint. Heights are absolute (mm, Y up, in prepare's placement).
@@ -63,7 +63,11 @@ def describe(label: str, motion: Q.Motion) -> None:
             Q.POINTS[k]: [round(c, 1) for c in Q.swing_clearances_mm(a.feet[:, leg, k, 1] - a.standing[leg, k], a.foot_down[:, leg], speed)]
             for k in range(Q.TOE_POINT, a.feet.shape[2])
         }
-        print(f"    {side:5s} swings {Q.swings(a.foot_down[:, leg])}  minimum toe clearance per swing {troughs}")
+        apexes = {
+            Q.POINTS[k]: [round(c, 1) for c in Q.swing_apexes_mm(a.feet[:, leg, k, 1] - a.standing[leg, k], a.foot_down[:, leg])]
+            for k in range(Q.TOE_POINT, a.feet.shape[2])
+        }
+        print(f"    {side:5s} swings {Q.swings(a.foot_down[:, leg])}  minimum toe clearance per swing {troughs}  apex {apexes}")
 
 
 def canonical_against_source(path: Path, animation: str | None, loaded: object, result: object, tips: dict[str, np.ndarray]) -> None:

@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 from gaitwalk.gaitlib import quality as Q
-from gaitwalk.gaitlib.prep import axes
+from gaitwalk.gaitlib import quat
+from gaitwalk.gaitlib.prep import axes, prepare
 from gaitwalk.io.bvh import read_bvh
 
 REAL_BVH = ("bandai1_walk_normal_001.bvh", "bandai1_walk_tired_001.bvh", "cmu_131_01_start_walk_stop_maxfriendly.bvh")
@@ -329,6 +330,21 @@ def test_minimum_toe_clearance_is_the_mid_swing_trough_not_the_middle_thirds_lea
     assert Q.swing_clearances_mm(once, down, _foot_speed(frames, 25.0)) == []
 
 
+@given(st.floats(0.0, 0.999), st.floats(0.05, 0.5), st.floats(0.5, 4.0))
+def test_a_swings_apex_is_its_peaks_height_wherever_the_frames_fall(phase: float, height: float, curvature: float) -> None:
+    """A swing lifted once and set down (no trough, so no minimum toe clearance) is measured by its
+    apex, refined as a trough is: a parabola's top reads exactly wherever the 30 fps frames fall on
+    it, and a cosine bump's (up to 0.5 m high, 40 frames wide) within 10 micrometres."""
+    frames = np.arange(60, dtype=np.float64)
+    top = 30.0 + phase
+    down = (frames < 10) | (frames >= 50)
+    parabola = np.where(down, 0.0, height - curvature * 1e-4 * (frames - top) ** 2)
+    assert Q.minimum_clearance(parabola[10:50], _foot_speed(frames, top)[10:50]) is None
+    assert Q.swing_apexes_mm(parabola, down) == pytest.approx([height * 1000.0], abs=1e-9)
+    bump = np.where(down, 0.0, height * (0.5 + 0.5 * np.cos(np.pi * (frames - top) / 20.0)))
+    assert Q.swing_apexes_mm(bump, down) == pytest.approx([height * 1000.0], abs=1e-2)
+
+
 def test_foot_down_fills_short_gaps_and_drops_skims() -> None:
     fps = 30.0
     clearance = np.full((40, 1), 0.1)
@@ -359,6 +375,7 @@ def test_a_walk_against_itself_reads_ratios_of_one_and_drops_of_zero() -> None:
     assert same.speed_ratio == pytest.approx(1.0)
     assert (same.pelvis_drop_cm, same.penetration_excess_mm, same.knee_overextension_deg, same.knee_pinned_share) == (0, 0, 0, 0)
     assert same.toe_clearance_deficit_mm == 0.0
+    assert same.swing_height_deficit_mm is None  # its swings have a mid-swing trough: compared by it
     # The bundled walk's cycles are copies of one loop: its knee curves match exactly.
     assert same.cycles >= 2 and same.knee_curve_max_deg == pytest.approx(0.0, abs=1e-6)
 
@@ -426,6 +443,44 @@ def test_a_real_source_against_itself(shared_data: Path, kind: str, name: str, a
     assert (same.pelvis_drop_cm, same.penetration_excess_mm, same.knee_overextension_deg, same.knee_pinned_share) == (0, 0, 0, 0)
     assert same.cycles >= 1
     assert ref.motion.fps * (ref.window_s[1] - ref.window_s[0]) < len(ref.motion.positions)
+    # Every swing is compared, by its minimum toe clearance or, on a leg without one, its apex.
+    swing_checks = [same.toe_clearance_deficit_mm, same.swing_height_deficit_mm]
+    assert any(d is not None for d in swing_checks) and all(d in (None, 0.0) for d in swing_checks)
+
+
+def test_a_swing_without_a_trough_is_compared_by_its_apex(shared_data: Path) -> None:
+    """CesiumMan's keyed swings rise once and come down (read by tests/independent.py, its toes'
+    heights at 30 fps climb 10-16 mm a frame to one peak 331-342 mm above their floor): no mid-swing
+    trough, so no minimum toe clearance, on either leg. Each leg's swing apex is the take's top,
+    within the 3 mm its sharp keyed peak loses to 30 fps samples, and a swing held 5 mm lower
+    about its peak reads a 5 mm swing height deficit."""
+    import independent as I
+    from gaitwalk.io.clips import read_clip
+
+    path = shared_data / "gltf" / "CesiumMan.glb"
+    loaded = read_clip(path)
+    result = prepare(loaded.clip)
+    ref = Q.reference_walk(loaded.clip, prepared=result)
+    f = Q.fidelity(ref.motion)
+    assert f.toe_clearance_mm == [None, None]
+    m, skeleton = ref.motion, loaded.clip.skeleton
+    period = loaded.clip.duration
+    times = float(I.gltf_animation_times(path, None, 30.0)[0]) + np.arange(0.0, period, 1.0 / 600.0)
+    for leg, side in enumerate(Q.SIDES):
+        toe = m.names[m.legs[leg, 3]]
+        node = loaded.asset.joint_nodes[skeleton.names.index(toe)]
+        take = I.gltf_world_positions(path, times, period=period).of_nodes([node])[:, 0]
+        top = float(np.max(quat.rotate(result.placement.rotation, take * result.placement.scale)[:, 1] + result.placement.translation[1]))
+        joint = next(j for j in f.feet if j.label == f"{side} toe")
+        assert joint.apex_mm is not None
+        assert top - 0.003 <= joint.standing_m + joint.apex_mm / 1000.0 <= top
+    p = np.array(m.positions)
+    toe = int(m.legs[0, 3])
+    high = p[:, toe, 1] > next(j for j in f.feet if j.label == "left toe").standing_m + 0.2
+    p[high, toe, 1] -= 0.005
+    lowered = Q.compare(replace(m, positions=p), ref)
+    assert lowered.swing_height_deficit_mm == pytest.approx(5.0, abs=0.05)
+    assert lowered.toe_clearance_deficit_mm is None
 
 
 def test_end_sites_give_the_toe_tips_the_independent_reader_finds(shared_data: Path) -> None:

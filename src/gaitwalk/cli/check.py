@@ -172,6 +172,13 @@ LIMITS: tuple[Limit, ...] = (
         "Fail if the swing toe clears the floor by this much less than the reference's at mid-swing.",
         "reference.toe_clearance_deficit_mm",
     ),
+    Limit(
+        "--max-swing-height-deficit-mm",
+        None,
+        "mm",
+        "Fail if the swing toe peaks this much lower than the reference's, on a leg whose reference swing has no mid-swing trough.",
+        "reference.swing_height_deficit_mm",
+    ),
 )
 
 
@@ -232,6 +239,7 @@ def check_command(
     max_knee_overextension_deg: str | None = _threshold_option(LIMITS[12]),
     max_knee_pinned_share: str | None = _threshold_option(LIMITS[13]),
     max_toe_clearance_deficit_mm: str | None = _threshold_option(LIMITS[14]),
+    max_swing_height_deficit_mm: str | None = _threshold_option(LIMITS[15]),
 ) -> None:
     """Measure foot drift, skate, penetration, knee lock, knee acceleration, pelvis height, pops,
     jerk, stands, starts and stops, and (with --trajectory) path and stop error; with --reference,
@@ -266,7 +274,7 @@ def check_command(
     given = (
         max_drift_mm, max_median_drift_mm, max_skate, max_skating_ratio, max_pop_mm, max_jerk, max_path_error_m, max_planted_drift_mm,
         max_penetration_mm, max_pop_ratio, max_knee_accel_ratio, max_pelvis_drop_cm, max_knee_overextension_deg, max_knee_pinned_share,
-        max_toe_clearance_deficit_mm,
+        max_toe_clearance_deficit_mm, max_swing_height_deficit_mm,
     )  # fmt: skip
     limits = {limit.option: _positive(limit.option, text) for limit, text in zip(LIMITS, given, strict=True) if text is not None}
     if "--max-path-error-m" in limits and trajectory is None:
@@ -377,6 +385,7 @@ _FIDELITY_ROWS: tuple[_Row, ...] = (
     ("planted drift (interior)", "mm", lambda f: f"{f['planted_drift_mm']:.2f}"),
     ("penetration", "mm", lambda f: f"{f['penetration_mm']:.1f}"),
     ("toe clearance L / R", "mm", lambda f: _per_leg(f["toe_clearance_mm"])),
+    ("swing height L / R", "mm", lambda f: _per_leg(f["swing_height_mm"])),
     ("knee min L / R", "°", lambda f: _per_leg([k["min_deg"] for k in f["knees"]])),
     ("knee max L / R", "°", lambda f: _per_leg([k["max_deg"] for k in f["knees"]])),
     ("knee at its min L / R", "share", lambda f: _per_leg([k["at_min_share"] for k in f["knees"]], 2)),
@@ -389,12 +398,23 @@ _COMPARISON_ROWS: tuple[_Row, ...] = (
     ("speed / reference's", "", lambda c: f"{c['speed_ratio']:.2f}"),
     ("penetration beyond ref.", "mm", lambda c: _fmt(c["penetration_excess_mm"])),
     ("toe clearance deficit", "mm", lambda c: _fmt(c["toe_clearance_deficit_mm"])),
+    ("swing height deficit", "mm", lambda c: _fmt(c["swing_height_deficit_mm"])),
     ("knee past ref.'s min", "°", lambda c: _fmt(c["knee_overextension_deg"])),
     ("knee pinned straight", "share", lambda c: f"{c['knee_pinned_share']:.2f}"),
     ("knee curve RMS / max", "°", lambda c: f"{_fmt(c['knee_curve_rms_deg'])} / {_fmt(c['knee_curve_max_deg'])} ({c['cycles']} cycles)"),
     ("knee accel / ref.'s", "", lambda c: f"{c['knee_accel_ratio']:.2f} (raw {c['knee_accel_raw_ratio']:.2f})"),
     ("pelvis drop below ref.", "cm", lambda c: _fmt(c["pelvis_drop_cm"])),
 )
+
+
+def _swing_deficits(comparison: dict[str, Any]) -> str:
+    """The toe clearance deficit and, where a leg is compared by its swing apex instead, that one marked so."""
+    trough, apex = comparison["toe_clearance_deficit_mm"], comparison["swing_height_deficit_mm"]
+    shown = [_fmt(trough)] if trough is not None else []
+    shown += [f"{_fmt(apex)} apex"] if apex is not None else []
+    return ", ".join(shown) or _fmt(None)
+
+
 _PATH_ROWS: tuple[_Row, ...] = (
     ("path RMS / max", "m", lambda p: f"{p['rms_m']:.3f} / {p['max_m']:.3f}"),
     ("heading err mean / max", "°", lambda p: f"{p['heading_mean_deg']:.1f} / {p['heading_max_deg']:.1f}"),
@@ -513,16 +533,23 @@ def _print_compact(reports: list[dict[str, Any]], out: Console) -> None:
                 )
         out.print(paths)
     if any(r["reference"] is not None for r in reports):
-        against = _table("against --reference")
+        against = _table("against --reference (clearance deficit: its apex's where the reference's swing has no trough)")
         against.add_column("file", overflow="fold")
-        for header in ("dip beyond\nmm", "clearance\ndeficit mm", "knee past\nmin °", "knee\npinned", "knee acc\nratio", "pelvis\ndrop cm"):
+        for header in (
+            "dip beyond\nmm",
+            "clearance\ndeficit mm",
+            "knee past\nmin °",
+            "knee\npinned",
+            "knee acc\nratio",
+            "pelvis\ndrop cm",
+        ):
             against.add_column(header, justify="right", overflow="fold")
         for r in reports:
             c = r["reference"]
             against.add_row(
                 Path(r["file"]).name,
                 _fmt(c["penetration_excess_mm"]),
-                _fmt(c["toe_clearance_deficit_mm"]),
+                _swing_deficits(c),
                 _fmt(c["knee_overextension_deg"]),
                 _fmt(c["knee_pinned_share"], 2),
                 _fmt(c["knee_accel_ratio"], 2),

@@ -28,7 +28,8 @@ Issue 12's fidelity criteria (:func:`fidelity`), read at :data:`ANALYSIS_FPS` sa
   deepest dip below it; **toe clearance**: the minimum toe clearance of each swing, the least
   local minimum of the toe's (and the tip's) height above where it stands while the foot moves
   fastest (its speed in the swing's upper quartile), between frames where the trough falls
-  (:func:`swing_clearances_mm`; heights above the ground under each joint, for a motion on
+  (:func:`swing_clearances_mm`), and a swing without one (lifted once and set down) by its
+  **apex** (:func:`swing_apex`; heights above the ground under each joint, for a motion on
   uneven ground: :attr:`Motion.ground`);
 - **knee flexion** (angle between thigh and shin, 0 = straight), its least, and the shares of
   frames at its least and at full extension; the knees' **peak acceleration**; the **pop ratio**
@@ -387,6 +388,27 @@ def minimum_clearance(clearance: Array, speed: Array) -> float | None:
     return least
 
 
+def swing_apex(clearance: Array) -> float:
+    """The highest ``clearance`` (S,) of one swing of one foot point (m), refined to the top of the
+    parabola through it and its neighbours, as :func:`minimum_clearance` refines a trough: a
+    stationary point, so where the frames fall barely moves it, unlike a point of the climb."""
+    c = np.asarray(clearance, dtype=np.float64)
+    i = int(np.argmax(c))
+    top = float(c[i])
+    if 0 < i < len(c) - 1:
+        before, after = float(c[i - 1]), float(c[i + 1])
+        curvature = before - 2.0 * top + after
+        if curvature < 0.0:
+            top -= (before - after) ** 2 / (8.0 * curvature)
+    return top
+
+
+def swing_apexes_mm(clearance: Array, down: Bool) -> list[float]:
+    """Per whole swing of a foot (``down`` (F,)): the :func:`swing_apex` of one of its points
+    (``clearance`` (F,): its height above where it stands, m), in mm."""
+    return [swing_apex(clearance[a:b]) * 1000.0 for a, b in swings(down)]
+
+
 def swing_clearances_mm(clearance: Array, down: Bool, speed: Array) -> list[float]:
     """Per whole swing of a foot (``down`` (F,)) that has one: the :func:`minimum_clearance` of one
     of its points (``clearance`` (F,): its height above where it stands, m; ``speed`` (F,): the
@@ -647,7 +669,8 @@ class FootJoint:
     many contacts have interior frames, the largest horizontal drift over one contact's interior
     frames (mm), its deepest dip below its standing height (mm) and, for a toe or tip, the least
     minimum toe clearance of its swings (mm; None for an ankle, or without one: see
-    :func:`swing_clearances_mm`)."""
+    :func:`swing_clearances_mm`) and the least apex of its swings (mm; None for an ankle or
+    without a whole swing: :func:`swing_apexes_mm`)."""
 
     label: str
     standing_m: float
@@ -655,6 +678,7 @@ class FootJoint:
     drift_mm: float
     penetration_mm: float
     clearance_mm: float | None = None
+    apex_mm: float | None = None
 
 
 @dataclass(frozen=True)
@@ -677,7 +701,8 @@ class Fidelity:
     skeleton has one). planted_drift_mm: the worst interior drift of an ankle or toe;
     penetration_mm: the deepest dip of any foot joint. toe_clearance_mm: per leg, the least minimum
     toe clearance of its swings, the mid-swing trough of its toe (and tip) above where they stand
-    (None without a whole swing that has one, see :func:`swing_clearances_mm`). knees: per
+    (None without a whole swing that has one, see :func:`swing_clearances_mm`). swing_height_mm:
+    per leg, the least apex of its swings at its lower toe point (None without a whole swing). knees: per
     leg with a thigh and knee. knee_accel: the knee joints' peak acceleration (m/s²). pop_ratio: see
     :func:`pop_ratio`. Pelvis heights are above the toes' standing level (m).
     """
@@ -689,6 +714,7 @@ class Fidelity:
     planted_drift_mm: float
     penetration_mm: float
     toe_clearance_mm: list[float | None]
+    swing_height_mm: list[float | None]
     knees: list[Knee]
     knee_accel: float
     pop_ratio: float
@@ -732,19 +758,25 @@ def _fidelity(motion: Motion, a: _Analysis) -> Fidelity:
     fps = ANALYSIS_FPS
     feet: list[FootJoint] = []
     clearance: list[float | None] = []
+    height: list[float | None] = []
     for leg, side in enumerate(SIDES):
         speed = ground_speeds(a.feet[:, leg, TOE_POINT], fps)
-        least: list[float] = []
+        troughs: list[float] = []
+        apexes: list[float] = []
         for k in range(a.feet.shape[2]):
             standing = float(a.standing[leg, k])
             drifts = interior_drifts_mm(a.feet[:, leg, k], standing)
             dip = penetration_mm(a.feet[:, leg, k, 1], standing)
-            swung = swing_clearances_mm(a.feet[:, leg, k, 1] - standing, a.foot_down[:, leg], speed) if k >= TOE_POINT else []
+            lift = a.feet[:, leg, k, 1] - standing
+            swung = swing_clearances_mm(lift, a.foot_down[:, leg], speed) if k >= TOE_POINT else []
+            tops = swing_apexes_mm(lift, a.foot_down[:, leg]) if k >= TOE_POINT else []
             trough = min(swung) if swung else None
-            if trough is not None:
-                least.append(trough)
-            feet.append(FootJoint(f"{side} {POINTS[k]}", standing, len(drifts), max(drifts, default=0.0), dip, trough))
-        clearance.append(min(least) if least else None)
+            apex = min(tops) if tops else None
+            troughs += [trough] if trough is not None else []
+            apexes += [apex] if apex is not None else []
+            feet.append(FootJoint(f"{side} {POINTS[k]}", standing, len(drifts), max(drifts, default=0.0), dip, trough, apex))
+        clearance.append(min(troughs) if troughs else None)
+        height.append(min(apexes) if apexes else None)
     knees = []
     for leg, flex in enumerate(a.flexion):
         if flex is not None and flex.size:
@@ -762,6 +794,7 @@ def _fidelity(motion: Motion, a: _Analysis) -> Fidelity:
         planted_drift_mm=max((j.drift_mm for j in feet if not j.label.endswith("tip")), default=0.0),
         penetration_mm=max((j.penetration_mm for j in feet), default=0.0),
         toe_clearance_mm=clearance,
+        swing_height_mm=height,
         knees=knees,
         knee_accel=peak_acceleration(a.positions[:, knee_joints], fps) if knee_joints else 0.0,
         pop_ratio=pop_ratio(a.positions),
@@ -834,7 +867,10 @@ class Comparison:
     penetration_excess_mm: the most a foot joint dips below where it stands beyond what the same
     joint does in the reference. toe_clearance_deficit_mm: per leg, how much less minimum toe
     clearance ours has at the toe point lowest at the reference's (0 when at least as much; None
-    when no leg has one in both). knee_overextension_deg: how far a knee extends
+    when no leg has one in both). swing_height_deficit_mm: per leg whose reference swings have no
+    minimum toe clearance (each lifted once and set down, one peak), how much lower ours' swing
+    apex is at the toe point lowest at the reference's apex (0 when at least as high; None when
+    no leg is compared so). knee_overextension_deg: how far a knee extends
     past the reference's least flexion. knee_pinned_share: the share of frames a knee sits at full
     extension, on a leg whose reference knee never straightens. knee_curve_rms_deg/max_deg: knee
     flexion against the reference's mean gait cycle, per gait cycle (worst cycle; None without a
@@ -848,6 +884,7 @@ class Comparison:
     speed_ratio: float
     penetration_excess_mm: float
     toe_clearance_deficit_mm: float | None
+    swing_height_deficit_mm: float | None
     knee_overextension_deg: float
     knee_pinned_share: float
     knee_curve_rms_deg: float | None
@@ -890,14 +927,20 @@ def compare(ours: Motion, reference: ReferenceWalk, thresholds: ContactThreshold
     dips = {j.label: j.penetration_mm for j in theirs.feet}
     excess = max((j.penetration_mm - dips[j.label] for j in mine.feet if j.label in dips), default=0.0)
     # Like with like, as for the dips: per leg, the trough of the reference's lowest toe point at
-    # mid-swing against the same point's (a toe joint's trough above its tip's is no clearance).
-    ours = {j.label: j.clearance_mm for j in mine.feet}
-    deficits = []
+    # mid-swing against the same point's (a toe joint's trough above its tip's is no clearance);
+    # a leg whose reference swings have no trough (lifted once and set down) by its swings' apex.
+    troughs = {j.label: j.clearance_mm for j in mine.feet}
+    apexes = {j.label: j.apex_mm for j in mine.feet}
+    deficits, lower = [], []
     for side in SIDES:
-        points = [(j.clearance_mm, j.label) for j in theirs.feet if j.label.startswith(side) and j.clearance_mm is not None]
-        least = min(points, default=None)
-        if least is not None and (m := ours.get(least[1])) is not None:
-            deficits.append(max(0.0, least[0] - m))
+        legs_points = [j for j in theirs.feet if j.label.startswith(side)]
+        trough = min(((j.clearance_mm, j.label) for j in legs_points if j.clearance_mm is not None), default=None)
+        apex = min(((j.apex_mm, j.label) for j in legs_points if j.apex_mm is not None), default=None)
+        if trough is not None:
+            if (m := troughs.get(trough[1])) is not None:
+                deficits.append(max(0.0, trough[0] - m))
+        elif apex is not None and (m := apexes.get(apex[1])) is not None:
+            lower.append(max(0.0, apex[0] - m))
     by_leg = {k.leg: k for k in theirs.knees}
     over = [max(0.0, by_leg[k.leg].min_deg - k.min_deg) for k in mine.knees if k.leg in by_leg]
     pinned = [k.straight_share for k in mine.knees if k.leg in by_leg and by_leg[k.leg].min_deg > PINNED_DEG]
@@ -921,6 +964,7 @@ def compare(ours: Motion, reference: ReferenceWalk, thresholds: ContactThreshold
         speed_ratio=speed_ratio,
         penetration_excess_mm=excess,
         toe_clearance_deficit_mm=max(deficits) if deficits else None,
+        swing_height_deficit_mm=max(lower) if lower else None,
         knee_overextension_deg=max(over, default=0.0),
         knee_pinned_share=max(pinned, default=0.0),
         knee_curve_rms_deg=float(max(rms)) if rms else None,
