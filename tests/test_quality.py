@@ -392,6 +392,10 @@ def test_known_changes_read_as_their_size() -> None:
     planted_frame = 10 + int(np.argmin(np.abs(p[10:-10, toe, 1] - standing)))
     p[planted_frame - 1 : planted_frame + 2, toe, 1] -= 0.004  # the left toe 4 mm into the floor for 3 frames (60 fps)
     assert Q.compare(replace(m, positions=p), ref).penetration_excess_mm == pytest.approx(4.0, abs=0.05)
+    # A dip between two 30 fps analysis samples (the 60 fps clip's even frames) is as deep as it is.
+    p = np.array(m.positions)
+    p[planted_frame | 1, toe, 1] -= 0.004  # on one odd frame
+    assert Q.compare(replace(m, positions=p), ref).penetration_excess_mm == pytest.approx(4.0, abs=0.05)
     # Twice the speed: the knee may accelerate 4x as much.
     fast = Q.ReferenceWalk(ref.motion, ref.speed / 2.0, ref.window_s, ref.tiled)
     c = Q.compare(ref.motion, fast)

@@ -25,7 +25,7 @@ Issue 12's fidelity criteria (:func:`fidelity`), read at :data:`ANALYSIS_FPS` sa
   median of its heights over the planted frames in which it rests on the floor, within 3 mm of
   their bottom (:func:`standing_heights`); **interior drift**: the largest horizontal drift over the frames
   of a contact where the joint and its neighbours stand within 3 mm of it; **penetration**: its
-  deepest dip below it; **toe clearance**: the minimum toe clearance of each swing, the least
+  deepest dip below it, at the motion's own rate; **toe clearance**: the minimum toe clearance of each swing, the least
   local minimum of the toe's (and the tip's) height above where it stands while the foot moves
   fastest (its speed in the swing's upper quartile), between frames where the trough falls
   (:func:`swing_clearances_mm`), and a swing without one (lifted once and set down) by its
@@ -726,7 +726,10 @@ class Fidelity:
 class _Analysis:
     """A motion at the analysis rate: positions (F, J, 3), foot points (F, 2, K, 3), their planted
     masks (F, 2, K) and standing heights (2, K), when each foot is down (F, 2, see :func:`foot_down`)
-    and each knee's flexion (F,) (None for a leg without thigh and knee)."""
+    and each knee's flexion (F,) (None for a leg without thigh and knee); and each foot point's
+    lowest height (2, K) at the motion's own rate, where a dip between two analysis samples is
+    still as deep as it is (CMU 131's toe tip reaches 39.0 mm at toe-off at its 120 fps, its 30 fps
+    samples 41.7)."""
 
     positions: Array
     feet: Array
@@ -734,15 +737,17 @@ class _Analysis:
     standing: Array
     foot_down: Bool
     flexion: list[Array | None]
+    lowest: Array
 
 
 def _analyse(motion: Motion, thresholds: ContactThresholds | None = None) -> _Analysis:
     fps = ANALYSIS_FPS
-    p = at_rate(motion.positions, motion.fps, fps)
-    feet = p[:, motion.feet]
+    native = motion.positions[:, motion.feet]
     if motion.tips is not None:
-        feet = np.concatenate((feet, at_rate(motion.tips, motion.fps, fps)[:, :, None]), axis=2)
-    feet = above_ground(feet, motion.ground)
+        native = np.concatenate((native, motion.tips[:, :, None]), axis=2)
+    lowest = np.min(above_ground(native, motion.ground)[..., 1], axis=0)
+    p = at_rate(motion.positions, motion.fps, fps)
+    feet = above_ground(at_rate(native, motion.fps, fps), motion.ground)
     f, k = len(p), feet.shape[2]
     planted = detect_contacts(feet.reshape(f, 2 * k, 3), fps, thresholds).reshape(f, 2, k)
     standing = standing_heights(feet[..., 1].reshape(f, 2 * k), planted.reshape(f, 2 * k)).reshape(2, k)
@@ -751,7 +756,7 @@ def _analyse(motion: Motion, thresholds: ContactThresholds | None = None) -> _An
         flexion.append(knee_flexion_deg(p[:, thigh], p[:, knee], p[:, ankle]) if thigh >= 0 and knee >= 0 else None)
     speed = still_speeds(feet, fps)
     down = np.stack([foot_down(feet[:, leg, :, 1] - standing[leg], speed[:, leg], fps) for leg in range(2)], axis=1)
-    return _Analysis(p, feet, planted, standing, down, flexion)
+    return _Analysis(p, feet, planted, standing, down, flexion, lowest)
 
 
 def _fidelity(motion: Motion, a: _Analysis) -> Fidelity:
@@ -766,7 +771,7 @@ def _fidelity(motion: Motion, a: _Analysis) -> Fidelity:
         for k in range(a.feet.shape[2]):
             standing = float(a.standing[leg, k])
             drifts = interior_drifts_mm(a.feet[:, leg, k], standing)
-            dip = penetration_mm(a.feet[:, leg, k, 1], standing)
+            dip = penetration_mm(a.lowest[leg, k : k + 1], standing)
             lift = a.feet[:, leg, k, 1] - standing
             swung = swing_clearances_mm(lift, a.foot_down[:, leg], speed) if k >= TOE_POINT else []
             tops = swing_apexes_mm(lift, a.foot_down[:, leg]) if k >= TOE_POINT else []
