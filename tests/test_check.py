@@ -92,7 +92,8 @@ def test_thresholds_exit_1_and_name_what_failed(export: Path) -> None:
     assert "pop_ratio" not in failing.stderr
     # --max-penetration-mm bounds the dip beyond the reference's own with --reference, the dip itself without.
     dip = _reports(str(export))[0]["fidelity"]["penetration_mm"]  # without the reference's End Sites: no toe tips
-    alone = runner.invoke(app, ["check", str(export), "--max-penetration-mm", f"{max(dip, 1e-3) * 0.5:.6g}"])
+    # Half the dip, however small (the bundled walk's is float32 rounding in the file, 2e-4 mm); any bound where there is none.
+    alone = runner.invoke(app, ["check", str(export), "--max-penetration-mm", f"{dip * 0.5 if dip > 0 else 1e-3:.6g}"])
     assert alone.exit_code == (1 if dip > 0 else 0)
     assert ("fidelity.penetration_mm" in alone.stderr) == (dip > 0)
 

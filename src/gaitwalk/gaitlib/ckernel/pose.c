@@ -16,17 +16,25 @@
 #include "model.h"
 
 /* The clip's ankle position, orientation and toe position of leg, from its channels CH_ROOT to
- * CH_BEND sampled at one clip time (clip_foot; walk_targets samples them once for both feet and
- * the root). The orientation is aimed, by the smallest rotation, at the sampled toe: channel by
- * channel interpolation keeps the ankle and toe positions of a planted foot exactly still, but not
- * the orientation that joins them, which would let the toe joint drift between frames. */
-static foot foot_of_channels(const gw_model *K, const double *clip, int leg) {
+ * CH_BEND sampled at one clip time, in segment g (clip_foot; walk_targets samples them once for
+ * both feet and the root). The orientation is aimed, by the smallest rotation, at the sampled toe:
+ * channel by channel interpolation keeps the ankle and toe positions of a planted foot exactly
+ * still, but not the orientation that joins them, which would let the toe joint drift between
+ * frames. Nor the foot's length: between two frames of a heel rising about a planted toe, the
+ * interpolated ankle cuts inside its arc about the toe, and the toe joint, a foot's length from the
+ * ankle, went past the planted toe, down into the floor (CesiumMan's, whose heel turns 14 degrees
+ * in the frame before it lifts its toe: 0.9 mm). So where the clip plants the toe on both frames
+ * of g and not the ankle, the ankle is put a foot's length from the toe; elsewhere the toe is the
+ * ankle's (the frames themselves keep both, so the two meet there). */
+static foot foot_of_channels(const gw_model *K, const double *clip, segment g, int leg) {
     foot f;
     f.ankle = v3_at(clip + CH_ANKLE + 3 * leg);
     quat rot = qnormalize(q4_at(clip + CH_ANKLE_ROT + 4 * leg));
     f.toe = v3_at(clip + CH_TOE + 3 * leg);
     quat aim = qbetween(qrot(rot, v3_at(K->toe_offset[leg])), sub(f.toe, f.ankle));
     f.rot = f.base = qmul(aim, rot);
+    const unsigned char *now = K->contacts + 4 * g.j + 2 * leg, *next = K->contacts + 4 * g.nxt + 2 * leg;
+    if (now[1] && next[1] && !(now[0] && next[0])) f.ankle = sub(f.toe, qrot(f.rot, v3_at(K->toe_offset[leg])));
     return f;
 }
 
@@ -34,7 +42,7 @@ static foot foot_of_channels(const gw_model *K, const double *clip, int leg) {
 foot clip_foot(const gw_model *K, segment g, int leg) {
     double clip[CH_BEND];
     channels_at(&K->clip, g, 4 * K->joints, CH_BEND, clip);
-    return foot_of_channels(K, clip, leg);
+    return foot_of_channels(K, clip, g, leg);
 }
 
 /* Pitch a rigid foot by delta about its lateral axis, pivoting on the toe where toe_pivot and on
@@ -338,7 +346,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     quat root_rot_world = qmul(qabout_y(heading + alpha), root_rot);
 
     /* Support foot: planted in step space, pitched by its flexion about the joint in contact. */
-    foot planted = foot_minus(foot_of_channels(K, clip, k), anchor_k);
+    foot planted = foot_minus(foot_of_channels(K, clip, g, k), anchor_k);
     foot support = t_clip > K->foot_flat[k][1] ? rolled_foot(planted, value[FLEX_SUPPORT], K->foot_ankle[k][1], K->heel_clear) : flex_foot(planted, value[FLEX_SUPPORT], 0);
     vec3 support_ankle = add(place, yaw_rotate(turn, support.ankle));
     quat support_rot = qmul(yaw_quat(turn), support.rot);
@@ -350,7 +358,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     quat swing_rot, swing_base;
     double swing_heading;
     vec3 swing_forward;
-    foot swing_clip = foot_of_channels(K, clip, swing);
+    foot swing_clip = foot_of_channels(K, clip, g, swing);
     if (t_clip >= ev[k][1]) {
         foot f = swing_clip;
         vec3 w_ankle = sub(f.ankle, anchor_k);
