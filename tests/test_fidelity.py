@@ -30,13 +30,15 @@ from gaitwalk.io.trajectory_file import load_trajectory
 from independent import Array, WorldPositions, bvh_world_positions, world_positions
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-# The two in-place keyframed cycles get their travel rebuilt from feet that slide under the body,
-# and pinning those feet still moves their nearly straight knees 9-11 degrees (CesiumMan) and a leg
-# 7 cm (RobotExpressive): open in issue 12, and strict, so the marks go when that is fixed. Item 3
-# cannot hold for RobotExpressive as it stands: its clip speed, 3.2 m/s (Froude 0.68, its take in
-# the air between its steps), is beyond the profile's 2.69, so its walk "at the clip's speed" runs
-# at 0.84 of it and falls out of phase with the take (the comparison reads joints up to 7.7 m off).
-IN_PLACE = pytest.mark.xfail(strict=True, reason="issue 12: in-place keyframed cycles, travel rebuilt from sliding feet")
+# RobotExpressive, an in-place keyframed cycle, gets its travel rebuilt from feet that slide under
+# the body, and pinning them still moves a leg 7 cm and its knee 11 degrees: open in issue 12, and
+# strict, so the mark goes when that is fixed. Item 3 cannot hold for it as it stands: its clip
+# speed, 3.2 m/s (Froude 0.68, its take in the air between its steps), is beyond the profile's 2.69,
+# so its walk "at the clip's speed" runs at 0.84 of it and falls out of phase with the take (the
+# comparison reads joints up to 7.7 m off). (CesiumMan's keyframed feet sink 6-9 mm into the floor
+# mid-stance; stood on the floor, its knees keep the take's bend, the pelvis rising and falling to
+# fit: canonicalize.py's _knee_keeping_drop.)
+IN_PLACE = pytest.mark.xfail(strict=True, reason="issue 12: in-place keyframed cycle, travel rebuilt from sliding feet")
 SHARED = (
     [
         *(f"bvh/{name}" for name in sorted(p.name for p in (DATA / "bvh").glob("*.bvh"))),
@@ -47,7 +49,7 @@ SHARED = (
     if DATA.exists()
     else []
 )
-CLIPS = [pytest.param(spec, marks=IN_PLACE) if spec.startswith(("gltf/CesiumMan", "gltf/RobotExpressive")) else spec for spec in SHARED]
+CLIPS = [pytest.param(spec, marks=IN_PLACE) if spec.startswith("gltf/RobotExpressive") else spec for spec in SHARED]
 FPS = 30.0
 
 
@@ -123,11 +125,19 @@ def test_a_pinned_toe_lies_as_the_takes_does(spec: str) -> None:
         pytest.skip(f"{spec}: no toe with a tip, or no pinned toe frame beyond the seam")
 
 
-def test_synthesis_at_the_clip_speed_is_the_source_window(prepared) -> None:
+# Not yet met (issue 12, open): CesiumMan's heel, lifted LIFT_HEIGHT clear about its pinned toe on
+# the frame it peels off (canonicalize.py's lift_off_floor), bends that nearly straight knee 2.96
+# degrees past the take's in the canonical clip, and the walker's IK 3.02.
+SYNTHESIS_OPEN = {"gltf/CesiumMan.glb": "a heel lifted clear about its pinned toe bends a straight knee 3.02 degrees at heel-off"}
+
+
+def test_synthesis_at_the_clip_speed_is_the_source_window(prepared, request: pytest.FixtureRequest) -> None:
     """Item 3: three cycles walked at the clip's own speed on a straight line, at 30 fps, against
     the take at the same phase (the walker starts at the window's first initial contact and, at
     the clip's speed, plays the clip at its own rate)."""
     name, result, win = prepared
+    if name in SYNTHESIS_OPEN:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=f"issue 12: {SYNTHESIS_OPEN[name]}"))
     model = build_model(result.canonical, load_profile())
     cycles = 3
     frames = round(cycles * result.canonical.duration * FPS)
@@ -233,7 +243,7 @@ def test_the_loop_closure_leaves_planted_feet_as_still_as_the_take(spec: str, tm
 # foot pulled the pelvis down).
 TURN_OPEN = {
     "bvh/bandai1_walk_musical_001.bvh": "support knee as the walker leaves the arc",
-    "gltf/CesiumMan.glb": "in-place keyframed cycle with straight knees",
+    "gltf/CesiumMan.glb": "the knees peak at 29.6 m/s² on the turn, the take's at 14.7",
     "gltf/RobotExpressive.glb:Walking": "the knees peak at 294 m/s² on the turn, the take's at 107",
 }
 

@@ -29,6 +29,12 @@ the seam (leg 1's, which starts mid-clip and ends after the next IC) is handled 
   outside the contacts, keeping the take's hip-ankle distance there (near a straight knee a
   millimetre of leg length is degrees of knee), and the analytic two-bone IK (with the data's own
   knee swivel) turns them into thigh and knee rotations, so the result is exact by construction.
+  A pinned leg that comes out longer or shorter than the take's moves the pelvis instead of its
+  knee: lowered where a pin is further from the hip than the take's ankle, raised where it is
+  nearer (a keyframed foot sinking into the floor mid-stance, CesiumMan's by 6-9 mm, stood on the
+  floor), each until the knee is within KNEE_GIVE of the take's. A lowered pelvis bends the other
+  knee where its foot keeps its height, so the two knees share the misfit; a raised one carries a
+  foot off its pin up with it as its pin's correction fades, the knee keeping the take's bend.
 - Off the floor, or on a pin: within its stance, a joint still down by its pin (within
   LIFT_HEIGHT above it and HOLD_REACH beside it: a heel creeping up through heel-off) is held
   on the pin; every other frame in which a foot joint is off its pin is lifted LIFT_HEIGHT
@@ -40,6 +46,7 @@ the seam (leg 1's, which starts mid-clip and ends after the next IC) is handled 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -816,7 +823,7 @@ def clean_contacts(clip: Clip, legs: NDArray[np.int64], planted: Bool) -> Cleani
     contacts = np.zeros((n + 1, 2, 2), dtype=bool)
     fade = max(2, round(FADE_S * clip.fps))
     slides: list[tuple[int, float, float]] = []
-    targets, target_rots, swivels, free = [], [], [], []
+    targets, target_rots, swivels, free, lengthens = [], [], [], [], []
     leg_pins: list[list[_Pin]] = []
     for k in range(2):
         thigh, knee, ankle, toe = (int(j) for j in legs[k])
@@ -853,22 +860,28 @@ def clean_contacts(clip: Clip, legs: NDArray[np.int64], planted: Bool) -> Cleani
         kept = source + lengthen * (length - source)
         targets.append(leg.hip_p + reach * (kept / np.maximum(length, 1e-12))[:, None])
         free.append((1.0 - lengthen) * _straightness(leg, world_pos[:n, knee]))
+        lengthens.append(lengthen)
         target_rots.append(quat.mul(quat.from_rotvec(dr), leg.ankle_q))
         swivels.append(swivel_angle(leg.hip_p, world_pos[:n, knee], leg.ankle_p[:n], FORWARD))
-    drop = _knee_keeping_drop(clip, legs, world_pos[:n], targets)
+    pinned = [contacts[:n, k, 0] | contacts[:n, k, 1] for k in range(2)]
+    fits = [_knee_fit(clip, legs[k], world_pos[:n]) for k in range(2)]
+    drop = _knee_keeping_drop(world_pos[:n], legs, targets, fits, pinned, free, clip.fps)
     # A foot that is not pinned and whose knee is nearly straight comes down with the pelvis, so
-    # the knee keeps the take's bend; a swinging foot with its knee bent keeps its height.
+    # the knee keeps the take's bend; a swinging foot with its knee bent keeps its height. Where
+    # the pelvis rises instead, a foot rises with it as far as its pin's correction has faded: its
+    # knee keeps the take's bend, and it only clears the floor by more.
     for k in range(2):
-        targets[k][:, 1] -= drop * free[k]
+        targets[k][:, 1] -= drop * np.where(drop > 0.0, free[k], 1.0 - lengthens[k])
         hips = world_pos[:n, legs[k, 0]] - drop[:, None] * np.array([0.0, 1.0, 0.0])
+        targets[k] = _unstretched(targets[k], hips, pinned[k], fits[k].longest)
         bones = (float(np.linalg.norm(trans[0, legs[k, KNEE]])), float(np.linalg.norm(trans[0, legs[k, ANKLE]])))
         targets[k], target_rots[k] = lift_off_floor(
             targets[k], target_rots[k], trans[0, legs[k, TOE]], contacts[:n, k], leg_pins[k], travel, hips, bones
         )
     rot = np.array(clip.rotations)
     carrier = _travelling_joint(clip, legs)
-    if np.any(drop > 0.0):
-        # The joint that carries the pelvis's motion is lowered, in its parent's frame.
+    if np.any(drop != 0.0):
+        # The joint that carries the pelvis's motion is lowered (or raised), in its parent's frame.
         p = int(skel.parents[carrier])
         down = np.zeros((n + 1, 3))
         down[:n, 1] = -drop
@@ -877,7 +890,7 @@ def clean_contacts(clip: Clip, legs: NDArray[np.int64], planted: Bool) -> Cleani
     for k in range(2):
         thigh, knee, ankle = (int(j) for j in legs[k, :3])
         hips = world_pos[:n, thigh] - np.stack([np.zeros(n), drop, np.zeros(n)], axis=1)
-        if not (np.any(drop > 0.0) or np.any(np.abs(targets[k] - world_pos[:n, ankle]) > 0.0)):
+        if not (np.any(drop != 0.0) or np.any(np.abs(targets[k] - world_pos[:n, ankle]) > 0.0)):
             continue
         thigh_w, knee_w = two_bone_ik(
             hips, targets[k], swivels[k], FORWARD, world_rot[:n, thigh], world_rot[:n, knee], trans[0, knee], trans[0, ankle]
@@ -900,6 +913,17 @@ def clean_contacts(clip: Clip, legs: NDArray[np.int64], planted: Bool) -> Cleani
     contacts[n] = contacts[0]
     cleaned = Clip(skel, clip.fps, quat.normalize(rot), trans[:, 0], trans)
     return Cleaning(cleaned, contacts, slides)
+
+
+def _unstretched(targets: Array, hips: Array, pinned: Bool, longest: Array) -> Array:
+    """One leg's ankle ``targets`` (n, 3) off its pins (``pinned`` (n,)) pulled along the leg
+    towards ``hips`` (n, 3, where the pelvis moved) to at most ``longest`` (n,) from them: beside a
+    pin, where the pelvis fits the pinned leg to the take's knee, the fading correction does not
+    lock a nearly straight knee (CesiumMan's at toe-off). A shorter leg is left as it is (a foot
+    lifting clear of the floor)."""
+    reach = targets - hips
+    now = np.linalg.norm(reach, axis=-1)
+    return hips + reach * np.where(pinned, 1.0, np.minimum(1.0, longest / np.maximum(now, 1e-12)))[:, None]
 
 
 def _nearest_pin(points: Array, pins: Array, travel: Array) -> tuple[Array, Array]:
@@ -1020,27 +1044,116 @@ def _travelling_joint(clip: Clip, legs: NDArray[np.int64]) -> int:
     return joint
 
 
-def _knee_keeping_drop(clip: Clip, legs: NDArray[np.int64], world_pos: Array, targets: list[Array]) -> Array:
-    """(n,) how far to lower the pelvis so that neither knee, reaching its cleaned ankle target,
-    straightens more than KNEE_GIVE past the take's own flexion on that frame: a pin a few
-    millimetres further from the hip than the take's ankle would otherwise lock a nearly straight
-    knee at heel strike or toe-off. Smooth: the largest drop either leg needs, spread C1 over the
-    frames about it."""
-    n = len(world_pos)
+@dataclass(frozen=True)
+class _KneeFit:
+    """One leg's bone lengths, the take's knee flexion on every frame (radians), and the shortest
+    and the longest hip-ankle distance (n,) at which the knee is within KNEE_GIVE of it (neither
+    past the take's own distance nor the leg's length)."""
+
+    thigh: float
+    shin: float
+    take: Array
+    shortest: Array
+    longest: Array
+
+
+def _knee_fit(clip: Clip, leg: NDArray[np.int64], world_pos: Array) -> _KneeFit:
+    """:class:`_KneeFit` of one leg (thigh, knee, ankle joints first in ``leg``) of the take
+    (``world_pos`` (n, J, 3))."""
     trans = clip.local_translations()
-    need = np.zeros(n)
+    thigh, knee, ankle = (int(j) for j in leg[:3])
+    l1, l2 = float(np.linalg.norm(trans[0, knee])), float(np.linalg.norm(trans[0, ankle]))
+    source = np.linalg.norm(world_pos[:, ankle] - world_pos[:, thigh], axis=-1)
+    flexion = _flexion(source, l1, l2)
+    shortest = np.minimum(_distance(np.minimum(flexion + KNEE_GIVE, np.pi), l1, l2), source)
+    longest = np.minimum(np.maximum(_distance(np.maximum(flexion - KNEE_GIVE, 0.0), l1, l2), source), (l1 + l2) * (1.0 - 1e-6))
+    return _KneeFit(l1, l2, flexion, shortest, longest)
+
+
+def _distance(flexion: Array, thigh: float, shin: float) -> Array:
+    """Hip-ankle distance of a leg of ``thigh`` and ``shin`` whose knee is bent ``flexion`` (radians)."""
+    return np.sqrt(thigh * thigh + shin * shin + 2.0 * thigh * shin * np.cos(flexion))
+
+
+def _dropped_flexion(knee: _KneeFit, delta: Array, drop: Array, sink: Array) -> Array:
+    """(n,) a knee's flexion (radians) once its hip comes down ``drop`` (n,) and its ankle ``sink``
+    (n,) of that: ``delta`` (n, 3), its hip less its ankle before."""
+    reach = np.sqrt(delta[:, 0] ** 2 + (delta[:, 1] - drop * (1.0 - sink)) ** 2 + delta[:, 2] ** 2)
+    return _flexion(reach, knee.thigh, knee.shin)
+
+
+def _least(holds: Callable[[Array], Bool], lo: Array, hi: Array) -> Array:
+    """(n,) per frame the least value between ``lo`` and ``hi`` (n,) at which ``holds`` (monotonic:
+    false below it, true above), bisected to 1e-9 of the bracket; ``hi`` where it never holds."""
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        ok = holds(mid)
+        lo, hi = np.where(ok, lo, mid), np.where(ok, mid, hi)
+    return hi
+
+
+def _shared_drop(need: Array, knee: _KneeFit, delta: Array, other: _KneeFit, other_delta: Array, other_free: Array) -> Array:
+    """(n,) the least drop, up to ``need`` (n,), at which a knee (``knee``; its hip less its target
+    ``delta`` (n, 3)) straightens past the take's by no more than KNEE_GIVE or than the drop bends
+    the other knee (``other``, ``other_delta``; its foot comes down by ``other_free`` (n,) of it)."""
+    stays = np.zeros(len(delta))
+
+    def shared(drop: Array) -> Bool:
+        straighter = knee.take - _dropped_flexion(knee, delta, drop, stays)
+        bent = np.abs(_dropped_flexion(other, other_delta, drop, other_free) - other.take)
+        return straighter <= np.maximum(KNEE_GIVE, bent)
+
+    return _least(shared, np.zeros(len(delta)), np.maximum(need, 0.0))
+
+
+def _bending_drop(knee: _KneeFit, delta: Array, free: Array) -> Array:
+    """(n,) the drop (up to 10 cm) that bends a knee (``knee``; its hip less its target ``delta``
+    (n, 3), its foot coming down by ``free`` (n,) of the drop) KNEE_GIVE past the take's."""
+
+    def bent(drop: Array) -> Bool:
+        return _dropped_flexion(knee, delta, drop, free) - knee.take > KNEE_GIVE
+
+    return _least(bent, np.zeros(len(delta)), np.full(len(delta), 0.1))
+
+
+def _knee_keeping_drop(
+    world_pos: Array, legs: NDArray[np.int64], targets: list[Array], fits: list[_KneeFit], pinned: list[Bool], free: list[Array], fps: float
+) -> Array:
+    """(n,) how far to lower the pelvis (m; below zero, to raise it) so that no knee of the take
+    (``world_pos`` (n, J, 3); ``fits`` per leg), reaching its cleaned ankle target, straightens
+    more than KNEE_GIVE past the take's own flexion on that frame, nor bends more than KNEE_GIVE
+    past it. A pin a few millimetres further from the hip than the take's ankle would otherwise
+    lock a nearly straight knee at heel strike or toe-off, and a pin a few millimetres nearer (a
+    keyframed foot sinking into the floor mid-stance, stood on it: CesiumMan's by 6-9 mm) fold it
+    by up to 10 degrees.
+
+    A drop bends the other knee too where its foot keeps its height (``free`` (n,) per leg: how
+    much of a drop its foot comes down with), so a knee straightens past KNEE_GIVE as far as the
+    drop would bend the other one: the two share the misfit. The largest drop either leg needs is
+    spread C1 over the frames about it, no further than bends a swinging knee KNEE_GIVE; then the
+    largest rise a pinned leg (``pinned`` (n,) per leg) needs, spread alike, as far as no pinned
+    leg is stretched past KNEE_GIVE."""
+    n = len(world_pos)
+    deltas = [world_pos[:, legs[k, 0]] - targets[k] for k in range(2)]
+    need, highest, lowest = np.zeros(n), [], []
     for k in range(2):
-        thigh, knee, ankle = (int(j) for j in legs[k, :3])
-        l1, l2 = float(np.linalg.norm(trans[0, knee])), float(np.linalg.norm(trans[0, ankle]))
-        hip = world_pos[:, thigh]
-        source = np.linalg.norm(world_pos[:, ankle] - hip, axis=-1)
-        flexion = _flexion(source, l1, l2)
-        allowed = np.sqrt(l1 * l1 + l2 * l2 + 2 * l1 * l2 * np.cos(np.maximum(flexion - KNEE_GIVE, 0.0)))
-        allowed = np.minimum(np.maximum(allowed, source), (l1 + l2) * (1.0 - 1e-6))
-        delta = hip - targets[k]
-        horizontal2 = delta[:, 0] ** 2 + delta[:, 2] ** 2
-        need = np.maximum(need, delta[:, 1] - np.sqrt(np.maximum(allowed**2 - horizontal2, 0.0)))
-    return spread_drop(need, clip.fps)
+        horizontal2 = deltas[k][:, 0] ** 2 + deltas[k][:, 2] ** 2
+        # How high above its target the hip may stand, and how low, for this knee.
+        highest.append(np.sqrt(np.maximum(fits[k].longest ** 2 - horizontal2, 0.0)) - deltas[k][:, 1])
+        lowest.append(np.sqrt(np.maximum(fits[k].shortest ** 2 - horizontal2, 0.0)) - deltas[k][:, 1])
+        need = np.maximum(need, _shared_drop(-highest[k], fits[k], deltas[k], fits[1 - k], deltas[1 - k], free[1 - k]))
+    # Spread over the frames about it, a drop goes no further than bends a swinging knee KNEE_GIVE.
+    cap = np.minimum(*(np.where(pinned[k], np.inf, _bending_drop(fits[k], deltas[k], free[k])) for k in range(2)))
+    drop = np.maximum(np.minimum(spread_drop(need, fps), cap), need)
+    rise, room = np.zeros(n), np.full(n, np.inf)
+    for k in range(2):
+        # Only where the pin itself folds the knee (not where the drop's spread does, next to
+        # where it is needed: rising there rang about it).
+        rise = np.maximum(rise, np.where(pinned[k] & (lowest[k] > 0.0), lowest[k] + drop, 0.0))
+        room = np.minimum(room, np.where(pinned[k], np.maximum(highest[k] + drop, 0.0), np.inf))
+    if not np.any(rise > 0.0):
+        return drop
+    return drop - np.minimum(spread_drop(rise, fps), room)
 
 
 def spread_drop(need: Array, fps: float) -> Array:
