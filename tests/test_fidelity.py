@@ -21,13 +21,14 @@ from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.canonical import ANKLE, KNEE, TOE, CanonicalClip, to_character
 from gaitwalk.gaitlib.model import build_model
 from gaitwalk.gaitlib.prep import prepare
-from gaitwalk.gaitlib.synthesize import synthesize
+from gaitwalk.gaitlib.synthesize import Synthesis, synthesize
 from gaitwalk.gaitlib.trajectory import Arc, Straight, Trajectory
 from gaitwalk.io.clips import read_clip
 from gaitwalk.io.export import write_clip
 from gaitwalk.io.profile_file import load_profile
 from gaitwalk.io.trajectory_file import load_trajectory
 from independent import Array, WorldPositions, bvh_world_positions, world_positions
+from walk_metrics import contact_runs
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 # RobotExpressive, an in-place keyframed cycle, gets its travel rebuilt from feet that slide under
@@ -156,10 +157,9 @@ def test_synthesis_at_the_clip_speed_is_the_source_window(prepared, request: pyt
 # issue 12. (The loop closure no longer turns the planted foot between the take's two cycles'
 # placements of it, 68 mm and 31 degrees apart: 35-43 mm before.)
 PIVOTING_TOE = pytest.mark.xfail(strict=True, reason="issue 12: CMU 131_01's right toe turns 3-4 mm with its foot while the heel is pinned")
+OFF_SPEED_WALKS = [(spec, factor) for spec in ["bundled", *(c for c in CLIPS if isinstance(c, str))] for factor in (0.6, 1.5)]
 SPEED_CASES = [
-    pytest.param(spec, factor, marks=PIVOTING_TOE) if spec.startswith("bvh/cmu_") else (spec, factor)
-    for spec in ["bundled", *(c for c in CLIPS if isinstance(c, str))]
-    for factor in (0.6, 1.5)
+    pytest.param(spec, factor, marks=PIVOTING_TOE) if spec.startswith("bvh/cmu_") else (spec, factor) for spec, factor in OFF_SPEED_WALKS
 ]
 
 
@@ -173,9 +173,10 @@ def _standing_height(heights: np.ndarray) -> float:
     return float(np.median(low[np.abs(low - mode) <= 0.0005]))
 
 
-def _straight_walk(canon: CanonicalClip, factor: float, tmp_path: Path) -> tuple[float, WorldPositions]:
+def _straight_walk(canon: CanonicalClip, factor: float, tmp_path: Path) -> tuple[float, Synthesis, WorldPositions]:
     """A walk from ``canon`` 8 s straight at ``factor`` times its speed (clamped to the profile's
-    range), written to BVH and read back by the independent reader: the speed and the reading."""
+    range), written to BVH and read back by the independent reader: the speed, the walk and the
+    reading."""
     model = build_model(canon, load_profile())
     speed = float(np.clip(factor * model.canon.speed, *model.profile.speed_range))
     walk = synthesize_trajectory(
@@ -183,7 +184,7 @@ def _straight_walk(canon: CanonicalClip, factor: float, tmp_path: Path) -> tuple
     )
     file = tmp_path / "walk.bvh"
     write_clip(to_character(walk.clip, model.canon.virtual), file)
-    return speed, bvh_world_positions(file)
+    return speed, walk, bvh_world_positions(file)
 
 
 def _interior_drift(track: np.ndarray) -> float:
@@ -204,7 +205,7 @@ def test_planted_feet_hold_still_slower_and_faster_than_the_clip(spec: str, fact
     benchmarks/fidelity.py measures them.)"""
     path, animation = _load(spec)
     canon = prepare(read_clip(path, animation=animation).clip).canonical
-    speed, read = _straight_walk(canon, factor, tmp_path)
+    speed, _, read = _straight_walk(canon, factor, tmp_path)
     names = canon.clip.skeleton.names
     worst, where = 0.0, ""
     for leg in canon.legs:
@@ -213,6 +214,28 @@ def test_planted_feet_hold_still_slower_and_faster_than_the_clip(spec: str, fact
             if drift > worst:
                 worst, where = drift, names[joint]
     assert worst <= 1.0, f"{spec} at {speed:.2f} m/s: {where} drifts {worst:.2f} mm over a contact's interior"
+
+
+@pytest.mark.parametrize(("spec", "factor"), OFF_SPEED_WALKS)
+def test_a_planted_toe_holds_still_between_the_clips_frames(spec: str, factor: float, tmp_path: Path) -> None:
+    """Walked straight at 0.6x and 1.5x the clip's speed, so the walker samples the clip between its
+    frames, written to BVH and read back by the independent reader, a toe moves at most 0.12 mm
+    over each run of frames in which the walk reports it planted, the edges included (the kernel
+    puts a toe-only foot's ankle a foot's length from the planted toe: interpolated between two
+    frames of a heel turning up, the ankle cut inside its arc about the toe, and the toe joint went
+    past its pin, 0.13-1.0 mm, into the floor). (RobotExpressive's toes are IK-rig virtual joints
+    that a BVH of its skeleton does not carry.)"""
+    path, animation = _load(spec)
+    canon = prepare(read_clip(path, animation=animation).clip).canonical
+    speed, walk, read = _straight_walk(canon, factor, tmp_path)
+    names = canon.clip.skeleton.names
+    for leg in range(2):
+        toe = read.of([names[canon.legs[leg, 3]]])[:, 0]
+        for a, b in contact_runs(walk.contacts[:, leg, 1]):
+            moved = float(np.linalg.norm(toe[a : b + 1] - toe[a], axis=-1).max()) * 1000.0
+            assert moved <= 0.12, (
+                f"{spec} at {speed:.2f} m/s: {names[canon.legs[leg, 3]]} moves {moved:.3f} mm over frames {a}-{b}, planted"
+            )
 
 
 @pytest.mark.parametrize("spec", ["bundled", *SHARED])
@@ -230,7 +253,7 @@ def test_the_loop_closure_leaves_planted_feet_as_still_as_the_take(spec: str, tm
     canon = result.canonical
     win = source_window.window(path, animation, loaded, result)
     take = win.source_at(win.take_times(np.arange(canon.clip.num_frames) / canon.clip.fps))
-    _, read = _straight_walk(canon, 1.0, tmp_path)
+    _, _, read = _straight_walk(canon, 1.0, tmp_path)
     for leg in win.legs:
         for joint in leg[2:]:
             name = win.names[joint]
