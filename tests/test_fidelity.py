@@ -22,7 +22,7 @@ from gaitwalk.gaitlib.canonical import ANKLE, KNEE, TOE, CanonicalClip, to_chara
 from gaitwalk.gaitlib.model import build_model
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.synthesize import Synthesis, synthesize
-from gaitwalk.gaitlib.trajectory import Arc, Straight, Trajectory
+from gaitwalk.gaitlib.trajectory import Arc, Straight, Trajectory, Waypoints
 from gaitwalk.io.clips import read_clip
 from gaitwalk.io.export import write_clip
 from gaitwalk.io.profile_file import load_profile
@@ -403,24 +403,11 @@ def test_a_longer_step_reaches_without_snapping_the_knee(spec: str, tmp_path: Pa
 CONFIG_PATHS = sorted(
     p for p in (Path(__file__).resolve().parents[1] / "configs" / "trajectories").iterdir() if p.suffix in (".yaml", ".csv")
 )
-# Not yet met (issue 12, open): a waypoint corner met late in a swing re-aims the swing foot and
-# turns the upper body in the frames left; the trailing knee straightens for a frame at lift-off
-# on the velocity file's swaying heading.
-PATHS_OPEN = {
-    ("waypoints.yaml", True): "a corner late in a swing turns the swing foot 38 cm in a frame: pop ratio 4.08",
-    ("waypoints.yaml", False): "a corner late in a swing turns the swing foot 38 cm in a frame: pop ratio 5.93",
-}
 
 
 @pytest.mark.parametrize(
     ("path", "stands"),
-    [
-        pytest.param(p, stands, marks=pytest.mark.xfail(strict=True, reason=f"issue 12: {PATHS_OPEN[p.name, stands]}"))
-        if (p.name, stands) in PATHS_OPEN
-        else pytest.param(p, stands)
-        for p in CONFIG_PATHS
-        for stands in (True, False)
-    ],
+    [(p, stands) for p in CONFIG_PATHS for stands in (True, False)],
     ids=lambda v: v.name if isinstance(v, Path) else ("standing at the ends" if v else "walking throughout"),
 )
 def test_the_bundled_walk_does_not_pop_on_any_bundled_path(path: Path, stands: bool, tmp_path: Path) -> None:
@@ -467,3 +454,50 @@ def test_the_knee_turns_with_the_foot_at_lift_off(spec: str) -> None:
         assert worst <= usual, (
             f"{spec} leg {leg}: its knee's plane turns {worst:.1f} degrees a frame at lift-off, 99th percentile {usual:.1f}"
         )
+
+
+def _corner_frame(path: Trajectory) -> int:
+    velocities = path.frame_velocities(FPS)
+    return int(np.argmax(np.abs(np.diff(np.arctan2(velocities[:, 0], velocities[:, 1]))))) + 1
+
+
+# Not yet met (issue 12, open): a corner in a swing's last frame leaves the whole turn to the next
+# step, whose pelvis, chasing a target it cannot reach, drops to 69 cm (92 walking) and flicks
+# a hip 30 cm at lift-off.
+LAST_FRAME = pytest.mark.xfail(strict=True, reason="issue 12: the next step's whole turn crouches the walker: pop ratio 5.79")
+
+
+@pytest.mark.parametrize(
+    ("stands", "left"),
+    [
+        pytest.param(stands, left, marks=LAST_FRAME) if (stands, left) == (False, 1) else pytest.param(stands, left)
+        for stands in (True, False)
+        for left in range(1, 6)
+    ],
+    ids=lambda v: ("standing at the ends" if v else "walking throughout") if isinstance(v, bool) else f"{v} frames before landing",
+)
+def test_a_corner_met_late_in_a_swing_does_not_pop(stands: bool, left: int, tmp_path: Path) -> None:
+    """A 90-degree waypoint corner met ``left`` frames before the swing would land (the landing of
+    the same walk without the corner; the corner moved along the first leg 4 cm, a frame, at a
+    time over a stride): the swing cannot take the whole turn in the frames left, so its
+    landing waits for the turn and the next step takes what it cannot. The pop ratio stays under
+    3, the GLB read back by the independent reader. Turned in the frames left, the swing foot and
+    the upper body swung round up to 50 cm in a frame (pop ratio up to 16.4 walking throughout,
+    4.9 from standing)."""
+    model = build_model(prepare(read_clip(bundled_clip_path()).clip).canonical, load_profile())
+    straight = synthesize_trajectory(
+        model, Trajectory.from_segments([Straight(length=10.0, speed=1.2)]), FPS, start_standing=stands, stop=stands
+    )
+    landings = np.nonzero(np.diff(straight.step))[0] + 1
+    pops: dict[float, float] = {}
+    for lead in np.arange(0.0, 1.24, 0.04):
+        path = Trajectory.from_segments([Waypoints(points=[[0.0, 4.0 + lead], [3.0, 4.0 + lead]], speed=1.2)])
+        corner = _corner_frame(path)
+        if landings[landings >= corner][0] - corner != left:
+            continue
+        file = tmp_path / f"{lead:.2f}.glb"
+        walk = synthesize_trajectory(model, path, FPS, start_standing=stands, stop=stands)
+        write_clip(to_character(walk.clip, model.canon.virtual), file)
+        pops[round(float(lead), 2)] = round(Q.pop_ratio(world_positions(file).positions), 2)
+    assert pops, "no corner that late"
+    assert max(pops.values()) <= 3.0, f"pop ratio with the corner moved on (m): {pops}"

@@ -87,8 +87,9 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     ground ideal = {px, pz};
     S->step[i] = 0;
     double w_oc = warp_end(K, 0, work->tau.t, work->tau.x, work->tau.dx);
-    plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, &gaits, heading, direction, 0.0, &work->tau,
-         w_oc, work->plan, &work->cand);
+    const double any_turn[2] = {-K->max_turn, K->max_turn};
+    plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, &gaits, heading, direction, 0.0, any_turn,
+         &work->tau, w_oc, work->plan, &work->cand);
     if (!K->terrain.heights) flat_ground_curves(&work->cand, work->plan, 0.0);
     /* The pelvis height offset at T_IC: the value the periodic extension gives at T_OC. */
     work->plan[ROOT_Y].x[0] = work->plan[ROOT_Y].x[last_valid_knot(work->plan[ROOT_Y].t)];
@@ -115,8 +116,13 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
  * integrated exactly over dt. The walker turns at most max_turn_per_step a step: an input heading
  * changing faster (a reversal in one frame) is not a turn it could lean into, and would throw the
  * hips out of reach. Returns the new lean. */
+/* The fastest the walker turns (rad/s): max_turn a steady step. */
+static double max_turn_rate(const gw_model *K, const gw_state *S, long long i, double speed) {
+    return K->max_turn * gait(K, GAIT_FREQ, speed) / K->duration_ratio[S->step[i]];
+}
+
 static double lean_spring(const gw_model *K, gw_state *S, long long i, double dt, double speed, double heading) {
-    double max_rate = K->max_turn * gait(K, GAIT_FREQ, speed) / K->duration_ratio[S->step[i]]; /* per steady step */
+    double max_rate = max_turn_rate(K, S, i, speed);
     double turn_rate = clamp(wrap_angle(heading - S->velocity_heading[i]) / dt, -max_rate, max_rate);
     double target = atan(speed * turn_rate / GRAVITY);
     double omega = sqrt(K->lean_stiffness);
@@ -127,6 +133,49 @@ static double lean_spring(const gw_model *K, gw_state *S, long long i, double dt
     S->lean_rate[i] = (S->lean_rate[i] - j * omega * dt) * decay;
     S->lean[i] = lean;
     return lean;
+}
+
+/* How fast a swing may be turned: by at most SWING_TURN times max_turn over its whole time, and
+ * over the last share s of it by SWING_TURN max_turn s^2 (a turn's angular acceleration grows as
+ * the turn over its time squared). A corner met late in a swing turned the swing foot and the
+ * upper body 90 degrees, the foot 50 cm, in its last three frames (pop ratio 6). An input heading
+ * turning faster than CORNER_RATE times the walker's fastest turn is a corner; a swing waits for
+ * its turn until LATE_MAX steady steps from its step's start at the latest. */
+#define SWING_TURN 4.0
+#define CORNER_RATE 2.0
+#define LATE_MAX 1.5
+
+static double swing_time(const pace *gaits, int k) { return gaits->step[k].duration * (1.0 - gaits->step[k].ds); }
+
+/* The most step k's swing can turn in the time remaining to its landing. */
+static double turn_within(const gw_model *K, int k, const pace *gaits, double remaining) {
+    double share = remaining / swing_time(gaits, k);
+    return SWING_TURN * K->max_turn * share * share;
+}
+
+/* The time step k's swing, at turn value[TURN_ALPHA] and rate slope[TURN_ALPHA] with remaining to
+ * its landing, needs to end turned by wanted: by what its rate does not carry it to (a Hermite
+ * ending flat goes on by half its rate times the time left), no faster than turn_within allows.
+ * Zero for a turn of two frames (dt) or less, which needs no waiting; at most until LATE_MAX
+ * steady steps from the step's start (the step began time ago). */
+static double late_turn_time(const gw_model *K, int k, const pace *gaits, double wanted, const double *value, const double *slope, double remaining,
+                             double time, double dt) {
+    double rest = wanted - value[TURN_ALPHA] - 0.5 * slope[TURN_ALPHA] * remaining;
+    double needed = swing_time(gaits, k) * sqrt(fabs(rest) / (SWING_TURN * K->max_turn));
+    return needed > 2.0 * dt ? pymin(needed, pymax(LATE_MAX * gaits->step[k].duration - time, 0.0)) : 0.0;
+}
+
+/* The turns a swing at turn value and rate slope can end in remaining (at least least) without
+ * turning faster than turn_within allows: a Hermite ending flat at the landing accelerates by
+ * 6 (end - value - 2/3 slope remaining) / remaining^2 now and by 6 (end - value - 1/3 slope
+ * remaining) / remaining^2 at the landing. */
+static void turn_range(const gw_model *K, int k, const pace *gaits, double value, double slope, double remaining, double least, double range[2]) {
+    double within = turn_within(K, k, gaits, pymax(remaining, least));
+    double now = value + 2.0 / 3.0 * slope * remaining, landing = value + 1.0 / 3.0 * slope * remaining;
+    double lo = pymax(now, landing) - within, hi = pymin(now, landing) + within;
+    if (lo > hi) lo = hi = value + 0.5 * slope * remaining;
+    range[0] = pymax(lo, -K->max_turn);
+    range[1] = pymin(hi, K->max_turn);
 }
 
 int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double vx, double vz) {
@@ -187,8 +236,9 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         pack_knots(&work->cand, 3, &work->tau);
         ground ideal = {S->ideal[2 * i] - vel.x * remainder, S->ideal[2 * i + 1] - vel.z * remainder};
         w_oc = warp_end(K, new_k, work->tau.t, work->tau.x, work->tau.dx);
+        const double any_turn[2] = {-K->max_turn, K->max_turn};
         plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, &work->trailing_flex, ideal, vel, &gaits, heading, direction,
-             lean, &work->tau, w_oc, work->plan, &work->cand);
+             lean, any_turn, &work->tau, w_oc, work->plan, &work->cand);
         S->step[i] = new_k;
         S->trailing_origin[2 * i] = origin.x;
         S->trailing_origin[2 * i + 1] = origin.z;
@@ -204,13 +254,28 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         value[TAU] = pymin(value[TAU], ev[k][3] - 1e-6);
         copy_knots(S, i, FLEX_TRAILING, &work->trailing_flex);
         copy_knots(S, i, TAU, &work->tau);
-        if (new_speed) retime(K, k, time, value, slope, speed, &gaits, &work->cand, &work->tau);
+        /* A corner (the input heading turning faster than the walker can, or a turn a corner left
+         * to the next step) met late in the swing: the landing waits as long as the rest of the
+         * turn takes (as far as the time warp can be slowed), and the swing turns as far as it
+         * can by then; the next step takes the rest. A re-plan for a new speed does not hurry a
+         * turn either. Starts and stops plan their own steps (stand.c). */
+        int walking = S->mode[i] == MODE_WALK || S->mode[i] == MODE_RAMP;
+        double planned = knots_x(S, i, TURN_ALPHA)[last_valid_knot(knots_t(S, i, TURN_ALPHA))];
+        int cornered = walking && (fabs(wrap_angle(heading - S->plan_heading[i])) > CORNER_RATE * max_turn_rate(K, S, i, speed) * dt ||
+                                   fabs(clamp(wrap_angle(S->plan_heading[i] - head), -K->max_turn, K->max_turn) - planned) > 1e-9);
+        double turning = walking ? late_turn_time(K, k, &gaits, clamp(wrap_angle(heading - head), -K->max_turn, K->max_turn), value, slope,
+                                                  end_w - time, time, dt)
+                                 : 0.0;
+        int late = cornered && end_w - time < turning;
+        if (new_speed || late) retime(K, k, time, value, slope, speed, &gaits, late ? turning : pymin(turning, end_w - time), &work->cand, &work->tau);
         ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
         ground ideal = {S->ideal[2 * i], S->ideal[2 * i + 1]};
         /* Unless retimed, the warp is the one whose end end_w is. */
-        w_oc = new_speed ? warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx) : end_w;
+        w_oc = new_speed || late ? warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx) : end_w;
+        double turn[2] = {-K->max_turn, K->max_turn};
+        if (cornered || turning > 0.0) turn_range(K, k, &gaits, value[TURN_ALPHA], slope[TURN_ALPHA], w_oc - time, 2.0 * dt, turn);
         plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], &work->trailing_flex, ideal, vel, &gaits, heading, direction,
-             lean, &work->tau, w_oc, work->plan, &work->cand);
+             lean, turn, &work->tau, w_oc, work->plan, &work->cand);
         S->time[i] = time;
     }
     store_plan(S, i, work->plan, walked_curves(K), w_oc);

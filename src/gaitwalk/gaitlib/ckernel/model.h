@@ -263,16 +263,15 @@ typedef struct { double alpha, root_z, lateral, landing, swing_x, swing_y, swing
 
 /* plan.c: planning a step (sections 4.2-4.4). */
 step_end end_of_step(const gw_model *K, int k, double length, double w_remaining, ground origin, double heading, ground ideal, ground velocity,
-                     double target_heading, ground target_direction, double lean);
+                     double target_heading, ground target_direction, double lean, const double turn_range[2]);
 void plan_step(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading,
                ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, const step_end *end, const pace *gaits,
                const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand);
-void retime(const gw_model *K, int k, double w_c, const double *value, const double *slope, double speed, const pace *gaits, candidates *cand,
-            curve_knots *tau);
+void retime(const gw_model *K, int k, double w_c, const double *value, const double *slope, double speed, const pace *gaits, double min_remaining,
+            candidates *cand, curve_knots *tau);
 void plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading, ground trailing_origin,
           double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading,
-          ground target_direction, double lean,
-          const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand);
+          ground target_direction, double lean, const double turn_range[2], const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand);
 
 /* advance.c: a walker's frame (section 4.3's online update, the lean of 4.4). */
 void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double px, double pz, double heading, double start_speed);

@@ -13,9 +13,10 @@
 #include "model.h"
 
 /* Re-plan the time warp tau of step k from w_c for a new speed (Tables 2 and 4, equation 1),
- * keeping its value and slope now. */
-void retime(const gw_model *K, int k, double w_c, const double *value, const double *slope, double speed, const pace *gaits, candidates *cand,
-            curve_knots *tau) {
+ * keeping its value and slope now, and leaving at least min_remaining to T_OC where the pinned
+ * rate lets the warp stay monotone. */
+void retime(const gw_model *K, int k, double w_c, const double *value, const double *slope, double speed, const pace *gaits, double min_remaining,
+            candidates *cand, curve_knots *tau) {
     const double(*ev)[4] = K->events;
     double t_c = value[TAU];
     double rate = pymax(slope[TAU], 1e-3);
@@ -35,7 +36,7 @@ void retime(const gw_model *K, int k, double w_c, const double *value, const dou
         remaining = remaining_steady;
     }
     /* Keep the re-planned step within reach of the steady one: the heuristic is a heuristic. */
-    remaining = pymin(pymax(remaining, 0.5 * remaining_steady), 2.0 * remaining_steady + MIN_GAP);
+    remaining = pymax(pymin(pymax(remaining, 0.5 * remaining_steady), 2.0 * remaining_steady + MIN_GAP), min_remaining);
     double w_oc_new = w_c + pymax(remaining, 2 * MIN_GAP);
     double w_ot_new = pymin(pymax(st.t[1] + (w_c - w_steady_c), w_c + MIN_GAP), w_oc_new - MIN_GAP);
     /* Monotone: the pinned current rate must stay within 3x each segment's secant. */
@@ -67,9 +68,10 @@ static vec3 swing_offset(const gw_model *K, int k, const foot *clip, ground trai
 }
 
 /* Where a walking step ends (model.h's step_end), from the ideal position and the input
- * (target_direction: the sine and cosine of target_heading, which the caller's velocity took). */
+ * (target_direction: the sine and cosine of target_heading, which the caller's velocity took);
+ * the step turns by no less than turn_range[0] and no more than turn_range[1]. */
 step_end end_of_step(const gw_model *K, int k, double length, double w_remaining, ground origin, double heading, ground ideal,
-                            ground velocity, double target_heading, ground target_direction, double lean) {
+                            ground velocity, double target_heading, ground target_direction, double lean, const double turn_range[2]) {
     step_end e;
     /* Where the pelvis must be at the end of the step: the ideal position then, plus the clip's own
      * offset from its line of travel (zero every second step). */
@@ -77,7 +79,7 @@ step_end end_of_step(const gw_model *K, int k, double length, double w_remaining
     double c = target_direction.z, s = target_direction.x;
     double target_x = ideal.x + velocity.x * w_remaining + (c * off_x + s * off_z);
     double target_z = ideal.z + velocity.z * w_remaining + (-s * off_x + c * off_z);
-    e.alpha = clamp(wrap_angle(target_heading - heading), -K->max_turn, K->max_turn);
+    e.alpha = clamp(wrap_angle(target_heading - heading), turn_range[0], turn_range[1]);
     vec3 local = rotate_y(-(heading + e.alpha), v3(target_x - origin.x, 0.0, target_z - origin.z));
     /* A target the legs cannot reach (a reversal, a 180-degree turn in one frame) would have the IK
      * drag a planted foot: keep the pelvis between the feet and at most MAX_LATERAL step lengths
@@ -305,8 +307,8 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
  * (tau reaches T_OC at w_oc). */
 void plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading, ground trailing_origin,
           double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading,
-          ground target_direction, double lean,
-          const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand) {
-    step_end end = end_of_step(K, k, gaits->step[k].length, w_oc - w_c, origin, heading, ideal, velocity, target_heading, target_direction, lean);
+          ground target_direction, double lean, const double turn_range[2], const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand) {
+    step_end end = end_of_step(K, k, gaits->step[k].length, w_oc - w_c, origin, heading, ideal, velocity, target_heading, target_direction, lean,
+                               turn_range);
     plan_step(K, k, w_c, value, slope, origin, heading, trailing_origin, trailing_heading, trailing_flex, &end, gaits, tau, w_oc, out, cand);
 }
