@@ -144,6 +144,12 @@ static double lean_spring(const gw_model *K, gw_state *S, long long i, double dt
 #define SWING_TURN 4.0
 #define CORNER_RATE 2.0
 #define LATE_MAX 1.5
+/* A walker whose support foot is more than BEHIND_MAX steady step lengths from its ideal position
+ * (on every bundled path at most 0.71; a reversal in one frame 1.8) has fallen behind its path:
+ * input that keeps jumping (reversals or 90-degree flips every frame, noise) asked for turns its
+ * swings, smoothed, never made, and it walked straight on, 6 m from the ideal in 15 s. Such a
+ * walker turns as the input asks, without waiting: keeping up comes before a smooth corner. */
+#define BEHIND_MAX 2.0
 
 static double swing_time(const pace *gaits, int k) { return gaits->step[k].duration * (1.0 - gaits->step[k].ds); }
 
@@ -258,12 +264,14 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
          * to the next step) met late in the swing: the landing waits as long as the rest of the
          * turn takes (as far as the time warp can be slowed), and the swing turns as far as it
          * can by then; the next step takes the rest. A re-plan for a new speed does not hurry a
-         * turn either. Starts and stops plan their own steps (stand.c). */
-        int walking = S->mode[i] == MODE_WALK || S->mode[i] == MODE_RAMP;
+         * turn either. Starts and stops plan their own steps (stand.c); a walker fallen behind its
+         * path (BEHIND_MAX) turns at once. */
+        double behind = hypot(S->ideal[2 * i] - origin.x, S->ideal[2 * i + 1] - origin.z);
+        int smoothing = (S->mode[i] == MODE_WALK || S->mode[i] == MODE_RAMP) && behind <= BEHIND_MAX * gaits.step[k].length;
         double planned = knots_x(S, i, TURN_ALPHA)[last_valid_knot(knots_t(S, i, TURN_ALPHA))];
-        int cornered = walking && (fabs(wrap_angle(heading - S->plan_heading[i])) > CORNER_RATE * max_turn_rate(K, S, i, speed) * dt ||
+        int cornered = smoothing && (fabs(wrap_angle(heading - S->plan_heading[i])) > CORNER_RATE * max_turn_rate(K, S, i, speed) * dt ||
                                    fabs(clamp(wrap_angle(S->plan_heading[i] - head), -K->max_turn, K->max_turn) - planned) > 1e-9);
-        double turning = walking ? late_turn_time(K, k, &gaits, clamp(wrap_angle(heading - head), -K->max_turn, K->max_turn), value, slope,
+        double turning = smoothing ? late_turn_time(K, k, &gaits, clamp(wrap_angle(heading - head), -K->max_turn, K->max_turn), value, slope,
                                                   end_w - time, time, dt)
                                  : 0.0;
         int late = cornered && end_w - time < turning;
