@@ -461,19 +461,9 @@ def _corner_frame(path: Trajectory) -> int:
     return int(np.argmax(np.abs(np.diff(np.arctan2(velocities[:, 0], velocities[:, 1]))))) + 1
 
 
-# Not yet met (issue 12, open): a corner in a swing's last frame leaves the whole turn to the next
-# step, whose pelvis, chasing a target it cannot reach, drops to 69 cm (92 walking) and flicks
-# a hip 30 cm at lift-off.
-LAST_FRAME = pytest.mark.xfail(strict=True, reason="issue 12: the next step's whole turn crouches the walker: pop ratio 5.79")
-
-
 @pytest.mark.parametrize(
     ("stands", "left"),
-    [
-        pytest.param(stands, left, marks=LAST_FRAME) if (stands, left) == (False, 1) else pytest.param(stands, left)
-        for stands in (True, False)
-        for left in range(1, 6)
-    ],
+    [pytest.param(stands, left) for stands in (True, False) for left in range(1, 6)],
     ids=lambda v: ("standing at the ends" if v else "walking throughout") if isinstance(v, bool) else f"{v} frames before landing",
 )
 def test_a_corner_met_late_in_a_swing_does_not_pop(stands: bool, left: int, tmp_path: Path) -> None:
@@ -489,7 +479,9 @@ def test_a_corner_met_late_in_a_swing_does_not_pop(stands: bool, left: int, tmp_
         model, Trajectory.from_segments([Straight(length=10.0, speed=1.2)]), FPS, start_standing=stands, stop=stands
     )
     landings = np.nonzero(np.diff(straight.step))[0] + 1
+    lowest_straight = float(straight.root[: straight.driven_frames, 1].min())
     pops: dict[float, float] = {}
+    drops: dict[float, float] = {}
     for lead in np.arange(0.0, 1.24, 0.04):
         path = Trajectory.from_segments([Waypoints(points=[[0.0, 4.0 + lead], [3.0, 4.0 + lead]], speed=1.2)])
         corner = _corner_frame(path)
@@ -499,5 +491,10 @@ def test_a_corner_met_late_in_a_swing_does_not_pop(stands: bool, left: int, tmp_
         walk = synthesize_trajectory(model, path, FPS, start_standing=stands, stop=stands)
         write_clip(to_character(walk.clip, model.canon.virtual), file)
         pops[round(float(lead), 2)] = round(Q.pop_ratio(world_positions(file).positions), 2)
+        drops[round(float(lead), 2)] = round(100.0 * (lowest_straight - float(walk.root[: walk.driven_frames, 1].min())), 1)
     assert pops, "no corner that late"
     assert max(pops.values()) <= 3.0, f"pop ratio with the corner moved on (m): {pops}"
+    # The step that takes the rest of the turn lands within the legs' reach: the planned pelvis
+    # (Synthesis.root, before the pose's reach limit) stays within 7 cm of the straight walk's
+    # lowest (taking its whole correction, it came down 22 cm).
+    assert max(drops.values()) <= 7.0, f"pelvis below the straight walk's lowest (cm) with the corner moved on (m): {drops}"

@@ -323,6 +323,11 @@ void ground_filter(const gw_model *K, gw_state *S, long long i, double dt);
 double ground_cadence(const gw_model *K, double speed, ground origin, ground direction);
 double ground_landing(const gw_model *K, int k, double landing, double length, double lateral, double alpha, ground origin, double heading,
                       foot_ground *land);
+/* The ground step k's swing foot lands on for a landing length, its lateral shift and the turn. */
+foot_ground landing_ground(const gw_model *K, int k, double landing, double lateral, double alpha, ground origin, double heading);
+/* The pelvis's ground as step k lands (ground_filter's target then, before its lead), the support
+ * and the landing foot on ground of heights (lifts) support and landing. */
+double landing_pelvis_ground(const gw_model *K, int k, double support, double landing);
 void flat_ground_curves(candidates *cand, curve_knots *out, double w_c);
 /* On terrain only (plan_step): the GROUND_* curves of a plan. */
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,

@@ -162,6 +162,52 @@ static double landing_drop(const gw_model *K, int k, double root_y, double root_
     return drop_for_reach(K, add(v3_at(K->root_end[k]), v3(lateral, root_y, root_z)), K->step_hips[k][1], ankles, bearing);
 }
 
+/* landing_drop of a walking step's end e (its pelvis height offset taken as the clip's), the walker
+ * at origin facing heading. On terrain, with its feet on their ground: the support foot on its
+ * own (support_lift, ground_under's lift), the landing foot on the ground under it (landing_ground),
+ * and the pelvis over them as ground_filter will have it then (landing_pelvis_ground). */
+static double end_drop(const gw_model *K, int k, const step_end *e, ground origin, double heading, double support_lift) {
+    double flex = (gait(K, GAIT_FLEXION, e->landing) - K->flexion_at_clip[k]) * K->flexion_ratio[k][1];
+    vec3 swing = v3(e->swing_x + e->lateral, e->swing_y, e->landing - K->step_length[k] + e->swing_dz);
+    double root_y = 0.0;
+    if (K->terrain.heights) {
+        double landing_lift = landing_ground(K, k, e->landing, e->lateral, e->alpha, origin, heading).lift;
+        root_y = landing_pelvis_ground(K, k, support_lift, landing_lift) - support_lift;
+        swing.y += landing_lift - support_lift;
+    }
+    return landing_drop(K, k, root_y, e->root_z, e->lateral, flex, swing);
+}
+
+/* A step's correction toward its pelvis target (its landing, lateral shift and pelvis offset off
+ * the steady step's), scaled down as far as the legs need to reach the landing with the pelvis at
+ * most REACH_SLACK lower than the steady step has it (each on the ground it lands on); the next
+ * steps take the rest. Taken whole, the step after a corner met late in a swing (it turns what the
+ * swing could not, from a foot landed past the corner) landed 90 cm from the support foot (steady
+ * 69) and the bundled walk's pelvis came down 15-22 cm; CesiumMan's, at the waypoints' first
+ * corner, 38 cm. */
+#define REACH_SLACK 0.03
+static void within_reach(const gw_model *K, int k, double length, ground origin, double heading, step_end *e) {
+    double support_lift = K->terrain.heights ? ground_under(K, origin, heading, k).lift : 0.0;
+    step_end steady = *e;
+    steady.landing = length;
+    steady.lateral = 0.0;
+    steady.root_z = K->beta_p[k] * length - K->root_end[k][2];
+    double limit = end_drop(K, k, &steady, origin, heading, support_lift) + REACH_SLACK;
+    if (end_drop(K, k, e, origin, heading, support_lift) <= limit) return;
+    double lo = 0.0, hi = 1.0;
+    step_end trial = steady;
+    for (int n = 0; n < 12; n++) {
+        double mid = 0.5 * (lo + hi);
+        trial.landing = steady.landing + mid * (e->landing - steady.landing);
+        trial.lateral = mid * e->lateral;
+        trial.root_z = steady.root_z + mid * (e->root_z - steady.root_z);
+        if (end_drop(K, k, &trial, origin, heading, support_lift) <= limit) lo = mid; else hi = mid;
+    }
+    e->landing = steady.landing + lo * (e->landing - steady.landing);
+    e->lateral = lo * e->lateral;
+    e->root_z = steady.root_z + lo * (e->root_z - steady.root_z);
+}
+
 /* drop_for_reach at the step's first pelvis extreme (world time w, offset up root_y): the pelvis
  * where the curves out (ROOT_Z, the turn) put it; the trailing foot, while it is still down, where
  * it is held (trailing_foot at its flexion then). */
@@ -227,11 +273,11 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     double w_heel_off = before_heel_off ? hermite_invert(tau_t, tau_x, tau_dx, KNOTS, flat_to) : w_c;
 
     step_end end = *end_in;
-    foot_ground landing_ground = {0};
+    foot_ground land = {0};
     vec3 landing_shift = v3(0.0, 0.0, 0.0); /* what the ground adds to the landing ankle (the GROUND_* curves' ends) */
     if (K->terrain.heights) {
-        end.landing = ground_landing(K, k, end.landing, length, end.lateral, end.alpha, origin, heading, &landing_ground);
-        landing_shift.y = landing_ground.lift;
+        end.landing = ground_landing(K, k, end.landing, length, end.lateral, end.alpha, origin, heading, &land);
+        landing_shift.y = land.lift;
         if (end.swing_x != 0.0 || end.swing_y != 0.0 || end.swing_dz != 0.0) {
             /* A closing foot comes down flat where it stands, not on the clip's heel strike (the
              * landing ground's pivot): on the ground as a foot standing there is. Lifted as a heel
@@ -239,8 +285,8 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
             vec3 swing = v3(end.swing_x + end.lateral, end.swing_y, end.landing - length_clip + end.swing_dz);
             vec3 at = rotate_y(heading + end.alpha, add(step_ankle(K, k, &K->landing_feet[k][1 - k]), swing));
             vec3 ankle = v3(origin.x + at.x, at.y, origin.z + at.z);
-            landing_ground = ground_standing(K, ankle, heading + end.alpha, 1 - k);
-            landing_shift = sub(on_ground(&landing_ground, ankle), ankle);
+            land = ground_standing(K, ankle, heading + end.alpha, 1 - k);
+            landing_shift = sub(on_ground(&land, ankle), ankle);
         }
     }
     double landing = end.landing;
@@ -300,7 +346,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     pack_knots(cand, 5, &out[FLEX_SUPPORT]);
     out[FLEX_TRAILING] = *trailing_flex;
     if (K->terrain.heights)
-        ground_plan(K, k, w_c, value, slope, w_ot, w_oc, before_ot, &landing_ground, landing_shift, end.place_at, trailing_origin, trailing_heading, trailing_flex, out, cand);
+        ground_plan(K, k, w_c, value, slope, w_ot, w_oc, before_ot, &land, landing_shift, end.place_at, trailing_origin, trailing_heading, trailing_flex, out, cand);
 }
 
 /* A walking step: every curve from now (plan_step) to where end_of_step() puts the step's end
@@ -310,5 +356,6 @@ void plan(const gw_model *K, int k, double w_c, const double *value, const doubl
           ground target_direction, double lean, const double turn_range[2], const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand) {
     step_end end = end_of_step(K, k, gaits->step[k].length, w_oc - w_c, origin, heading, ideal, velocity, target_heading, target_direction, lean,
                                turn_range);
+    within_reach(K, k, gaits->step[k].length, origin, heading, &end);
     plan_step(K, k, w_c, value, slope, origin, heading, trailing_origin, trailing_heading, trailing_flex, &end, gaits, tau, w_oc, out, cand);
 }

@@ -244,17 +244,10 @@ void ground_contacts(const gw_scratch *work, unsigned char contacts[4]) {
         if (work->heel_rise[leg] > HEEL_PLANTED_RISE) contacts[2 * leg] = 0;
 }
 
-void ground_filter(const gw_model *K, gw_state *S, long long i, double dt) {
-    if (!K->terrain.heights) return;
-    double *slot = S->ground + GROUND_STATE * i;
-    int k = (int)S->step[i];
-    double t = hermite_at(knots_t(S, i, TAU), knots_x(S, i, TAU), knots_dx(S, i, TAU), KNOTS, S->time[i]).value;
-    double trailing_weight = lift_off_weight(K, k, t);
-    double landing_weight = landing_weight_at(K, k, t);
-    const double *land_y = knots_x(S, i, GROUND_Y);
-    int last = last_valid_knot(knots_t(S, i, GROUND_Y));
-    double total = trailing_weight + 1.0 + landing_weight;
-    const double heights[3] = {slot[12 + 7], slot[2 + 7], land_y[last]}, weights[3] = {trailing_weight, 1.0, landing_weight};
+/* Where the pelvis's ground goes at clip time t_clip of step k (ground_filter's target, before its
+ * lead), from the ground heights (lifts) of the trailing, support and landing feet. */
+static double pelvis_ground(const gw_model *K, int k, double t_clip, const double heights[3]) {
+    const double weights[3] = {lift_off_weight(K, k, t_clip), 1.0, landing_weight_at(K, k, t_clip)};
     /* A bearing foot below the mean is out of its leg's reach by what it is below: the pelvis comes
      * down for (1 - heel_lift_ratio) of it, the foot's heel lifts for the rest (ground_heel_lift).
      * The same share for the trailing foot up to its lift-off: all of it there dipped the pelvis
@@ -262,9 +255,27 @@ void ground_filter(const gw_model *K, gw_state *S, long long i, double dt) {
      * foot has the pelvis come down for all of it: the swing leg reaching down a step (two treads
      * of a long step) reached at full length with half, and its knee snapped straight at landing. */
     const double shares[3] = {1.0 - K->heel_lift_ratio, 1.0 - K->heel_lift_ratio, 1.0};
+    double total = weights[0] + weights[1] + weights[2];
     double mean = (weights[0] * heights[0] + heights[1] + weights[2] * heights[2]) / total, drop = 0.0;
     for (int f = 0; f < 3; f++) drop = pymax(drop, weights[f] * shares[f] * (mean - heights[f]));
-    double target = mean - drop;
+    return mean - drop;
+}
+
+double landing_pelvis_ground(const gw_model *K, int k, double support, double landing) {
+    /* (By the landing the trailing foot has long stopped bearing: lift_off_weight is 0 there.) */
+    const double heights[3] = {support, support, landing};
+    return pelvis_ground(K, k, K->events[k][3], heights);
+}
+
+void ground_filter(const gw_model *K, gw_state *S, long long i, double dt) {
+    if (!K->terrain.heights) return;
+    double *slot = S->ground + GROUND_STATE * i;
+    int k = (int)S->step[i];
+    double t = hermite_at(knots_t(S, i, TAU), knots_x(S, i, TAU), knots_dx(S, i, TAU), KNOTS, S->time[i]).value;
+    const double *land_y = knots_x(S, i, GROUND_Y);
+    int last = last_valid_knot(knots_t(S, i, GROUND_Y));
+    const double heights[3] = {slot[12 + 7], slot[2 + 7], land_y[last]};
+    double target = pelvis_ground(K, k, t, heights);
     /* A critically damped filter lags a moving target by 2 / omega of its rate: lead it by that, so
      * a steady slope, or the pelvis coming down a step over a swing, is followed in time (the rate
      * taken as at most MAX_GROUND_RATE: a landing re-planned onto another tread moves the target at once). */
@@ -279,8 +290,7 @@ void ground_filter(const gw_model *K, gw_state *S, long long i, double dt) {
     slot[1] = (slot[1] - j * omega * dt) * decay;
 }
 
-/* The ground step k's swing foot lands on for a landing length and the turn. */
-static foot_ground landing_ground(const gw_model *K, int k, double landing, double lateral, double alpha, ground origin, double heading) {
+foot_ground landing_ground(const gw_model *K, int k, double landing, double lateral, double alpha, ground origin, double heading) {
     vec3 shift = sub(v3_at(K->next_anchor[k]), v3_at(K->anchor[k]));
     vec3 moved = rotate_y(heading, rotate_y(alpha, v3(shift.x + lateral, shift.y, shift.z + landing - K->step_length[k])));
     ground frame = {origin.x + moved.x, origin.z + moved.z};
