@@ -50,6 +50,7 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
  * toe, is higher than AIRBORNE_LOW above where it stands flat is leaving the floor, and by
  * AIRBORNE_LOW + AIRBORNE_SPAN it bears nothing (pose.c's foot_bearing). A rolling human foot's toe rises
  * 3.3 cm at most before the other foot lands (bandai2 active); RobotExpressive's, in flight, 38 cm. */
+#define LANDING_SAMPLES 64 /* even lengths at which derive_landings samples a landing's support ankle (plan.c) */
 #define AIRBORNE_LOW 0.05
 #define AIRBORNE_SPAN 0.05
 #define SWING_DROP_END 0.8 /* of the way from feet adjacent to landing, where the pelvis comes down for the swing leg fully (pose.c) */
@@ -153,6 +154,12 @@ typedef struct {
     double closing_pitch[2][2]; /* [step][support, swing] */
     double closing_heel[2];     /* [step] */
     leg_bones bones[2];
+    /* Per step, at its landing (T_OC), what every re-plan's reach check reads (plan.c's
+     * within_reach): how much its support leg bears there (pose.c's foot_bearing), and its support
+     * ankle, pitched as a landing that long pitches it, at LANDING_SAMPLES + 1 even lengths from 0
+     * to the step's longest (max_step_length). */
+    double landing_bearing[2];
+    double landing_support[2][LANDING_SAMPLES + 1][3];
 } gw_model;
 
 /* What a walker is doing (stand.c): walking as the paper does, or one of the transitions. */
@@ -301,6 +308,7 @@ foot rolled_foot(foot f, double delta, double standing, double heel_clear);
 double heel_rise(const gw_model *K, int k, double phi);
 foot foot_minus(foot f, vec3 base);
 double foot_bearing(const gw_model *K, int leg, foot f);
+void derive_landings(gw_model *K);
 double eased_reach(const gw_model *K, int leg, double dist);
 foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw heading, double flex, int leg);
 void derive_model(gw_model *K);

@@ -148,16 +148,35 @@ static double drop_for_reach(const gw_model *K, vec3 root, const double hips[2][
 /* A clip foot's ankle in step k's space. */
 static vec3 step_ankle(const gw_model *K, int k, const foot *f) { return sub(f->ankle, v3_at(K->anchor[k])); }
 
-/* drop_for_reach at the landing (T_OC): the pelvis root_y and root_z along the walk and lateral
- * aside from the clip's, the support foot pitched by flex, the landing ankle swing from the clip's. */
-static double landing_drop(const gw_model *K, int k, double root_y, double root_z, double lateral, double flex, vec3 swing) {
+/* Step k's support foot at its landing (T_OC), less its anchor, pitched by flex. */
+static foot landing_support(const gw_model *K, int k, double flex) {
     foot clip = foot_minus(K->landing_feet[k][k], v3_at(K->anchor[k]));
-    foot support = K->events[k][3] > K->foot_flat[k][1] ? rolled_foot(clip, flex, K->foot_ankle[k][1], K->heel_clear) : flex_foot(clip, flex, 0);
+    return K->events[k][3] > K->foot_flat[k][1] ? rolled_foot(clip, flex, K->foot_ankle[k][1], K->heel_clear) : flex_foot(clip, flex, 0);
+}
+
+/* How far step k's support foot is pitched at a landing that long (plan_step's flex_landing). */
+static double landing_flex(const gw_model *K, int k, double landing) {
+    return (gait(K, GAIT_FLEXION, landing) - K->flexion_at_clip[k]) * K->flexion_ratio[k][1];
+}
+
+/* Step k's support ankle at a landing that long: derive_landings' samples, linearly between them
+ * (within 0.2 mm of the foot itself on every shared clip), beyond them the foot itself. */
+static vec3 landing_support_ankle(const gw_model *K, int k, double landing) {
+    double at = landing / K->max_step_length[k] * LANDING_SAMPLES;
+    if (!(at >= 0.0 && at <= LANDING_SAMPLES)) return landing_support(K, k, landing_flex(K, k, landing)).ankle;
+    int n = (int)pymin(at, LANDING_SAMPLES - 1);
+    vec3 a = v3_at(K->landing_support[k][n]), b = v3_at(K->landing_support[k][n + 1]);
+    return add(a, scale(sub(b, a), at - n));
+}
+
+/* drop_for_reach at the landing (T_OC): the pelvis root_y and root_z along the walk and lateral
+ * aside from the clip's, the support ankle there (support), the landing ankle swing from the clip's. */
+static double landing_drop(const gw_model *K, int k, double root_y, double root_z, double lateral, vec3 support, vec3 swing) {
     vec3 ankles[2];
-    ankles[k] = support.ankle;
+    ankles[k] = support;
     ankles[1 - k] = add(step_ankle(K, k, &K->landing_feet[k][1 - k]), swing);
     double bearing[2];
-    bearing[k] = foot_bearing(K, k, clip);
+    bearing[k] = K->landing_bearing[k];
     bearing[1 - k] = 1.0;
     return drop_for_reach(K, add(v3_at(K->root_end[k]), v3(lateral, root_y, root_z)), K->step_hips[k][1], ankles, bearing);
 }
@@ -167,7 +186,6 @@ static double landing_drop(const gw_model *K, int k, double root_y, double root_
  * own (support_lift, ground_under's lift), the landing foot on the ground under it (landing_ground),
  * and the pelvis over them as ground_filter will have it then (landing_pelvis_ground). */
 static double end_drop(const gw_model *K, int k, const step_end *e, ground origin, double heading, double support_lift) {
-    double flex = (gait(K, GAIT_FLEXION, e->landing) - K->flexion_at_clip[k]) * K->flexion_ratio[k][1];
     vec3 swing = v3(e->swing_x + e->lateral, e->swing_y, e->landing - K->step_length[k] + e->swing_dz);
     double root_y = 0.0;
     if (K->terrain.heights) {
@@ -175,37 +193,75 @@ static double end_drop(const gw_model *K, int k, const step_end *e, ground origi
         root_y = landing_pelvis_ground(K, k, support_lift, landing_lift) - support_lift;
         swing.y += landing_lift - support_lift;
     }
-    return landing_drop(K, k, root_y, e->root_z, e->lateral, flex, swing);
+    return landing_drop(K, k, root_y, e->root_z, e->lateral, landing_support_ankle(K, k, e->landing), swing);
 }
 
-/* A step's correction toward its pelvis target (its landing, lateral shift and pelvis offset off
- * the steady step's), scaled down as far as the legs need to reach the landing with the pelvis at
- * most REACH_SLACK lower than the steady step has it (each on the ground it lands on); the next
- * steps take the rest. Taken whole, the step after a corner met late in a swing (it turns what the
- * swing could not, from a foot landed past the corner) landed 90 cm from the support foot (steady
- * 69) and the bundled walk's pelvis came down 15-22 cm; CesiumMan's, at the waypoints' first
- * corner, 38 cm. */
-#define REACH_SLACK 0.03
-static void within_reach(const gw_model *K, int k, double length, ground origin, double heading, step_end *e) {
-    double support_lift = K->terrain.heights ? ground_under(K, origin, heading, k).lift : 0.0;
+/* e as the steady step of that length takes it: landing that long, without lateral shift, the
+ * pelvis at the clip's bias between the feet. */
+static step_end steady_end(const gw_model *K, int k, double length, const step_end *e) {
     step_end steady = *e;
     steady.landing = length;
     steady.lateral = 0.0;
     steady.root_z = K->beta_p[k] * length - K->root_end[k][2];
-    double limit = end_drop(K, k, &steady, origin, heading, support_lift) + REACH_SLACK;
-    if (end_drop(K, k, e, origin, heading, support_lift) <= limit) return;
-    double lo = 0.0, hi = 1.0;
-    step_end trial = steady;
-    for (int n = 0; n < 12; n++) {
-        double mid = 0.5 * (lo + hi);
-        trial.landing = steady.landing + mid * (e->landing - steady.landing);
-        trial.lateral = mid * e->lateral;
-        trial.root_z = steady.root_z + mid * (e->root_z - steady.root_z);
-        if (end_drop(K, k, &trial, origin, heading, support_lift) <= limit) lo = mid; else hi = mid;
+    return steady;
+}
+
+void derive_landings(gw_model *K) {
+    for (int k = 0; k < 2; k++) {
+        K->landing_bearing[k] = foot_bearing(K, k, foot_minus(K->landing_feet[k][k], v3_at(K->anchor[k])));
+        for (int n = 0; n <= LANDING_SAMPLES; n++)
+            v3_put(K->landing_support[k][n], landing_support(K, k, landing_flex(K, k, n * K->max_step_length[k] / LANDING_SAMPLES)).ankle);
     }
-    e->landing = steady.landing + lo * (e->landing - steady.landing);
-    e->lateral = lo * e->lateral;
-    e->root_z = steady.root_z + lo * (e->root_z - steady.root_z);
+}
+
+/* The steady step's end of e with share of e's correction toward its pelvis target (its landing,
+ * lateral shift and pelvis offset off the steady step's). */
+static step_end corrected(const step_end *steady, const step_end *e, double share) {
+    step_end c = *steady;
+    c.landing = steady->landing + share * (e->landing - steady->landing);
+    c.lateral = share * e->lateral;
+    c.root_z = steady->root_z + share * (e->root_z - steady->root_z);
+    return c;
+}
+
+/* A step's correction toward its pelvis target, scaled down as far as the legs need to reach the
+ * landing with the pelvis at most REACH_SLACK lower than the steady step has it (each on the ground
+ * it lands on); the next steps take the rest. Taken whole, the step after a corner met late in a
+ * swing (it turns what the swing could not, from a foot landed past the corner) landed 90 cm from
+ * the support foot (steady 69) and the bundled walk's pelvis came down 15-22 cm; CesiumMan's, at
+ * the waypoints' first corner, 38 cm. The share is found by regula falsi (Illinois) between the
+ * steady step and the whole correction, up to REACH_ROUNDS drops, the last share found within
+ * reach kept once its drop is within REACH_TOLERANCE of the limit: the drop grows smoothly with
+ * the share, and the bisection this replaces took 12 drops a re-plan of a walker out of reach
+ * (800 turning walkers: 43 % more instructions a frame, half their re-plans out of reach). */
+#define REACH_SLACK 0.03
+#define REACH_TOLERANCE 0.001
+#define REACH_ROUNDS 12
+static void within_reach(const gw_model *K, int k, double length, ground origin, double heading, step_end *e) {
+    double support_lift = K->terrain.heights ? ground_under(K, origin, heading, k).lift : 0.0;
+    step_end steady = steady_end(K, k, length, e);
+    double limit = end_drop(K, k, &steady, origin, heading, support_lift) + REACH_SLACK;
+    double lo = 0.0, hi = 1.0, over_lo = -REACH_SLACK, over_hi = end_drop(K, k, e, origin, heading, support_lift) - limit;
+    if (over_hi <= 0.0) return;
+    int moved = 0; /* which end the last round moved: -1 the low, 1 the high (twice the same: Illinois halves the other's) */
+    for (int n = 0; n < REACH_ROUNDS; n++) {
+        double share = lo - over_lo * (hi - lo) / (over_hi - over_lo);
+        step_end trial = corrected(&steady, e, share);
+        double over = end_drop(K, k, &trial, origin, heading, support_lift) - limit;
+        if (over > 0.0) {
+            hi = share;
+            over_hi = over;
+            if (moved == 1) over_lo *= 0.5;
+            moved = 1;
+        } else {
+            lo = share;
+            over_lo = over;
+            if (moved == -1) over_hi *= 0.5;
+            moved = -1;
+            if (over >= -REACH_TOLERANCE) break;
+        }
+    }
+    *e = corrected(&steady, e, lo);
 }
 
 /* drop_for_reach at the step's first pelvis extreme (world time w, offset up root_y): the pelvis
@@ -332,7 +388,8 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     double flex_landing = flex_gain * K->flexion_ratio[k][1];
     double drop_0 = before_ext_0 ? extreme_drop(K, k, w_ext_0, ext_value_0, out, trailing_flex, trailing_origin, trailing_heading, origin, heading)
                                  : 0.0;
-    double drop_oc = landing_drop(K, k, y_end.value, end.root_z, end.lateral, flex_landing, v3(ends[0] + end.lateral, ends[1], ends[2]));
+    double drop_oc = landing_drop(K, k, y_end.value, end.root_z, end.lateral, landing_support(K, k, flex_landing).ankle,
+                                  v3(ends[0] + end.lateral, ends[1], ends[2]));
     put_knot(cand, 0, w_c, value[ROOT_Y], slope[ROOT_Y], 1);
     put_knot(cand, 1, w_ext_0, ext_value_0 - drop_0, 0.0, before_ext_0);
     put_knot(cand, 2, w_ext_1, ext_value_1, 0.0, before_ext_1);

@@ -143,6 +143,7 @@ void derive_model(gw_model *K) {
     }
     for (int leg = 0; leg < 2; leg++)
         K->bones[leg] = bones_of(v3_at(K->rest_offsets + 3 * K->legs[leg][1]), v3_at(K->rest_offsets + 3 * K->legs[leg][2]));
+    derive_landings(K);
 }
 
 /* How much a leg whose clip foot is f (in its own step's space, less its anchor) bears: fully
