@@ -144,6 +144,11 @@ static double lean_spring(const gw_model *K, gw_state *S, long long i, double dt
 #define SWING_TURN 4.0
 #define CORNER_RATE 2.0
 #define LATE_MAX 1.5
+/* s: a turn the swing takes in this long or less needs no waiting, and the turn range is taken
+ * over no less (two frames at 30 fps). Two frames at any rate: at 300 fps (tests/terrain_walks.py's
+ * path figures) every step round the hill's circle waited for a turn of 7 ms and the walker fell
+ * 0.4-1.0 m behind its path. */
+#define LATE_TURN_MIN (2.0 / 30.0)
 /* A walker whose support foot is more than BEHIND_MAX steady step lengths from its ideal position
  * (on every bundled path at most 0.71; a reversal in one frame 1.8) has fallen behind its path:
  * input that keeps jumping (reversals or 90-degree flips every frame, noise) asked for turns its
@@ -162,13 +167,13 @@ static double turn_within(const gw_model *K, int k, const pace *gaits, double re
 /* The time step k's swing, at turn value[TURN_ALPHA] and rate slope[TURN_ALPHA] with remaining to
  * its landing, needs to end turned by wanted: by what its rate does not carry it to (a Hermite
  * ending flat goes on by half its rate times the time left), no faster than turn_within allows.
- * Zero for a turn of two frames (dt) or less, which needs no waiting; at most until LATE_MAX
+ * Zero for a turn of LATE_TURN_MIN or less, which needs no waiting; at most until LATE_MAX
  * steady steps from the step's start (the step began time ago). */
 static double late_turn_time(const gw_model *K, int k, const pace *gaits, double wanted, const double *value, const double *slope, double remaining,
-                             double time, double dt) {
+                             double time) {
     double rest = wanted - value[TURN_ALPHA] - 0.5 * slope[TURN_ALPHA] * remaining;
     double needed = swing_time(gaits, k) * sqrt(fabs(rest) / (SWING_TURN * K->max_turn));
-    return needed > 2.0 * dt ? pymin(needed, pymax(LATE_MAX * gaits->step[k].duration - time, 0.0)) : 0.0;
+    return needed > LATE_TURN_MIN ? pymin(needed, pymax(LATE_MAX * gaits->step[k].duration - time, 0.0)) : 0.0;
 }
 
 /* The turns a swing at turn value and rate slope can end in remaining (at least least) without
@@ -272,7 +277,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         int cornered = smoothing && (fabs(wrap_angle(heading - S->plan_heading[i])) > CORNER_RATE * max_turn_rate(K, S, i, speed) * dt ||
                                    fabs(clamp(wrap_angle(S->plan_heading[i] - head), -K->max_turn, K->max_turn) - planned) > 1e-9);
         double turning = smoothing ? late_turn_time(K, k, &gaits, clamp(wrap_angle(heading - head), -K->max_turn, K->max_turn), value, slope,
-                                                  end_w - time, time, dt)
+                                                  end_w - time, time)
                                  : 0.0;
         int late = cornered && end_w - time < turning;
         if (new_speed || late) retime(K, k, time, value, slope, speed, &gaits, late ? turning : pymin(turning, end_w - time), &work->cand, &work->tau);
@@ -281,7 +286,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         /* Unless retimed, the warp is the one whose end end_w is. */
         w_oc = new_speed || late ? warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx) : end_w;
         double turn[2] = {-K->max_turn, K->max_turn};
-        if (cornered || turning > 0.0) turn_range(K, k, &gaits, value[TURN_ALPHA], slope[TURN_ALPHA], w_oc - time, 2.0 * dt, turn);
+        if (cornered || turning > 0.0) turn_range(K, k, &gaits, value[TURN_ALPHA], slope[TURN_ALPHA], w_oc - time, LATE_TURN_MIN, turn);
         plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], &work->trailing_flex, ideal, vel, &gaits, heading, direction,
              lean, turn, &work->tau, w_oc, work->plan, &work->cand);
         S->time[i] = time;
