@@ -381,11 +381,14 @@ def minimum_clearance(clearance: Array, speed: Array) -> float | None:
     if not troughs:
         return None
     i = min(troughs, key=lambda f: float(c[f]))
-    before, least, after = float(c[i - 1]), float(c[i]), float(c[i + 1])
-    curvature = before - 2.0 * least + after
-    if curvature > 0.0:
-        least -= (before - after) ** 2 / (8.0 * curvature)
-    return least
+    return _parabola_extremum(float(c[i - 1]), float(c[i]), float(c[i + 1]))
+
+
+def _parabola_extremum(before: float, middle: float, after: float) -> float:
+    """The extremum of the parabola through three evenly spaced samples about a local minimum or
+    maximum at ``middle`` (``middle`` itself when they lie on a line)."""
+    curvature = before - 2.0 * middle + after
+    return middle - (before - after) ** 2 / (8.0 * curvature) if curvature != 0.0 else middle
 
 
 def swing_apex(clearance: Array) -> float:
@@ -394,13 +397,7 @@ def swing_apex(clearance: Array) -> float:
     stationary point, so where the frames fall barely moves it, unlike a point of the climb."""
     c = np.asarray(clearance, dtype=np.float64)
     i = int(np.argmax(c))
-    top = float(c[i])
-    if 0 < i < len(c) - 1:
-        before, after = float(c[i - 1]), float(c[i + 1])
-        curvature = before - 2.0 * top + after
-        if curvature < 0.0:
-            top -= (before - after) ** 2 / (8.0 * curvature)
-    return top
+    return _parabola_extremum(float(c[i - 1]), float(c[i]), float(c[i + 1])) if 0 < i < len(c) - 1 else float(c[i])
 
 
 def swing_apexes_mm(clearance: Array, down: Bool) -> list[float]:

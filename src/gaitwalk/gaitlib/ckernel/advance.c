@@ -112,15 +112,15 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     clear_transitions(S, i, speed);
 }
 
-/* The lean (section 4.4): a critically damped spring driven by the centripetal acceleration,
- * integrated exactly over dt. The walker turns at most max_turn_per_step a step: an input heading
- * changing faster (a reversal in one frame) is not a turn it could lean into, and would throw the
- * hips out of reach. Returns the new lean. */
 /* The fastest the walker turns (rad/s): max_turn a steady step. */
 static double max_turn_rate(const gw_model *K, const gw_state *S, long long i, double speed) {
     return K->max_turn * gait(K, GAIT_FREQ, speed) / K->duration_ratio[S->step[i]];
 }
 
+/* The lean (section 4.4): a critically damped spring driven by the centripetal acceleration,
+ * integrated exactly over dt. The walker turns at most max_turn_per_step a step: an input heading
+ * changing faster (a reversal in one frame) is not a turn it could lean into, and would throw the
+ * hips out of reach. Returns the new lean. */
 static double lean_spring(const gw_model *K, gw_state *S, long long i, double dt, double speed, double heading) {
     double max_rate = max_turn_rate(K, S, i, speed);
     double turn_rate = clamp(wrap_angle(heading - S->velocity_heading[i]) / dt, -max_rate, max_rate);
@@ -145,9 +145,9 @@ static double lean_spring(const gw_model *K, gw_state *S, long long i, double dt
 #define CORNER_RATE 2.0
 #define LATE_MAX 1.5
 /* s: a turn the swing takes in this long or less needs no waiting, and the turn range is taken
- * over no less (two frames at 30 fps). Two frames at any rate: at 300 fps (tests/terrain_walks.py's
- * path figures) every step round the hill's circle waited for a turn of 7 ms and the walker fell
- * 0.4-1.0 m behind its path. */
+ * over no less (two frames at 30 fps, in seconds so at every frame rate: counted as two frames, at
+ * 300 fps (tests/terrain_walks.py's path figures) every step round the hill's circle waited for a
+ * turn of 7 ms and the walker fell 0.4-1.0 m behind its path). */
 #define LATE_TURN_MIN (2.0 / 30.0)
 /* A walker whose support foot is more than BEHIND_MAX steady step lengths from its ideal position
  * (on every bundled path at most 0.71; a reversal in one frame 1.8) has fallen behind its path:

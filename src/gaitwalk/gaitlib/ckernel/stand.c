@@ -453,8 +453,9 @@ static void progress_curve(const gw_model *K, int k, const curve_knots *tau, can
 /* A closing step's or a start's ROOT_Z (axis 2), or a closing step's ROOT_Y (axis 1), from
  * (w0, x0, dx0), after the lead knots already in cand: the pelvis eases on one cubic from where it
  * is at its speed (p0, v0) to p1 at w1 at speed v1 (0: at rest), the offset taking the clip
- * pelvis's own travel along that axis out of it. The offset alone eased, the pelvis followed the clip's through the step: forward, a take whose pelvis stalls and surges
- * within a step (CesiumMan's, 0.45 to 1.22 m/s) ran 1.6 cm past where it came to rest and back;
+ * pelvis's own travel along that axis out of it. The offset alone eased, the pelvis followed the
+ * clip's through the step: forward, a take whose pelvis stalls and surges within a step
+ * (CesiumMan's, 0.45 to 1.22 m/s) ran 1.6 cm past where it came to rest and back;
  * up, the clip's bob showed through the settling, up to 6.9 cm above the standing height
  * (bandai2 active's) before coming down onto it. */
 static void eased_root(const gw_model *K, int k, int axis, const curve_knots *tau, candidates *cand, curve_knots *out, double w0, double x0,
