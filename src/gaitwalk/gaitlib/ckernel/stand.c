@@ -778,8 +778,12 @@ static void held_targets(const gw_model *K, const gw_state *S, gw_scratch *work,
     int k = (int)S->step[i], mode = (int)S->mode[i];
     double held = clamp(p->t_clip, S->hold[2 * i], S->hold[2 * i + 1]);
     if ((mode == MODE_CLOSE || mode == MODE_START || mode == MODE_STAND) && held != p->t_clip) {
-        foot f = clip_foot(K, seg_at(K, held), k);
-        f.ankle = sub(f.ankle, v3_at(K->anchor[k]));
+        foot f = foot_minus(clip_foot(K, seg_at(K, held), k), v3_at(K->anchor[k]));
+        /* The held foot bears as it stands: weighed as the clip's foot, rising into heel-off there,
+         * CesiumMan's closing step's support leg was let go of (no pelvis drop for it, its target
+         * eased short), so its planted foot rose 3.6 mm on the strip's landing (0.2 mm on flat
+         * ground) and came down in the frame the standing took over. */
+        p->weights[k] = p->exact[k] = foot_bearing(K, k, f);
         yaw heading = heading_yaw(S, i, 0);
         ground origin = {S->origin[2 * i], S->origin[2 * i + 1]};
         p->ankles[k] = add(v3(origin.x, 0.0, origin.z), yaw_rotate(heading, f.ankle));
