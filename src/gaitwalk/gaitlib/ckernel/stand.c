@@ -31,6 +31,7 @@
 #include "model.h"
 
 #define SETTLE_STEPS 1.0    /* the standing weight rises over this many of the clip's mean steps */
+#define BLEND_STILL 1e-4    /* m: a foot joint the blend into or out of standing moves less than this in all is planted */
 #define SHIFT_STEPS 0.6     /* a start's weight shift, before the first lift-off, in mean steps */
 #define FIRST_STEP 0.75     /* the first step's length over the steady step at the speed asked for */
 #define START_HEEL 0.6      /* how much of the clip's heel rise the stepping foot makes before lift-off */
@@ -771,13 +772,21 @@ static void enter_stand(gw_state *S, long long i, double rest_time, double settl
     S->clamped[i] = 0;
 }
 
-/* walk_targets, with the support foot held flat between the clip times hold gives (plan_closing,
- * begin_start), through the settling into standing that follows either. */
+/* The clip time whose sample of the support foot a start or a closing step, and the settling
+ * into standing that follows either, holds at clip time t_clip (plan_closing, begin_start):
+ * t_clip itself where none is held. */
+static double held_time(const gw_state *S, long long i, double t_clip) {
+    int mode = (int)S->mode[i];
+    if (mode != MODE_CLOSE && mode != MODE_START && mode != MODE_STAND) return t_clip;
+    return clamp(t_clip, S->hold[2 * i], S->hold[2 * i + 1]);
+}
+
+/* walk_targets, with the support foot held flat where held_time holds it. */
 static void held_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p) {
     walk_targets(K, S, work, i, p);
-    int k = (int)S->step[i], mode = (int)S->mode[i];
-    double held = clamp(p->t_clip, S->hold[2 * i], S->hold[2 * i + 1]);
-    if ((mode == MODE_CLOSE || mode == MODE_START || mode == MODE_STAND) && held != p->t_clip) {
+    int k = (int)S->step[i];
+    double held = held_time(S, i, p->t_clip);
+    if (held != p->t_clip) {
         foot f = foot_minus(clip_foot(K, seg_at(K, held), k), v3_at(K->anchor[k]));
         /* The held foot bears as it stands: weighed as the clip's foot, rising into heel-off there,
          * CesiumMan's closing step's support leg was let go of (no pelvis drop for it, its target
@@ -795,6 +804,21 @@ static void held_targets(const gw_model *K, const gw_state *S, gw_scratch *work,
             p->ankle_rots[k] = qmul(under.rot, p->ankle_rots[k]);
             p->bases[k] = qmul(under.rot, p->bases[k]);
         }
+    }
+}
+
+/* walk_contacts, with the support foot's read where held_targets holds it: read at the clip's
+ * own time, CesiumMan's held support foot was not planted through its closing step (the clip's
+ * heel-off) nor through the settling after it, so what measures planted feet did not see it. */
+static void held_contacts(const gw_model *K, const gw_state *S, const gw_scratch *work, long long i, double t_clip, unsigned char *contacts) {
+    walk_contacts(K, work, t_clip, contacts);
+    double held = held_time(S, i, t_clip);
+    if (held != t_clip) {
+        unsigned char at_hold[4];
+        walk_contacts(K, work, held, at_hold);
+        int k = (int)S->step[i];
+        contacts[2 * k] = at_hold[2 * k];
+        contacts[2 * k + 1] = at_hold[2 * k + 1];
     }
 }
 
@@ -1282,7 +1306,7 @@ void walker_pose(const gw_model *K, const gw_state *S, gw_scratch *work, long lo
     if (b <= 0.0) {
         solve_targets(K, work, &p, NULL, out.rot, out.trans);
         v3_put(out.root, p.root);
-        walk_contacts(K, work, p.t_clip, out.contacts);
+        held_contacts(K, S, work, i, p.t_clip, out.contacts);
         return;
     }
     /* Between walking and standing: both feet on the ground, each rolled toward where it stands. */
@@ -1308,7 +1332,14 @@ void walker_pose(const gw_model *K, const gw_state *S, gw_scratch *work, long lo
     upper_mix mix = standing_mix(K, b);
     solve_targets(K, work, &p, &mix, out.rot, out.trans);
     v3_put(out.root, p.root);
-    walk_contacts(K, work, p.t_clip, out.contacts);
+    /* Each foot turns about the joint it stands on, which goes from where the walk has it to where
+     * standing does (blend_foot): planted are the joints both put in one place (a held support
+     * foot; a closing foot come down flat; a start's stepping toe, its heel rising). Read at the
+     * clip's time instead, CesiumMan's closing foot was not planted through the settling (30 frames). */
+    for (int leg = 0; leg < 2; leg++) {
+        out.contacts[2 * leg] = norm(sub(walking[leg].ankle, standing[leg].ankle)) <= BLEND_STILL;
+        out.contacts[2 * leg + 1] = norm(sub(walking[leg].toe, toe_of(K, leg, standing[leg].ankle, standing[leg].rot))) <= BLEND_STILL;
+    }
 }
 
 void clear_transitions(gw_state *S, long long i, double speed) {
