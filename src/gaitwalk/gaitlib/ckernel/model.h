@@ -327,6 +327,8 @@ vec3 on_ground(const foot_ground *g, vec3 x);
 quat ground_rotation(double heading, double pitch, double roll);
 void ground_initial(const gw_model *K, gw_state *S, long long i, ground origin, ground trailing_origin, double heading);
 void ground_switch(const gw_model *K, gw_state *S, long long i, ground origin, double heading, int step);
+/* The support foot's ground (step's frame) and the trailing foot's (its own frame), kept in the state. */
+void ground_feet(const gw_model *K, gw_state *S, long long i, int step, ground origin, double heading, ground trailing_origin, double trailing_heading);
 void ground_filter(const gw_model *K, gw_state *S, long long i, double dt);
 double ground_cadence(const gw_model *K, double speed, ground origin, ground direction);
 double ground_landing(const gw_model *K, int k, double landing, double length, double lateral, double alpha, ground origin, double heading,

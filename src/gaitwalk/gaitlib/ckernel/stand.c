@@ -45,6 +45,7 @@
 #define CLOSE_STAGGER 0.06  /* m: the most a closing foot lands ahead of the support foot */
 #define CLOSE_PLACE 0.85    /* of the clip swing's progress: where the closing foot has come over its place */
 #define EASE_SAMPLES 48     /* even times through a closing step at which its pelvis curves are sampled for their knots */
+#define GROUNDED_ROUNDS 4     /* grounded_origin's rounds (each leaves a few thousandths of the shift: 1e-9 m by the fourth) */
 #define FLAT_HEADING_ROUNDS 32 /* at most: ground_flat_elevation's heading corrections (each leaves a third or less of the heading still off) */
 #define PIVOT_MIN 0.35      /* radians: a standing heading off by less is not turned (20 degrees) */
 #define START_TURN 0.8      /* radians: a start turning more first pivots (46 degrees) */
@@ -932,6 +933,37 @@ static int pivot_frame(const gw_model *K, gw_state *S, long long i, double dt) {
  * the clip time where the support foot is flat, at rest; then the first step planned: a weight
  * shift while the standing weight falls to 0, a swing to a first, shorter step, landing at the
  * speed the walker has reached at max_acceleration. */
+/* The origin of a foot's frame near origin (heading, leg's) that puts the point offset from it
+ * (world axes), as walking grounds the foot planted there (ground_under, on_ground), over want on
+ * the ground: the ground under the frame moves little with it, so a few rounds converge. */
+static ground grounded_origin(const gw_model *K, ground origin, double heading, int leg, vec3 offset, vec3 want) {
+    for (int round = 0; round < GROUNDED_ROUNDS; round++) {
+        foot_ground under = ground_under(K, origin, heading, leg);
+        vec3 at = on_ground(&under, v3(origin.x + offset.x, offset.y, origin.z + offset.z));
+        origin.x += want.x - at.x;
+        origin.z += want.z - at.z;
+    }
+    return origin;
+}
+
+/* foot_frame for a foot standing on terrain, where walking stands a planted foot on the ground
+ * under its frame, tilted about its pivot (ground_under, on_ground): that moves the ankle off
+ * where the frame puts it by up to its height times the slope's sine, and turns a toe line that
+ * falls from the ankle. Framed as on flat ground, a start on the hill's 12 degree flank slid the
+ * support foot's ankle 16 mm and its toe 13 mm sideways as the standing weight fell, the ramp's
+ * 1.8 mm. */
+static void grounded_frame(const gw_model *K, int leg, vec3 ankle, quat rot, double t, ground *origin, double *heading) {
+    foot_frame(K, leg, ankle, rot, t, origin, heading);
+    if (!K->terrain.heights) return;
+    foot sample = clip_foot_at(K, leg, t);
+    vec3 line = sub(toe_of(K, leg, ankle, rot), ankle);
+    for (int round = 0; round < GROUNDED_ROUNDS; round++) {
+        foot_ground under = ground_under(K, *origin, *heading, leg);
+        *heading = wrap_angle(ground_heading(qrot(qinv(under.rot), line)) - ground_heading(sub(sample.toe, sample.ankle)));
+        *origin = grounded_origin(K, *origin, *heading, leg, rotate_y(*heading, sample.ankle), ankle);
+    }
+}
+
 static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double vx, double vz, double lead) {
     double raw = sqrt(vx * vx + vz * vz);
     double target_heading = atan2(vx, vz);
@@ -946,8 +978,8 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
      * degrees in the CMU take: held at another it would sweep round as the standing pose fades). */
     ground origin, trailing;
     double heading, trailing_heading;
-    foot_frame(K, k, support_foot.ankle, support_foot.rot, K->flat_time[k], &origin, &heading);
-    foot_frame(K, stepping, step_foot.ankle, step_foot.rot, K->flat_time[stepping], &trailing, &trailing_heading);
+    grounded_frame(K, k, support_foot.ankle, support_foot.rot, K->flat_time[k], &origin, &heading);
+    grounded_frame(K, stepping, step_foot.ankle, step_foot.rot, K->flat_time[stepping], &trailing, &trailing_heading);
 
     /* The clip's time stays at the stepping foot's lift-off through the weight shift, and that
      * foot's toe at lift-off stands over the standing toe: the standing weight, falling, lifts the
@@ -961,6 +993,7 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     vec3 standing_toe = toe_of(K, stepping, step_foot.ankle, step_foot.rot);
     trailing.x = standing_toe.x - toe_place.x;
     trailing.z = standing_toe.z - toe_place.z;
+    if (K->terrain.heights) trailing = grounded_origin(K, trailing, trailing_heading, stepping, toe_place, standing_toe);
     S->hold[2 * i] = K->flat_time[k];
     S->hold[2 * i + 1] = INFINITY;
     double *value = work->value, *slope = work->slope;
@@ -1036,6 +1069,9 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     S->trailing_origin[2 * i] = trailing.x;
     S->trailing_origin[2 * i + 1] = trailing.z;
     set_headings(S, i, heading, trailing_heading);
+    /* The feet's ground for the frames just set: left as the last step's, the support foot, once no
+     * longer held, stood on the ground of the step before the stop (3.1 mm off on the hill). */
+    if (K->terrain.heights) ground_feet(K, S, i, k, origin, heading, trailing, trailing_heading);
     store_replan(K, S, i, work->plan);
     S->plan_speed[i] = clamp(reached, K->speed_lo, K->speed_hi);
     S->plan_heading[i] = target_heading;

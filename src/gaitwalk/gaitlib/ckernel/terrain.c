@@ -5,7 +5,8 @@
  *                   to the surface (clamped; beyond the clamp, or over an edge, the toe or heel
  *                   overhangs), turned about the ankle at initial contact and lifted so the ankle
  *                   stands at its flat-ground height above the surface.
- * ground_initial(), ground_switch()   the planted feet's ground, kept in the state per step.
+ * ground_initial(), ground_switch(), ground_feet()   the planted feet's ground, kept in the state per
+ *                   step.
  * ground_landing()  a landing across an edge (a stair nosing) moved onto one tread.
  * ground_plan()     the swing foot's GROUND_* curves: from the trailing foot's ground to the
  *                   landing's, C1, raised wherever the ground under the foot's path rises above it.
@@ -158,14 +159,19 @@ foot_ground ground_standing(const gw_model *K, vec3 ankle, double heading, int l
     return ground_under(K, frame, heading, leg);
 }
 
+void ground_feet(const gw_model *K, gw_state *S, long long i, int step, ground origin, double heading, ground trailing_origin, double trailing_heading) {
+    double *slot = S->ground + GROUND_STATE * i;
+    foot_ground support = ground_under(K, origin, heading, step), trailing = ground_under(K, trailing_origin, trailing_heading, 1 - step);
+    ground_put(slot + 2, &support);
+    ground_put(slot + 12, &trailing);
+}
+
 void ground_initial(const gw_model *K, gw_state *S, long long i, ground origin, ground trailing_origin, double heading) {
     double *slot = S->ground + GROUND_STATE * i;
     for (int j = 0; j < GROUND_STATE; j++) slot[j] = 0.0;
     if (!K->terrain.heights) return;
-    foot_ground support = ground_under(K, origin, heading, 0), trailing = ground_under(K, trailing_origin, heading, 1);
-    ground_put(slot + 2, &support);
-    ground_put(slot + 12, &trailing);
-    slot[0] = slot[22] = 0.5 * (support.lift + trailing.lift); /* at initial contact both feet bear the body */
+    ground_feet(K, S, i, 0, origin, heading, trailing_origin, heading);
+    slot[0] = slot[22] = 0.5 * (slot[2 + 7] + slot[12 + 7]); /* at initial contact both feet bear the body (their lifts) */
 }
 
 void ground_switch(const gw_model *K, gw_state *S, long long i, ground origin, double heading, int step) {
