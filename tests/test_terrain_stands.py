@@ -16,6 +16,7 @@ import pytest
 
 import terrain_walks
 from gaitwalk.gaitlib.model import GaitModel
+from gaitwalk.gaitlib.synthesize import Synthesis
 from make_terrain import hill_height  # the hill's own formula, not the map's pixels
 from terrain_oracle import gltf_triangles, ray_heights
 from walk_metrics import contact_runs
@@ -48,16 +49,23 @@ def _marked(open_cases: dict[str, str]) -> list[object]:
 
 
 @functools.cache
-def _walks(spec: str | None, path: str = PATH, ground: Path = terrain_walks.STRIP) -> tuple[GaitModel, np.ndarray, np.ndarray]:
-    """The model, and every joint's world positions read back from what gaitwalk synth writes for
-    path on flat ground and on ground."""
+def _written_walks(spec: str | None, path: str, ground: Path) -> tuple[GaitModel, Synthesis, np.ndarray, Synthesis, np.ndarray]:
+    """The model, and for path on flat ground and on ground: the synthesis and every joint's world
+    positions read back from what gaitwalk synth writes."""
     clip, anim = (None, None) if spec is None else (terrain_walks.DATA / spec.partition(":")[0], spec.partition(":")[2] or None)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         trajectory = folder / "path.yaml"
         trajectory.write_text(path)
-        _, model, flat_p = terrain_walks._written(clip, anim, trajectory, None, folder, "flat", stands=True)
-        _, _, p = terrain_walks._written(clip, anim, trajectory, ground, folder, "ground", stands=True)
+        flat, model, flat_p = terrain_walks._written(clip, anim, trajectory, None, folder, "flat", stands=True)
+        walk, _, p = terrain_walks._written(clip, anim, trajectory, ground, folder, "ground", stands=True)
+    return model, flat, flat_p, walk, p
+
+
+def _walks(spec: str | None, path: str = PATH, ground: Path = terrain_walks.STRIP) -> tuple[GaitModel, np.ndarray, np.ndarray]:
+    """The model, and every joint's world positions read back from what gaitwalk synth writes for
+    path on flat ground and on ground."""
+    model, _, flat_p, _, p = _written_walks(spec, path, ground)
     return model, flat_p, p
 
 
@@ -251,11 +259,48 @@ def test_a_stop_settles_into_standing_without_moving_the_feet_once_they_have_com
         assert moves.max() <= FILE_EPS, f"{spec}: settling from {down} the feet move {moves.max() * 1000:.3f} mm a frame ({frames} frames)"
 
 
+def _worst_planted_move(model: GaitModel, synthesis: Synthesis, positions: np.ndarray) -> tuple[float, str]:
+    """The most a foot joint moves (3D, from where it was planted) over any contact the walk marks
+    (a run of frames the walk's own contacts plant it in), and which joint and frames."""
+    legs = model.canon.legs
+    worst, where = 0.0, "no contact"
+    for leg in range(2):
+        for col, joint in enumerate(("ankle", "toe")):
+            j = int(legs[leg, 2 + col])
+            if not np.isfinite(positions[0, j, 0]):
+                continue  # an IK rig's undriven virtual toe is not in the file
+            for a, b in contact_runs(synthesis.contacts[:, leg, col]):
+                moved = np.linalg.norm(positions[a : b + 1, j] - positions[a, j], axis=1)
+                if moved.max() > worst:
+                    frame = a + int(np.argmax(moved))
+                    worst, where = float(moved.max()), f"leg {leg}'s {joint}, planted over frames {a}-{b}, at frame {frame}"
+    return worst, where
+
+
+@pytest.mark.parametrize(("spec", "where"), [(s, w) for s in (None, *terrain_walks.real_clips()) for w in sorted(SETTLING_WALKS)])
+def test_a_planted_foot_joint_stays_where_it_was_planted_through_the_starts_and_stops(spec: str | None, where: str) -> None:
+    """Each contact the walk marks (a foot joint's run of planted frames, by the walk's own
+    contacts), read back from the file: the joint stays within 1 mm, in any direction, of where it
+    was planted, through the starts from standing, the braking and closing steps and the stands, on
+    the ground and on flat ground. Planted drift (the fidelity issue's) is horizontal and counts a
+    contact's interior frames only, those within 3 mm of the joint's standing height, so it did not
+    see a planted foot that slid as it rose: every clip's start on the hill's flank slid its
+    support toe 3-18 mm sideways (its frame set as on flat ground), and CesiumMan's closing step on
+    the strip's landing lifted its support foot 3.6 mm (weighed as the clip's foot in heel-off, not
+    as the flat foot held, and marked as not planted)."""
+    path, ground, _ = SETTLING_WALKS[where]
+    model, flat, flat_p, walk, p = _written_walks(spec, path, ground)
+    for name, synthesis, positions in (("ground", walk, p), ("flat ground", flat, flat_p)):
+        worst, at = _worst_planted_move(model, synthesis, positions)
+        assert worst <= 1e-3, f"{spec} on {name}: {at}, moves {worst * 1000:.2f} mm"
+
+
 def main() -> None:
     """Print, for the bundled walk and every shared real clip, each stand's foot joints off their
     flat-ground standing height above the ground, and the deepest any foot joint goes below it
-    (and on flat ground), for the ramp walk and the raised starts; and how much the feet move as
-    the ramp walk's and the hill walk's stops settle into standing."""
+    (and on flat ground), for the ramp walk and the raised starts; how much the feet move as
+    the ramp walk's and the hill walk's stops settle into standing; and the most a planted foot
+    joint moves over its contact in those walks."""
     walks = {"ramp stops": (PATH, terrain_walks.STRIP), **{f"{name} start": walk for name, walk in RAISED.items()}}
     for title, (path, ground) in walks.items():
         print(f"{title}: {'clip':56} stands' feet off their height (mm)   below (flat) mm")
@@ -274,6 +319,15 @@ def main() -> None:
     for spec in [None, *terrain_walks.real_clips()]:
         figures = [f"{moves.max() * 1000:6.3f} {np.count_nonzero(moves > FILE_EPS):4d}" for _, moves in _settlings(*_walks(spec))]
         print(f"  {spec or 'bundled':78} {'   '.join(figures)}", flush=True)
+    names = "   ".join(sorted(SETTLING_WALKS))
+    print(f"the most a planted foot joint moves over its contact (mm), on the ground / flat: {'clip':24} {names}")
+    for spec in [None, *terrain_walks.real_clips()]:
+        moves = []
+        for path, ground, _ in (SETTLING_WALKS[w] for w in sorted(SETTLING_WALKS)):
+            model, flat, flat_p, walk, p = _written_walks(spec, path, ground)
+            on_ground, on_flat = _worst_planted_move(model, walk, p)[0], _worst_planted_move(model, flat, flat_p)[0]
+            moves.append(f"{on_ground * 1000:5.2f} / {on_flat * 1000:4.2f}")
+        print(f"  {spec or 'bundled':78} {'   '.join(moves)}", flush=True)
     path, ground = RAISED["hill"]
     print(f"the hill's stop settling into standing: {'clip':40} feet's largest move a frame (mm), frames over {FILE_EPS * 1000:g} mm")
     for spec in [None, *terrain_walks.real_clips()]:
