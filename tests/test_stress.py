@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from gaitwalk.api import load_model
@@ -89,8 +89,26 @@ segments = st.lists(
 )
 
 
+# Found by searching, shrunk: a stop cut a start short just after its lift-off, and its standing
+# weight stayed at 2 % through every later step (a planted toe slid 1.0 and 12.4 mm).
+CUT_SHORT_STARTS = (
+    [(0.03125, 1.0, 1.0, 39), (0.0, 0.0, 0.0, 41), (2.0, 0.0, 1.0, 35), (0.0, 0.0, 0.0, 16), (2.0, 0.0, 0.0, 1)],
+    [
+        (3.0, 0.375, 1.0, 9),
+        (0.0, 0.0, 0.0, 32),
+        (10.3125, 0.0, -1.75, 14),
+        (3.0, 0.5, 0.0, 10),
+        (0.0, 0.0, 0.0, 104),
+        (2.0, 0.0, 0.0, 10),
+        (0.0, 0.0, 0.0, 17),
+    ],
+)
+
+
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(segments)
+@example(CUT_SHORT_STARTS[0])
+@example(CUT_SHORT_STARTS[1])
 def test_random_abrupt_inputs_never_skate(model: GaitModel, pieces: list[tuple[float, float, float, int]]) -> None:
     """Piecewise inputs with any speed (clamped), jumps of heading and fast turn rates."""
     v = np.concatenate([velocity(np.full(n, s), h + rate * np.arange(n) / FPS) for s, h, rate, n in pieces])

@@ -1174,6 +1174,11 @@ int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     int halt = raw < K->stand_speed;
     int has_rest = rest != NULL && isfinite(rest[0]) && isfinite(rest[1]);
     int mode = (int)S->mode[i];
+    /* A start's standing weight falls to 0 through its weight shift (MODE_START's blend_step); a
+     * stop that cuts the start short after its lift-off, and whatever follows it, let it fall on.
+     * Held where the start was cut short (2 %), every later step's feet were pulled by as much
+     * toward where the walker had stood, and a planted toe slid 1-12 mm. */
+    if (mode != MODE_START && mode != MODE_STAND && S->blend[4 * i] > 0.0) blend_step(S, i, dt, 0.0);
     if (mode == MODE_WALK && !halt && !has_rest) return advance_one(K, S, work, i, dt, vx, vz);
     switch (mode) {
     case MODE_WALK:
