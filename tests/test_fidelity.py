@@ -18,7 +18,7 @@ from gaitwalk.api import bundled_clip_path, synthesize_trajectory
 from gaitwalk.cli.check import end_sites
 from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib import quat
-from gaitwalk.gaitlib.canonical import ANKLE, KNEE, TOE, CanonicalClip, to_character
+from gaitwalk.gaitlib.canonical import ANKLE, KNEE, THIGH, TOE, CanonicalClip, to_character
 from gaitwalk.gaitlib.model import build_model
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.synthesize import Synthesis, synthesize
@@ -266,8 +266,8 @@ def test_the_loop_closure_leaves_planted_feet_as_still_as_the_take(spec: str, tm
 # foot pulled the pelvis down).
 TURN_OPEN = {
     "bvh/bandai1_walk_musical_001.bvh": "support knee as the walker leaves the arc",
-    "gltf/CesiumMan.glb": "the knees peak at 29.6 m/s² on the turn, the take's at 14.7",
-    "gltf/RobotExpressive.glb:Walking": "the knees peak at 294 m/s² on the turn, the take's at 107",
+    "gltf/CesiumMan.glb": "the knees peak at 26.4 m/s² on the turn, the take's at 14.7",
+    "gltf/RobotExpressive.glb:Walking": "the knees peak at 182 m/s² on the turn, the take's at 107",
 }
 
 
@@ -332,6 +332,35 @@ def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path) -> None:
     """Item 4 on a turn at the clip's speed: the knees' peak acceleration is at most 1.5 times the take's own."""
     mine, _, theirs, _ = _knees_against_the_take(spec, 1.0, True, tmp_path)
     assert mine <= 1.5 * theirs, f"{spec}: the knees peak at {mine:.1f} m/s² on the turn, the take's at {theirs:.1f}"
+
+
+def _knee_flexions(walk: _AgainstTheTake) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per leg, the knee flexion (degrees, 0 straight) of our walk and of the take."""
+    flexions = []
+    for leg in walk.window.legs:
+        mine, theirs = walk.joints([int(leg[THIGH]), int(leg[KNEE]), int(leg[ANKLE])])
+        flexions.append(tuple(Q.knee_flexion_deg(p[:, 0], p[:, 1], p[:, 2]) for p in (mine, theirs)))
+    return flexions
+
+
+@pytest.mark.parametrize(("factor", "turn"), [(0.6, False), (1.0, False), (1.5, False), (1.0, True)], ids=["0.6x", "1x", "1.5x", "turn"])
+@pytest.mark.parametrize("spec", ["bundled", *SHARED])
+def test_no_knee_locks_straight(spec: str, factor: float, turn: bool, tmp_path: Path) -> None:
+    """Item 4's locked knee, straight at 0.6x, 1x and 1.5x the clip's speed (clamped to the
+    profile's range) and on the 2.5 m turn, read back by the independent reader: a knee the take
+    bends (its least flexion more than quality.PINNED_DEG) never comes within PINNED_DEG of
+    straight; at the clip's speed and on the turn no knee straightens more than 3 degrees past the
+    take's least. The legs' reach was a centimetre past the clip's own, and a leg bearing part of
+    its weight was asked for more than it has: CesiumMan's knees sat straight at 0.6x, 1.5x and on
+    the turn, RobotExpressive's on the turn, and bandai2 active's went more than 3 degrees past its
+    take's on the turn."""
+    walk = _against_the_take(spec, factor, turn, tmp_path)
+    for k, (mine, theirs) in enumerate(_knee_flexions(walk)):
+        if theirs.min() > Q.PINNED_DEG:
+            straight = float(np.mean(mine <= Q.PINNED_DEG))
+            assert straight == 0.0, f"{spec}: leg {k}'s knee straight in {straight:.0%} of the frames, the take's {theirs.min():.1f} deg"
+        if factor == 1.0:
+            assert mine.min() >= theirs.min() - 3.0, f"{spec}: leg {k}'s knee down to {mine.min():.1f} deg, the take's {theirs.min():.1f}"
 
 
 @pytest.mark.parametrize(

@@ -26,6 +26,9 @@ from gaitwalk.gaitlib.terrain import Terrain
 Array = NDArray[np.float64]
 
 _REACH_SOFTNESS = 0.01  # m of extra reach past the clip's own over which the pelvis gives way
+# How far a leg's knee may straighten past the clip's own least flexion (radians), bearing its
+# weight and at all (see _leg_reach): within the 3 degrees issue 12 allows.
+_KNEE_GIVE = np.radians((2.0, 3.0))
 # How far (leg lengths) the pelvis may come down to let a lengthened step reach: 2.5 cm for an
 # adult, inside issue 12's 3 cm below the clip's own lowest.
 PELVIS_GIVE = 0.03
@@ -76,7 +79,9 @@ class GaitModel:
     ancestors_world: tuple[Array, Array]  # world rotation, position of the pelvis's parent (static)
     hip_chain: tuple[int, ...]  # joints from the pelvis (exclusive) to the thigh parents, in order
     toe_offset: Array  # (2, 3) each toe joint's offset in its ankle's frame
-    leg_reach: Array  # (2, 2) per leg: the clip's longest hip-ankle distance, and the most we allow
+    # (2, 3) per leg: the clip's longest hip-ankle distance, the most a bearing leg is eased toward,
+    # the most the IK is ever asked for
+    leg_reach: Array
     uphill_reach: Array  # (2, UPHILL_GRADES) per step: its longest step, of the clip's, up 0 to 9 degrees (_uphill_reach)
     max_step_length: Array  # (2,) the longest step each can take (see _max_step_length): beyond it, quicker steps
     stride_speed: float  # the speed from which the steps are that long and only get quicker (inf: never in range)
@@ -369,15 +374,31 @@ def _standing(canon: CanonicalClip, events: Array, anchors: Array) -> dict[str, 
     )
 
 
-def _leg_reach(canon: CanonicalClip, leg: int) -> tuple[float, float]:
-    """The longest hip–ankle distance the clip itself uses, and the longest we let the leg take:
-    a centimetre more, but never the last half millimetre of a straight knee."""
+def _leg_reach(canon: CanonicalClip, leg: int) -> tuple[float, float, float]:
+    """The longest hip–ankle distance the clip itself uses; the longest a bearing leg is eased
+    toward (the pelvis comes down for the rest): a centimetre more, but never the last half
+    millimetre of a straight knee, nor with the knee straighter than the clip's own least flexion
+    less _KNEE_GIVE[0], or two thirds of it; and the longest the IK is ever asked for, a leg that
+    bears part of its weight included: its knee straighter than that by _KNEE_GIVE[1], or half the
+    clip's least. Near a straight knee a millimetre of reach is degrees of knee: CesiumMan's knees,
+    at least 1.2 degrees bent in its clip, are 30 micrometres short of straight, and the
+    centimetre more locked them straight."""
     skel = canon.clip.skeleton
     thigh, knee, ankle = (int(j) for j in canon.legs[leg, :3])
-    full = float(np.linalg.norm(skel.rest_offsets[knee]) + np.linalg.norm(skel.rest_offsets[ankle]))
+    a, b = float(np.linalg.norm(skel.rest_offsets[knee])), float(np.linalg.norm(skel.rest_offsets[ankle]))
     pos = canon.world[1]
     used = float(np.max(np.linalg.norm(pos[:, ankle] - pos[:, thigh], axis=-1)))
-    return used, max(min(used + _REACH_SOFTNESS, full - 5e-4), used + 1e-4)
+    least = float(np.arccos(np.clip((used * used - a * a - b * b) / (2.0 * a * b), -1.0, 1.0)))
+
+    def reach(flexion: float) -> float:
+        return float(np.sqrt(a * a + b * b + 2.0 * a * b * np.cos(flexion)))
+
+    most = min(used + _REACH_SOFTNESS, reach(max(least - _KNEE_GIVE[0], least * 2.0 / 3.0)))
+    if a + b - 5e-4 > used:
+        most = min(most, a + b - 5e-4)
+    most = max(most, used + 1e-7)
+    ceiling = max(reach(max(least - _KNEE_GIVE[1], 0.5 * least)), most + 1e-7)
+    return used, most, ceiling
 
 
 def _max_step_length(canon: CanonicalClip, reach: Array) -> Array:

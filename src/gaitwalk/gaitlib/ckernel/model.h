@@ -102,7 +102,7 @@ typedef struct {
     double root_t0[3], root0[3];
     int64_t legs[2][4];                 /* thigh, knee, ankle, toe */
     long long pelvis;
-    double toe_offset[2][3], leg_reach[2][2], max_step_length[2];
+    double toe_offset[2][3], leg_reach[2][3], max_step_length[2];
     const unsigned char *contacts;      /* (F, 2, 2) */
     double clip_fps;
     long long num_frames;

@@ -157,12 +157,15 @@ double foot_bearing(const gw_model *K, int leg, foot f) {
     return 1.0 - smoothstep((off - AIRBORNE_LOW * scale) / (AIRBORNE_SPAN * scale));
 }
 
-/* The hip-ankle distance a leg asked for dist is given: dist up to start, beyond it eased C1
- * toward the most the leg may take (leg_reach), never a straight knee. */
-static double eased_from(const gw_model *K, int leg, double dist, double start) {
-    double span = K->leg_reach[leg][1] - start;
+/* dist up to start, beyond it eased C1 toward end. */
+static double eased_toward(double dist, double start, double end) {
+    double span = end - start;
     return dist > start ? start + span * (1.0 - exp(-(dist - start) / span)) : dist;
 }
+
+/* The hip-ankle distance a leg asked for dist is given: dist up to start, beyond it eased C1
+ * toward the most a bearing leg may take (leg_reach), never a straight knee. */
+static double eased_from(const gw_model *K, int leg, double dist, double start) { return eased_toward(dist, start, K->leg_reach[leg][1]); }
 
 /* eased_from the clip's own longest reach: what a leg bearing weight is given. */
 double eased_reach(const gw_model *K, int leg, double dist) { return eased_from(K, leg, dist, K->leg_reach[leg][0]); }
@@ -181,12 +184,17 @@ static vec3 swing_target(const gw_model *K, int leg, vec3 hip, vec3 ankle, doubl
     double start = pymax(pymin(clip_dist, longest), longest - SWING_EASE);
     if (exact >= 1.0 || dist <= start) return ankle;
     double kept = dist - (1.0 - exact) * (dist - eased_from(K, leg, dist, start));
+    /* A leg bearing part of its weight (a heel rising, a foot coming down to land) is lowered for
+     * in part and eased in part, and the two together left it reaching past its length: its knee
+     * locked straight (CesiumMan at 1.5x its speed, 8 % of frames). A bearing leg is within the
+     * eased reach; beyond it the distance eases to the most the IK is asked for. */
+    kept = eased_toward(kept, K->leg_reach[leg][1], K->leg_reach[leg][2]);
     return add(hip, scale(delta, kept / dist));
 }
 
 /* How far to lower the pelvis so the legs reach their ankles: warps that lengthen the step would
  * otherwise straighten a leg past its length and pull a planted foot. leg_reach holds per leg the
- * longest hip-ankle distance the clip itself uses and the longest the leg may take. Up to the
+ * longest hip-ankle distance the clip itself uses and the longest a bearing leg may take. Up to the
  * first nothing changes (so the clip comes back exactly); beyond it the distance is eased, C1,
  * toward the second, and the pelvis drops to match. weights say how much each leg's need counts:
  * a planted leg's fully, a swinging one's not until it comes down to land (pose_one), so the
