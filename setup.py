@@ -43,6 +43,9 @@ class BuildKernel(build_ext):
             extra = AVX2_FLAGS if ext.name == AVX2_MODULE else []
             ext.extra_compile_args = compile_flags + extra
             ext.extra_link_args = link_flags + extra
+            # Linked to libm, the kernel binds its current symbol versions: unlinked, exp and hypot
+            # resolved to glibc's compatibility versions, which wrap the same function in errno checks.
+            ext.libraries = [] if msvc else ["m"]
         if not msvc and shutil.which(self.compiler.compiler_so[0]) is None:
             raise SystemExit(f"error: {NO_COMPILER} (no {self.compiler.compiler_so[0]!r} on PATH)")
         for suffix in EXTENSION_SUFFIXES:  # a checkout's kernel from before the two builds would shadow gaitlib/_kernel.py
