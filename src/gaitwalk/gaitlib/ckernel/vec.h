@@ -24,8 +24,10 @@ static inline double smoothstep(double u) {
 static inline long long imin(long long a, long long b) { return b < a ? b : a; }
 static inline long long imax(long long a, long long b) { return b > a ? b : a; }
 
-/* Python's float modulo: the result takes the sign of the divisor. */
+/* Python's float modulo: the result takes the sign of the divisor. An a already within (0, b) is
+ * its own remainder: most of wrap_angle's angles are, and fmod is most of its cost. */
 static inline double pymod(double a, double b) {
+    if (a > 0.0 && a < b) return a;
     double m = fmod(a, b);
     if (m != 0.0) {
         if ((b < 0.0) != (m < 0.0)) m += b;
