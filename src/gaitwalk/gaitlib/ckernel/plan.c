@@ -239,9 +239,13 @@ static step_end corrected(const step_end *steady, const step_end *e, double shar
 #define REACH_ROUNDS 12
 static void within_reach(const gw_model *K, int k, double length, ground origin, double heading, step_end *e) {
     double support_lift = K->terrain.heights ? ground_under(K, origin, heading, k).lift : 0.0;
+    double drop = end_drop(K, k, e, origin, heading, support_lift);
+    /* A drop is never below zero, so one within REACH_SLACK is within the limit: most are, and
+     * the steady step's drop need not be found. */
+    if (drop <= REACH_SLACK) return;
     step_end steady = steady_end(K, k, length, e);
     double limit = end_drop(K, k, &steady, origin, heading, support_lift) + REACH_SLACK;
-    double lo = 0.0, hi = 1.0, over_lo = -REACH_SLACK, over_hi = end_drop(K, k, e, origin, heading, support_lift) - limit;
+    double lo = 0.0, hi = 1.0, over_lo = -REACH_SLACK, over_hi = drop - limit;
     if (over_hi <= 0.0) return;
     int moved = 0; /* which end the last round moved: -1 the low, 1 the high (twice the same: Illinois halves the other's) */
     for (int n = 0; n < REACH_ROUNDS; n++) {
