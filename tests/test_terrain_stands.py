@@ -19,7 +19,7 @@ from gaitwalk.gaitlib.model import GaitModel
 from gaitwalk.gaitlib.synthesize import Synthesis
 from make_terrain import hill_height  # the hill's own formula, not the map's pixels
 from terrain_oracle import gltf_triangles, ray_heights
-from walk_metrics import contact_runs
+from walk_metrics import contact_runs, planted_drift
 
 FPS = terrain_walks.FPS
 # Stand 2 s at the strip's near end, walk to z = 4.5 m (the ramp runs from 3 to 6.96 m), stand 4 s
@@ -259,24 +259,6 @@ def test_a_stop_settles_into_standing_without_moving_the_feet_once_they_have_com
         assert moves.max() <= FILE_EPS, f"{spec}: settling from {down} the feet move {moves.max() * 1000:.3f} mm a frame ({frames} frames)"
 
 
-def _worst_planted_move(model: GaitModel, synthesis: Synthesis, positions: np.ndarray) -> tuple[float, str]:
-    """The most a foot joint moves (3D, from where it was planted) over any contact the walk marks
-    (a run of frames the walk's own contacts plant it in), and which joint and frames."""
-    legs = model.canon.legs
-    worst, where = 0.0, "no contact"
-    for leg in range(2):
-        for col, joint in enumerate(("ankle", "toe")):
-            j = int(legs[leg, 2 + col])
-            if not np.isfinite(positions[0, j, 0]):
-                continue  # an IK rig's undriven virtual toe is not in the file
-            for a, b in contact_runs(synthesis.contacts[:, leg, col]):
-                moved = np.linalg.norm(positions[a : b + 1, j] - positions[a, j], axis=1)
-                if moved.max() > worst:
-                    frame = a + int(np.argmax(moved))
-                    worst, where = float(moved.max()), f"leg {leg}'s {joint}, planted over frames {a}-{b}, at frame {frame}"
-    return worst, where
-
-
 @pytest.mark.parametrize(("spec", "where"), [(s, w) for s in (None, *terrain_walks.real_clips()) for w in sorted(SETTLING_WALKS)])
 def test_a_planted_foot_joint_stays_where_it_was_planted_through_the_starts_and_stops(spec: str | None, where: str) -> None:
     """Each contact the walk marks (a foot joint's run of planted frames, by the walk's own
@@ -291,8 +273,8 @@ def test_a_planted_foot_joint_stays_where_it_was_planted_through_the_starts_and_
     path, ground, _ = SETTLING_WALKS[where]
     model, flat, flat_p, walk, p = _written_walks(spec, path, ground)
     for name, synthesis, positions in (("ground", walk, p), ("flat ground", flat, flat_p)):
-        worst, at = _worst_planted_move(model, synthesis, positions)
-        assert worst <= 1e-3, f"{spec} on {name}: {at}, moves {worst * 1000:.2f} mm"
+        worst = planted_drift(synthesis, model.canon.legs, positions)
+        assert worst <= 1e-3, f"{spec} on {name}: a planted foot joint moves {worst * 1000:.2f} mm (python tests/test_terrain_stands.py)"
 
 
 def main() -> None:
@@ -325,7 +307,7 @@ def main() -> None:
         moves = []
         for path, ground, _ in (SETTLING_WALKS[w] for w in sorted(SETTLING_WALKS)):
             model, flat, flat_p, walk, p = _written_walks(spec, path, ground)
-            on_ground, on_flat = _worst_planted_move(model, walk, p)[0], _worst_planted_move(model, flat, flat_p)[0]
+            on_ground, on_flat = planted_drift(walk, model.canon.legs, p), planted_drift(flat, model.canon.legs, flat_p)
             moves.append(f"{on_ground * 1000:5.2f} / {on_flat * 1000:4.2f}")
         print(f"  {spec or 'bundled':78} {'   '.join(moves)}", flush=True)
     path, ground = RAISED["hill"]

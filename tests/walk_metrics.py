@@ -27,12 +27,16 @@ def contact_runs(flags: NDArray[np.bool_]) -> list[tuple[int, int]]:
 
 
 def planted_drift(result: Synthesis, legs: NDArray[np.int64], positions: NDArray[np.float64] | None = None) -> float:
-    """Largest distance (m) a planted ankle or toe (``legs`` columns 2, 3) moves in its stance."""
+    """Largest distance (m) a planted ankle or toe (``legs`` columns 2, 3) moves in its stance, in
+    any direction. A joint that ``positions`` lacks (NaN: an IK rig's undriven virtual toe, not in a
+    file read back) is left out."""
     canon_legs = legs
     pos = result.clip.world()[1] if positions is None else positions
     worst = 0.0
     for leg in range(2):
         for column, joint in ((0, canon_legs[leg, 2]), (1, canon_legs[leg, 3])):
+            if not np.isfinite(pos[0, joint, 0]):
+                continue
             for a, b in contact_runs(result.contacts[:, leg, column]):
                 seg = pos[a : b + 1, joint]
                 worst = max(worst, float(np.linalg.norm(seg - seg[0], axis=1).max()))

@@ -928,11 +928,6 @@ static int pivot_frame(const gw_model *K, gw_state *S, long long i, double dt) {
 
 /* --- starting ---------------------------------------------------------------------------------- */
 
-/* From standing (feet stored), a start toward (vx, vz): the walking state set up with the
- * stepping foot as the trailing foot and the other as the support, both where they stand, at
- * the clip time where the support foot is flat, at rest; then the first step planned: a weight
- * shift while the standing weight falls to 0, a swing to a first, shorter step, landing at the
- * speed the walker has reached at max_acceleration. */
 /* The origin of a foot's frame near origin (heading, leg's) that puts the point offset from it
  * (world axes), as walking grounds the foot planted there (ground_under, on_ground), over want on
  * the ground: the ground under the frame moves little with it, so a few rounds converge. */
@@ -964,6 +959,11 @@ static void grounded_frame(const gw_model *K, int leg, vec3 ankle, quat rot, dou
     }
 }
 
+/* From standing (feet stored), a start toward (vx, vz): the walking state set up with the
+ * stepping foot as the trailing foot and the other as the support, both where they stand, at
+ * the clip time where the support foot is flat, at rest; then the first step planned: a weight
+ * shift while the standing weight falls to 0, a swing to a first, shorter step, landing at the
+ * speed the walker has reached at max_acceleration. */
 static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double vx, double vz, double lead) {
     double raw = sqrt(vx * vx + vz * vz);
     double target_heading = atan2(vx, vz);
