@@ -223,7 +223,8 @@ typedef struct {
     quat world_rot[MAX_CHAIN];                       /* world transforms down to the thighs' parents */
     vec3 world_pos[MAX_CHAIN];
     double heel_lift[2];                             /* on terrain: each leg's share of a shortfall its heel takes, */
-    double heel_rise[2];                             /* and how far (m) its ankle rose for it */
+    double heel_rise[2];                             /* and how far (m) its ankle rose for it; */
+    double reach_ease[2];                            /* and over how much (m) its reach limit sets in (pose.c's reach_drop) */
 } gw_scratch;
 
 /* A walker's pose outputs for one frame. */
@@ -344,7 +345,7 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
                  const foot_ground *land, vec3 landing_shift, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
                  candidates *cand);
 double lift_off_weight(const gw_model *K, int k, double t_clip);
-void ground_heel_shares(const gw_model *K, const gw_state *S, long long i, int k, double t_clip, double heel[2]);
+void ground_heel_shares(const gw_model *K, const gw_state *S, long long i, int k, double t_clip, double heel[2], double ease[2]);
 void ground_heel_lift(const gw_model *K, const vec3 hips[2], vec3 ankles[2], quat ankle_rots[2], const double heel[2], double rise[2]);
 void ground_contacts(const gw_scratch *work, unsigned char contacts[4]);
 void ground_pose(const gw_model *K, const gw_state *S, long long i, const double *value, int lifted, vec3 *support_ankle, quat *support_rot,

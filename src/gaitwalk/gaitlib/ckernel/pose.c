@@ -199,15 +199,25 @@ static vec3 swing_target(const gw_model *K, int leg, vec3 hip, vec3 ankle, doubl
  * toward the second, and the pelvis drops to match. weights say how much each leg's need counts:
  * a planted leg's fully, a swinging one's not until it comes down to land (pose_one), so the
  * pelvis never sinks to let a foot in the air reach further. The larger need of the two is taken
- * by a smooth maximum, so the drop stays C1 where the leg that limits it changes. */
-static double reach_drop(const gw_model *K, const vec3 hips[2], const vec3 ankles[2], const double weights[2]) {
+ * by a smooth maximum, so the drop stays C1 where the leg that limits it changes. On terrain,
+ * ease (per leg, ground_heel_shares; NULL on flat ground) has the drop set in earlier: from ease
+ * short of the clip's longest reach, growing C1 to all of the excess ease past it, so a pelvis
+ * rising fast to higher ground slows before a leg to the lower ground is straight. */
+static double reach_drop(const gw_model *K, const vec3 hips[2], const vec3 ankles[2], const double weights[2], const double *ease) {
     double need[2];
     for (int leg = 0; leg < 2; leg++) {
         vec3 delta = sub(hips[leg], ankles[leg]);
         double horizontal2 = delta.x * delta.x + delta.z * delta.z;
         double dist = sqrt(horizontal2 + delta.y * delta.y);
         double wanted = eased_reach(K, leg, dist);
-        need[leg] = weights[leg] * pymax(delta.y - sqrt(pymax(wanted * wanted - horizontal2, 0.0)), 0.0);
+        need[leg] = pymax(delta.y - sqrt(pymax(wanted * wanted - horizontal2, 0.0)), 0.0);
+        if (ease != NULL && ease[leg] > 0.0) {
+            /* The drop for the hip's height above the clip's longest reach (beyond), from ease
+             * before it, growing C1 (quadratically) to the whole of it ease after it. */
+            double w = ease[leg], beyond = delta.y - sqrt(pymax(K->leg_reach[leg][0] * K->leg_reach[leg][0] - horizontal2, 0.0));
+            if (beyond > -w && beyond < w) need[leg] += (beyond + w) * (beyond + w) / (4.0 * w) - pymax(beyond, 0.0);
+        }
+        need[leg] *= weights[leg];
     }
     double gap = need[0] - need[1];
     return 0.5 * (need[0] + need[1] + sqrt(gap * gap + SMOOTH_MAX * SMOOTH_MAX) - SMOOTH_MAX);
@@ -277,7 +287,7 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
         hips[leg] = add(add(work->world_pos[slot[p]], qrot(work->world_rot[slot[p]], v3_at(trans + 3 * thigh))), root_pos);
     }
     if (K->terrain.heights) ground_heel_lift(K, hips, ankles, ankle_rots, work->heel_lift, work->heel_rise);
-    double drop = reach_drop(K, hips, ankles, weights);
+    double drop = reach_drop(K, hips, ankles, weights, K->terrain.heights ? work->reach_ease : NULL);
     for (int leg = 0; leg < 2; leg++) hips[leg].y = hips[leg].y - drop;
     vec3 pull = reach_pull(K, hips, ankles, weights);
     for (int leg = 0; leg < 2; leg++) hips[leg] = add(hips[leg], pull);
@@ -438,7 +448,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     double leaving = (1.0 - smoothstep(lifted)) * foot_bearing(K, swing, foot_minus(trailing_clip, v3_at(K->anchor[swing])));
     p->weights[swing] = pymax(leaving, smoothstep(late / SWING_DROP_END));
     p->exact[swing] = pymax(leaving, smoothstep((late - SWING_DROP_END) / (1.0 - SWING_DROP_END)));
-    if (K->terrain.heights) ground_heel_shares(K, S, i, k, t_clip, work->heel_lift);
+    if (K->terrain.heights) ground_heel_shares(K, S, i, k, t_clip, work->heel_lift, work->reach_ease);
     p->ankles[k] = support_ankle;
     p->ankle_rots[k] = support_rot;
     p->bases[k] = support_base;

@@ -14,7 +14,8 @@
  *                   and landing feet's ground heights.
  * ground_heel_shares(), ground_heel_lift()   where a planted leg cannot reach its foot on
  *                   uneven ground, part of the shortfall is taken by lifting its heel (UE5's heel
- *                   lift ratio), the rest by the pelvis (pose.c's reach_drop).
+ *                   lift ratio), the rest by the pelvis (pose.c's reach_drop, which sets in
+ *                   earlier for a leg to lower ground).
  * ground_pose()     all of it applied to a pose: feet, swing foot, pelvis height and slope lean. */
 #include "gait.h"
 #include "hermite.h"
@@ -46,6 +47,7 @@
 #define DEGREE 0.017453292519943295    /* radians */
 #define HEEL_LIFT_FROM 0.015             /* m: a planted leg's shortfall the pelvis alone makes up, so a slope lifts no planted heel */
 #define HEEL_LIFT_DEPTH 0.03            /* m: a foot this far below the pelvis's ground takes its full heel-lift share */
+#define REACH_EASE 0.04                 /* m: and its leg's reach limit sets in over this much before the clip's longest (reach_drop) */
 #define HEEL_PLANTED_RISE 2e-4         /* m: an ankle lifted more than this for its heel is not planted */
 
 static void ground_put(double *slot, const foot_ground *g) {
@@ -193,10 +195,6 @@ double lift_off_weight(const gw_model *K, int k, double t_clip) {
     return 1.0 - smoothstep((t_clip - ev[k][1]) / (LIFT_OFF_FADE * (ev[k][2] - ev[k][1])));
 }
 
-/* On uneven ground: the lifting foot's reach weights fade as it stops bearing, and the share of a
- * planted leg's shortfall its heel takes (heel[2], ground_heel_lift): the profile's ratio, the
- * swing foot's fading with its weight after lift-off and growing back as it comes down to land
- * (a foot landing down a step lands on its forefoot). */
 /* How much the landing foot already counts at clip time t_clip of step k: from nothing at lift-off
  * to fully where it takes the weight (pose.c's SWING_DROP_END), so a pelvis coming down a step
  * has the whole swing to do it, and the foot comes down ready to bear. */
@@ -206,7 +204,11 @@ static double landing_weight_at(const gw_model *K, int k, double t_clip) {
     return smoothstep((t_clip - ev[k][1]) / (bearing - ev[k][1]));
 }
 
-void ground_heel_shares(const gw_model *K, const gw_state *S, long long i, int k, double t_clip, double heel[2]) {
+/* The share of a planted leg's shortfall its heel takes (heel[2], ground_heel_lift): the
+ * profile's ratio, the swing foot's fading with its weight after lift-off and growing back as it
+ * comes down to land (a foot landing down a step lands on its forefoot); and how early each leg's
+ * reach limit sets in (ease[2], pose.c's reach_drop). */
+void ground_heel_shares(const gw_model *K, const gw_state *S, long long i, int k, double t_clip, double heel[2], double ease[2]) {
     const double *slot = S->ground + GROUND_STATE * i;
     double bearing = lift_off_weight(K, k, t_clip), r = K->heel_lift_ratio;
     /* Each foot's ground below the pelvis's (the filtered height): the support's, the trailing
@@ -214,8 +216,16 @@ void ground_heel_shares(const gw_model *K, const gw_state *S, long long i, int k
      * level ground (a flat mesh) nothing does and the walk is the flat walk. */
     double landing = knots_x(S, i, GROUND_Y)[last_valid_knot(knots_t(S, i, GROUND_Y))];
     double swing_ground = t_clip < K->events[k][1] ? slot[12 + 7] : landing;
-    heel[k] = r * smoothstep((slot[0] - slot[2 + 7]) / HEEL_LIFT_DEPTH);
+    double support_lower = smoothstep((slot[0] - slot[2 + 7]) / HEEL_LIFT_DEPTH);
+    heel[k] = r * support_lower;
     heel[1 - k] = r * pymax(bearing, landing_weight_at(K, k, t_clip)) * smoothstep((slot[0] - swing_ground) / HEEL_LIFT_DEPTH);
+    /* A leg to a foot on lower ground is the one the pelvis, rising to the higher, stretches: up
+     * stairs it did so at 30 mm a frame, and the knee hit straight at full speed (a pop ratio of
+     * 3). The swing leg's ground is the trailing foot's until feet adjacent, when the leg bears
+     * nothing (pose.c's weights), so its ease changes while it does not count. */
+    double swing_lower = smoothstep((slot[0] - (t_clip < K->events[k][2] ? slot[12 + 7] : landing)) / HEEL_LIFT_DEPTH);
+    ease[k] = REACH_EASE * support_lower;
+    ease[1 - k] = REACH_EASE * swing_lower;
 }
 
 /* A planted leg whose hip is further from its ankle than the clip's own longest reach (by more
