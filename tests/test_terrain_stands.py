@@ -40,14 +40,6 @@ def _stands(positions: np.ndarray) -> list[tuple[int, int]]:
     return [(a - 1, b) for a, b in contact_runs(still) if b - a + 2 >= STILL_S * FPS]
 
 
-# Open cases (issue 14) are marked strict, so each mark goes when its case is fixed.
-def _marked(open_cases: dict[str, str]) -> list[object]:
-    return [
-        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=open_cases[s])) if s in open_cases else s
-        for s in (None, *terrain_walks.real_clips())
-    ]
-
-
 @functools.cache
 def _written_walks(spec: str | None, path: str, ground: Path) -> tuple[GaitModel, Synthesis, np.ndarray, Synthesis, np.ndarray]:
     """The model, and for path on flat ground and on ground: the synthesis and every joint's world
@@ -193,32 +185,22 @@ def _settlings(model: GaitModel, flat_p: np.ndarray, p: np.ndarray, from_rest: b
     return settlings
 
 
-# The hill's stop settles with its feet moving (issue 14), strict so each mark goes when its case is fixed.
-SETTLE_OPEN = {
-    "gltf/CesiumMan.glb": "0.82 mm a frame over 3 frames: the closing step's last, its foot still coming down (in-place cycle, issue 12)",
-}
-
-
-@pytest.mark.parametrize("spec", _marked(SETTLE_OPEN))
+@pytest.mark.parametrize("spec", [None, *terrain_walks.real_clips()])
 def test_a_stop_on_the_hill_settles_into_standing_without_moving_the_feet(spec: str | None) -> None:
     """The hill walk (a quarter of its circle across the flank, from standing to standing): once
     the closing foot is down, no foot joint moves (beyond the file's float32 keys) while the pose
     settles into standing. The feet stand flat on the ground as the walk stood them; measured flat
     by the ground's slope between ankle and toe instead, both feet rolled 0.8 degrees about their
-    toes as they settled, the ankles moving 0.08-0.26 mm a frame over 15-23 frames."""
+    toes as they settled, the ankles moving 0.08-0.26 mm a frame over 15-23 frames. Timed to land as
+    the walker comes to rest, CesiumMan's closing foot came down its last mm at up to 0.82 mm a frame
+    over 3 frames of the settling (on the ramp's landing, 0.75 mm over 4)."""
     path, ground = RAISED["hill"]
     down, moves = _settlings(*_walks(spec, path, ground))[-1]
     frames = np.count_nonzero(moves > FILE_EPS)
     assert moves.max() <= FILE_EPS, f"{spec}: the feet move {moves.max() * 1000:.3f} mm a frame settling from {down} ({frames} frames)"
 
 
-# The ramp walk's stops settle with their feet moving (issue 14), strict so each mark goes when its case is fixed.
-RAMP_SETTLE_OPEN = {
-    "gltf/CesiumMan.glb": "0.75 mm a frame over 4 frames on the landing, its closing foot still coming down (in-place cycle, issue 12)",
-}
-
-
-@pytest.mark.parametrize("spec", _marked(RAMP_SETTLE_OPEN))
+@pytest.mark.parametrize("spec", [None, *terrain_walks.real_clips()])
 def test_the_stops_on_the_ramp_and_the_landing_settle_into_standing_without_moving_the_feet(spec: str | None) -> None:
     """The ramp walk's two stops (halfway up the ramp, and on the landing): once each closing
     foot is down, no foot joint moves (beyond the file's float32 keys) while the pose settles into

@@ -54,6 +54,8 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
 #define AIRBORNE_LOW 0.05
 #define AIRBORNE_SPAN 0.05
 #define SWING_DROP_END 0.8 /* of the way from feet adjacent to landing, where the pelvis comes down for the swing leg fully (pose.c) */
+#define CLOSE_LANDED 0.12   /* of a closing step: how long before the walker comes to rest its closing foot is down on its place (pose.c) */
+#define CLOSE_LAND_EASE 0.3 /* of a closing step: how long before the walker comes to rest its closing foot's time begins to run ahead (pose.c) */
 #define CLOSE_DOWN 0.6     /* of the way from feet adjacent to landing, from where a closing foot eases onto its place, forward and sideways (pose.c) */
 #define SWING_EASE 0.03 /* m short of the clip's longest reach, the furthest a swinging foot's reach eases from (pose.c) */
 #define SMOOTH_MAX 5e-4 /* m: the smooth maximum of the legs' reach needs is within this of the maximum (pose.c) */
@@ -307,6 +309,7 @@ foot clip_foot(const gw_model *K, segment g, int leg);
 foot flex_foot(foot f, double delta, int toe_pivot);
 foot rolled_foot(foot f, double delta, double standing, double heel_clear);
 double heel_rise(const gw_model *K, int k, double phi);
+double closing_foot_time(const gw_state *S, long long i);
 foot foot_minus(foot f, vec3 base);
 double foot_bearing(const gw_model *K, int leg, foot f);
 void derive_landings(gw_model *K);
@@ -348,7 +351,7 @@ double lift_off_weight(const gw_model *K, int k, double t_clip);
 void ground_heel_shares(const gw_model *K, const gw_state *S, long long i, int k, double t_clip, double heel[2], double ease[2]);
 void ground_heel_lift(const gw_model *K, const vec3 hips[2], vec3 ankles[2], quat ankle_rots[2], const double heel[2], double rise[2]);
 void ground_contacts(const gw_scratch *work, unsigned char contacts[4]);
-void ground_pose(const gw_model *K, const gw_state *S, long long i, const double *value, int lifted, vec3 *support_ankle, quat *support_rot,
+void ground_pose(const gw_model *K, const gw_state *S, long long i, const double *value, const double *foot_value, int lifted, vec3 *support_ankle, quat *support_rot,
                  quat *support_base, vec3 *swing_ankle, quat *swing_rot, quat *swing_base, double swing_heading, vec3 *root, quat *root_rot);
 /* stand.c: starting, stopping, standing and turning on the spot (issue 14). */
 void clear_transitions(gw_state *S, long long i, double speed);

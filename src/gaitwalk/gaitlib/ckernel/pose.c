@@ -335,6 +335,26 @@ double heel_rise(const gw_model *K, int k, double phi) {
 /* Curve c's value at the end of walker i's step: its last knot's. */
 static double end_value(const gw_state *S, long long i, int c) { return knots_x(S, i, c)[last_valid_knot(knots_t(S, i, c))]; }
 
+/* A closing foot's own time: the walker's, run ahead over the last CLOSE_LAND_EASE of the closing
+ * step, so that the foot is down on its place CLOSE_LANDED of the step before the walker comes to
+ * rest and still from there, while the pelvis settles. Its time warp, and every curve, come to
+ * rest with the pelvis (slope 0 at its end): timed with them, CesiumMan's closing foot (whose
+ * clip pitches it 44 degrees toe up at the landing, flexed out as it comes down) covered its last
+ * 2.8 mm at 0.5-1.1 mm a frame, over the last 5 frames before it stood. The remaining time r maps
+ * onto the foot's remaining r1 (a u + (1 - a) u^2), u = (r - r0) / (r1 - r0), a = 1 + r0 / r1:
+ * 0 at r0 and r1 with slope 1 at r1, so the foot's time is C1 and runs up to (r1 + r0) / (r1 - r0)
+ * times as fast. */
+double closing_foot_time(const gw_state *S, long long i) {
+    double w = S->time[i];
+    if (S->mode[i] != MODE_CLOSE) return w;
+    double w_oc = S->blend[4 * i + 3], r = w_oc - w;
+    double r1 = CLOSE_LAND_EASE * w_oc, r0 = CLOSE_LANDED * w_oc;
+    if (r >= r1) return w;
+    if (r <= r0) return w_oc;
+    double u = (r - r0) / (r1 - r0), a = 1.0 + r0 / r1;
+    return w_oc - r1 * (a * u + (1.0 - a) * u * u);
+}
+
 /* The IK's targets for walker i as the paper's walking puts them (sections 4.2-4.4). */
 void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p) {
     int k = (int)S->step[i];
@@ -371,23 +391,39 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     quat support_rot = qmul(yaw_quat(turn), support.rot);
     quat support_base = qmul(yaw_quat(turn), support.base);
 
-    /* Swing foot: the trailing foot until lift-off, then the warped, turned clip foot (equation 3). */
+    /* Swing foot: the trailing foot until lift-off, then the warped, turned clip foot (equation 3),
+     * at the foot's own time (a closing foot's runs ahead: closing_foot_time). */
     int swing = 1 - k;
     vec3 swing_ankle;
     quat swing_rot, swing_base;
     double swing_heading;
     vec3 swing_forward;
-    foot swing_clip = foot_of_channels(K, clip, g, swing);
-    if (t_clip >= ev[k][1]) {
+    double w_foot = closing_foot_time(S, i), ahead[NUM_CURVES];
+    const double *fv = value;
+    double t_foot = t_clip;
+    foot swing_clip;
+    if (w_foot > S->time[i]) {
+        for (int c = 0; c < walked_curves(K); c++) ahead[c] = hermite_at(knots_t(S, i, c), knots_x(S, i, c), knots_dx(S, i, c), KNOTS, w_foot).value;
+        fv = ahead;
+        t_foot = clamp(fv[TAU], ev[k][0], ev[k][3]);
+        segment g_foot = seg_at(K, t_foot);
+        double clip_foot_channels[CH_BEND];
+        channels_at(&K->clip, g_foot, 4 * K->joints, CH_BEND, clip_foot_channels);
+        swing_clip = foot_of_channels(K, clip_foot_channels, g_foot, swing);
+    } else {
+        swing_clip = foot_of_channels(K, clip, g, swing);
+    }
+    double foot_alpha = fv[TURN_ALPHA];
+    if (t_foot >= ev[k][1]) {
         foot f = swing_clip;
         vec3 w_ankle = sub(f.ankle, anchor_k);
-        w_ankle = v3(w_ankle.x + value[SWING_X] + value[TURN_D], w_ankle.y + value[SWING_Y], w_ankle.z + value[SWING_Z]);
+        w_ankle = v3(w_ankle.x + fv[SWING_X] + fv[TURN_D], w_ankle.y + fv[SWING_Y], w_ankle.z + fv[SWING_Z]);
         if (S->mode[i] == MODE_CLOSE || S->mode[i] == MODE_STAND) { /* a closing foot comes straight down onto its place (stand.c) */
             long long a = 4 * K->joints + CH_ANKLE + 3 * swing;
             segment g_oc = seg_at(K, ev[k][3]);
             double place_x = ch(K, g_oc, a) - anchor_k.x + end_value(S, i, SWING_X) + end_value(S, i, TURN_D);
             double place_z = ch(K, g_oc, a + 2) - anchor_k.z + end_value(S, i, SWING_Z);
-            double down = smoothstep(((t_clip - ev[k][2]) / (ev[k][3] - ev[k][2]) - CLOSE_DOWN) / (1.0 - CLOSE_DOWN));
+            double down = smoothstep(((t_foot - ev[k][2]) / (ev[k][3] - ev[k][2]) - CLOSE_DOWN) / (1.0 - CLOSE_DOWN));
             w_ankle.x += down * (place_x - w_ankle.x);
             w_ankle.z += down * (place_z - w_ankle.z);
             /* It comes down on its heel as the clip's does, and its flexion turns it flat about
@@ -397,10 +433,10 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
              * struck (bandai-on-robot: the clip's ankle is lowest there, before T_OC, its toe
              * still rising, 9 mm above where it stands at T_OC). */
             double clip_pitch = elevation(sub(f.toe, f.ankle)) - elevation(sub(K->flat_feet[swing].toe, K->flat_feet[swing].ankle));
-            w_ankle.y += down * (heel_rise(K, k, clip_pitch - value[FLEX_SWING]) - heel_rise(K, k, clip_pitch));
+            w_ankle.y += down * (heel_rise(K, k, clip_pitch - fv[FLEX_SWING]) - heel_rise(K, k, clip_pitch));
         }
         vec3 axis = unit(cross(v3(0.0, 1.0, 0.0), sub(f.toe, f.ankle)));
-        quat w_rot = qmul(qabout_y(value[SWING_YAW]), qmul(qaxis(axis, value[FLEX_SWING]), f.rot));
+        quat w_rot = qmul(qabout_y(fv[SWING_YAW]), qmul(qaxis(axis, fv[FLEX_SWING]), f.rot));
         /* Clearance: the swing foot's flexion pitches it about the ankle; where that would carry
          * the toe lower than the clip's toe is at this point of the swing, the foot is raised by
          * the difference (a smooth positive part, so nothing pops where it starts). The toes keep
@@ -408,22 +444,22 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         double clear_y = f.toe.y - anchor_k.y;
         if (S->mode[i] == MODE_CLOSE || S->mode[i] == MODE_STAND) { /* a closing foot lands flat, not on the clip's heel strike (stand.c) */
             double flat_toe_y = K->flat_feet[swing].toe.y;
-            clear_y -= smoothstep((t_clip - ev[k][2]) / (ev[k][3] - ev[k][2])) * (clear_y - flat_toe_y);
+            clear_y -= smoothstep((t_foot - ev[k][2]) / (ev[k][3] - ev[k][2])) * (clear_y - flat_toe_y);
         }
         double deficit = clear_y - (w_ankle.y + qrot(w_rot, v3_at(K->toe_offset[swing])).y);
         w_ankle.y += 0.5 * (deficit + sqrt(deficit * deficit + CLEARANCE_SOFTNESS * CLEARANCE_SOFTNESS) - CLEARANCE_SOFTNESS);
-        swing_ankle = add(place, yaw_rotate(turn, rotate_y(alpha, w_ankle)));
-        swing_rot = qmul(qabout_y(heading + alpha), w_rot);
-        swing_base = qmul(qabout_y(heading + alpha), qmul(qabout_y(value[SWING_YAW]), f.base));
-        swing_heading = heading + alpha;
+        swing_ankle = add(place, yaw_rotate(turn, rotate_y(foot_alpha, w_ankle)));
+        swing_rot = qmul(qabout_y(heading + foot_alpha), w_rot);
+        swing_base = qmul(qabout_y(heading + foot_alpha), qmul(qabout_y(fv[SWING_YAW]), f.base));
+        swing_heading = heading + foot_alpha;
         /* The knee's plane turns with the swing foot (SWING_YAW from the trailing foot's heading at
          * lift-off), as it turned with the trailing foot until then: taken from the step's heading,
          * it swung by the foot's whole yaw in the lift-off frame (after a late corner the knee went
          * 12 cm in a frame). */
-        swing_forward = heading_direction(swing_heading + value[SWING_YAW]);
+        swing_forward = heading_direction(swing_heading + fv[SWING_YAW]);
     } else {
         ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
-        foot f = trailing_foot(K, k, swing_clip, trailing, heading_yaw(S, i, 1), value[FLEX_TRAILING], swing);
+        foot f = trailing_foot(K, k, swing_clip, trailing, heading_yaw(S, i, 1), fv[FLEX_TRAILING], swing);
         swing_ankle = f.ankle;
         swing_rot = f.rot;
         swing_base = f.base;
@@ -431,7 +467,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         swing_forward = yaw_direction(heading_yaw(S, i, 1));
     }
     if (K->terrain.heights)
-        ground_pose(K, S, i, value, t_clip >= ev[k][1], &support_ankle, &support_rot, &support_base, &swing_ankle, &swing_rot, &swing_base,
+        ground_pose(K, S, i, value, fv, t_foot >= ev[k][1], &support_ankle, &support_rot, &support_base, &swing_ankle, &swing_rot, &swing_base,
                     swing_heading, &root_world, &root_rot_world);
     /* How much each leg's reach counts for the pelvis (reach_drop): the support leg's and the
      * trailing leg's until lift-off fully, while the clip has their feet on the floor
@@ -441,10 +477,10 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
      * weight. While it counts for less, the swing leg reaches only as far as its eased reach
      * (swing_target); by landing, for the foot itself. */
     p->weights[k] = p->exact[k] = foot_bearing(K, k, planted);
-    double lifted = (t_clip - ev[k][1]) / (0.5 * (ev[k][2] - ev[k][1]));
-    double late = (t_clip - ev[k][2]) / (ev[k][3] - ev[k][2]);
+    double lifted = (t_foot - ev[k][1]) / (0.5 * (ev[k][2] - ev[k][1]));
+    double late = (t_foot - ev[k][2]) / (ev[k][3] - ev[k][2]);
     /* The trailing foot bears as the clip's does up to lift-off, and what it bears then fades. */
-    foot trailing_clip = t_clip < ev[k][1] ? swing_clip : K->lift_off_feet[k][0];
+    foot trailing_clip = t_foot < ev[k][1] ? swing_clip : K->lift_off_feet[k][0];
     double leaving = (1.0 - smoothstep(lifted)) * foot_bearing(K, swing, foot_minus(trailing_clip, v3_at(K->anchor[swing])));
     p->weights[swing] = pymax(leaving, smoothstep(late / SWING_DROP_END));
     p->exact[swing] = pymax(leaving, smoothstep((late - SWING_DROP_END) / (1.0 - SWING_DROP_END)));

@@ -821,6 +821,11 @@ static void held_contacts(const gw_model *K, const gw_state *S, const gw_scratch
         contacts[2 * k] = at_hold[2 * k];
         contacts[2 * k + 1] = at_hold[2 * k + 1];
     }
+    /* A closing foot down on its place (pose.c's closing_foot_time) stays there until it stands. */
+    if (S->mode[i] == MODE_CLOSE && closing_foot_time(S, i) >= S->blend[4 * i + 3]) {
+        int swing = 1 - (int)S->step[i];
+        contacts[2 * swing] = contacts[2 * swing + 1] = 1;
+    }
 }
 
 /* The walking feet now, rolled flat: what standing keeps. */

@@ -601,7 +601,7 @@ double ground_cadence(const gw_model *K, double speed, ground origin, ground dir
     return cadence;
 }
 
-void ground_pose(const gw_model *K, const gw_state *S, long long i, const double *value, int lifted, vec3 *support_ankle, quat *support_rot,
+void ground_pose(const gw_model *K, const gw_state *S, long long i, const double *value, const double *foot_value, int lifted, vec3 *support_ankle, quat *support_rot,
                  quat *support_base, vec3 *swing_ankle, quat *swing_rot, quat *swing_base, double swing_heading, vec3 *root, quat *root_rot) {
     const double *slot = S->ground + GROUND_STATE * i;
     foot_ground support = ground_get(slot + 2);
@@ -610,9 +610,9 @@ void ground_pose(const gw_model *K, const gw_state *S, long long i, const double
     *support_base = qmul(support.rot, *support_base);
     int swing = 1 - (int)S->step[i];
     if (lifted) {
-        *swing_ankle = add(*swing_ankle, v3(value[GROUND_X], value[GROUND_Y], value[GROUND_Z]));
-        double hd = swing_heading + value[SWING_YAW] + K->toe_out[swing];
-        quat tilt = ground_rotation(hd, value[GROUND_PITCH], value[GROUND_ROLL]);
+        *swing_ankle = add(*swing_ankle, v3(foot_value[GROUND_X], foot_value[GROUND_Y], foot_value[GROUND_Z]));
+        double hd = swing_heading + foot_value[SWING_YAW] + K->toe_out[swing];
+        quat tilt = ground_rotation(hd, foot_value[GROUND_PITCH], foot_value[GROUND_ROLL]);
         *swing_rot = qmul(tilt, *swing_rot);
         *swing_base = qmul(tilt, *swing_base);
     } else {
