@@ -179,7 +179,10 @@ def test_the_character_stands_at_its_own_height(walked: Walked) -> None:
 # Measured through the start from standing and the stop each walk makes (issue 14, open); strict,
 # so each mark goes when its case is fixed: (test, case).
 KNOWN = {
-    ("drift", "cmu-on-cesium"): "right toe 1.76 mm, left ankle 1.25 mm through the start and the stop",
+    # From standing, the path setting off at once, the left heel rises from the first frame; CesiumMan's
+    # ankle, 65 mm over its toe and 32 mm behind it, goes 1.8 mm forward for each mm up as the foot
+    # turns, so its first frame (1.25 mm on, 0.69 mm up) is inside the 3 mm band read as planted.
+    ("drift", "cmu-on-cesium"): "left ankle 1.25 mm in the start's first frame, its heel rising (the walk marks it lifted)",
 }
 
 
