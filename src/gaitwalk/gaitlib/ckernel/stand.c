@@ -1174,6 +1174,15 @@ static int walking_frame(const gw_model *K, gw_state *S, gw_scratch *work, long 
     return switched;
 }
 
+/* Whether walker i's closing foot has begun to come down onto its place: past feet adjacent,
+ * where pose.c's closing terms (the foot eased onto its place, landing flat, on its own time) set
+ * in. Walking on from there dropped them in a frame, and the swing toe jumped (online on the
+ * bundled walk, 0.29 m/frame^2, a pop ratio of 7.5): the walker puts that foot down first. */
+static int closing_foot_down(const gw_model *K, const gw_state *S, long long i) {
+    double t = hermite_at(knots_t(S, i, TAU), knots_x(S, i, TAU), knots_dx(S, i, TAU), KNOTS, S->time[i]).value;
+    return t >= K->events[(int)S->step[i]][2] || closing_foot_time(S, i) > S->time[i];
+}
+
 int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double vx, double vz, const double *rest, double lead) {
     double raw = sqrt(vx * vx + vz * vz);
     int halt = raw < K->stand_speed;
@@ -1200,7 +1209,7 @@ int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
         return walking_frame(K, S, work, i, dt, vx, vz, rest, lead, has_rest);
     case MODE_BRAKE:
     case MODE_CLOSE: {
-        if (!halt && !has_rest) { /* walk on: re-planned from now as any speed change */
+        if (!halt && !has_rest && !(mode == MODE_CLOSE && closing_foot_down(K, S, i))) { /* walk on: re-planned from now as any speed change */
             S->mode[i] = MODE_RAMP;
             S->follow[i] = pymax(S->follow[i], K->speed_lo);
             return walking_frame(K, S, work, i, dt, vx, vz, rest, lead, 0);
