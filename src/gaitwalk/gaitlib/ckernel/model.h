@@ -224,9 +224,7 @@ typedef struct {
     curve_knots plan[NUM_CURVES];                    /* a new plan */
     quat world_rot[MAX_CHAIN];                       /* world transforms down to the thighs' parents */
     vec3 world_pos[MAX_CHAIN];
-    double heel_lift[2];                             /* on terrain: each leg's share of a shortfall its heel takes, */
-    double heel_rise[2];                             /* and how far (m) its ankle rose for it; */
-    double reach_ease[2];                            /* and over how much (m) its reach limit sets in (pose.c's reach_drop) */
+    double heel_rise[2];                             /* on terrain: how far (m) each leg's ankle rose for its heel lift */
 } gw_scratch;
 
 /* A walker's pose outputs for one frame. */
@@ -302,6 +300,9 @@ typedef struct {
     quat ankle_rots[2], bases[2];
     vec3 forwards[2]; /* each leg's heading_direction */
     double weights[2], exact[2];
+    /* On terrain (ground_heel_shares): each leg's share of a shortfall its heel takes, and over how
+     * much (m) its reach limit sets in (reach_drop); standing feet take neither. */
+    double heel_lift[2], reach_ease[2];
 } pose_targets;
 /* The standing pose mixed into the clip's upper body (stand.c): weight 0 is the clip's. */
 typedef struct { double weight; const double *rotations; double bend[2][2]; } upper_mix;

@@ -255,7 +255,7 @@ static quat nlerp(quat q, quat r, double w) {
  * synthesised root (mixed with the standing pose's by mix, when given), and the legs by two-bone
  * IK to the ankle targets (section 4.5). */
 static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 root_pos, quat root_rot, vec3 ankles[2], quat ankle_rots[2],
-                           const quat bases[2], const vec3 forwards[2], const double weights[2], const double exact[2], const upper_mix *mix,
+                           const quat bases[2], const vec3 forwards[2], const double weights[2], const double exact[2], const double heel_lift[2], const double reach_ease[2], const upper_mix *mix,
                            double *rot, double *trans) {
     const long long n = K->joints;
     /* The clip's local rotations, sampled straight into rot (its channels come first, in joint
@@ -286,8 +286,8 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
         long long thigh = K->legs[leg][0], p = K->parents[thigh];
         hips[leg] = add(add(work->world_pos[slot[p]], qrot(work->world_rot[slot[p]], v3_at(trans + 3 * thigh))), root_pos);
     }
-    if (K->terrain.heights) ground_heel_lift(K, hips, ankles, ankle_rots, work->heel_lift, work->heel_rise);
-    double drop = reach_drop(K, hips, ankles, weights, K->terrain.heights ? work->reach_ease : NULL);
+    if (K->terrain.heights) ground_heel_lift(K, hips, ankles, ankle_rots, heel_lift, work->heel_rise);
+    double drop = reach_drop(K, hips, ankles, weights, K->terrain.heights ? reach_ease : NULL);
     for (int leg = 0; leg < 2; leg++) hips[leg].y = hips[leg].y - drop;
     vec3 pull = reach_pull(K, hips, ankles, weights);
     for (int leg = 0; leg < 2; leg++) hips[leg] = add(hips[leg], pull);
@@ -484,7 +484,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     double leaving = (1.0 - smoothstep(lifted)) * foot_bearing(K, swing, foot_minus(trailing_clip, v3_at(K->anchor[swing])));
     p->weights[swing] = pymax(leaving, smoothstep(late / SWING_DROP_END));
     p->exact[swing] = pymax(leaving, smoothstep((late - SWING_DROP_END) / (1.0 - SWING_DROP_END)));
-    if (K->terrain.heights) ground_heel_shares(K, S, i, k, t_clip, work->heel_lift, work->reach_ease);
+    if (K->terrain.heights) ground_heel_shares(K, S, i, k, t_clip, p->heel_lift, p->reach_ease);
     p->ankles[k] = support_ankle;
     p->ankle_rots[k] = support_rot;
     p->bases[k] = support_base;
@@ -502,7 +502,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
 void solve_targets(const gw_model *K, gw_scratch *work, const pose_targets *p, const upper_mix *mix, double *rot, double *trans) {
     vec3 ankles[2] = {p->ankles[0], p->ankles[1]}; /* the IK may lift a heel on terrain */
     quat ankle_rots[2] = {p->ankle_rots[0], p->ankle_rots[1]};
-    solve_skeleton(K, work, p->g, p->root, p->root_rot, ankles, ankle_rots, p->bases, p->forwards, p->weights, p->exact, mix, rot, trans);
+    solve_skeleton(K, work, p->g, p->root, p->root_rot, ankles, ankle_rots, p->bases, p->forwards, p->weights, p->exact, p->heel_lift, p->reach_ease, mix, rot, trans);
 }
 
 /* Planted only where the clip is planted on both frames around the sampled time. */

@@ -1342,6 +1342,7 @@ static void standing_pose(const gw_model *K, const gw_state *S, gw_scratch *work
         p.forwards[leg] = heading_direction(foot_heading(K, leg, feet[leg].ankle, feet[leg].rot));
         p.weights[leg] = leg == pivoting ? 0.0 : 1.0;
         p.exact[leg] = 1.0;
+        p.heel_lift[leg] = p.reach_ease[leg] = 0.0;
     }
     upper_mix mix = standing_mix(K, 1.0);
     solve_targets(K, work, &p, &mix, out.rot, out.trans);
