@@ -177,13 +177,13 @@ def test_the_whole_strip_down_the_stairs(spec: str | None) -> None:
 
 
 # Up the stairs (the strip walked back) the clearance looks where the swing toe is and the swing takes
-# its way as late over a riser as its lift needs (terrain.c LIFT_ACCEL): RobotExpressive's planted foot
-# stands 56 mm off its height on a tread. (CesiumMan's steps up them are shortened to what its legs
-# reach, as up the ramp: pop 3.17 -> 2.58.)
+# its way as late over a riser as its lift needs (terrain.c LIFT_ACCEL). RobotExpressive's sole (0.47 m)
+# fits no 35 cm tread: its ankle and toe land on one (terrain.c's bears), 0.0 mm off their height
+# there (56 mm before, pitched 21 degrees across a riser read as a slope). (CesiumMan's steps up them
+# are shortened to what its legs reach, as up the ramp: pop 3.17 -> 2.58.)
 STAIRS_UP_OPEN: dict[str | None, str] = {
     "gltf/RobotExpressive.glb:Walking": (
-        "up the stairs a planted ankle stands 56 mm off its height: its sole and clearances (0.5 m) do not fit a 35 cm tread,"
-        " so no landing is clean and the foot overhangs the riser"
+        "down the ramp a planted ankle stands 11 mm off its height at the ramp's foot: its sole (0.47 m) bridges the 8 degree bend"
     ),
 }
 

@@ -175,6 +175,8 @@ def kernel_model(
             ("foot_length", "foot_length"),
             ("swing_progress", "swing_progress"),
             ("swing_reach", "swing_reach"),
+            ("stance_back", "stance_back"),
+            ("stance_rise", "stance_rise"),
         )
     }
     fields.update(

@@ -96,6 +96,10 @@ class GaitModel:
     foot_length: Array  # (2,)
     swing_progress: Array  # (2, SWING_SAMPLES + 1)
     swing_reach: Array  # (2, SWING_SAMPLES + 1) the swing toe ahead of its ankle along that way then, in foot lengths (0 to 1)
+    # (2, SWING_SAMPLES + 1) per leg: its ankle at even clip times from its foot flat to the end of the step it
+    # supports, how far back along that step's way from where it stands and how far above its standing height
+    stance_back: Array
+    stance_rise: Array
     # standing (see _standing)
     stand_rotations: Array  # (J, 4) local rotations of the standing pose
     stand_root_rotation: Array  # (4,) the pelvis's world rotation standing, heading +Z
@@ -293,6 +297,7 @@ def _feet(canon: CanonicalClip, sampler: LoopSampler, foot_flat: Array) -> dict[
 
     pivot, ankle, toe = np.empty((2, 3)), np.empty((2, 3)), np.empty((2, 3))
     progress, toe_ahead = np.empty((2, SWING_SAMPLES + 1)), np.empty((2, SWING_SAMPLES + 1))
+    back, rise = np.empty((2, SWING_SAMPLES + 1)), np.empty((2, SWING_SAMPLES + 1))
     for k in range(2):
         a = canon.anchors[k]
         pivot[k] = ankle_at(float(events[k, 0]), k) - a
@@ -305,6 +310,11 @@ def _feet(canon: CanonicalClip, sampler: LoopSampler, foot_flat: Array) -> dict[
         line = path[-1] - path[0]
         along = (path - path[0]) @ line / max(float(line @ line), 1e-12)
         progress[k] = np.maximum.accumulate(np.clip(along, 0.0, 1.0))
+        # The support ankle from its foot flat to the step's end: a foot that lifts early may kick
+        # back first, low over the ground (RobotExpressive's, 5 cm at 2 mm, in its flight phase).
+        stance = ankle_at(np.linspace(flat_time, events[k, 3], SWING_SAMPLES + 1), k) - ankle_at(flat_time, k)
+        back[k] = -(stance[:, [0, 2]] @ line) / max(float(np.sqrt(line @ line)), 1e-12)
+        rise[k] = stance[:, 1]
         # The swing toe ahead of its ankle along that line: little at lift-off, the foot pitched toe down.
         toe_ahead[k] = (toe_at(times, 1 - k)[:, [0, 2]] - path) @ line / max(float(np.sqrt(line @ line)), 1e-12)
     ground = (toe - ankle)[:, [0, 2]]
@@ -317,6 +327,8 @@ def _feet(canon: CanonicalClip, sampler: LoopSampler, foot_flat: Array) -> dict[
         "foot_length": length,
         "swing_progress": progress,
         "swing_reach": np.clip(toe_ahead / length[::-1, None], 0.0, 1.0),  # step k's swing is leg 1 - k
+        "stance_back": back,
+        "stance_rise": rise,
     }
 
 

@@ -120,6 +120,8 @@ typedef struct {
     double toe_out_cos[2], toe_out_sin[2];
     double swing_progress[2][SWING_SAMPLES + 1]; /* per step: the swing ankle's way along its path at even clip times, T_OT to T_OC */
     double swing_reach[2][SWING_SAMPLES + 1];    /* and its toe ahead of it along the path then, in foot lengths (0 to 1) */
+    double stance_back[2][SWING_SAMPLES + 1];    /* per leg: its ankle from its foot flat to the end of the step it supports, */
+    double stance_rise[2][SWING_SAMPLES + 1];    /* how far back along the step's way and how far above its standing height */
     double pelvis_stiffness, heel_lift_ratio;
     double lean_uphill, lean_downhill; /* radians of trunk lean per radian of slope: uphill forward, downhill */
     double cadence_uphill, cadence_downhill; /* step frequency's change per radian of slope climbed, descended */
@@ -324,7 +326,8 @@ void pose_one(const gw_model *K, const gw_state *S, gw_scratch *work, long long 
 void play_one(const gw_model *K, double t_clip, double *world_rot, double *world_pos);
 
 /* terrain.c: walking on the ground of K->terrain. */
-typedef struct { quat rot; vec3 pivot; double lift, pitch, roll, height, heading; int clean; } foot_ground;
+/* clean: the whole sole on one surface; bears: its ankle and toe on one (ground_under). */
+typedef struct { quat rot; vec3 pivot; double lift, pitch, roll, height, heading; int clean, bears; } foot_ground;
 #define GROUND_STATE 23 /* pelvis height and rate, the support's and the trailing foot's foot_ground (10 each), the filter's last target */
 foot_ground ground_under(const gw_model *K, ground origin, double heading, int leg);
 foot_ground ground_standing(const gw_model *K, vec3 ankle, double heading, int leg);

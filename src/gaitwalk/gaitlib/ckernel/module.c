@@ -143,6 +143,8 @@ static const field MODEL_FIELDS[] = {
     {COPIED(foot_length)},
     {COPIED(swing_progress)},
     {COPIED(swing_reach)},
+    {COPIED(stance_back)},
+    {COPIED(stance_rise)},
     {"pelvis_stiffness", REAL, M(pelvis_stiffness), 0},
     {"heel_lift_ratio", REAL, M(heel_lift_ratio), 0},
     {"lean_uphill", REAL, M(lean_uphill), 0},

@@ -23,7 +23,8 @@
 #include "model.h"
 
 #define MAX_TILT_SLOPE 0.4663076581549986 /* tan 25 degrees: a sole pitches or rolls no further with the ground */
-#define EDGE_SLOPE 0.5                   /* the ground under a sole that steepens by more than this between samples has an edge */
+#define EDGE_SLOPE 0.5                   /* the ground under a sole that steepens by more than this between samples has an edge, */
+#define EDGE_SPACING 0.05                /* m: sampled at most this far apart */
 #define HEEL_BACK 0.4                    /* the sole's heel and tip beyond the ankle and the toe, in ankle-toe lengths */
 #define TIP_AHEAD 0.4
 #define CLEAR_BEHIND 0.1                 /* a landing on one surface keeps this much of it behind the heel (ankle-toe lengths), */
@@ -66,7 +67,7 @@ static foot_ground ground_get(const double *slot) {
     g.pitch = slot[8];
     g.roll = slot[9];
     g.height = g.heading = 0.0;
-    g.clean = 1;
+    g.clean = g.bears = 1;
     return g;
 }
 
@@ -92,6 +93,27 @@ static inline void half_tilt(double slope, double *c, double *s) {
     *s = copysign(sqrt(pymax(0.5 * (1.0 - cosine), 0.0)), slope);
 }
 
+/* The most the ground under a sole (along dir from ankle) rises or falls against slope between
+ * neighbouring samples s[order[j]] (heights g), sampled at most EDGE_SPACING apart between them:
+ * a riser between samples a long foot apart (RobotExpressive's ankle and toe, 0.26 m) reads as
+ * a slope otherwise (15 cm over them: 21 degrees, within the clamp), and the foot stood pitched
+ * across it, its ankle 56 mm off its height. */
+static double edge_bend(const gw_terrain *T, vec3 ankle, vec3 dir, const double *s, const double *g, const int *order, int n, double slope) {
+    double bend = 0.0;
+    for (int j = 0; j + 1 < n; j++) {
+        int a = order[j], b = order[j + 1];
+        int pieces = (int)imax(1, (long long)ceil((s[b] - s[a]) / EDGE_SPACING - 1e-9));
+        double from_s = s[a], from_g = g[a];
+        for (int q = 1; q <= pieces; q++) {
+            double to_s = q == pieces ? s[b] : s[a] + (s[b] - s[a]) * q / pieces;
+            double to_g = q == pieces ? g[b] : terrain_height(T, ankle.x + dir.x * to_s, ankle.z + dir.z * to_s);
+            bend = pymax(bend, fabs((to_g - from_g) / (to_s - from_s) - slope));
+            from_s = to_s, from_g = to_g;
+        }
+    }
+    return bend;
+}
+
 foot_ground ground_under(const gw_model *K, ground origin, double heading, int leg) {
     const gw_terrain *T = &K->terrain;
     double c = cos(heading), sn = sin(heading);
@@ -100,10 +122,12 @@ foot_ground ground_under(const gw_model *K, ground origin, double heading, int l
     vec3 place = v3(origin.x, 0.0, origin.z);
     vec3 ankle = add(place, turn_y(c, sn, v3_at(K->foot_ankle[leg])));
     double L = K->foot_length[leg], margin = pymin(CLEAR_CELLS * T->cell, CLEAR_MAX);
-    /* Along the sole: heel, ankle, toe, tip; then the ground kept clear behind and ahead of it. */
-    const double s[6] = {-HEEL_BACK * L, 0.0, L, (1.0 + TIP_AHEAD) * L, -(HEEL_BACK + CLEAR_BEHIND) * L - margin, (1.0 + TIP_AHEAD) * L + margin};
-    double g[6], mean_s = 0.0, mean_g = 0.0;
-    for (int j = 0; j < 6; j++) g[j] = terrain_height(T, ankle.x + dir.x * s[j], ankle.z + dir.z * s[j]);
+    /* Along the sole: heel, ankle, toe, tip; then the ground kept clear behind and ahead of it,
+     * and behind the ankle and ahead of the toe. */
+    const double s[8] = {-HEEL_BACK * L, 0.0, L, (1.0 + TIP_AHEAD) * L, -(HEEL_BACK + CLEAR_BEHIND) * L - margin, (1.0 + TIP_AHEAD) * L + margin,
+                         -margin, L + margin};
+    double g[8], mean_s = 0.0, mean_g = 0.0;
+    for (int j = 0; j < 8; j++) g[j] = terrain_height(T, ankle.x + dir.x * s[j], ankle.z + dir.z * s[j]);
     for (int j = 0; j < 4; j++) {
         mean_s += 0.25 * s[j];
         mean_g += 0.25 * g[j];
@@ -113,28 +137,50 @@ foot_ground ground_under(const gw_model *K, ground origin, double heading, int l
         cov += (s[j] - mean_s) * (g[j] - mean_g);
         var += (s[j] - mean_s) * (s[j] - mean_s);
     }
-    double slope = cov / var, bend = 0.0;
+    double slope = cov / var;
     /* An edge: between two neighbouring samples (behind the heel to beyond the tip) the ground
      * rises or falls steeply against the sole's slope, which a smooth slope's curvature never does. */
     const int order[6] = {4, 0, 1, 2, 3, 5};
-    for (int j = 0; j + 1 < 6; j++) {
-        int a = order[j], b = order[j + 1];
-        bend = pymax(bend, fabs((g[b] - g[a]) / (s[b] - s[a]) - slope));
+    double bend = edge_bend(T, ankle, dir, s, g, order, 6, slope);
+    /* The ankle and the toe on one surface (from a margin behind the one to a margin ahead of the
+     * other): they can bear the foot whatever its heel and tip are over. */
+    const int bearing_order[4] = {6, 1, 2, 7};
+    double bearing_slope = (g[2] - g[1]) / L, bearing_bend = edge_bend(T, ankle, dir, s, g, bearing_order, 4, bearing_slope);
+    /* Nor, behind the ankle (a margin more), is the ground above where the foot kicks its ankle
+     * back after it lifts (stance_back, stance_rise): a foot on a tread just below a riser
+     * (RobotExpressive's, down the strip) kicked its ankle 2 mm into the riser, 10 cm under its top. */
+    int kicked_clear = 1;
+    for (int q = 0; q <= SWING_SAMPLES; q++) {
+        double back = K->stance_back[leg][q];
+        if (!(back > 0.0)) continue;
+        double at = -(back + margin);
+        double above_line = terrain_height(T, ankle.x + dir.x * at, ankle.z + dir.z * at) - (g[1] + bearing_slope * at);
+        kicked_clear = kicked_clear && above_line < K->stance_rise[leg][q] + K->foot_ankle[leg][1];
     }
     foot_ground r;
     r.clean = fabs(slope) <= MAX_TILT_SLOPE && bend <= EDGE_SLOPE;
-    if (!r.clean) {
-        /* An edge under the foot (a stair nosing) or a slope too steep: the sole takes the slope
-         * of its higher end, which bears it, and the other end overhangs. */
+    r.bears = fabs(bearing_slope) <= MAX_TILT_SLOPE && bearing_bend <= EDGE_SLOPE && kicked_clear;
+    int first = 0, last = 3; /* the samples the sole rests on */
+    if (!r.clean && r.bears) {
+        /* An edge under the heel or the tip only (a sole longer than its tread: RobotExpressive's,
+         * 0.47 m, on 35 cm treads): the ankle and toe bear it on their surface and the heel and tip
+         * overhang the edge, or stand into the riser. Lifted onto the higher tread instead, the foot
+         * stood pitched 21 degrees toe up, its ankle 56 mm off its height. */
+        slope = bearing_slope;
+        first = 1, last = 2;
+    } else if (!r.clean) {
+        /* An edge under the ankle or toe (a stair nosing) or a slope too steep: the sole takes the
+         * slope of its higher end, which bears it, and the other end overhangs. */
         slope = g[0] + g[1] >= g[2] + g[3] ? (g[1] - g[0]) / (s[1] - s[0]) : (g[3] - g[2]) / (s[3] - s[2]);
         slope = clamp(slope, -MAX_TILT_SLOPE, MAX_TILT_SLOPE);
     }
-    double rest = -1e300; /* the sole line's height at the ankle: on or above every sample, touching the highest */
-    for (int j = 0; j < 4; j++) rest = pymax(rest, g[j] - slope * s[j]);
+    double rest = -1e300; /* the sole line's height at the ankle: on or above every sample it rests on, touching the highest */
+    for (int j = first; j <= last; j++) rest = pymax(rest, g[j] - slope * s[j]);
     vec3 ball = add(ankle, scale(dir, BALL * L));
     double w = HALF_WIDTH * L;
     double across = (terrain_height(T, ball.x + left.x * w, ball.z + left.z * w) - terrain_height(T, ball.x - left.x * w, ball.z - left.z * w)) / (2.0 * w);
     r.clean = r.clean && fabs(across) <= MAX_TILT_SLOPE;
+    r.bears = r.bears && fabs(across) <= MAX_TILT_SLOPE;
     across = clamp(across, -MAX_TILT_SLOPE, MAX_TILT_SLOPE);
     r.pitch = atan(slope);
     r.roll = atan(across);
@@ -313,6 +359,9 @@ foot_ground landing_ground(const gw_model *K, int k, double landing, double late
     return ground_under(K, frame, heading + alpha, 1 - k);
 }
 
+/* Whether a foot's ground is on one surface: the whole sole's, or (bearing) its ankle and toe's. */
+static int on_one_surface(const foot_ground *g, int bearing) { return bearing ? g->bears : g->clean; }
+
 /* A landing whose sole would straddle an edge moves, in LANDING_STEP steps, to the nearest length
  * at which the whole foot rests on one surface, then on to the middle of the stretch of lengths
  * at which it does (within the step lengths a step may take: half to one and a half times the
@@ -323,34 +372,38 @@ foot_ground landing_ground(const gw_model *K, int k, double landing, double late
  * and the walker falls behind its path by the least. Moved on to the middle, CesiumMan's two-tread
  * steps down the strip came 10 cm shorter each, 20 cm behind its path in two steps: its pelvis, still
  * planned to its place on the path, was lowered 11 cm for the stretched support leg at one landing
- * (that knee folded over) and 32 cm at the next, a longer step to catch up (pop 4.32). None: it
- * stays, and the sole overhangs the edge. The landing's ground goes to land. */
+ * (that knee folded over) and 32 cm at the next, a longer step to catch up (pop 4.32). A sole that
+ * fits no tread in reach (RobotExpressive's 0.47 m on 35 cm treads) moves the same way to where its
+ * ankle and toe rest on one (ground_under's bears), its heel or tip over the edge. None: it stays,
+ * and the sole overhangs the edge. The landing's ground goes to land. */
 double ground_landing(const gw_model *K, int k, double landing, double length, double lateral, double alpha, ground origin, double heading,
                       foot_ground *land) {
     *land = landing_ground(K, k, landing, lateral, alpha, origin, heading);
-    if (land->clean) return landing;
     double lo = 0.5 * length, hi = pymin(1.5 * length, K->max_step_length[k]);
-    for (int n = 1; n <= LANDING_TRIES; n++) {
-        for (int sign = 1; sign >= -1; sign -= 2) {
-            double tried = landing + sign * n * LANDING_STEP;
-            if (tried < lo || tried > hi) continue;
-            if (!landing_ground(K, k, tried, lateral, alpha, origin, heading).clean) continue;
-            double far = tried;
-            for (int m = 1; m <= LANDING_TRIES; m++) {
-                double further = tried + sign * m * LANDING_STEP;
-                if (further < lo || further > hi || !landing_ground(K, k, further, lateral, alpha, origin, heading).clean) break;
-                far = further;
-            }
-            if (sign < 0) {
+    for (int bearing = 0; bearing < 2; bearing++) {
+        if (on_one_surface(land, bearing)) return landing;
+        for (int n = 1; n <= LANDING_TRIES; n++) {
+            for (int sign = 1; sign >= -1; sign -= 2) {
+                double tried = landing + sign * n * LANDING_STEP;
+                if (tried < lo || tried > hi) continue;
                 foot_ground nearest = landing_ground(K, k, tried, lateral, alpha, origin, heading);
-                if (nearest.height <= ground_under(K, origin, heading, k).height - EARLY_FROM) {
+                if (!on_one_surface(&nearest, bearing)) continue;
+                double far = tried;
+                for (int m = 1; m <= LANDING_TRIES; m++) {
+                    double further = tried + sign * m * LANDING_STEP;
+                    if (further < lo || further > hi) break;
+                    foot_ground there = landing_ground(K, k, further, lateral, alpha, origin, heading);
+                    if (!on_one_surface(&there, bearing)) break;
+                    far = further;
+                }
+                if (sign < 0 && nearest.height <= ground_under(K, origin, heading, k).height - EARLY_FROM) {
                     *land = nearest;
                     return tried;
                 }
+                double middle = 0.5 * (tried + far);
+                *land = landing_ground(K, k, middle, lateral, alpha, origin, heading);
+                return middle;
             }
-            double middle = 0.5 * (tried + far);
-            *land = landing_ground(K, k, middle, lateral, alpha, origin, heading);
-            return middle;
         }
     }
     return landing;
