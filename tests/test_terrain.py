@@ -137,15 +137,8 @@ def test_beyond_the_grid_the_ground_keeps_its_edge_height() -> None:
 # --- walks -------------------------------------------------------------------------------------
 
 CLIPS = [None, *terrain_walks.real_clips()]
-# Open (issue 16), strict so the marks go when fixed.
 CMU = "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"
 CESIUM = "gltf/CesiumMan.glb"
-
-
-def _marked(open_cases: dict[str | None, str] | dict[str, str]) -> list[object]:
-    return [
-        pytest.param(spec, marks=pytest.mark.xfail(strict=True, reason=open_cases[spec])) if spec in open_cases else spec for spec in CLIPS
-    ]
 
 
 def _assert_issue_figures(f: terrain_walks.WalkFigures) -> None:
@@ -178,17 +171,10 @@ def test_the_whole_strip_down_the_stairs(spec: str | None) -> None:
 
 # Up the stairs (the strip walked back) the clearance looks where the swing toe is and the swing takes
 # its way as late over a riser as its lift needs (terrain.c LIFT_ACCEL). RobotExpressive's sole (0.47 m)
-# fits no 35 cm tread: its ankle and toe land on one (terrain.c's bears), 0.0 mm off their height
-# there (56 mm before, pitched 21 degrees across a riser read as a slope). (CesiumMan's steps up them
-# are shortened to what its legs reach, as up the ramp: pop 3.17 -> 2.58.)
-STAIRS_UP_OPEN: dict[str | None, str] = {
-    "gltf/RobotExpressive.glb:Walking": (
-        "down the ramp a planted ankle stands 11 mm off its height at the ramp's foot: its sole (0.47 m) bridges the 8 degree bend"
-    ),
-}
-
-
-@pytest.mark.parametrize("spec", _marked(STAIRS_UP_OPEN))
+# fits no 35 cm tread: its ankle and toe land on one (terrain.c's bears), and at the foot of the ramp
+# its landing moves off the bend its sole would bridge (BRIDGE_MAX; 11 mm off its height there).
+# (CesiumMan's steps up them are shortened to what its legs reach, as up the ramp: pop 3.17 -> 2.58.)
+@pytest.mark.parametrize("spec", CLIPS)
 def test_the_strip_back_up_the_stairs(spec: str | None) -> None:
     """The strip walked from its far end: up the four steps, across the landing and down the ramp."""
     _assert_issue_figures(terrain_walks.figures(spec, path_text=terrain_walks.STRIP_BACK_PATH, pelvis_over=None))

@@ -326,8 +326,9 @@ void pose_one(const gw_model *K, const gw_state *S, gw_scratch *work, long long 
 void play_one(const gw_model *K, double t_clip, double *world_rot, double *world_pos);
 
 /* terrain.c: walking on the ground of K->terrain. */
-/* clean: the whole sole on one surface; bears: its ankle and toe on one (ground_under). */
-typedef struct { quat rot; vec3 pivot; double lift, pitch, roll, height, heading; int clean, bears; } foot_ground;
+/* clean: the whole sole on one surface; bears: its ankle and toe on one; bridge: the sole's height
+ * above the ground at the ankle or toe, the higher (ground_under). */
+typedef struct { quat rot; vec3 pivot; double lift, pitch, roll, height, heading, bridge; int clean, bears; } foot_ground;
 #define GROUND_STATE 23 /* pelvis height and rate, the support's and the trailing foot's foot_ground (10 each), the filter's last target */
 foot_ground ground_under(const gw_model *K, ground origin, double heading, int leg);
 foot_ground ground_standing(const gw_model *K, vec3 ankle, double heading, int leg);

@@ -33,6 +33,7 @@
 #define BALL 0.7                         /* where across the foot its roll is measured, from the ankle */
 #define HALF_WIDTH 0.3                   /* the sole's half width there, in ankle-toe lengths */
 #define LANDING_STEP 0.01                /* m between the landings tried to put a foot on one tread */
+#define BRIDGE_MAX 0.003                 /* m: a landing's ankle and toe stand no higher than this above the ground under them */
 #define LANDING_TRIES 25                 /* each way */
 #define CLEARANCE_KNOTS (KNOTS - 2)      /* knots a swing's height over the ground may add to clear it */
 #define EARLY_FROM 0.03                  /* m: ground this far above a swing's straight way down (or up) has an edge the foot steps over, */
@@ -66,7 +67,7 @@ static foot_ground ground_get(const double *slot) {
     g.lift = slot[7];
     g.pitch = slot[8];
     g.roll = slot[9];
-    g.height = g.heading = 0.0;
+    g.height = g.heading = g.bridge = 0.0;
     g.clean = g.bears = 1;
     return g;
 }
@@ -195,6 +196,9 @@ foot_ground ground_under(const gw_model *K, ground origin, double heading, int l
     r.lift = rest + slope * along + ankle.y - turned.y;
     r.height = rest;
     r.heading = heading;
+    /* How high the sole stands above the ground at its ankle and toe: a long sole bridging a
+     * concave bend (the foot of a ramp) stands its ankle off its height. */
+    r.bridge = pymax(rest - g[1], rest + slope * L - g[2]);
     return r;
 }
 
@@ -359,8 +363,9 @@ foot_ground landing_ground(const gw_model *K, int k, double landing, double late
     return ground_under(K, frame, heading + alpha, 1 - k);
 }
 
-/* Whether a foot's ground is on one surface: the whole sole's, or (bearing) its ankle and toe's. */
-static int on_one_surface(const foot_ground *g, int bearing) { return bearing ? g->bears : g->clean; }
+/* Whether a foot's ground is on one surface: the whole sole's, its ankle and toe on the ground
+ * under them (within BRIDGE_MAX), or (bearing) its ankle and toe's. */
+static int on_one_surface(const foot_ground *g, int bearing) { return bearing ? g->bears : g->clean && g->bridge <= BRIDGE_MAX; }
 
 /* A landing whose sole would straddle an edge moves, in LANDING_STEP steps, to the nearest length
  * at which the whole foot rests on one surface, then on to the middle of the stretch of lengths
@@ -374,12 +379,16 @@ static int on_one_surface(const foot_ground *g, int bearing) { return bearing ? 
  * planned to its place on the path, was lowered 11 cm for the stretched support leg at one landing
  * (that knee folded over) and 32 cm at the next, a longer step to catch up (pop 4.32). A sole that
  * fits no tread in reach (RobotExpressive's 0.47 m on 35 cm treads) moves the same way to where its
- * ankle and toe rest on one (ground_under's bears), its heel or tip over the edge. None: it stays,
- * and the sole overhangs the edge. The landing's ground goes to land. */
+ * ankle and toe rest on one (ground_under's bears), its heel or tip over the edge. A landing on one
+ * surface whose sole bridges a bend, its ankle or toe more than BRIDGE_MAX above the ground, moves
+ * only to the nearest that does not (RobotExpressive's, at the foot of the 8 degree ramp: 11 mm).
+ * None: it stays, and the sole overhangs the edge (or bridges the bend). The landing's ground goes
+ * to land. */
 double ground_landing(const gw_model *K, int k, double landing, double length, double lateral, double alpha, ground origin, double heading,
                       foot_ground *land) {
     *land = landing_ground(K, k, landing, lateral, alpha, origin, heading);
     double lo = 0.5 * length, hi = pymin(1.5 * length, K->max_step_length[k]);
+    int bridging = land->clean;
     for (int bearing = 0; bearing < 2; bearing++) {
         if (on_one_surface(land, bearing)) return landing;
         for (int n = 1; n <= LANDING_TRIES; n++) {
@@ -396,7 +405,7 @@ double ground_landing(const gw_model *K, int k, double landing, double length, d
                     if (!on_one_surface(&there, bearing)) break;
                     far = further;
                 }
-                if (sign < 0 && nearest.height <= ground_under(K, origin, heading, k).height - EARLY_FROM) {
+                if ((bridging && !bearing) || (sign < 0 && nearest.height <= ground_under(K, origin, heading, k).height - EARLY_FROM)) {
                     *land = nearest;
                     return tried;
                 }
