@@ -11,7 +11,8 @@ drawn as one row of the sheet, a column per frame (Blender's frame numbers; six 
 the animation when none are given). A skeleton without a mesh gets a rod per bone so the workbench
 engine draws it; a skinned character draws as itself. The camera looks at the pelvis from the
 walker's left, its distance set by the pelvis height, so rows compare poses whatever the units or
-the place: a high-stepping leg, a lunge or a locked knee shows at once.
+the place, and as high as the pelvis is then (on raised ground too: a ramp, a stair): a
+high-stepping leg, a lunge or a locked knee shows at once.
 """
 
 from __future__ import annotations
@@ -93,8 +94,12 @@ def render_row(label: str, path: str, frames: list[int] | None, out: Path, camer
         ahead, behind = pelvis_at(armature, min(frame + 10, last)), pelvis_at(armature, max(frame - 10, first))
         forward = Vector((ahead.x - behind.x, ahead.y - behind.y, 0.0))
         side = Vector((-forward.y, forward.x, 0.0)).normalized() if forward.length > 0.05 * height else hip_axis(armature, frame)
-        hip = pelvis_at(armature, frame)
-        target = Vector((hip.x, hip.y, 0.8 * height))
+        # As high as the pelvis is over the same window less its bob (on raised ground, a stair or
+        # a ramp, the body is that much higher than on the flat ground of the first frame).
+        window = range(max(frame - 10, first), min(frame + 10, last) + 1)
+        raised = float(np.mean([pelvis_at(armature, f).z for f in window])) - height
+        hip = pelvis_at(armature, frame)  # (and the scene back at the frame it renders)
+        target = Vector((hip.x, hip.y, 0.8 * height + raised))
         camera.location = target + side * (3.2 * height)
         camera.rotation_euler = (target - camera.location).to_track_quat("-Z", "Y").to_euler()
         pngs.append(out.with_name(f"{out.stem}.{label}.{frame}.png"))
