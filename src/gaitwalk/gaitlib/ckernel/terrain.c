@@ -115,6 +115,29 @@ static double edge_bend(const gw_terrain *T, vec3 ankle, vec3 dir, const double 
     return bend;
 }
 
+/* Whether a sole's ankle and toe (heights g_ankle and g_toe, L apart along dir) are on one surface
+ * from a margin behind the one to a margin ahead of the other, so they can bear the foot whatever
+ * its heel and tip are over; and whether, behind the ankle (a margin more), the ground keeps below
+ * where the foot kicks its ankle back after it lifts (stance_back, stance_rise): a foot on a tread
+ * just below a riser (RobotExpressive's, down the strip) kicked its ankle 2 mm into the riser, 10 cm
+ * under its top. */
+static int ankle_and_toe_bear(const gw_model *K, int leg, vec3 ankle, vec3 dir, double L, double g_ankle, double g_toe, double margin) {
+    const gw_terrain *T = &K->terrain;
+    double slope = (g_toe - g_ankle) / L;
+    const double s[4] = {-margin, 0.0, L, L + margin};
+    const double g[4] = {terrain_height(T, ankle.x - dir.x * margin, ankle.z - dir.z * margin), g_ankle, g_toe,
+                         terrain_height(T, ankle.x + dir.x * s[3], ankle.z + dir.z * s[3])};
+    const int order[4] = {0, 1, 2, 3};
+    if (!(fabs(slope) <= MAX_TILT_SLOPE && edge_bend(T, ankle, dir, s, g, order, 4, slope) <= EDGE_SLOPE)) return 0;
+    for (int q = 0; q <= SWING_SAMPLES; q++) {
+        double back = K->stance_back[leg][q];
+        if (!(back > 0.0)) continue;
+        double at = -(back + margin);
+        if (terrain_height(T, ankle.x + dir.x * at, ankle.z + dir.z * at) - (g_ankle + slope * at) >= K->stance_rise[leg][q] + K->foot_ankle[leg][1]) return 0;
+    }
+    return 1;
+}
+
 foot_ground ground_under(const gw_model *K, ground origin, double heading, int leg) {
     const gw_terrain *T = &K->terrain;
     double c = cos(heading), sn = sin(heading);
@@ -123,12 +146,10 @@ foot_ground ground_under(const gw_model *K, ground origin, double heading, int l
     vec3 place = v3(origin.x, 0.0, origin.z);
     vec3 ankle = add(place, turn_y(c, sn, v3_at(K->foot_ankle[leg])));
     double L = K->foot_length[leg], margin = pymin(CLEAR_CELLS * T->cell, CLEAR_MAX);
-    /* Along the sole: heel, ankle, toe, tip; then the ground kept clear behind and ahead of it,
-     * and behind the ankle and ahead of the toe. */
-    const double s[8] = {-HEEL_BACK * L, 0.0, L, (1.0 + TIP_AHEAD) * L, -(HEEL_BACK + CLEAR_BEHIND) * L - margin, (1.0 + TIP_AHEAD) * L + margin,
-                         -margin, L + margin};
-    double g[8], mean_s = 0.0, mean_g = 0.0;
-    for (int j = 0; j < 8; j++) g[j] = terrain_height(T, ankle.x + dir.x * s[j], ankle.z + dir.z * s[j]);
+    /* Along the sole: heel, ankle, toe, tip; then the ground kept clear behind and ahead of it. */
+    const double s[6] = {-HEEL_BACK * L, 0.0, L, (1.0 + TIP_AHEAD) * L, -(HEEL_BACK + CLEAR_BEHIND) * L - margin, (1.0 + TIP_AHEAD) * L + margin};
+    double g[6], mean_s = 0.0, mean_g = 0.0;
+    for (int j = 0; j < 6; j++) g[j] = terrain_height(T, ankle.x + dir.x * s[j], ankle.z + dir.z * s[j]);
     for (int j = 0; j < 4; j++) {
         mean_s += 0.25 * s[j];
         mean_g += 0.25 * g[j];
@@ -143,31 +164,16 @@ foot_ground ground_under(const gw_model *K, ground origin, double heading, int l
      * rises or falls steeply against the sole's slope, which a smooth slope's curvature never does. */
     const int order[6] = {4, 0, 1, 2, 3, 5};
     double bend = edge_bend(T, ankle, dir, s, g, order, 6, slope);
-    /* The ankle and the toe on one surface (from a margin behind the one to a margin ahead of the
-     * other): they can bear the foot whatever its heel and tip are over. */
-    const int bearing_order[4] = {6, 1, 2, 7};
-    double bearing_slope = (g[2] - g[1]) / L, bearing_bend = edge_bend(T, ankle, dir, s, g, bearing_order, 4, bearing_slope);
-    /* Nor, behind the ankle (a margin more), is the ground above where the foot kicks its ankle
-     * back after it lifts (stance_back, stance_rise): a foot on a tread just below a riser
-     * (RobotExpressive's, down the strip) kicked its ankle 2 mm into the riser, 10 cm under its top. */
-    int kicked_clear = 1;
-    for (int q = 0; q <= SWING_SAMPLES; q++) {
-        double back = K->stance_back[leg][q];
-        if (!(back > 0.0)) continue;
-        double at = -(back + margin);
-        double above_line = terrain_height(T, ankle.x + dir.x * at, ankle.z + dir.z * at) - (g[1] + bearing_slope * at);
-        kicked_clear = kicked_clear && above_line < K->stance_rise[leg][q] + K->foot_ankle[leg][1];
-    }
     foot_ground r;
     r.clean = fabs(slope) <= MAX_TILT_SLOPE && bend <= EDGE_SLOPE;
-    r.bears = fabs(bearing_slope) <= MAX_TILT_SLOPE && bearing_bend <= EDGE_SLOPE && kicked_clear;
+    r.bears = r.clean || ankle_and_toe_bear(K, leg, ankle, dir, L, g[1], g[2], margin);
     int first = 0, last = 3; /* the samples the sole rests on */
     if (!r.clean && r.bears) {
         /* An edge under the heel or the tip only (a sole longer than its tread: RobotExpressive's,
          * 0.47 m, on 35 cm treads): the ankle and toe bear it on their surface and the heel and tip
          * overhang the edge, or stand into the riser. Lifted onto the higher tread instead, the foot
          * stood pitched 21 degrees toe up, its ankle 56 mm off its height. */
-        slope = bearing_slope;
+        slope = (g[2] - g[1]) / L;
         first = 1, last = 2;
     } else if (!r.clean) {
         /* An edge under the ankle or toe (a stair nosing) or a slope too steep: the sole takes the
