@@ -21,14 +21,15 @@ the seam (leg 1's, which starts mid-clip and ends after the next IC) is handled 
   REST_BAND of the height at which it stands): a toe peeling off the floor is lifting, and holding
   it down dragged the leg back by centimetres. Each planted ankle is then pinned at the middle of
   the positions it takes while the foot is flat, each planted toe at the middle of its own (at
-  their median height), one foot bone apart, so no frame moves along the floor further than half
-  its slide; the ankle rotation turns so the toe lands there during foot-flat, and while only the
-  toe is down the foot turns about the pinned toe to keep the ankle nearest the take's (at the
-  take's hip-ankle distance, so the knee keeps its bend), and the pinned toe keeps the take's
-  world rotation, lying on the floor as the take's does. The corrections fade out C1
-  outside the contacts, keeping the take's hip-ankle distance there (near a straight knee a
-  millimetre of leg length is degrees of knee), and the analytic two-bone IK (with the data's own
-  knee swivel) turns them into thigh and knee rotations, so the result is exact by construction.
+  the height where it rests, the bottom of its contact), one foot bone apart, so no frame moves
+  along the floor further than half its slide; the ankle rotation turns so the toe lands there
+  during foot-flat, and while only the toe is down the foot turns about the pinned toe to keep
+  the ankle nearest the take's (at the take's hip-ankle distance, so the knee keeps its bend),
+  and the pinned toe keeps the take's world rotation, lying on the floor as the take's does.
+  The corrections fade out C1 outside the contacts, keeping the take's hip-ankle distance there
+  (near a straight knee a millimetre of leg length is degrees of knee), and the analytic
+  two-bone IK (with the data's own knee swivel) turns them into thigh and knee rotations, so the
+  result is exact by construction.
   A pinned leg that comes out longer or shorter than the take's moves the pelvis instead of its
   knee: lowered where a pin is further from the hip than the take's ankle, raised where it is
   nearer (a keyframed foot sinking into the floor mid-stance, CesiumMan's by 6-9 mm, stood on the
@@ -55,7 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.canonical import ANKLE, FORWARD, KNEE, LIFT_HEIGHT, TOE, CanonicalClip
 from gaitwalk.gaitlib.ik import swivel_angle, two_bone_ik
-from gaitwalk.gaitlib.prep.contacts import Stance, intervals
+from gaitwalk.gaitlib.prep.contacts import Stance, intervals, rest_level
 from gaitwalk.gaitlib.prep.filters import gaussian_filter1d, maximum_filter1d
 from gaitwalk.gaitlib.skeleton import Clip, forward_kinematics
 
@@ -694,13 +695,19 @@ def _box_middle(points: Array) -> Array:
 
 
 def _toe_middle(points: Array) -> Array:
-    """Where a toe resting at ``points`` is pinned: along the floor the box's middle, in height their
-    median, where the take's toe stands most of the contact (the box's middle stood it up to 1.1 mm
-    above, so the swing's clearance above where it stands read that much less than the take's).
-    The ankle keeps the box's middle: at its median, CesiumMan's sliding keyframed heel drifted
-    1.1 mm through starts and stops."""
+    """Where a toe resting at ``points`` is pinned: along the floor the box's middle; in height
+    where it rests, the bottom of its contact (:func:`rest_level`), where the take's toe stands
+    when it is down. Their median stood it higher by as much as the take rocks its foot up
+    mid-stance (CMU 131's toe 6 mm; the pin 1.5 mm above where the take's toe stands, and the
+    swing's clearance above where it stands read that much less than the take's: up to 1.2 mm
+    on the Bandai takes). A toe whose median lies more than REST_BAND above that bottom is not
+    resting there but sinking through the floor mid-contact (CesiumMan's keyframed toe, by 11 mm):
+    it stands at its median, on the floor its heel and knee are fitted to. The ankle keeps the
+    box's middle: at its median, CesiumMan's sliding keyframed heel drifted 1.1 mm through starts
+    and stops."""
     middle = _box_middle(points)
-    middle[1] = np.median(points[:, 1])
+    bottom, median = rest_level(points[:, 1]), float(np.median(points[:, 1]))
+    middle[1] = bottom if median - bottom <= REST_BAND else median
     return middle
 
 

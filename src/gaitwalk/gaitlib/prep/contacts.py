@@ -274,14 +274,15 @@ def _landing(ankle: _Joint, first: int, earliest: int, leg: float) -> float:
 def _touchdown(ankle: _Joint, contact: tuple[int, int], earliest: int, leg: float) -> float:
     """Sub-frame time, not before ``earliest``, from which the ankle is down at its resting height
     (within SETTLE_TOLERANCE) up to its contact, however fast the foot still slides or rolls."""
-    level = _rest_level(ankle.height[contact[0] : contact[1] + 1]) + SETTLE_TOLERANCE * leg
+    level = rest_level(ankle.height[contact[0] : contact[1] + 1]) + SETTLE_TOLERANCE * leg
     t = contact[0]
     while t > earliest and ankle.height[t - 1] <= level:
         t -= 1
     return float(t) if t == earliest else _crossing(ankle.height, t - 1, t, level)
 
 
-def _rest_level(height: Array) -> float:
+def rest_level(height: Array) -> float:
+    """Where a joint rests over a contact's heights (F,): their low quantile, REST_QUANTILE."""
     return float(np.percentile(height, REST_QUANTILE))
 
 
@@ -289,7 +290,7 @@ def _ankle_contact(j: _Joint, a: int, b: int, leg: float) -> tuple[int, int] | N
     """Planted ankle frames in the core ``[a, b)``: from where it has settled to heel-off, the last
     frame before its final rise above its resting height."""
     h = j.height[a:b]
-    level = _rest_level(h)
+    level = rest_level(h)
     ok = h <= level + REST_TOLERANCE * leg
     if not ok.any():
         return None
@@ -305,7 +306,7 @@ def _toe_contact(j: _Joint, a: int, b: int, fps: float, leg: float) -> tuple[tup
     """Planted toe frames in the core ``[a, b)`` and the sub-frame toe-off: the toe leaves where it
     moves forward or rises clear, wherever the core's own (3-D speed) end lies."""
     h = j.height
-    level = _rest_level(h[a:b])
+    level = rest_level(h[a:b])
     settled = np.flatnonzero((h[a:b] <= level + SETTLE_TOLERANCE * leg) & (j.speed[a:b] < ENTER_SPEED * leg))
     if not len(settled):
         return None
