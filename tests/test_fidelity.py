@@ -152,15 +152,7 @@ def test_synthesis_at_the_clip_speed_is_the_source_window(prepared, request: pyt
     assert not failures, f"{name}: " + "; ".join(failures)
 
 
-# CMU 131_01's right toe still turns 3-4 mm with its foot while the heel is pinned and the toe is
-# not (0.6x 4.32 mm, 1.5x 3.01): its take slides that toe 17 mm forward over the contact. Open in
-# issue 12. (The loop closure no longer turns the planted foot between the take's two cycles'
-# placements of it, 68 mm and 31 degrees apart: 35-43 mm before.)
-PIVOTING_TOE = pytest.mark.xfail(strict=True, reason="issue 12: CMU 131_01's right toe turns 3-4 mm with its foot while the heel is pinned")
 OFF_SPEED_WALKS = [(spec, factor) for spec in ["bundled", *(c for c in CLIPS if isinstance(c, str))] for factor in (0.6, 1.5)]
-SPEED_CASES = [
-    pytest.param(spec, factor, marks=PIVOTING_TOE) if spec.startswith("bvh/cmu_") else (spec, factor) for spec, factor in OFF_SPEED_WALKS
-]
 
 
 def _standing_height(heights: np.ndarray) -> float:
@@ -193,7 +185,7 @@ def _interior_drift(track: np.ndarray) -> float:
     return max(Q.interior_drifts_mm(track, _standing_height(track[:, 1])), default=0.0)
 
 
-@pytest.mark.parametrize(("spec", "factor"), SPEED_CASES)
+@pytest.mark.parametrize(("spec", "factor"), OFF_SPEED_WALKS)
 def test_planted_feet_hold_still_slower_and_faster_than_the_clip(spec: str, factor: float, tmp_path: Path) -> None:
     """Item 4's planted drift: walked straight at 0.6x and 1.5x the clip's speed (clamped to the
     profile's range), written to BVH and read back by the independent reader, each ankle and toe

@@ -37,7 +37,6 @@ END_STAND_S = 4.0  # the walker settles (it follows the path a little behind, fr
 
 # Measured and open in issue 14 (strict, so each mark goes when its case is fixed): (test, clip).
 KNOWN = {
-    ("interior", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "right toe 3.33 mm: it turns with its foot while the heel is pinned",
     ("on time", "gltf/CesiumMan.glb"): "0.20 m RMS: the path's last 5 m ask 1.8 m/s, beyond its 1.60, and it falls 0.76 m behind",
     (
         "on time",

@@ -304,8 +304,11 @@ def _ankle_contact(j: _Joint, a: int, b: int, leg: float) -> tuple[int, int] | N
 
 def _toe_contact(j: _Joint, a: int, b: int, fps: float, leg: float) -> tuple[tuple[int, int], float] | None:
     """Planted toe frames in the core ``[a, b)`` and the sub-frame toe-off: the toe leaves where it
-    moves forward or rises clear, wherever the core's own (3-D speed) end lies."""
-    h = j.height
+    moves forward or rises clear, wherever the core's own (3-D speed) end lies. Its heights are
+    its own, not above the local floor: under one contact the floor stays put, while the local
+    floor's window slides (it rose 6.6 mm under CMU 131's right toe, whose contact then began
+    0.29 s after its heel's, and the cleaned toe hovered 4 mm above its pin meanwhile)."""
+    h = j.p[:, 1]
     level = rest_level(h[a:b])
     settled = np.flatnonzero((h[a:b] <= level + SETTLE_TOLERANCE * leg) & (j.speed[a:b] < ENTER_SPEED * leg))
     if not len(settled):
