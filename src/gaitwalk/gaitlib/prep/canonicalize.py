@@ -694,33 +694,42 @@ def _box_middle(points: Array) -> Array:
     return 0.5 * (points.min(axis=0) + points.max(axis=0))
 
 
+def _toe_height(heights: Array) -> float:
+    """The height a toe resting at ``heights`` (m,) over one contact stands at: where it rests, the
+    bottom of its contact (:func:`rest_level`), where the take's toe stands when it is down. Their
+    median stood it higher by as much as the take rocks its foot up mid-stance (CMU 131's toe 6 mm;
+    the pin 1.5 mm above where the take's toe stands, and the swing's clearance above where it
+    stands read that much less than the take's: up to 1.2 mm on the Bandai takes). A toe whose
+    median lies more than REST_BAND above that bottom is not resting there but sinking through the
+    floor mid-contact (CesiumMan's keyframed toe, by 11 mm): it stands at its median, on the floor
+    its heel and knee are fitted to."""
+    bottom, median = rest_level(heights), float(np.median(heights))
+    return bottom if median - bottom <= REST_BAND else median
+
+
 def _toe_middle(points: Array) -> Array:
-    """Where a toe resting at ``points`` is pinned: along the floor the box's middle; in height
-    where it rests, the bottom of its contact (:func:`rest_level`), where the take's toe stands
-    when it is down. Their median stood it higher by as much as the take rocks its foot up
-    mid-stance (CMU 131's toe 6 mm; the pin 1.5 mm above where the take's toe stands, and the
-    swing's clearance above where it stands read that much less than the take's: up to 1.2 mm
-    on the Bandai takes). A toe whose median lies more than REST_BAND above that bottom is not
-    resting there but sinking through the floor mid-contact (CesiumMan's keyframed toe, by 11 mm):
-    it stands at its median, on the floor its heel and knee are fitted to. The ankle keeps the
-    box's middle: at its median, CesiumMan's sliding keyframed heel drifted 1.1 mm through starts
-    and stops."""
+    """Where a toe resting at ``points`` is pinned: along the floor the box's middle, in height
+    :func:`_toe_height`. The ankle keeps the box's middle: at its median, CesiumMan's sliding
+    keyframed heel drifted 1.1 mm through starts and stops."""
     middle = _box_middle(points)
-    bottom, median = rest_level(points[:, 1]), float(np.median(points[:, 1]))
-    middle[1] = bottom if median - bottom <= REST_BAND else median
+    middle[1] = _toe_height(points[:, 1])
     return middle
 
 
-def settled(planted: Bool, heights: Array, band: float = REST_BAND) -> Bool:
+def settled(planted: Bool, heights: Array, stands_at: Callable[[Array], float] = np.median, band: float = REST_BAND) -> Bool:
     """``planted`` (n,) on a periodic timeline, each contact trimmed at both ends to the frames in
-    which the joint (heights (n,)) is within ``band`` of the height at which it stands there (its
-    median): a joint that has begun to lift is not held down. At that height it is held however
-    it moves, a toe creeping forward on the floor included: that is the slide cleaning removes."""
+    which the joint (heights (n,)) is within ``band`` of the height at which it stands there
+    (``stands_at`` its heights: their median for an ankle, :func:`_toe_height` for a toe, where its
+    pin stands it): a joint that has begun to lift is not held down. At that height it is held
+    however it moves, a toe creeping forward on the floor included: that is the slide cleaning
+    removes. (Trimmed about its median, CMU 131's toe stayed pinned until its take had lifted it
+    4.7 mm above its pin, and the pin's fading correction dipped its tip 1.9 mm below the take's
+    at toe-off.)"""
     out = np.zeros_like(planted)
     n = len(planted)
     for a, b in cyclic_runs(planted):
         frames = np.arange(a, b) % n
-        low = heights[frames] <= np.median(heights[frames]) + band
+        low = heights[frames] <= stands_at(heights[frames]) + band
         out[_hull(frames, low)] = True
     return out
 
@@ -843,7 +852,8 @@ def clean_contacts(clip: Clip, legs: NDArray[np.int64], planted: Bool) -> Cleani
             float(np.linalg.norm(trans[0, knee]) + np.linalg.norm(trans[0, ankle])),
             travel,
         )
-        mask = np.stack([settled(planted[:n, k, 0], leg.ankle_p[:n, 1]), settled(planted[:n, k, 1], leg.toe_p[:n, 1])], axis=-1)
+        ankle_down = settled(planted[:n, k, 0], leg.ankle_p[:n, 1])
+        mask = np.stack([ankle_down, settled(planted[:n, k, 1], leg.toe_p[:n, 1], _toe_height)], axis=-1)
         foot = float(np.linalg.norm(leg.toe_offset))
         rest = mask
         pins = _pins(rest, world_pos[:, ankle], world_pos[:, toe], travel, foot)
