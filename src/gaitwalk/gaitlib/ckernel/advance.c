@@ -48,10 +48,10 @@ void curves_at(const gw_model *K, const gw_state *S, long long i, double w, doub
     }
 }
 
-/* Both steps' steady gait at speed for a step from origin in direction: on a terrain, at the
- * cadence of the slope ahead (terrain.c's ground_cadence). */
-static pace pace_on(const gw_model *K, double speed, ground origin, ground direction, double lean) {
-    return pace_turning(K, speed, K->terrain.heights ? ground_cadence(K, speed, origin, direction) : 1.0, turn_stretch(K, speed, lean));
+/* Both steps' steady gait at speed (step frequency freq: gait(K, GAIT_FREQ, speed)) for a step from
+ * origin in direction: on a terrain, at the cadence of the slope ahead (terrain.c's ground_cadence). */
+static pace pace_on(const gw_model *K, double speed, double freq, ground origin, ground direction, double lean) {
+    return pace_turning(K, speed, freq, K->terrain.heights ? ground_cadence(K, speed, origin, direction) : 1.0, turn_stretch(K, speed, lean));
 }
 
 void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double px, double pz, double heading, double start_speed) {
@@ -112,17 +112,17 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     clear_transitions(S, i, speed);
 }
 
-/* The fastest the walker turns (rad/s): max_turn a steady step. */
-static double max_turn_rate(const gw_model *K, const gw_state *S, long long i, double speed) {
-    return K->max_turn * gait(K, GAIT_FREQ, speed) / K->duration_ratio[S->step[i]];
+/* The fastest the walker turns (rad/s): max_turn a steady step, at step frequency freq. */
+static double max_turn_rate(const gw_model *K, const gw_state *S, long long i, double freq) {
+    return K->max_turn * freq / K->duration_ratio[S->step[i]];
 }
 
 /* The lean (section 4.4): a critically damped spring driven by the centripetal acceleration,
  * integrated exactly over dt. The walker turns at most max_turn_per_step a step: an input heading
  * changing faster (a reversal in one frame) is not a turn it could lean into, and would throw the
  * hips out of reach. Returns the new lean. */
-static double lean_spring(const gw_model *K, gw_state *S, long long i, double dt, double speed, double heading) {
-    double max_rate = max_turn_rate(K, S, i, speed);
+static double lean_spring(const gw_model *K, gw_state *S, long long i, double dt, double speed, double freq, double heading) {
+    double max_rate = max_turn_rate(K, S, i, freq);
     double turn_rate = clamp(wrap_angle(heading - S->velocity_heading[i]) / dt, -max_rate, max_rate);
     double target = atan(speed * turn_rate / GRAVITY);
     double omega = sqrt(K->lean_stiffness);
@@ -195,7 +195,8 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
     double heading = raw > 1e-9 ? atan2(vx, vz) : S->velocity_heading[i];
     ground direction = {sin(heading), cos(heading)}; /* end_of_step's too */
     ground vel = {speed * direction.x, speed * direction.z};
-    double lean = lean_spring(K, S, i, dt, speed, heading);
+    double freq = gait(K, GAIT_FREQ, speed); /* the lean's, the re-plan's and the corner test's */
+    double lean = lean_spring(K, S, i, dt, speed, freq, heading);
     S->clamped[i] = raw < K->speed_lo - 1e-9 || raw > K->speed_hi + 1e-9;
     S->velocity_heading[i] = heading;
 
@@ -224,7 +225,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         vec3 shift = sub(v3_at(K->next_anchor[k]), v3_at(K->anchor[k]));
         vec3 moved = rotate_y(head, rotate_y(alpha, v3(shift.x + value[TURN_D], shift.y, shift.z + value[SWING_Z])));
         ground new_origin = {origin.x + moved.x, origin.z + moved.z};
-        gaits = pace_on(K, speed, new_origin, direction, lean);
+        gaits = pace_on(K, speed, freq, new_origin, direction, lean);
         int new_k = 1 - k;
         /* The landing foot becomes the support foot: carry the pelvis and flexion curves over. */
         double *carried = work->carried, *carried_slope = work->carried_slope;
@@ -260,7 +261,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         if (K->terrain.heights) ground_switch(K, S, i, new_origin, head + alpha, new_k);
     } else {
         /* Re-plan from now (Table 4): the input changed. */
-        gaits = pace_on(K, speed, origin, direction, lean);
+        gaits = pace_on(K, speed, freq, origin, direction, lean);
         curves_at(K, S, i, time, value, slope);
         value[TAU] = pymin(value[TAU], ev[k][3] - 1e-6);
         copy_knots(S, i, FLEX_TRAILING, &work->trailing_flex);
@@ -274,7 +275,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         double behind = hypot(S->ideal[2 * i] - origin.x, S->ideal[2 * i + 1] - origin.z);
         int smoothing = (S->mode[i] == MODE_WALK || S->mode[i] == MODE_RAMP) && behind <= BEHIND_MAX * gaits.step[k].length;
         double planned = knots_x(S, i, TURN_ALPHA)[last_valid_knot(knots_t(S, i, TURN_ALPHA))];
-        int cornered = smoothing && (fabs(wrap_angle(heading - S->plan_heading[i])) > CORNER_RATE * max_turn_rate(K, S, i, speed) * dt ||
+        int cornered = smoothing && (fabs(wrap_angle(heading - S->plan_heading[i])) > CORNER_RATE * max_turn_rate(K, S, i, freq) * dt ||
                                    fabs(clamp(wrap_angle(S->plan_heading[i] - head), -K->max_turn, K->max_turn) - planned) > 1e-9);
         double turning = smoothing ? late_turn_time(K, k, &gaits, clamp(wrap_angle(heading - head), -K->max_turn, K->max_turn), value, slope,
                                                   end_w - time, time)

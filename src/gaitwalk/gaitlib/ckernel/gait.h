@@ -23,12 +23,12 @@ static inline double reach_factor(const gw_model *K, double speed, double freq, 
  * long and short in turn to catch up). Both at once: a re-plan needs both, and the gait functions
  * they share are most of the cost. cadence scales the step frequency of the walk on flat ground
  * (1 there; terrain.c's ground_cadence on a slope), the step lengths inversely since the path sets
- * the speed; slower steps no longer than the legs can take. */
-static inline pace pace_turning(const gw_model *K, double speed, double cadence, double stretch) {
-    double asked = gait(K, GAIT_FREQ, speed);
+ * the speed; slower steps no longer than the legs can take. asked: the profile's step frequency at
+ * speed (gait(K, GAIT_FREQ, speed)), which a walker's frame has at hand. */
+static inline pace pace_turning(const gw_model *K, double speed, double asked, double cadence, double stretch) {
     double freq = asked / reach_factor(K, speed, asked, 1.0);
     /* A turn quickens the steps no further than the profile's quickest, at its top speed. */
-    if (stretch > 1.0) freq = pymax(freq, pymin(asked / reach_factor(K, speed, asked, stretch), gait(K, GAIT_FREQ, K->speed_hi)));
+    if (stretch > 1.0) freq = pymax(freq, pymin(asked / reach_factor(K, speed, asked, stretch), K->quickest_freq));
     freq *= cadence;
     if (cadence < 1.0) freq /= reach_factor(K, speed, freq, 1.0);
     /* Scaled, not shifted, per step: a clip whose one step has almost no double support keeps
@@ -44,7 +44,9 @@ static inline pace pace_turning(const gw_model *K, double speed, double cadence,
     return p;
 }
 
-static inline pace pace_at_cadence(const gw_model *K, double speed, double cadence) { return pace_turning(K, speed, cadence, 1.0); }
+static inline pace pace_at_cadence(const gw_model *K, double speed, double cadence) {
+    return pace_turning(K, speed, gait(K, GAIT_FREQ, speed), cadence, 1.0);
+}
 
 static inline pace pace_at(const gw_model *K, double speed) { return pace_at_cadence(K, speed, 1.0); }
 

@@ -164,6 +164,7 @@ typedef struct {
      * to the step's longest (max_step_length). */
     double landing_bearing[2];
     double landing_support[2][LANDING_SAMPLES + 1][3];
+    double quickest_freq; /* the profile's step frequency at its top speed, the quickest a turn's steps are (gait.h's pace_turning) */
 } gw_model;
 
 /* What a walker is doing (stand.c): walking as the paper does, or one of the transitions. */

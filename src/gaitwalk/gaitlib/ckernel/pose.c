@@ -143,6 +143,7 @@ void derive_model(gw_model *K) {
     }
     for (int leg = 0; leg < 2; leg++)
         K->bones[leg] = bones_of(v3_at(K->rest_offsets + 3 * K->legs[leg][1]), v3_at(K->rest_offsets + 3 * K->legs[leg][2]));
+    K->quickest_freq = gait(K, GAIT_FREQ, K->speed_hi);
     derive_landings(K);
 }
 
