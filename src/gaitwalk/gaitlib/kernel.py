@@ -59,9 +59,7 @@ class CrowdState(NamedTuple):
     heading: Array  # (N,) frame heading
     trailing_origin: Array  # (N, 2) the previous step's frame, which holds the trailing foot
     trailing_heading: Array  # (N,)
-    knot_t: Array  # (N, NUM_CURVES, KNOTS)
-    knot_x: Array
-    knot_dx: Array
+    knots: Array  # (N, NUM_CURVES, 3, KNOTS) each curve's knot times, values and slopes (knot_t, knot_x, knot_dx)
     step_end: Array  # (N,) world time at which the step's time warp reaches T_OC (the step switch), kept with its knots
     ideal: Array  # (N, 2)
     plan_speed: Array  # (N,)
@@ -85,6 +83,21 @@ class CrowdState(NamedTuple):
     heading_yaw: Array  # (N, 2, 4) sine and cosine of heading and of half of it, then of trailing_heading: what a frame's pose turns by
 
     @property
+    def knot_t(self) -> Array:
+        """(N, NUM_CURVES, KNOTS) the curves' knot times: a view of ``knots``."""
+        return self.knots[:, :, 0]
+
+    @property
+    def knot_x(self) -> Array:
+        """(N, NUM_CURVES, KNOTS) the curves' knot values: a view of ``knots``."""
+        return self.knots[:, :, 1]
+
+    @property
+    def knot_dx(self) -> Array:
+        """(N, NUM_CURVES, KNOTS) the curves' knot slopes: a view of ``knots``."""
+        return self.knots[:, :, 2]
+
+    @property
     def size(self) -> int:
         return int(self.step.shape[0])
 
@@ -99,9 +112,8 @@ class CrowdState(NamedTuple):
         def f(*shape: int) -> Array:
             return np.zeros((n, *shape))
 
-        knots = (NUM_CURVES, KNOTS)
         return CrowdState(
-            np.zeros(n, dtype=np.int64), f(), f(2), f(), f(2), f(), f(*knots), f(*knots), f(*knots), f(),
+            np.zeros(n, dtype=np.int64), f(), f(2), f(), f(2), f(), f(NUM_CURVES, 3, KNOTS), f(),
             f(2), f(), f(), f(), f(), f(), np.zeros(n, dtype=np.bool_), f(GROUND_STATE),
             np.zeros(n, dtype=np.int64), f(), f(2), f(4), f(2, 7), f(), f(6), f(2), f(10), f(2), f(2, 4),
         )  # fmt: skip

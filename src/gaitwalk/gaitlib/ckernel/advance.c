@@ -8,27 +8,12 @@
 #include "knots.h"
 #include "model.h"
 
-static void copy_knots(const gw_state *S, long long i, int curve, curve_knots *out) {
-    for (int a = 0; a < KNOTS; a++) {
-        out->t[a] = knots_t(S, i, curve)[a];
-        out->x[a] = knots_x(S, i, curve)[a];
-        out->dx[a] = knots_dx(S, i, curve)[a];
-    }
-}
-
 /* The first curves of a plan into walker i's state (walked_curves(K) of them for a re-plan), and
  * when its time warp ends the step (warp_end of its TAU in the walker's step, which the caller
  * has at hand: the frame's switch test reads it rather than inverting the warp every frame). */
 void store_plan(gw_state *S, long long i, const curve_knots *plan_knots, int curves, double step_end) {
     S->step_end[i] = step_end;
-    for (int c = 0; c < curves; c++) {
-        long long at = (i * NUM_CURVES + c) * KNOTS;
-        for (int a = 0; a < KNOTS; a++) {
-            S->knot_t[at + a] = plan_knots[c].t[a];
-            S->knot_x[at + a] = plan_knots[c].x[a];
-            S->knot_dx[at + a] = plan_knots[c].dx[a];
-        }
-    }
+    for (int c = 0; c < curves; c++) walker_curves(S, i)[c] = plan_knots[c];
 }
 
 /* A re-plan (stand.c's) into walker i's state, its end found from its own time warp. */
@@ -239,7 +224,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         carried_slope[ROOT_RY] = slope[ROOT_RY];
         carried[FLEX_SUPPORT] = value[FLEX_SWING];
         carried_slope[FLEX_SUPPORT] = slope[FLEX_SWING];
-        copy_knots(S, i, FLEX_SUPPORT, &work->trailing_flex);
+        work->trailing_flex = walker_curves(S, i)[FLEX_SUPPORT];
         for (int a = 0; a < KNOTS; a++) work->trailing_flex.t[a] -= end_w;
         double remainder = time - end_w;
         knots3 st = steady_tau(K, new_k, gaits.step[new_k], gaits.step[k]);
@@ -250,7 +235,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         w_oc = warp_end(K, new_k, work->tau.t, work->tau.x, work->tau.dx);
         const double any_turn[2] = {-K->max_turn, K->max_turn};
         plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, &work->trailing_flex, ideal, vel, &gaits, heading, direction,
-             lean, any_turn, &work->tau, w_oc, work->plan, &work->cand);
+             lean, any_turn, &work->tau, w_oc, walker_curves(S, i), &work->cand);
         S->step[i] = new_k;
         S->trailing_origin[2 * i] = origin.x;
         S->trailing_origin[2 * i + 1] = origin.z;
@@ -260,12 +245,12 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         S->time[i] = remainder;
         if (K->terrain.heights) ground_switch(K, S, i, new_origin, head + alpha, new_k);
     } else {
-        /* Re-plan from now (Table 4): the input changed. */
+        /* Re-plan from now (Table 4): the input changed. The time warp, retimed, and the
+         * trailing foot's flexion, kept, are planned where they are. */
         gaits = pace_on(K, speed, freq, origin, direction, lean);
         curves_at(K, S, i, time, value, slope);
         value[TAU] = pymin(value[TAU], ev[k][3] - 1e-6);
-        copy_knots(S, i, FLEX_TRAILING, &work->trailing_flex);
-        copy_knots(S, i, TAU, &work->tau);
+        curve_knots *curves = walker_curves(S, i);
         /* A corner (the input heading turning faster than the walker can, or a turn a corner left
          * to the next step) met late in the swing: the landing waits as long as the rest of the
          * turn takes (as far as the time warp can be slowed), and the swing turns as far as it
@@ -281,18 +266,18 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
                                                   end_w - time, time)
                                  : 0.0;
         int late = cornered && end_w - time < turning;
-        if (new_speed || late) retime(K, k, time, value, slope, speed, &gaits, late ? turning : pymin(turning, end_w - time), &work->cand, &work->tau);
+        if (new_speed || late) retime(K, k, time, value, slope, speed, &gaits, late ? turning : pymin(turning, end_w - time), &work->cand, &curves[TAU]);
         ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
         ground ideal = {S->ideal[2 * i], S->ideal[2 * i + 1]};
         /* Unless retimed, the warp is the one whose end end_w is. */
-        w_oc = new_speed || late ? warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx) : end_w;
+        w_oc = new_speed || late ? warp_end(K, k, curves[TAU].t, curves[TAU].x, curves[TAU].dx) : end_w;
         double turn[2] = {-K->max_turn, K->max_turn};
         if (cornered || turning > 0.0) turn_range(K, k, &gaits, value[TURN_ALPHA], slope[TURN_ALPHA], w_oc - time, LATE_TURN_MIN, turn);
-        plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], &work->trailing_flex, ideal, vel, &gaits, heading, direction,
-             lean, turn, &work->tau, w_oc, work->plan, &work->cand);
+        plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], &curves[FLEX_TRAILING], ideal, vel, &gaits, heading, direction,
+             lean, turn, &curves[TAU], w_oc, curves, &work->cand);
         S->time[i] = time;
     }
-    store_plan(S, i, work->plan, walked_curves(K), w_oc);
+    S->step_end[i] = w_oc;
     S->plan_speed[i] = speed;
     S->plan_heading[i] = heading;
     ground_filter(K, S, i, dt);

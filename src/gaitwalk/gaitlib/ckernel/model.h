@@ -181,7 +181,7 @@ enum mode {
 typedef struct {
     int64_t *step;
     double *time, *origin, *heading, *trailing_origin, *trailing_heading;
-    double *knot_t, *knot_x, *knot_dx; /* (N, NUM_CURVES, KNOTS) */
+    curve_knots *knots;                /* (N, NUM_CURVES): each curve's KNOTS knot times, values and slopes */
     double *step_end;                  /* (N,) when the time warp (TAU's knots) reaches T_OC, the step switch: warp_end, kept with the knots */
     double *ideal, *plan_speed, *plan_heading, *velocity_heading, *lean, *lean_rate;
     unsigned char *clamped;
@@ -242,9 +242,11 @@ typedef struct {
  * neither evaluated nor stored once a walker is under way (initial_one stores them once). */
 static inline int walked_curves(const gw_model *K) { return K->terrain.heights ? NUM_CURVES : FIRST_GROUND_CURVE; }
 
-static inline const double *knots_t(const gw_state *S, long long i, int c) { return S->knot_t + (i * NUM_CURVES + c) * KNOTS; }
-static inline const double *knots_x(const gw_state *S, long long i, int c) { return S->knot_x + (i * NUM_CURVES + c) * KNOTS; }
-static inline const double *knots_dx(const gw_state *S, long long i, int c) { return S->knot_dx + (i * NUM_CURVES + c) * KNOTS; }
+/* Walker i's curves (NUM_CURVES of them): a walking frame plans into them in place (advance_one). */
+static inline curve_knots *walker_curves(const gw_state *S, long long i) { return S->knots + i * NUM_CURVES; }
+static inline const double *knots_t(const gw_state *S, long long i, int c) { return walker_curves(S, i)[c].t; }
+static inline const double *knots_x(const gw_state *S, long long i, int c) { return walker_curves(S, i)[c].x; }
+static inline const double *knots_dx(const gw_state *S, long long i, int c) { return walker_curves(S, i)[c].dx; }
 
 /* When the time warp of step k (knots t, x, dx) reaches T_OC: where the step ends. */
 static inline double warp_end(const gw_model *K, int k, const double *t, const double *x, const double *dx) {

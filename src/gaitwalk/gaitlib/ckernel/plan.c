@@ -323,7 +323,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     double length_clip = K->step_length[k];
     double ev_ot = ev[k][1];
     int before_ot = t_c < ev_ot - 1e-9;
-    out[TAU] = *tau;
+    if (tau != &out[TAU]) out[TAU] = *tau; /* a plan made in place keeps its walker's (advance_one) */
     const double *tau_t = out[TAU].t, *tau_x = out[TAU].x, *tau_dx = out[TAU].dx;
     double w_ot = before_ot ? hermite_invert(tau_t, tau_x, tau_dx, KNOTS, ev_ot) : w_c;
     double flat_from = K->foot_flat[k][0], flat_to = K->foot_flat[k][1];
@@ -405,7 +405,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     put_knot(cand, 3, w_oc, flex_landing, 0.0, 1);
     put_knot(cand, 4, w_oc + next.ds * next.duration, flex_gain, 0.0, 1);
     pack_knots(cand, 5, &out[FLEX_SUPPORT]);
-    out[FLEX_TRAILING] = *trailing_flex;
+    if (trailing_flex != &out[FLEX_TRAILING]) out[FLEX_TRAILING] = *trailing_flex;
     if (K->terrain.heights)
         ground_plan(K, k, w_c, value, slope, w_ot, w_oc, before_ot, &land, landing_shift, end.place_at, trailing_origin, trailing_heading, trailing_flex, out, cand);
 }

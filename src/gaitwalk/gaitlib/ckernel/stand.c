@@ -327,14 +327,6 @@ static void rest_curve(candidates *cand, curve_knots *out, double t0, double x0,
     pack_knots(cand, 2, out);
 }
 
-static void read_knots(const gw_state *S, long long i, int curve, curve_knots *out) {
-    for (int a = 0; a < KNOTS; a++) {
-        out->t[a] = knots_t(S, i, curve)[a];
-        out->x[a] = knots_x(S, i, curve)[a];
-        out->dx[a] = knots_dx(S, i, curve)[a];
-    }
-}
-
 /* The clip pelvis's forward speed per clip second at clip time t. */
 static double clip_root_rate(const gw_model *K, double t) {
     return channel_rate(&K->clip, seg_at(K, t), 4 * K->joints + CH_ROOT + 2);
@@ -566,7 +558,7 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     end.place_at = CLOSE_PLACE;
     ground origin = {S->origin[2 * i], S->origin[2 * i + 1]};
     ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
-    read_knots(S, i, FLEX_TRAILING, &work->trailing_flex);
+    work->trailing_flex = walker_curves(S, i)[FLEX_TRAILING];
     plan_step(K, k, w_c, value, slope, origin, heading, trailing, S->trailing_heading[i], &work->trailing_flex, &end, &slowest_gaits, &work->tau,
               warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
     /* Everything comes to rest at T_OC: the pelvis at the standing height without swivel, both feet flat. */
@@ -693,7 +685,7 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
     double braking = pelvis_speed * pelvis_speed / (2.0 * to_go);
     double leaving = sqrt(pymax(pelvis_speed * pelvis_speed - 2.0 * braking * pymin(in_step, to_go), 0.09 * pelvis_speed * pelvis_speed));
     double speed = clamp(0.5 * (pelvis_speed + leaving), K->speed_lo, K->speed_hi);
-    read_knots(S, i, TAU, &work->tau);
+    work->tau = walker_curves(S, i)[TAU];
     if (!mid_step)
         timed_tau(K, k, w_c, t_c, slope[TAU], 2.0 * in_step / pymax(pelvis_speed + leaving, 0.1), leaving / pymax(clip_root_rate(K, ev[k][3]), 1e-3),
                   &work->cand, &work->tau);
@@ -707,7 +699,7 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
     end.swing_x = end.swing_y = end.swing_dz = 0.0;
     end.place_at = 1.0;
     ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
-    read_knots(S, i, FLEX_TRAILING, &work->trailing_flex);
+    work->trailing_flex = walker_curves(S, i)[FLEX_TRAILING];
     pace gaits = pace_at(K, speed);
     plan_step(K, k, w_c, value, slope, origin, heading, trailing, S->trailing_heading[i], &work->trailing_flex, &end, &gaits, &work->tau,
               warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
