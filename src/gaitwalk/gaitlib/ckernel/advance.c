@@ -22,17 +22,6 @@ void store_replan(const gw_model *K, gw_state *S, long long i, const curve_knots
     store_plan(S, i, plan_knots, walked_curves(K), warp_end(K, (int)S->step[i], tau->t, tau->x, tau->dx));
 }
 
-/* Every curve's value and slope at w (the ground's only on terrain: elsewhere they are zero). */
-void curves_at(const gw_model *K, const gw_state *S, long long i, double w, double *value, double *slope) {
-    int count = walked_curves(K);
-    for (int c = count; c < NUM_CURVES; c++) value[c] = slope[c] = 0.0;
-    for (int c = 0; c < count; c++) {
-        hermite_vs vs = hermite_at(knots_t(S, i, c), knots_x(S, i, c), knots_dx(S, i, c), KNOTS, w);
-        value[c] = vs.value;
-        slope[c] = vs.slope;
-    }
-}
-
 /* Both steps' steady gait at speed (step frequency freq: gait(K, GAIT_FREQ, speed)) for a step from
  * origin in direction: on a terrain, at the cadence of the slope ahead (terrain.c's ground_cadence). */
 static pace pace_on(const gw_model *K, double speed, double freq, ground origin, ground direction, double lean) {

@@ -7,6 +7,18 @@
 
 typedef struct { double value, slope; } hermite_vs;
 
+/* The cubic of one segment h long from (x0, slope m0) to (x1, m1), u of the way along it (0 to 1):
+ * its value and its slope. */
+static inline double segment_value(double u, double h, double x0, double x1, double m0, double m1) {
+    double u2 = u * u, u3 = u2 * u;
+    return (2 * u3 - 3 * u2 + 1) * x0 + (u3 - 2 * u2 + u) * h * m0 + (-2 * u3 + 3 * u2) * x1 + (u3 - u2) * h * m1;
+}
+
+static inline double segment_slope(double u, double h, double x0, double x1, double m0, double m1) {
+    double u2 = u * u;
+    return ((6 * u2 - 6 * u) * x0 + (3 * u2 - 4 * u + 1) * h * m0 + (-6 * u2 + 6 * u) * x1 + (3 * u2 - 2 * u) * h * m1) / h;
+}
+
 /* Value and slope at s of the curve through the first k knots of t, x, dx; past either end the
  * curve continues along the end tangent. */
 static inline hermite_vs hermite_at(const double *t, const double *x, const double *dx, long long k, double s) {
@@ -32,9 +44,8 @@ static inline hermite_vs hermite_at(const double *t, const double *x, const doub
     }
     double h = t1 - t0;
     double u = clamp((s - t0) / h, 0.0, 1.0);
-    double u2 = u * u, u3 = u2 * u;
-    r.value = (2 * u3 - 3 * u2 + 1) * x0 + (u3 - 2 * u2 + u) * h * m0 + (-2 * u3 + 3 * u2) * x1 + (u3 - u2) * h * m1;
-    r.slope = ((6 * u2 - 6 * u) * x0 + (3 * u2 - 4 * u + 1) * h * m0 + (-6 * u2 + 6 * u) * x1 + (3 * u2 - 2 * u) * h * m1) / h;
+    r.value = segment_value(u, h, x0, x1, m0, m1);
+    r.slope = segment_slope(u, h, x0, x1, m0, m1);
     return r;
 }
 

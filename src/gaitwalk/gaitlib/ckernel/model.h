@@ -248,6 +248,35 @@ static inline const double *knots_t(const gw_state *S, long long i, int c) { ret
 static inline const double *knots_x(const gw_state *S, long long i, int c) { return walker_curves(S, i)[c].x; }
 static inline const double *knots_dx(const gw_state *S, long long i, int c) { return walker_curves(S, i)[c].dx; }
 
+/* Every curve's value and, where slope is not NULL, slope at w (the ground's only on terrain:
+ * elsewhere they are zero): hermite_at of each, its segment found curve by curve, then the cubics
+ * (or the end tangents past either end) of all of them in loops the compiler vectorises. */
+static inline void curves_at(const gw_model *K, const gw_state *S, long long i, double w, double *value, double *slope) {
+    int count = walked_curves(K);
+    const curve_knots *curves = walker_curves(S, i);
+    double t0[NUM_CURVES], t1[NUM_CURVES], x0[NUM_CURVES], x1[NUM_CURVES], m0[NUM_CURVES], m1[NUM_CURVES];
+    for (int c = 0; c < count; c++) {
+        const double *t = curves[c].t; /* hermite_at's segment: the last interior knot at or before w */
+        int at = t[4] <= w ? 4 : t[3] <= w ? 3 : t[2] <= w ? 2 : t[1] <= w ? 1 : 0;
+        t0[c] = curves[c].t[at], t1[c] = curves[c].t[at + 1];
+        x0[c] = curves[c].x[at], x1[c] = curves[c].x[at + 1];
+        m0[c] = curves[c].dx[at], m1[c] = curves[c].dx[at + 1];
+    }
+    for (int c = 0; c < count; c++) {
+        double h = t1[c] - t0[c], u = clamp((w - t0[c]) / h, 0.0, 1.0);
+        double inside = segment_value(u, h, x0[c], x1[c], m0[c], m1[c]);
+        value[c] = w < t0[c] ? x0[c] + m0[c] * (w - t0[c]) : w > t1[c] ? x1[c] + m1[c] * (w - t1[c]) : inside;
+    }
+    for (int c = count; c < NUM_CURVES; c++) value[c] = 0.0;
+    if (slope == NULL) return;
+    for (int c = 0; c < count; c++) {
+        double h = t1[c] - t0[c], u = clamp((w - t0[c]) / h, 0.0, 1.0);
+        double inside = segment_slope(u, h, x0[c], x1[c], m0[c], m1[c]);
+        slope[c] = w < t0[c] ? m0[c] : w > t1[c] ? m1[c] : inside;
+    }
+    for (int c = count; c < NUM_CURVES; c++) slope[c] = 0.0;
+}
+
 /* When the time warp of step k (knots t, x, dx) reaches T_OC: where the step ends. */
 static inline double warp_end(const gw_model *K, int k, const double *t, const double *x, const double *dx) {
     return hermite_invert(t, x, dx, KNOTS, K->events[k][3] - 1e-9);
@@ -289,7 +318,6 @@ void plan(const gw_model *K, int k, double w_c, const double *value, const doubl
 /* advance.c: a walker's frame (section 4.3's online update, the lean of 4.4). */
 void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double px, double pz, double heading, double start_speed);
 int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double vx, double vz);
-void curves_at(const gw_model *K, const gw_state *S, long long i, double w, double *value, double *slope);
 void store_plan(gw_state *S, long long i, const curve_knots *plan_knots, int curves, double step_end);
 void store_replan(const gw_model *K, gw_state *S, long long i, const curve_knots *plan_knots);
 

@@ -360,7 +360,7 @@ double closing_foot_time(const gw_state *S, long long i) {
 void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p) {
     int k = (int)S->step[i];
     double *value = work->value;
-    for (int c = 0; c < walked_curves(K); c++) value[c] = hermite_at(knots_t(S, i, c), knots_x(S, i, c), knots_dx(S, i, c), KNOTS, S->time[i]).value;
+    curves_at(K, S, i, S->time[i], value, NULL);
     const double(*ev)[4] = K->events;
     double t_clip = clamp(value[TAU], ev[k][0], ev[k][3]);
     segment g = seg_at(K, t_clip);
@@ -404,7 +404,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     double t_foot = t_clip;
     foot swing_clip;
     if (w_foot > S->time[i]) {
-        for (int c = 0; c < walked_curves(K); c++) ahead[c] = hermite_at(knots_t(S, i, c), knots_x(S, i, c), knots_dx(S, i, c), KNOTS, w_foot).value;
+        curves_at(K, S, i, w_foot, ahead, NULL);
         fv = ahead;
         t_foot = clamp(fv[TAU], ev[k][0], ev[k][3]);
         segment g_foot = seg_at(K, t_foot);
