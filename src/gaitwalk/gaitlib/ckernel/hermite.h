@@ -21,7 +21,7 @@ static inline double segment_slope(double u, double h, double x0, double x1, dou
 
 /* Value and slope at s of the curve through the first k knots of t, x, dx; past either end the
  * curve continues along the end tangent. */
-static inline hermite_vs hermite_at(const double *t, const double *x, const double *dx, long long k, double s) {
+ALWAYS_INLINE hermite_vs hermite_at(const double *t, const double *x, const double *dx, long long k, double s) {
     hermite_vs r;
     if (k == 1) {
         r.value = x[0] + dx[0] * (s - t[0]);

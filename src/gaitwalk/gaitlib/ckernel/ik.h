@@ -41,7 +41,7 @@ static inline double knee_off_axis(const leg_bones *bones, double dist) {
     return bones->thigh_length * sqrt(1.0 - cos_hip * cos_hip);
 }
 
-static inline leg_rotations two_bone_ik(vec3 hip, vec3 target, double swivel, vec3 forward, quat thigh_ref, quat knee_ref, const leg_bones *bones) {
+ALWAYS_INLINE leg_rotations two_bone_ik(vec3 hip, vec3 target, double swivel, vec3 forward, quat thigh_ref, quat knee_ref, const leg_bones *bones) {
     double thigh_length = bones->thigh_length, shin_length = bones->shin_length;
     vec3 knee_offset = bones->knee_offset, ankle_offset = bones->ankle_offset;
     vec3 u = sub(target, hip);
