@@ -30,7 +30,8 @@
 #include "knots.h"
 #include "model.h"
 
-#define SETTLE_STEPS 1.0    /* the standing weight rises over this many of the clip's mean steps */
+#define SETTLE_STEPS 1.0    /* the standing weight rises over this many of the clip's mean steps, */
+#define GO_SETTLE_STEPS 0.4 /* or this many with a velocity asked again */
 #define BLEND_STILL 1e-4    /* m: a foot joint the blend into or out of standing moves less than this in all is planted */
 #define SHIFT_STEPS 0.6     /* a start's weight shift, before the first lift-off, in mean steps */
 #define FIRST_STEP 0.75     /* the first step's length over the steady step at the speed asked for */
@@ -1216,8 +1217,10 @@ int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
         } else {
             S->time[i] += dt;
             if (S->time[i] >= S->blend[4 * i + 3]) {
+                /* Asked online to walk again as its closing foot came down (closing_foot_down), it
+                 * settles quicker, and starts. */
                 S->time[i] = S->blend[4 * i + 3];
-                enter_stand(S, i, S->time[i], SETTLE_STEPS * mean_step(K));
+                enter_stand(S, i, S->time[i], (halt || has_rest ? SETTLE_STEPS : GO_SETTLE_STEPS) * mean_step(K));
                 switched = 1;
             }
         }
