@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 import terrain_walks
 from gaitwalk.api import bundled_clip_path, synthesize_trajectory
 from gaitwalk.gaitlib import quality as Q
-from gaitwalk.gaitlib.kernel import MODE_CLOSE, MODE_STAND
+from gaitwalk.gaitlib.kernel import MODE_STAND
 from gaitwalk.gaitlib.model import GaitModel, build_model
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.skeleton import forward_kinematics
@@ -46,6 +46,11 @@ KNOWN = {
         "turning start",
         "gltf/RobotExpressive.glb:Walking",
     ): "0.16 m RMS: its pelvis surges within each 1.5 m step, as on time",
+    (
+        "walk on",
+        "bvh/bandai1_walk_sad_001.bvh",
+    ): "pop ratio 3.3 (stop at 115, on 16 frames later): its right knee two frames after the first step switch "
+    "of the ramp back to 1.3 m/s, twice its clip's speed, re-planned every frame as the speed rises",
 }
 CLIPS = (
     [
@@ -369,34 +374,32 @@ def test_online_stop_and_restart_and_the_past_is_kept() -> None:
 
 
 @pytest.mark.parametrize("spec", ["bundled", *CLIPS])
-def test_walking_on_from_a_closing_step_does_not_pop(spec: str) -> None:
-    """Online, a stop at each of three points of a step, and a velocity again 1 to 22 frames into
-    the closing step (or as it ends): the walker walks on (a closing foot already coming down onto its place is put
-    down first) with a pop ratio <= 3 from the stop on, against the walk before it. Walking on
-    while the foot came down dropped its closing terms at once: the bundled walk's toe jumped
-    0.29 m/frame^2 (a pop ratio of 7.5)."""
+def test_walking_on_during_a_stop_does_not_pop(spec: str, request: pytest.FixtureRequest) -> None:
+    """Online, a stop at each of three points of a step, and a velocity again 1 to 40 frames later
+    (in a braking step, in the closing step, or as it ends): the walker walks on with a pop ratio
+    <= 3 from the stop on, against the walk before it. A swing foot already coming down lands
+    first: walking on re-planned it with a frame or two left, and the bundled walk's toe jumped
+    0.25 m/frame^2 out of a braking step (a pop ratio of 5.5) and 0.29 out of the closing step,
+    whose closing terms dropped out at once (7.5)."""
+    _known(request, "walk on", spec)
     model = _model(spec)
     parents = model.canon.clip.skeleton.parents
-    for stop_at in (90, 95, 100):
-        for late in range(1, 23, 3):
+    for stop_at in (95, 105, 115):
+        for delay in range(1, 41, 3):
             walker = Walker(model, (0.0, 0.0), 0.0, SPEED)
-            rots, trans, closing, on_at = [], [], 0, None
-            for f in range(stop_at + 150):
-                go = f < stop_at or on_at is not None
+            rots, trans = [], []
+            for f in range(stop_at + delay + 120):
+                go = not stop_at <= f < stop_at + delay
                 pose = walker.update(1.0 / FPS, (0.0, SPEED) if go else (0.0, 0.0))
                 rots.append(pose.rotations)
                 trans.append(pose.translations)
-                if on_at is None and f >= stop_at:
-                    in_close = walker.state.mode[0] == MODE_CLOSE
-                    closing += int(in_close)
-                    on_at = f if closing >= late or (closing and not in_close) else None
             pos = forward_kinematics(parents, np.array(rots), np.array(trans))[1]
             d2 = second_differences(pos[:, np.isfinite(pos[0, :, 0])])
             steady = np.percentile(d2[30 : stop_at - 2], 99)
-            label = f"{spec}: stop at {stop_at}, on {late} frames into the closing step"
+            label = f"{spec}: stop at {stop_at}, on {delay} frames later"
             assert d2[stop_at - 2 :].max() / steady <= 3.0, f"{label}: pop ratio {d2[stop_at - 2 :].max() / steady:.1f}"
             pelvis = pos[:, model.canon.pelvis, 2]
-            assert pelvis[-1] - pelvis[on_at] > 1.0, f"{label}: does not walk on"
+            assert pelvis[-1] - pelvis[stop_at + delay] > 1.0, f"{label}: does not walk on"
 
 
 def _stands_at(result, point: np.ndarray, seconds: float) -> bool:

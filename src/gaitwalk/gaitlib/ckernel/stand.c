@@ -1167,13 +1167,18 @@ static int walking_frame(const gw_model *K, gw_state *S, gw_scratch *work, long 
     return switched;
 }
 
+/* Whether walker i's swing foot is past feet adjacent, on its way down to land. */
+static int swing_coming_down(const gw_model *K, const gw_state *S, long long i) {
+    double t = hermite_at(knots_t(S, i, TAU), knots_x(S, i, TAU), knots_dx(S, i, TAU), KNOTS, S->time[i]).value;
+    return t >= K->events[(int)S->step[i]][2];
+}
+
 /* Whether walker i's closing foot has begun to come down onto its place: past feet adjacent,
  * where pose.c's closing terms (the foot eased onto its place, landing flat, on its own time) set
  * in. Walking on from there dropped them in a frame, and the swing toe jumped (online on the
  * bundled walk, 0.29 m/frame^2, a pop ratio of 7.5): the walker puts that foot down first. */
 static int closing_foot_down(const gw_model *K, const gw_state *S, long long i) {
-    double t = hermite_at(knots_t(S, i, TAU), knots_x(S, i, TAU), knots_dx(S, i, TAU), KNOTS, S->time[i]).value;
-    return t >= K->events[(int)S->step[i]][2] || closing_foot_time(S, i) > S->time[i];
+    return swing_coming_down(K, S, i) || closing_foot_time(S, i) > S->time[i];
 }
 
 int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double vx, double vz, const double *rest, double lead) {
@@ -1202,7 +1207,12 @@ int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
         return walking_frame(K, S, work, i, dt, vx, vz, rest, lead, has_rest);
     case MODE_BRAKE:
     case MODE_CLOSE: {
-        if (!halt && !has_rest && !(mode == MODE_CLOSE && closing_foot_down(K, S, i))) { /* walk on: re-planned from now as any speed change */
+        /* Walking on is re-planned from now as any speed change, but a braking step's swing foot
+         * already coming down lands where the braking put it (re-planned with a few frames left,
+         * its toe jumped 0.25 m/frame^2 on the bundled walk, a pop ratio of 5.5): the walk goes on
+         * from the next step. */
+        int go = !halt && !has_rest;
+        if (go && !(mode == MODE_CLOSE ? closing_foot_down(K, S, i) : swing_coming_down(K, S, i))) {
             S->mode[i] = MODE_RAMP;
             S->follow[i] = pymax(S->follow[i], K->speed_lo);
             return walking_frame(K, S, work, i, dt, vx, vz, rest, lead, 0);
@@ -1213,7 +1223,12 @@ int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
             double h = S->plan_heading[i];
             switched = advance_one(K, S, work, i, dt, S->plan_speed[i] * sin(h), S->plan_speed[i] * cos(h));
             S->clamped[i] = 0;
-            if (switched) plan_stop_step(K, S, work, i, 0);
+            if (switched && go) {
+                S->mode[i] = MODE_RAMP;
+                S->follow[i] = pymax(S->follow[i], K->speed_lo);
+            } else if (switched) {
+                plan_stop_step(K, S, work, i, 0);
+            }
         } else {
             S->time[i] += dt;
             if (S->time[i] >= S->blend[4 * i + 3]) {
