@@ -35,6 +35,7 @@
 #define LANDING_STEP 0.01                /* m between the landings tried to put a foot on one tread */
 #define BRIDGE_MAX 0.003                 /* m: a landing's ankle and toe stand no higher than this above the ground under them */
 #define LANDING_TRIES 25                 /* each way */
+#define BEARING_STEP 0.0025              /* m between those tried to put a foot's ankle and toe on one (as far each way) */
 #define CLEARANCE_KNOTS (KNOTS - 2)      /* knots a swing's height over the ground may add to clear it */
 #define EARLY_FROM 0.03                  /* m: ground this far above a swing's straight way down (or up) has an edge the foot steps over, */
 #define EARLY_FULL 0.15                  /* and from this far on, the swing reaches over it early: */
@@ -385,7 +386,11 @@ static int on_one_surface(const foot_ground *g, int bearing) { return bearing ? 
  * planned to its place on the path, was lowered 11 cm for the stretched support leg at one landing
  * (that knee folded over) and 32 cm at the next, a longer step to catch up (pop 4.32). A sole that
  * fits no tread in reach (RobotExpressive's 0.47 m on 35 cm treads) moves the same way to where its
- * ankle and toe rest on one (ground_under's bears), its heel or tip over the edge. A landing on one
+ * ankle and toe rest on one (ground_under's bears), its heel or tip over the edge, in BEARING_STEP
+ * steps: the stretch where they do is the tread's flat part on the grid less the ankle-toe length and
+ * two margins, RobotExpressive's 5 mm on the strip's treads that keep 32 cm of their 35 flat
+ * between the risers' blurred cells; 1 cm steps stepped over it down the stairs, and the foot stood
+ * on the nosing, pitched 25 degrees on its heel, its ankle 107 mm above its height. A landing on one
  * surface whose sole bridges a bend, its ankle or toe more than BRIDGE_MAX above the ground, moves
  * only to the nearest that does not (RobotExpressive's, at the foot of the 8 degree ramp: 11 mm).
  * None: it stays, and the sole overhangs the edge (or bridges the bend). The landing's ground goes
@@ -397,15 +402,17 @@ double ground_landing(const gw_model *K, int k, double landing, double length, d
     int bridging = land->clean;
     for (int bearing = 0; bearing < 2; bearing++) {
         if (on_one_surface(land, bearing)) return landing;
-        for (int n = 1; n <= LANDING_TRIES; n++) {
+        double step = bearing ? BEARING_STEP : LANDING_STEP;
+        int tries = (int)lround(LANDING_TRIES * LANDING_STEP / step);
+        for (int n = 1; n <= tries; n++) {
             for (int sign = 1; sign >= -1; sign -= 2) {
-                double tried = landing + sign * n * LANDING_STEP;
+                double tried = landing + sign * n * step;
                 if (tried < lo || tried > hi) continue;
                 foot_ground nearest = landing_ground(K, k, tried, lateral, alpha, origin, heading);
                 if (!on_one_surface(&nearest, bearing)) continue;
                 double far = tried;
-                for (int m = 1; m <= LANDING_TRIES; m++) {
-                    double further = tried + sign * m * LANDING_STEP;
+                for (int m = 1; m <= tries; m++) {
+                    double further = tried + sign * m * step;
                     if (further < lo || further > hi) break;
                     foot_ground there = landing_ground(K, k, further, lateral, alpha, origin, heading);
                     if (!on_one_surface(&there, bearing)) break;
