@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from gaitwalk.gaitlib import _kernel, quat
 from gaitwalk.gaitlib.canonical import ANKLE, LIFT_HEIGHT, THIGH, TOE, CanonicalClip
 from gaitwalk.gaitlib.kernel import MAX_HEEL_ELEVATION, SWING_SAMPLES, UPHILL_GRADES, kernel_model
+from gaitwalk.gaitlib.prep.canonicalize import KNEE_GIVE as CLEANING_KNEE_GIVE
 from gaitwalk.gaitlib.profile import GaitProfile, anchor, for_leg_length
 from gaitwalk.gaitlib.sampling import LoopSampler
 from gaitwalk.gaitlib.terrain import Terrain
@@ -27,8 +28,10 @@ Array = NDArray[np.float64]
 
 _REACH_SOFTNESS = 0.01  # m of extra reach past the clip's own over which the pelvis gives way
 # How far a leg's knee may straighten past the clip's own least flexion (radians), bearing its
-# weight and at all (see _leg_reach): within the 3 degrees issue 12 allows.
-_KNEE_GIVE = np.radians((2.0, 3.0))
+# weight and at all (see _leg_reach): issue 12 allows 3 degrees past the take's least, and the
+# contact cleaning may already have straightened the clip's knee by its own give past the take's
+# (RobotExpressive's right knee, 14.0 degrees in the take as its foot lifts, is 13.0 in the clip).
+_KNEE_GIVE = np.radians((2.0, 3.0)) - CLEANING_KNEE_GIVE
 # How far (leg lengths) the pelvis may come down to let a lengthened step reach: 2.5 cm for an
 # adult, inside issue 12's 3 cm below the clip's own lowest.
 PELVIS_GIVE = 0.03
