@@ -254,12 +254,12 @@ def test_the_loop_closure_leaves_planted_feet_as_still_as_the_take(spec: str, tm
 
 
 # Where the turn is not yet met (issue 12, open): musical's support knee on leaving the arc;
-# CesiumMan's straight-kneed keyframes; RobotExpressive's knees (723 m/s² while its lifted support
-# foot pulled the pelvis down).
+# CesiumMan's straight-kneed keyframes. (RobotExpressive's knees peaked at 723 m/s² while its lifted
+# support foot pulled the pelvis down, and at 182 while its IK-style legs were solved onto the keyed
+# feet, straightening the knee the take bends at toe-off: 144 now, the take's 107.)
 TURN_OPEN = {
     "bvh/bandai1_walk_musical_001.bvh": "support knee as the walker leaves the arc",
     "gltf/CesiumMan.glb": "the knees peak at 26.4 m/s² on the turn, the take's at 14.7",
-    "gltf/RobotExpressive.glb:Walking": "the knees peak at 182 m/s² on the turn, the take's at 107",
 }
 
 

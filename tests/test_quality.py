@@ -524,7 +524,8 @@ def test_tips_borrowed_in_metres_land_where_the_files_own_end_sites_put_them(sha
 @pytest.mark.skipif(not (Path(__file__).resolve().parents[1].parent / "shared" / "data").exists(), reason="needs ../shared/data")
 def test_ik_rig_feet_are_measured_at_their_virtual_ankles_and_toes() -> None:
     """RobotExpressive's feet hang off the root and have no toe joints: the feet measured are the
-    virtual ankles prepare adds (on the feet) and virtual toes rigid with them, not a pole target."""
+    virtual ankles prepare adds (the shins' tails, turned to the feet) and virtual toes rigid with
+    them, not a pole target."""
     from gaitwalk.gaitlib.quality import motion_from_clip
     from gaitwalk.io.clips import read_clip
 
@@ -532,7 +533,15 @@ def test_ik_rig_feet_are_measured_at_their_virtual_ankles_and_toes() -> None:
     motion = motion_from_clip(clip)
     names = [motion.names[j] for j in motion.legs[:, 2:].ravel()]
     assert names == ["Foot.L_virtual_ankle", "Foot.L_virtual_toe", "Foot.R_virtual_ankle", "Foot.R_virtual_toe"]
-    foot = motion.positions[:, list(motion.names).index("Foot.L")]
-    apart = np.linalg.norm(motion.positions[:, motion.legs[0, 2]] - foot, axis=-1)
-    # On the foot wherever the leg reaches it (an IK rig's foot may be a little out of reach).
-    assert np.mean(apart < 1e-6) > 0.8 and apart.max() < 0.05
+    # The knee where the take has it, the virtual ankle a constant shin's length from it on the
+    # take's knee-to-foot line: off the keyed foot only by how far that strays from the shin's tail
+    # (39 mm as the take stretches the leg at toe-off), the knee bent as the take's knee-to-foot line.
+    take = clip.world()[1]
+    names = list(motion.names)
+    knee, foot, ankle = (motion.positions[:, names.index(n)] for n in ("LowerLeg.L", "Foot.L", "Foot.L_virtual_ankle"))
+    np.testing.assert_allclose(knee, take[:, clip.skeleton.index("LowerLeg.L")] * motion.scale, atol=1e-9)
+    shin = np.linalg.norm(ankle - knee, axis=-1)
+    np.testing.assert_allclose(shin, shin[0], atol=1e-9)
+    along = (foot - knee) / np.linalg.norm(foot - knee, axis=-1, keepdims=True)
+    np.testing.assert_allclose(ankle, knee + shin[:, None] * along, atol=1e-9)
+    assert np.linalg.norm(ankle - foot, axis=-1).max() < 0.05

@@ -12,9 +12,12 @@ thigh → knee → ankle → toe chains, so :func:`attach_feet` adds, per leg:
   default the way the knees point), level with the ankle while the foot is down. A foot with a toe
   joint whose ankle is virtual gets a virtual toe at that joint's offset, driving it.
 
-The thigh and shin of an IK-style leg are re-solved with the two-bone IK (the data's own knee
-swivel) so the virtual ankle lands on the foot exactly wherever the leg reaches it (an IK rig's foot
-may be a little out of reach). The virtual joints come after the original ones; ``virtual`` rows
+The shin of an IK-style leg is turned to point at the foot, the thigh kept: the knee stays where
+the take has it, bent as much as the take's knee-to-foot line, and the virtual ankle is the foot
+wherever the keyed foot is one shin length from the knee (an IK rig's foot may stray a little off
+the shin's tail: RobotExpressive's 1-9 mm, 39 mm as it stretches the leg at toe-off; solved onto
+the foot with the two-bone IK instead, that leg straightened its knee from the take's 13 degrees
+to 0 and moved it 9 cm). The virtual joints come after the original ones; ``virtual`` rows
 ``(virtual joint, the original joint it drives or -1)`` say which original foot follows which
 virtual ankle (see :func:`gaitwalk.gaitlib.canonical.to_character`).
 """
@@ -27,7 +30,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitwalk.gaitlib import quat
-from gaitwalk.gaitlib.ik import swivel_angle, two_bone_ik
 from gaitwalk.gaitlib.skeleton import Clip, Skeleton
 
 Array = NDArray[np.float64]
@@ -85,15 +87,12 @@ def attach_feet(clip: Clip, legs: Ints, up: Array, forward: Array | None = None)
         ankle = foot
         if skel.parents[foot] != knee:
             ankle_offset = foot_in_shin[k].mean(axis=0)
-            # Re-solve the leg so the shin's tail (the virtual ankle) lands on the foot.
-            swivel = swivel_angle(pos[:, thigh], pos[:, knee], pos[:, foot], forward)
-            thigh_w, knee_w = two_bone_ik(
-                pos[:, thigh], pos[:, foot], swivel, forward, rot[:, thigh], rot[:, knee], trans[0, knee], ankle_offset
-            )
-            parent = int(skel.parents[thigh])
-            parent_w = rot[:, parent] if parent >= 0 else quat.identity((clip.num_frames,))
-            rotations[:, thigh] = quat.mul(quat.inv(parent_w), thigh_w)
-            rotations[:, knee] = quat.mul(quat.inv(thigh_w), knee_w)
+            # The thigh keeps the take's rotation and the shin is turned (the least turn) to point
+            # its tail, the virtual ankle, at the foot: the knee where the take has it, bent as the
+            # take's knee-to-foot line says. A keyed foot off the shin's tail (RobotExpressive's,
+            # 39 mm past it at toe-off) is not reached by straightening the knee.
+            knee_w = quat.mul(quat.between(quat.rotate(rot[:, knee], ankle_offset), pos[:, foot] - pos[:, knee]), rot[:, knee])
+            rotations[:, knee] = quat.mul(quat.inv(rot[:, thigh]), knee_w)
             ankle_local = quat.mul(quat.inv(knee_w), rot[:, foot])
             ankle = len(names)
             names.append(_unique(f"{skel.names[foot]}_virtual_ankle", taken))
