@@ -247,6 +247,10 @@ static inline curve_knots *walker_curves(const gw_state *S, long long i) { retur
 static inline const double *knots_t(const gw_state *S, long long i, int c) { return walker_curves(S, i)[c].t; }
 static inline const double *knots_x(const gw_state *S, long long i, int c) { return walker_curves(S, i)[c].x; }
 static inline const double *knots_dx(const gw_state *S, long long i, int c) { return walker_curves(S, i)[c].dx; }
+/* Walker i's clip time now: its time warp (TAU) at its time. */
+static inline double clip_time_now(const gw_state *S, long long i) {
+    return hermite_at(knots_t(S, i, TAU), knots_x(S, i, TAU), knots_dx(S, i, TAU), KNOTS, S->time[i]).value;
+}
 
 /* Every curve's value and, where slope is not NULL, slope at w (the ground's only on terrain:
  * elsewhere they are zero): hermite_at of each, its segment found curve by curve, then the cubics

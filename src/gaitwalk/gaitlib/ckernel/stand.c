@@ -1168,9 +1168,12 @@ static int walking_frame(const gw_model *K, gw_state *S, gw_scratch *work, long 
 }
 
 /* Whether walker i's swing foot is past feet adjacent, on its way down to land. */
-static int swing_coming_down(const gw_model *K, const gw_state *S, long long i) {
-    double t = hermite_at(knots_t(S, i, TAU), knots_x(S, i, TAU), knots_dx(S, i, TAU), KNOTS, S->time[i]).value;
-    return t >= K->events[(int)S->step[i]][2];
+static int swing_coming_down(const gw_model *K, const gw_state *S, long long i) { return clip_time_now(S, i) >= K->events[(int)S->step[i]][2]; }
+
+/* A braking or closing walker asked to walk again walks on, its speed rising from the slowest walk. */
+static void resume_walking(const gw_model *K, gw_state *S, long long i) {
+    S->mode[i] = MODE_RAMP;
+    S->follow[i] = pymax(S->follow[i], K->speed_lo);
 }
 
 /* Whether walker i's closing foot has begun to come down onto its place: past feet adjacent,
@@ -1213,8 +1216,7 @@ int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
          * from the next step. */
         int go = !halt && !has_rest;
         if (go && !(mode == MODE_CLOSE ? closing_foot_down(K, S, i) : swing_coming_down(K, S, i))) {
-            S->mode[i] = MODE_RAMP;
-            S->follow[i] = pymax(S->follow[i], K->speed_lo);
+            resume_walking(K, S, i);
             return walking_frame(K, S, work, i, dt, vx, vz, rest, lead, 0);
         }
         S->clamped[i] = 0;
@@ -1223,12 +1225,8 @@ int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
             double h = S->plan_heading[i];
             switched = advance_one(K, S, work, i, dt, S->plan_speed[i] * sin(h), S->plan_speed[i] * cos(h));
             S->clamped[i] = 0;
-            if (switched && go) {
-                S->mode[i] = MODE_RAMP;
-                S->follow[i] = pymax(S->follow[i], K->speed_lo);
-            } else if (switched) {
-                plan_stop_step(K, S, work, i, 0);
-            }
+            if (switched && go) resume_walking(K, S, i);
+            else if (switched) plan_stop_step(K, S, work, i, 0);
         } else {
             S->time[i] += dt;
             if (S->time[i] >= S->blend[4 * i + 3]) {

@@ -344,7 +344,7 @@ void ground_filter(const gw_model *K, gw_state *S, long long i, double dt) {
     if (!K->terrain.heights) return;
     double *slot = S->ground + GROUND_STATE * i;
     int k = (int)S->step[i];
-    double t = hermite_at(knots_t(S, i, TAU), knots_x(S, i, TAU), knots_dx(S, i, TAU), KNOTS, S->time[i]).value;
+    double t = clip_time_now(S, i);
     const double *land_y = knots_x(S, i, GROUND_Y);
     int last = last_valid_knot(knots_t(S, i, GROUND_Y));
     const double heights[3] = {slot[12 + 7], slot[2 + 7], land_y[last]};
