@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.prep import prepare
-from gaitwalk.gaitlib.prep.canonicalize import LIFT_HEIGHT, LIFT_KNEE, _Pin, _rigid, lift_off_floor
+from gaitwalk.gaitlib.prep.canonicalize import HEEL_CLEAR, LIFT_HEIGHT, LIFT_KNEE, _Pin, _rigid, lift_off_floor
 from gaitwalk.io.clips import read_clip
 from prepare_clips import DATA, SHARED_CLIPS
 
@@ -111,6 +111,44 @@ def test_a_lift_bends_a_straight_knee_no_more_than_allowed() -> None:
 
     assert flexion(lifted[0]) - flexion(ankle[0]) == pytest.approx(LIFT_KNEE, abs=1e-6)
     assert 0.0 < lifted[0, 1] - ankle[0, 1] < LIFT_HEIGHT
+
+
+def test_a_heel_lifted_about_its_pinned_toe_bends_a_straight_knee_no_more_than_allowed() -> None:
+    """At heel-off the toe is pinned and the heel, 3 mm on from its pin, must rise LIFT_HEIGHT over
+    it: the foot pitches about the toe, which draws the ankle towards a hip ahead of it. On a
+    nearly straight leg the pitch stops where it would bend the knee by more than LIFT_KNEE
+    (CesiumMan's heel-off bent its knee 3 degrees more than the take's), but not before the heel
+    is HEEL_CLEAR up (clear of the band in which it would count as planted, and slide). With the
+    hip far above, the whole lift is taken. The toe never moves."""
+    toe_offset = np.array([0.0, -0.04, 0.14])
+    pin_ankle = np.array([0.0, 0.08, 0.0])
+    pin = _Pin(np.array([0]), np.array([0, 1]), pin_ankle, pin_ankle + toe_offset)
+    pinned = np.array([[True, True], [False, True]])
+    tilt = np.radians(15.0)
+
+    def flexion(hip: np.ndarray, a: np.ndarray) -> float:
+        d = float(np.linalg.norm(hip - a))
+        return float(np.arccos(np.clip((d * d - 2 * 0.42**2) / (2 * 0.42**2), -1.0, 1.0)))
+
+    def lifted(up: float, reach: float) -> tuple[float, float]:
+        """The heel's height over its pin (m) after the lift and how much more its knee bends."""
+        ankle = np.stack([pin_ankle, pin_ankle + np.array([0.0, up, 0.003])])
+        hip = ankle[1] + reach * np.array([0.0, np.cos(tilt), np.sin(tilt)])
+        out, turned = lift_off_floor(
+            ankle, quat.identity((2,)), toe_offset, pinned, [pin], np.array([0.0, 0.0, 1.2]), np.stack([hip, hip]), (0.42, 0.42)
+        )
+        np.testing.assert_allclose(out + quat.rotate(turned, toe_offset), ankle + toe_offset, atol=1e-12)
+        return float(out[1, 1] - pin_ankle[1]), flexion(hip, out[1]) - flexion(hip, ankle[1])
+
+    height, bend = lifted(0.003, 0.839)
+    assert bend == pytest.approx(LIFT_KNEE, abs=1e-5)
+    assert HEEL_CLEAR < height < LIFT_HEIGHT
+    height, bend = lifted(0.001, 0.8399)
+    assert height == pytest.approx(HEEL_CLEAR, abs=1e-9)
+    assert bend > LIFT_KNEE
+    height, bend = lifted(0.001, 0.7)
+    assert height == pytest.approx(LIFT_HEIGHT, abs=1e-9)
+    assert bend < LIFT_KNEE
 
 
 @given(

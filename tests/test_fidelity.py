@@ -126,19 +126,11 @@ def test_a_pinned_toe_lies_as_the_takes_does(spec: str) -> None:
         pytest.skip(f"{spec}: no toe with a tip, or no pinned toe frame beyond the seam")
 
 
-# Not yet met (issue 12, open): CesiumMan's heel, lifted LIFT_HEIGHT clear about its pinned toe on
-# the frame it peels off (canonicalize.py's lift_off_floor), bends that nearly straight knee 2.96
-# degrees past the take's in the canonical clip, and the walker's IK 3.02.
-SYNTHESIS_OPEN = {"gltf/CesiumMan.glb": "a heel lifted clear about its pinned toe bends a straight knee 3.02 degrees at heel-off"}
-
-
-def test_synthesis_at_the_clip_speed_is_the_source_window(prepared, request: pytest.FixtureRequest) -> None:
+def test_synthesis_at_the_clip_speed_is_the_source_window(prepared) -> None:
     """Item 3: three cycles walked at the clip's own speed on a straight line, at 30 fps, against
     the take at the same phase (the walker starts at the window's first initial contact and, at
     the clip's speed, plays the clip at its own rate)."""
     name, result, win = prepared
-    if name in SYNTHESIS_OPEN:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=f"issue 12: {SYNTHESIS_OPEN[name]}"))
     model = build_model(result.canonical, load_profile())
     cycles = 3
     frames = round(cycles * result.canonical.duration * FPS)

@@ -84,6 +84,12 @@ HOLD_RADIUS = 0.0005
 HOLD_REACH = 0.005
 # The most a lift may bend the knee (radians): the take's knee is kept before the floor's band.
 LIFT_KNEE = np.radians(1.75)
+# Bisections of a heel's lift about its toe to the most that keeps the knee (0.1 mm / 2^20).
+PITCH_BISECTIONS = 20
+# The least (m) a heel turned up about its pinned toe rises over its pin even where that bends the
+# knee more than LIFT_KNEE: clear of the 3 mm band in which it counts as planted (LIFT_HEIGHT's),
+# for a heel that hovers in it slides.
+HEEL_CLEAR = 0.0035
 
 
 def resample(clip: Clip, start: float, end: float, frames: int, before: int = 0, after: int = 0) -> Clip:
@@ -973,17 +979,43 @@ def _pitched(arm: Array, lift: Array) -> Array:
     return quat.between(arm, flat + up[:, None] * np.array([0.0, 1.0, 0.0]))
 
 
-def _knee_kept_rise(ankle: Array, hip: Array, bones: tuple[float, float]) -> Array:
-    """(n,) how far each ankle (n, 3) may rise below its hip (n, 3) before the knee (``bones``:
-    thigh and shin lengths) bends LIFT_KNEE more: near a straight knee a millimetre of height is
-    degrees of knee, and the take's knee is what the cleaning keeps."""
+def _knee_kept_reach(ankle: Array, hip: Array, bones: tuple[float, float]) -> Array:
+    """(n,) the shortest hip-ankle distance that bends each knee (``bones``: thigh and shin
+    lengths) at most LIFT_KNEE more than its ankle (n, 3) and hip (n, 3) have it: near a straight
+    knee a millimetre of leg length is degrees of knee, and the take's knee is what the cleaning keeps."""
     l1, l2 = bones
+    flexion = _flexion(np.linalg.norm(hip - ankle, axis=-1), l1, l2)
+    return np.sqrt(l1 * l1 + l2 * l2 + 2 * l1 * l2 * np.cos(np.minimum(flexion + LIFT_KNEE, np.pi)))
+
+
+def _knee_kept_rise(ankle: Array, hip: Array, bones: tuple[float, float]) -> Array:
+    """(n,) how far each ankle (n, 3) may rise below its hip (n, 3) before the knee bends LIFT_KNEE
+    more (:func:`_knee_kept_reach`)."""
     delta = hip - ankle
-    dist = np.linalg.norm(delta, axis=-1)
-    flexion = _flexion(dist, l1, l2)
-    allowed = np.sqrt(l1 * l1 + l2 * l2 + 2 * l1 * l2 * np.cos(np.minimum(flexion + LIFT_KNEE, np.pi)))
+    allowed = _knee_kept_reach(ankle, hip, bones)
     horizontal2 = delta[:, 0] ** 2 + delta[:, 2] ** 2
     return np.maximum(delta[:, 1] - np.sqrt(np.maximum(allowed**2 - horizontal2, 0.0)), 0.0)
+
+
+def _knee_kept_pitch(toe: Array, ankle: Array, lift: Array, hip: Array, bones: tuple[float, float]) -> Array:
+    """(n,) as much of each ``lift`` (n,) of an ankle (n, 3) pitched about its toe (n, 3,
+    :func:`_pitched`) as bends the knee at most LIFT_KNEE more (:func:`_knee_kept_reach`), but at
+    least what raises it HEEL_CLEAR: turning a heel up about a planted toe draws a nearly straight
+    leg in (CesiumMan's heel-off bent its knee 3 degrees more than the take's)."""
+    allowed = _knee_kept_reach(ankle, hip, bones)
+    arm = ankle - toe
+
+    def fits(up: Array) -> Bool:
+        return np.linalg.norm(hip - toe - quat.rotate(_pitched(arm, up), arm), axis=-1) >= allowed
+
+    # The leg shortens as the heel rises over the toe: the most that fits, found by bisection.
+    lo, hi = np.zeros_like(lift), np.array(lift, dtype=np.float64)
+    for _ in range(PITCH_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        ok = fits(mid)
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    least = np.clip(lift - (LIFT_HEIGHT - HEEL_CLEAR), 0.0, lift)
+    return np.where(fits(lift), lift, np.maximum(lo, least))
 
 
 def lift_off_floor(
@@ -993,8 +1025,8 @@ def lift_off_floor(
     that is off its pin kept LIFT_HEIGHT above the floor (``pinned`` (n, 2): ankle, toe): the
     ankle raised (turned about the toe where the toe is pinned), then the toe (the foot pitched
     about the ankle where the ankle is pinned, raised whole elsewhere: pitching a foot that hangs
-    toe down swings it forward). Planted joints do not move; an ankle raised whole rises no more
-    than bends its knee (hips (n, 3), ``bones``) LIFT_KNEE further."""
+    toe down swings it forward). Planted joints do not move; an ankle raised, whole or about its
+    toe, rises no more than bends its knee (hips (n, 3), ``bones``) LIFT_KNEE further."""
     ankle, rotation = ankle.copy(), rotation.copy()
     ankle_pins = np.array([p.ankle_target for p in pins if len(p.ankle)]).reshape(-1, 3)
     toe_pins = np.array([p.toe_target for p in pins if len(p.toe)]).reshape(-1, 3)
@@ -1002,7 +1034,8 @@ def lift_off_floor(
     toe = ankle + quat.rotate(rotation, toe_offset)
     about_toe = pinned[:, 1] & (lift > 0.0)
     if about_toe.any():
-        turn = _pitched(ankle[about_toe] - toe[about_toe], lift[about_toe])
+        up = _knee_kept_pitch(toe[about_toe], ankle[about_toe], lift[about_toe], hip[about_toe], bones)
+        turn = _pitched(ankle[about_toe] - toe[about_toe], up)
         ankle[about_toe] = toe[about_toe] + quat.rotate(turn, ankle[about_toe] - toe[about_toe])
         rotation[about_toe] = quat.mul(turn, rotation[about_toe])
     budget = _knee_kept_rise(ankle, hip, bones)
