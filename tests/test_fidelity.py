@@ -245,13 +245,19 @@ def test_the_loop_closure_leaves_planted_feet_as_still_as_the_take(spec: str, tm
             assert mine <= slid + 1.0, f"{spec}: {name} slides {mine:.1f} mm over a contact's interior, the take's {slid:.1f} mm"
 
 
-# Where the turn is not yet met (issue 12, open): musical's support knee on leaving the arc;
-# CesiumMan's straight-kneed keyframes. (RobotExpressive's knees peaked at 723 m/s² while its lifted
+# Where the turn is not yet met (issue 12, open), both by a support leg in late stance asked a few mm
+# longer than the take's leg there, where the take's knee is nearly straight and a millimetre of leg
+# is degrees of knee: the plan checks the legs' reach only at the step's first pelvis extreme and at
+# its landing, and a take whose knee straightens fully leaves the reach limit no give (CesiumMan's
+# three reaches lie within 0.03 mm). (RobotExpressive's knees peaked at 723 m/s² while its lifted
 # support foot pulled the pelvis down, and at 182 while its IK-style legs were solved onto the keyed
 # feet, straightening the knee the take bends at toe-off: 144 now, the take's 107.)
 TURN_OPEN = {
-    "bvh/bandai1_walk_musical_001.bvh": "support knee as the walker leaves the arc",
-    "gltf/CesiumMan.glb": "the knees peak at 26.4 m/s² on the turn, the take's at 14.7",
+    "bvh/bandai1_walk_musical_001.bvh": "on the straight after the arc the pelvis is still 2.75 cm aside (TURN_D, the step's"
+    " catch-up to the path): the support leg is asked 4.4 mm longer than the clip's at heel-off and its knee goes"
+    " 12.9 -> 0.1 -> 6.1 degrees, 62.5 m/s² against the take's 36.4",
+    "gltf/CesiumMan.glb": "the support knee straightens 12.6 -> 0.8 degrees in a frame in late stance, its leg at its"
+    " length, and stays straight: 26.4 m/s² on the turn against the take's 14.7",
 }
 
 
@@ -347,12 +353,21 @@ def test_no_knee_locks_straight(spec: str, factor: float, turn: bool, tmp_path: 
             assert mine.min() >= theirs.min() - 3.0, f"{spec}: leg {k}'s knee down to {mine.min():.1f} deg, the take's {theirs.min():.1f}"
 
 
+# Not yet met (issue 12, open). RobotExpressive's lowest pelvis on the turn is at its outer leg's
+# initial contact: the 16 degree lean has it 5.0 cm under the straight walk's at that phase, and the
+# reach limit 6.5 cm more for the landing leg (asked 1.585 m, it reaches 1.527; the plan's landing
+# drop leaves the lean out, so the reach limit takes it in the last frames: the pelvis comes down
+# 8.6 cm in one). The turn cannot quicken its steps: at 2.69 m/s it already steps at the profile's
+# quickest. (Its outer support foot lifting in the flight phase, still counted as bearing, has the
+# pelvis up to 24 cm lowered and then rising 15 cm in a frame, but at the flight's top, 5 cm and
+# more above this lowest.)
+ROBOT_TURN_PELVIS = "issue 12: 8.4 cm below the take's lowest, at the outer leg's landing: 6.5 cm of it its reach, 5.0 its 16° lean"
+
+
 @pytest.mark.parametrize(
     "spec",
     [
-        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason="issue 12: 7.9 cm below the take's lowest, 4.7 of it its 16° lean"))
-        if s.startswith("gltf/RobotExpressive")
-        else s
+        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=ROBOT_TURN_PELVIS)) if s.startswith("gltf/RobotExpressive") else s
         for s in ["bundled", *SHARED]
     ],
 )
@@ -411,6 +426,28 @@ def test_a_longer_step_reaches_without_snapping_the_knee(spec: str, tmp_path: Pa
     allowed = 1.5 * theirs * max(1.0, ratio) ** 2
     assert mine <= allowed, f"{spec} at {ratio:.2f}x the clip's speed: the knees peak at {mine:.1f} m/s², allowed {allowed:.1f}"
     assert pops <= 3.0, f"{spec} at {ratio:.2f}x the clip's speed: pop ratio {pops:.2f}"
+
+
+# Not yet met (issue 12, open): see TURN_OPEN. The slow gait's pelvis targets hold CesiumMan's pelvis
+# 0.5-1.3 cm over the clip's through late stance (ROOT_Y, between the step's two pelvis extremes,
+# where no reach is planned), so its support leg is asked up to 5.6 mm past its length while the
+# clip's knee straightens from 20 to 5 degrees: the reach limit lowers the pelvis 2-5 mm and holds
+# the knee at 1.1 degrees for 4 frames, then it bends 2.4 -> 14.9 degrees in a frame as the heel rises.
+SLOWER_OPEN = {"gltf/CesiumMan.glb": "the knees peak at 36.9 m/s² at 0.6x its speed, the take's at 14.7: a late-stance knee held straight"}
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=f"issue 12: {SLOWER_OPEN[s]}")) if s in SLOWER_OPEN else s
+        for s in ["bundled", *SHARED]
+    ],
+)
+def test_a_slower_walk_keeps_the_knees_as_smooth_as_the_take(spec: str, tmp_path: Path) -> None:
+    """Item 4 at 0.6x the clip's speed (clamped to the profile's range), straight, read back by the
+    independent reader: the knees' peak acceleration is at most 1.5 times the take's own."""
+    mine, _, theirs, ratio = _knees_against_the_take(spec, 0.6, False, tmp_path)
+    assert mine <= 1.5 * theirs, f"{spec} at {ratio:.2f}x the clip's speed: the knees peak at {mine:.1f} m/s², the take's at {theirs:.1f}"
 
 
 CONFIG_PATHS = sorted(
