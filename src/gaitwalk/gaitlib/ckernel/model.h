@@ -155,6 +155,7 @@ typedef struct {
     double extreme_root[2][3];
     foot flat_feet[2];
     double flat_headings[2];
+    vec3 foot_lateral[2]; /* each foot's lateral axis in its aimed frame (foot_of_channels' rot), from its foot flat */
     double closing_pitch[2][2]; /* [step][support, swing] */
     double closing_heel[2];     /* [step] */
     leg_bones bones[2];

@@ -120,6 +120,7 @@ void derive_model(gw_model *K) {
         K->flat_feet[leg] = foot_minus(clip_foot(K, seg_at(K, K->flat_time[leg]), leg), v3_at(K->anchor[leg]));
         vec3 along = sub(K->flat_feet[leg].toe, K->flat_feet[leg].ankle);
         K->flat_headings[leg] = atan2(along.x, along.z);
+        K->foot_lateral[leg] = qrot(qinv(K->flat_feet[leg].rot), unit(cross(v3(0.0, 1.0, 0.0), along)));
     }
     /* Sampled as the walker samples the clip: from canonical.py's foot pitch, interpolated linearly
      * between frames, a closing foot landed up to 0.4 degrees off flat (sad's toe up 1.2-1.7 mm)
@@ -436,7 +437,12 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
             double clip_pitch = elevation(sub(f.toe, f.ankle)) - elevation(sub(K->flat_feet[swing].toe, K->flat_feet[swing].ankle));
             w_ankle.y += down * (heel_rise(K, k, clip_pitch - fv[FLEX_SWING]) - heel_rise(K, k, clip_pitch));
         }
-        vec3 axis = unit(cross(v3(0.0, 1.0, 0.0), sub(f.toe, f.ankle)));
+        /* Its flexion pitches it about its own lateral axis, laid level. Square to its toe and up
+         * instead, the axis turned round as the toe passed under the ankle in early swing, and a
+         * slower step's flexion flipped the foot (bandai1 musical at 0.5 m/s: the toe 6 cm back in
+         * a frame). */
+        vec3 lateral = qrot(f.rot, K->foot_lateral[swing]);
+        vec3 axis = unit(v3(lateral.x, 0.0, lateral.z));
         quat w_rot = qmul(qabout_y(fv[SWING_YAW]), qmul(qaxis(axis, fv[FLEX_SWING]), f.rot));
         /* Clearance: the swing foot's flexion pitches it about the ankle; where that would carry
          * the toe lower than the clip's toe is at this point of the swing, the foot is raised by
