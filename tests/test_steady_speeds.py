@@ -26,16 +26,6 @@ FPS = 30.0
 SECONDS = 6.0
 SPEEDS = (0.5, 0.6, 1.3, 2.0)
 MAX_POP = 3.0
-# Open (strict, so each mark goes when its case is fixed): a slower step's foot, flexed flatter than
-# the clip's for the landing but held up to the clip's toe, hangs above the floor until the frame
-# before it lands (bandai2 masculine at 0.5 m/s: 55 mm).
-_HANGS = "the swing foot hangs up to the clip's toe height until the frame before it lands"
-KNOWN = {
-    ("bvh/bandai2_walk_masculine_001.bvh", 0.5): _HANGS,
-    ("bvh/bandai2_walk_masculine_001.bvh", 0.6): _HANGS,
-    ("gltf/RobotExpressive.glb:Walking", 0.5): _HANGS,
-    ("gltf/RobotExpressive.glb:Walking", 0.6): _HANGS,
-}
 
 
 @pytest.fixture(scope="module", params=["bundled", *SHARED_CLIPS])
@@ -62,10 +52,6 @@ def steady_walks(request: pytest.FixtureRequest) -> tuple[str, dict[float, float
 
 
 @pytest.mark.parametrize("speed", SPEEDS)
-def test_a_steady_walk_does_not_pop_at_any_speed(
-    steady_walks: tuple[str, dict[float, float]], speed: float, request: pytest.FixtureRequest
-) -> None:
+def test_a_steady_walk_does_not_pop_at_any_speed(steady_walks: tuple[str, dict[float, float]], speed: float) -> None:
     name, ratios = steady_walks
-    if (name, speed) in KNOWN:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=f"issue 12: {KNOWN[name, speed]}"))
     assert ratios[speed] <= MAX_POP, f"{name} at {speed} m/s: pop ratio {ratios[speed]:.2f}"

@@ -65,6 +65,7 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
 #define MAX_HEEL_ELEVATION 1.2217304763960306 /* 70 degrees: the steepest a lifted heel puts the ankle over the toe (terrain.c, model.py's _uphill_reach) */
 #define UPHILL_GRADES 10  /* slopes of 0, 1, .. 9 degrees at which a step's reach uphill is known (model.py's _uphill_reach) */
 #define SWING_SAMPLES 12  /* intervals of a swing at which its clearance over the ground is checked (terrain.c) */
+#define TOE_CLEAR_SAMPLES 64 /* intervals of a swing at which the clip's toe height is read for its last trough or apex (pose.c) */
 
 #define LIFT_OFF_EPS 1e-3 /* s of clip time: the step over which the swing foot's motion at lift-off is differenced (plan.c, terrain.c) */
 
@@ -158,6 +159,7 @@ typedef struct {
     vec3 foot_lateral[2]; /* each foot's lateral axis in its aimed frame (foot_of_channels' rot), from its foot flat */
     double closing_pitch[2][2]; /* [step][support, swing] */
     double closing_heel[2];     /* [step] */
+    double toe_down[2];         /* [step] clip time from which the swing foot's clearance raise fades out by the landing (pose.c) */
     leg_bones bones[2];
     /* Per step, at its landing (T_OC), what every re-plan's reach check reads (plan.c's
      * within_reach): how much its support leg bears there (pose.c's foot_bearing), and its support

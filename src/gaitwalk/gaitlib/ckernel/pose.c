@@ -144,6 +144,21 @@ void derive_model(gw_model *K) {
     }
     for (int leg = 0; leg < 2; leg++)
         K->bones[leg] = bones_of(v3_at(K->rest_offsets + 3 * K->legs[leg][1]), v3_at(K->rest_offsets + 3 * K->legs[leg][2]));
+    /* The swing toe is kept as high as the clip's (walk_targets' clearance) until half way from
+     * the clearance that counts (the last trough of its swing, a heel-strike walk's minimum toe
+     * clearance, or without one its apex: a swing lifted once and set down; not before feet
+     * adjacent) to the landing; from there the raise that keeps it so fades out by the landing. */
+    for (int k = 0; k < 2; k++) {
+        double y[TOE_CLEAR_SAMPLES + 1], span = K->events[k][3] - K->events[k][1];
+        for (int n = 0; n <= TOE_CLEAR_SAMPLES; n++) y[n] = clip_foot(K, seg_at(K, K->events[k][1] + span * n / TOE_CLEAR_SAMPLES), 1 - k).toe.y;
+        int trough = 0, apex = 0;
+        for (int n = 1; n < TOE_CLEAR_SAMPLES; n++) {
+            if (y[n] <= y[n - 1] && y[n] < y[n + 1]) trough = n;
+            if (y[n] >= y[n - 1] && y[n] > y[n + 1]) apex = n;
+        }
+        double cleared = pymax(K->events[k][2], K->events[k][1] + span * (trough ? trough : apex) / TOE_CLEAR_SAMPLES);
+        K->toe_down[k] = 0.5 * (cleared + K->events[k][3]);
+    }
     K->quickest_freq = gait(K, GAIT_FREQ, K->speed_hi);
     derive_landings(K);
 }
@@ -449,12 +464,16 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
          * the difference (a smooth positive part, so nothing pops where it starts). The toes keep
          * their own orientation (solve_skeleton), so their tips clear as the clip's do. */
         double clear_y = f.toe.y - anchor_k.y;
-        if (S->mode[i] == MODE_CLOSE || S->mode[i] == MODE_STAND) { /* a closing foot lands flat, not on the clip's heel strike (stand.c) */
-            double flat_toe_y = K->flat_feet[swing].toe.y;
-            clear_y -= smoothstep((t_foot - ev[k][2]) / (ev[k][3] - ev[k][2])) * (clear_y - flat_toe_y);
-        }
+        int closing = S->mode[i] == MODE_CLOSE || S->mode[i] == MODE_STAND;
+        if (closing) /* a closing foot lands flat, not on the clip's heel strike (stand.c) */
+            clear_y -= smoothstep((t_foot - ev[k][2]) / (ev[k][3] - ev[k][2])) * (clear_y - K->flat_feet[swing].toe.y);
         double deficit = clear_y - (w_ankle.y + qrot(w_rot, v3_at(K->toe_offset[swing])).y);
-        w_ankle.y += 0.5 * (deficit + sqrt(deficit * deficit + CLEARANCE_SOFTNESS * CLEARANCE_SOFTNESS) - CLEARANCE_SOFTNESS);
+        double raise = 0.5 * (deficit + sqrt(deficit * deficit + CLEARANCE_SOFTNESS * CLEARANCE_SOFTNESS) - CLEARANCE_SOFTNESS);
+        /* A walking foot's raise is gone by its landing, where the support foot takes over without
+         * one: kept to the end, a slower step's foot (flexed 27 degrees flatter than the clip's for
+         * the landing, bandai2 masculine at 0.5 m/s) hung 55 mm up in the frame before it landed. */
+        if (!closing) raise *= 1.0 - smoothstep((t_foot - K->toe_down[k]) / (ev[k][3] - K->toe_down[k]));
+        w_ankle.y += raise;
         swing_ankle = add(place, yaw_rotate(turn, rotate_y(foot_alpha, w_ankle)));
         swing_rot = qmul(qabout_y(heading + foot_alpha), w_rot);
         swing_base = qmul(qabout_y(heading + foot_alpha), qmul(qabout_y(fv[SWING_YAW]), f.base));
