@@ -64,8 +64,6 @@ def hill_height(x: ArrayLike, z: ArrayLike) -> Array:
 
 def strip_quads() -> list[Array]:
     """The strip's faces as quads (4, 3): treads and ramp on top, then risers and sides."""
-    w = STRIP_WIDTH / 2
-    top = []
     # Where the surface's profile changes: (z, y) along the strip, with the stairs' vertical drops.
     profile = [(0.0, 0.0), (RAMP_START, 0.0), (LANDING_START, RAMP_RISE), (STAIRS_START, RAMP_RISE)]
     y = RAMP_RISE
@@ -74,6 +72,15 @@ def strip_quads() -> list[Array]:
         z = STAIRS_START + k * TREAD
         profile.append((z, y))
         profile.append((z + TREAD if k < STEPS - 1 else STRIP_LENGTH, y))
+    return profile_quads(profile)
+
+
+def profile_quads(profile: list[tuple[float, float]]) -> list[Array]:
+    """The faces (quads (4, 3)) of a ground ``STRIP_WIDTH`` wide along +Z whose surface runs through
+    ``profile``, its (z, y) points in order (a vertical drop: two points at one z): its tops and
+    risers, then its sides down to 0.2 m below its lowest point."""
+    w = STRIP_WIDTH / 2
+    top = []
     for (z0, y0), (z1, y1) in itertools.pairwise(profile):
         if z1 > z0:
             top.append(np.array([[-w, y0, z0], [w, y0, z0], [w, y1, z1], [-w, y1, z1]]))
