@@ -32,10 +32,11 @@
 #define CLEAR_MAX 0.05                   /* but no more than this (m) on a coarse grid */
 #define BALL 0.7                         /* where across the foot its roll is measured, from the ankle */
 #define HALF_WIDTH 0.3                   /* the sole's half width there, in ankle-toe lengths */
-#define LANDING_STEP 0.01                /* m between the landings tried to put a foot on one tread */
+#define LANDING_STEP 0.01                /* m between the landings tried to take a sole off a bend it bridges */
 #define BRIDGE_MAX 0.003                 /* m: a landing's ankle and toe stand no higher than this above the ground under them */
 #define LANDING_TRIES 25                 /* each way */
-#define BEARING_STEP 0.0025              /* m between those tried to put a foot's ankle and toe on one (as far each way) */
+#define LANDING_REACH (LANDING_TRIES * LANDING_STEP) /* m: the most a landing moves, either way, to find one surface */
+#define MAX_PIECES 256                   /* grid-line crossings a ground profile is cut at, at most (more: even pieces) */
 #define CLEARANCE_KNOTS (KNOTS - 2)      /* knots a swing's height over the ground may add to clear it */
 #define EARLY_FROM 0.03                  /* m: ground this far above a swing's straight way down (or up) has an edge the foot steps over, */
 #define EARLY_FULL 0.15                  /* and from this far on, the swing reaches over it early: */
@@ -116,36 +117,82 @@ static double edge_bend(const gw_terrain *T, vec3 ankle, vec3 dir, const double 
     return bend;
 }
 
+/* The ground along the line from p in direction dir (unit, horizontal) from s_from to s_to, cut
+ * where it crosses the grid's lines (between them the bilinear ground does not bend, so a riser
+ * blurred over one cell is one steep piece, found to the cell line): n points s[j] in order, both
+ * ends included, and their heights g[j]. A profile crossing more lines than MAX_PIECES holds is
+ * cut evenly instead. */
+static int ground_profile(const gw_terrain *T, vec3 p, vec3 dir, double s_from, double s_to, double *s, double *g) {
+    int n = 0;
+    double span = s_to - s_from;
+    if (span * (fabs(dir.x) + fabs(dir.z)) / T->cell + 2.0 > MAX_PIECES) {
+        for (n = 0; n < MAX_PIECES; n++) s[n] = s_from + span * n / (MAX_PIECES - 1);
+    } else {
+        const double d[2] = {dir.x, dir.z}, at[2] = {p.x - T->x0, p.z - T->z0};
+        double next[2], stride[2];
+        for (int a = 0; a < 2; a++) {
+            next[a] = INFINITY, stride[a] = 0.0;
+            if (fabs(d[a]) < 1e-12) continue;
+            double u = (at[a] + s_from * d[a]) / T->cell, line = d[a] > 0.0 ? floor(u) + 1.0 : ceil(u) - 1.0;
+            next[a] = s_from + (line - u) * T->cell / d[a];
+            stride[a] = T->cell / fabs(d[a]);
+        }
+        s[n++] = s_from;
+        for (int a = next[0] <= next[1] ? 0 : 1; next[a] < s_to && n < MAX_PIECES - 1; a = next[0] <= next[1] ? 0 : 1) {
+            if (next[a] - s[n - 1] > 1e-9) s[n++] = next[a];
+            next[a] += stride[a];
+        }
+        s[n++] = s_to;
+    }
+    for (int j = 0; j < n; j++) g[j] = terrain_height(T, p.x + dir.x * s[j], p.z + dir.z * s[j]);
+    return n;
+}
+
 /* Whether a sole's ankle and toe (heights g_ankle and g_toe, L apart along dir) are on one surface
- * from a margin behind the one to a margin ahead of the other, so they can bear the foot whatever
- * its heel and tip are over; and whether, behind the ankle (a margin more), the ground keeps below
- * where the foot kicks its ankle back after it lifts (stance_back, stance_rise): a foot on a tread
- * just below a riser (RobotExpressive's, down the strip) kicked its ankle 2 mm into the riser, 10 cm
- * under its top. */
-static int ankle_and_toe_bear(const gw_model *K, int leg, vec3 ankle, vec3 dir, double L, double g_ankle, double g_toe, double margin) {
-    const gw_terrain *T = &K->terrain;
-    double slope = (g_toe - g_ankle) / L;
-    const double s[4] = {-margin, 0.0, L, L + margin};
-    const double g[4] = {terrain_height(T, ankle.x - dir.x * margin, ankle.z - dir.z * margin), g_ankle, g_toe,
-                         terrain_height(T, ankle.x + dir.x * s[3], ankle.z + dir.z * s[3])};
-    const int order[4] = {0, 1, 2, 3};
-    if (!(fabs(slope) <= MAX_TILT_SLOPE && edge_bend(T, ankle, dir, s, g, order, 4, slope) <= EDGE_SLOPE)) return 0;
+ * (the ground between them, cut at the grid's lines, nowhere steeper than EDGE_SLOPE against
+ * their slope), so they can bear the foot whatever its heel and tip are over, however little room
+ * the surface leaves beyond them (ground_landing gives them what it has). Asked for a margin of 1.5
+ * cells beyond each, checked 5 cm apart, RobotExpressive's 0.26 m fitted the strip's 35 cm treads
+ * in a stretch 5 mm long, and a tread 5 mm shorter not at all; and asked for room behind for the
+ * ankle's kick back as the foot lifts (kick_room), a foot that had too little stood on the nosing
+ * behind, pitched 25 degrees, its ankle 126 mm above its height. */
+static int ankle_and_toe_bear(const gw_terrain *T, vec3 ankle, vec3 dir, double L, double g_ankle, double g_toe) {
+    double slope = (g_toe - g_ankle) / L, s[MAX_PIECES], g[MAX_PIECES];
+    if (!(fabs(slope) <= MAX_TILT_SLOPE)) return 0;
+    int n = ground_profile(T, ankle, dir, 0.0, L, s, g);
+    for (int j = 0; j + 1 < n; j++)
+        if (!(fabs((g[j + 1] - g[j]) / (s[j + 1] - s[j]) - slope) <= EDGE_SLOPE)) return 0;
+    return 1;
+}
+
+/* How far behind its ankle a leg's foot needs the ground to keep below where it kicks its ankle
+ * back after it lifts (stance_back, stance_rise), with margin more, on a surface the ground behind
+ * rises above by rise (a tread just below a riser, down stairs): a foot there with less
+ * (RobotExpressive's, down the strip) kicked its ankle 2 mm into the riser, 10 cm under its top. */
+static double kick_room(const gw_model *K, int leg, double rise, double margin) {
+    double room = 0.0;
     for (int q = 0; q <= SWING_SAMPLES; q++) {
         double back = K->stance_back[leg][q];
-        if (!(back > 0.0)) continue;
-        double at = -(back + margin);
-        if (terrain_height(T, ankle.x + dir.x * at, ankle.z + dir.z * at) - (g_ankle + slope * at) >= K->stance_rise[leg][q] + K->foot_ankle[leg][1]) return 0;
+        if (back > 0.0 && rise >= K->stance_rise[leg][q] + K->foot_ankle[leg][1]) room = pymax(room, back + margin);
     }
-    return 1;
+    return room;
+}
+
+/* The line a leg's sole lies along for a step's frame at origin heading heading: its ankle's place
+ * on the ground (y = 0) and its direction (heading + toe_out), and the cosine and sine of heading. */
+static void sole_line(const gw_model *K, ground origin, double heading, int leg, vec3 *ankle, vec3 *dir, double *c, double *sn) {
+    *c = cos(heading), *sn = sin(heading);
+    double fc = *c * K->toe_out_cos[leg] - *sn * K->toe_out_sin[leg], fs = *sn * K->toe_out_cos[leg] + *c * K->toe_out_sin[leg];
+    *dir = v3(fs, 0.0, fc);
+    *ankle = add(v3(origin.x, 0.0, origin.z), turn_y(*c, *sn, v3_at(K->foot_ankle[leg])));
 }
 
 foot_ground ground_under(const gw_model *K, ground origin, double heading, int leg) {
     const gw_terrain *T = &K->terrain;
-    double c = cos(heading), sn = sin(heading);
-    double fc = c * K->toe_out_cos[leg] - sn * K->toe_out_sin[leg], fs = sn * K->toe_out_cos[leg] + c * K->toe_out_sin[leg];
-    vec3 dir = v3(fs, 0.0, fc), left = v3(fc, 0.0, -fs); /* the foot's heading, heading + toe_out */
-    vec3 place = v3(origin.x, 0.0, origin.z);
-    vec3 ankle = add(place, turn_y(c, sn, v3_at(K->foot_ankle[leg])));
+    double c, sn;
+    vec3 ankle, dir;
+    sole_line(K, origin, heading, leg, &ankle, &dir, &c, &sn);
+    vec3 left = v3(dir.z, 0.0, -dir.x), place = v3(origin.x, 0.0, origin.z);
     double L = K->foot_length[leg], margin = pymin(CLEAR_CELLS * T->cell, CLEAR_MAX);
     /* Along the sole: heel, ankle, toe, tip; then the ground kept clear behind and ahead of it. */
     const double s[6] = {-HEEL_BACK * L, 0.0, L, (1.0 + TIP_AHEAD) * L, -(HEEL_BACK + CLEAR_BEHIND) * L - margin, (1.0 + TIP_AHEAD) * L + margin};
@@ -167,7 +214,7 @@ foot_ground ground_under(const gw_model *K, ground origin, double heading, int l
     double bend = edge_bend(T, ankle, dir, s, g, order, 6, slope);
     foot_ground r;
     r.clean = fabs(slope) <= MAX_TILT_SLOPE && bend <= EDGE_SLOPE;
-    r.bears = r.clean || ankle_and_toe_bear(K, leg, ankle, dir, L, g[1], g[2], margin);
+    r.bears = r.clean || ankle_and_toe_bear(T, ankle, dir, L, g[1], g[2]);
     int first = 0, last = 3; /* the samples the sole rests on */
     if (!r.clean && r.bears) {
         /* An edge under the heel or the tip only (a sole longer than its tread: RobotExpressive's,
@@ -363,72 +410,147 @@ void ground_filter(const gw_model *K, gw_state *S, long long i, double dt) {
     slot[1] = (slot[1] - j * omega * dt) * decay;
 }
 
-foot_ground landing_ground(const gw_model *K, int k, double landing, double lateral, double alpha, ground origin, double heading) {
+/* The frame a landing of length landing (lateral shift lateral, turned by alpha) puts step k's swing foot in. */
+static ground landing_frame(const gw_model *K, int k, double landing, double lateral, double alpha, ground origin, double heading) {
     vec3 shift = sub(v3_at(K->next_anchor[k]), v3_at(K->anchor[k]));
     vec3 moved = rotate_y(heading, rotate_y(alpha, v3(shift.x + lateral, shift.y, shift.z + landing - K->step_length[k])));
     ground frame = {origin.x + moved.x, origin.z + moved.z};
-    return ground_under(K, frame, heading + alpha, 1 - k);
+    return frame;
 }
 
-/* Whether a foot's ground is on one surface: the whole sole's, its ankle and toe on the ground
- * under them (within BRIDGE_MAX), or (bearing) its ankle and toe's. */
-static int on_one_surface(const foot_ground *g, int bearing) { return bearing ? g->bears : g->clean && g->bridge <= BRIDGE_MAX; }
+foot_ground landing_ground(const gw_model *K, int k, double landing, double lateral, double alpha, ground origin, double heading) {
+    return ground_under(K, landing_frame(K, k, landing, lateral, alpha, origin, heading), heading + alpha, 1 - k);
+}
 
-/* A landing whose sole would straddle an edge moves, in LANDING_STEP steps, to the nearest length
- * at which the whole foot rests on one surface, then on to the middle of the stretch of lengths
- * at which it does (within the step lengths a step may take: half to one and a half times the
- * steady one, and no longer than the legs allow), so the sole keeps the most room to both edges
- * of its tread: the heel to the nosing it stepped down over, the toe to the riser it steps up
- * next. Down a step (a tread EARLY_FROM or more below the support foot's ground) a landing that
- * is too long only shortens to the nearest: the heel has the most room to the nosing behind there,
- * and the walker falls behind its path by the least. Moved on to the middle, CesiumMan's two-tread
- * steps down the strip came 10 cm shorter each, 20 cm behind its path in two steps: its pelvis, still
- * planned to its place on the path, was lowered 11 cm for the stretched support leg at one landing
- * (that knee folded over) and 32 cm at the next, a longer step to catch up (pop 4.32). A sole that
- * fits no tread in reach (RobotExpressive's 0.47 m on 35 cm treads) moves the same way to where its
- * ankle and toe rest on one (ground_under's bears), its heel or tip over the edge, in BEARING_STEP
- * steps: the stretch where they do is the tread's flat part on the grid less the ankle-toe length and
- * two margins, RobotExpressive's 5 mm on the strip's treads that keep 32 cm of their 35 flat
- * between the risers' blurred cells; 1 cm steps stepped over it down the stairs, and the foot stood
- * on the nosing, pitched 25 degrees on its heel, its ankle 107 mm above its height. A landing on one
- * surface whose sole bridges a bend, its ankle or toe more than BRIDGE_MAX above the ground, moves
- * only to the nearest that does not (RobotExpressive's, at the foot of the 8 degree ramp: 11 mm).
- * None: it stays, and the sole overhangs the edge (or bridges the bend). The landing's ground goes
- * to land. */
+/* A landing whose sole rests on one surface but bridges a bend (its ankle or toe more than
+ * BRIDGE_MAX above the ground: RobotExpressive's, at the foot of the 8 degree ramp, 11 mm) moves,
+ * in LANDING_STEP steps, only to the nearest length within lo..hi that does not; none: it stays. */
+static double off_the_bend(const gw_model *K, int k, double landing, double lo, double hi, double lateral, double alpha, ground origin, double heading,
+                           foot_ground *land) {
+    for (int n = 1; n <= LANDING_TRIES; n++)
+        for (int sign = 1; sign >= -1; sign -= 2) {
+            double tried = landing + sign * n * LANDING_STEP;
+            if (tried < lo || tried > hi) continue;
+            foot_ground there = landing_ground(K, k, tried, lateral, alpha, origin, heading);
+            if (there.clean && there.bridge <= BRIDGE_MAX) {
+                *land = there;
+                return tried;
+            }
+        }
+    return landing;
+}
+
+/* The stretches of one surface along a profile (s, g, n: ground_profile): pieces between bends
+ * of more than EDGE_SLOPE from one piece to the next, no steeper than a sole tilts (a riser
+ * blurred over a grid cell is a steep stretch of its own, and no surface). Each as its first and
+ * last points' indices, from[r] and to[r]; how many. */
+static int surface_runs(const double *s, const double *g, int n, int *from, int *to) {
+    int runs = 0, start = 0;
+    for (int j = 0; j + 1 < n; j++) {
+        double slope = (g[j + 1] - g[j]) / (s[j + 1] - s[j]);
+        if (j + 2 < n && fabs((g[j + 2] - g[j + 1]) / (s[j + 2] - s[j + 1]) - slope) <= EDGE_SLOPE) continue;
+        if (fabs((g[j + 1] - g[start]) / (s[j + 1] - s[start])) <= MAX_TILT_SLOPE) from[runs] = start, to[runs] = j + 1, runs++;
+        start = j + 1;
+    }
+    return runs;
+}
+
+/* The landing nearest want at which a sole spanning x0..x1 along its line (from its ankle) keeps
+ * room behind to the back end and ahead to the front end of a surface running from b to a along
+ * the line of the sole landed at from, or, where less fits, shares what there is between them in
+ * that ratio (none: centred); within lo..hi. Its room, the least to either end (negative: the sole
+ * overhangs), goes to room. */
+static double placed_on(double from, double b, double a, double x0, double x1, double want, double behind, double ahead, double lo, double hi, double *room) {
+    double first = from + b - x0, last = from + a - x1, slack = last - first, at;
+    if (slack >= behind + ahead)
+        at = clamp(want, first + behind, last - ahead);
+    else
+        at = slack > 0.0 && behind + ahead > 0.0 ? first + slack * behind / (behind + ahead) : 0.5 * (first + last);
+    at = clamp(at, lo, hi);
+    *room = pymin(at - first, last - at);
+    return at;
+}
+
+/* The room behind a surface (from[r] to[r] of a profile s, g) its sole needs: the kick back
+ * (kick_room) from the highest ground within reach behind it. */
+static double room_behind(const gw_model *K, int leg, const double *s, const double *g, int start, double reach, double margin) {
+    double rise = 0.0;
+    for (int j = start - 1; j >= 0 && s[j] >= s[start] - reach; j--) rise = pymax(rise, g[j] - g[start]);
+    return kick_room(K, leg, rise, margin);
+}
+
+/* A landing whose sole would straddle an edge (a stair nosing) goes onto one surface (a tread),
+ * placed there from the ground's shape rather than looked for: the ground along the sole's line,
+ * over every landing within LANDING_REACH either way and within the step lengths a step may take
+ * (half to one and a half times the steady one, and no longer than the legs allow), is cut into its
+ * surfaces (surface_runs), and on each the landing nearest the planned one is found (placed_on)
+ * that keeps the sole's span on it with 1.5 grid cells (up to CLEAR_MAX) more behind it, and, for
+ * its ankle and toe alone, as much ahead: where less fits, what fits is shared, and a sole that
+ * does not fit is centred, its overhang shared. The spans, the first that fits on any surface taken,
+ * nearest the planned landing: the whole sole clear of the edges as ground_under's clean asks; its
+ * ankle and toe (ground_under's bears); each with the room behind its ankle kicks back into as it
+ * lifts (room_behind); then its ankle and toe alone; else the one with the most room. The room kept
+ * behind is the heel's to the nosing a foot stepping down passes over as it comes down: landed just
+ * clear of it (clean, no more), bandai2 masculine's swing ankle cut through the nosing down the
+ * strip, 61 mm below its height. Moved to the middle of the landings that fit instead, CesiumMan's
+ * two-tread steps down the strip came 10 cm shorter each, 20 cm behind its path in two steps: its
+ * pelvis, still planned to its place on the path, was lowered 11 cm for the stretched support leg at
+ * one landing (that knee folded over) and 32 cm at the next, a longer step to catch up (pop 4.32).
+ * The place found assumes the edges cross the sole's line where they cross it at the planned
+ * landing; it is found again from the ground at that place, once. Looked for in 2.5 mm steps for
+ * where its ankle and toe bore with 1.5 cells of room, RobotExpressive's 0.26 m found a stretch 5 mm
+ * long on the strip's 35 cm treads, none on one 5 mm shorter, and none down the strip: its left
+ * foot stood flat on the landing above the stairs, its ankle 4 cm from the nosing and its toe 19 cm
+ * above the tread below (its left ankle kicks back 7 cm as it lifts, which no tread below a riser
+ * leaves it room for; it lands on the landing, 25 cm shorter). A landing on one surface whose sole
+ * bridges a bend moves off it (off_the_bend). The landing's ground goes to land. */
 double ground_landing(const gw_model *K, int k, double landing, double length, double lateral, double alpha, ground origin, double heading,
                       foot_ground *land) {
     *land = landing_ground(K, k, landing, lateral, alpha, origin, heading);
+    if (land->clean && land->bridge <= BRIDGE_MAX) return landing;
     double lo = 0.5 * length, hi = pymin(1.5 * length, K->max_step_length[k]);
-    int bridging = land->clean;
-    for (int bearing = 0; bearing < 2; bearing++) {
-        if (on_one_surface(land, bearing)) return landing;
-        double step = bearing ? BEARING_STEP : LANDING_STEP;
-        int tries = (int)lround(LANDING_TRIES * LANDING_STEP / step);
-        for (int n = 1; n <= tries; n++) {
-            for (int sign = 1; sign >= -1; sign -= 2) {
-                double tried = landing + sign * n * step;
-                if (tried < lo || tried > hi) continue;
-                foot_ground nearest = landing_ground(K, k, tried, lateral, alpha, origin, heading);
-                if (!on_one_surface(&nearest, bearing)) continue;
-                double far = tried;
-                for (int m = 1; m <= tries; m++) {
-                    double further = tried + sign * m * step;
-                    if (further < lo || further > hi) break;
-                    foot_ground there = landing_ground(K, k, further, lateral, alpha, origin, heading);
-                    if (!on_one_surface(&there, bearing)) break;
-                    far = further;
-                }
-                if ((bridging && !bearing) || (sign < 0 && nearest.height <= ground_under(K, origin, heading, k).height - EARLY_FROM)) {
-                    *land = nearest;
-                    return tried;
-                }
-                double middle = 0.5 * (tried + far);
-                *land = landing_ground(K, k, middle, lateral, alpha, origin, heading);
-                return middle;
-            }
+    if (land->clean) return off_the_bend(K, k, landing, lo, hi, lateral, alpha, origin, heading, land);
+    lo = pymax(lo, landing - LANDING_REACH), hi = pymin(hi, landing + LANDING_REACH);
+    if (!(lo <= hi)) return landing;
+    int leg = 1 - k;
+    double L = K->foot_length[leg], margin = pymin(CLEAR_CELLS * K->terrain.cell, CLEAR_MAX);
+    /* From the ankle: the sole clear of edges as ground_under's clean asks, its ankle and toe (with
+     * the room behind for the kick back, then without), and the room each keeps ahead (the whole
+     * sole's clearance ahead is in its span). */
+    const double backs[3] = {-(HEEL_BACK + CLEAR_BEHIND) * L - margin, 0.0, 0.0}, aheads[3] = {(1.0 + TIP_AHEAD) * L + margin, L, L};
+    const double room_ahead[3] = {0.0, margin, margin}, reach = kick_room(K, leg, INFINITY, margin);
+    double s[MAX_PIECES], g[MAX_PIECES], c, sn;
+    int from[MAX_PIECES], to[MAX_PIECES];
+    vec3 ankle, dir;
+    sole_line(K, landing_frame(K, k, landing, lateral, alpha, origin, heading), heading + alpha, leg, &ankle, &dir, &c, &sn);
+    int n = ground_profile(&K->terrain, ankle, dir, lo - landing + pymin(backs[0], -reach), hi - landing + aheads[0], s, g);
+    int runs = surface_runs(s, g, n, from, to);
+    double best = landing, best_room = -INFINITY;
+    int level = 4, chosen = 2; /* the first of the spans that fits (3: none does; chosen: the span placed) */
+    for (int r = 0; r < runs; r++) {
+        double kick = room_behind(K, leg, s, g, from[r], reach, margin);
+        for (int fits = 0; fits < 3; fits++) {
+            double room, at = placed_on(landing, s[from[r]], s[to[r]], pymin(backs[fits], fits < 2 ? -kick : 0.0), aheads[fits], landing, margin, room_ahead[fits], lo, hi, &room);
+            int here = room >= 0.0 ? fits : 3;
+            if (here == 3 && fits < 2) continue; /* (a sole none of whose spans fits is measured by its ankle and toe alone) */
+            if (here < level || (here == level && (here < 3 ? fabs(at - landing) < fabs(best - landing) : room > best_room)))
+                best = at, best_room = room, level = here, chosen = fits;
+            if (room >= 0.0) break;
         }
     }
-    return landing;
+    if (level == 4) return landing;
+    /* Found again from the ground along the sole's line where it lands: the surface under the
+     * middle of what is placed. */
+    sole_line(K, landing_frame(K, k, best, lateral, alpha, origin, heading), heading + alpha, leg, &ankle, &dir, &c, &sn);
+    n = ground_profile(&K->terrain, ankle, dir, pymin(backs[0], -reach) - LANDING_REACH, aheads[0] + LANDING_REACH, s, g);
+    runs = surface_runs(s, g, n, from, to);
+    for (int r = 0; r < runs; r++) {
+        double kick = chosen < 2 ? room_behind(K, leg, s, g, from[r], reach, margin) : 0.0, back = pymin(backs[chosen], -kick);
+        double middle = 0.5 * (back + aheads[chosen]), room;
+        if (s[from[r]] <= middle && middle <= s[to[r]]) best = placed_on(best, s[from[r]], s[to[r]], back, aheads[chosen], landing, margin, room_ahead[chosen], lo, hi, &room);
+    }
+    *land = landing_ground(K, k, best, lateral, alpha, origin, heading);
+    return best;
 }
 
 /* Interior knots of a curve (t, x, count) get slopes that keep it monotone between knots: the
