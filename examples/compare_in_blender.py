@@ -10,8 +10,11 @@ Each ``LABEL=FILE[@FRAME,...]`` (BVH, GLB or glTF) is imported by Blender's own 
 drawn as one row of the sheet, a column per frame (Blender's frame numbers; six frames spread over
 the animation when none are given). A skeleton without a mesh gets a rod per bone so the workbench
 engine draws it; a skinned character draws as itself. The camera looks at the pelvis from the
-walker's left, its distance set by the pelvis height, so rows compare poses whatever the units or
-the place, and as high as the pelvis is then (on raised ground too: a ramp, a stair): a
+walker's left, its distance and height set by how tall the character is (the extent of the
+meshes its skeleton moves at the first frame, else of its bones), so rows compare poses whatever
+the units, the proportions or the place: framed by the pelvis height (a human's stature is about
+twice it), RobotExpressive, its pelvis 1.26 m up a body 3.95 m tall, stood with its head out of
+the frame. It looks as high as the pelvis is then (on raised ground too: a ramp, a stair): a
 high-stepping leg, a lunge or a locked knee shows at once.
 """
 
@@ -77,12 +80,34 @@ def hip_axis(armature: bpy.types.Object, frame: int) -> Vector:
     return across.normalized() if across.length > 0.0 else Vector((1.0, 0.0, 0.0))
 
 
+def stature(armature: bpy.types.Object, parts: list[bpy.types.Object], frame: int) -> float:
+    """How tall the character is at ``frame``: the vertical extent of the meshes among ``parts``
+    that ``armature`` moves, skinned or carried by a bone (a character's head reaches above its
+    last bone; an icosphere 2 m across that the glTF importer adds, moved by nothing, is not one),
+    else of its bones."""
+    bpy.context.scene.frame_set(frame)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+
+    def moved(o: bpy.types.Object) -> bool:
+        carrier = o.parent
+        while carrier is not None and carrier != armature:
+            carrier = carrier.parent
+        return o.find_armature() == armature or carrier == armature
+
+    shown = [o.evaluated_get(depsgraph) for o in parts if o.type == "MESH" and moved(o)]
+    heights = [(o.matrix_world @ Vector(corner)).z for o in shown for corner in o.bound_box]
+    if not heights:
+        heights = [(armature.matrix_world @ end).z for bone in armature.pose.bones for end in (bone.head, bone.tail)]
+    return max(heights) - min(heights)
+
+
 def render_row(label: str, path: str, frames: list[int] | None, out: Path, camera: bpy.types.Object) -> list[Path]:
     scene = bpy.context.scene
     armature, added = import_file(path)
     action = armature.animation_data.action if armature.animation_data else None
     first, last = (int(action.frame_range[0]), int(action.frame_range[1])) if action else (1, 1)
     height = max(pelvis_at(armature, first).z, 1e-3)
+    tall = max(stature(armature, added, first), height)
     added += add_rods(armature, 0.025 * height)
     bpy.ops.mesh.primitive_plane_add(size=200 * height)
     floor = bpy.context.active_object
@@ -99,8 +124,8 @@ def render_row(label: str, path: str, frames: list[int] | None, out: Path, camer
         window = range(max(frame - 10, first), min(frame + 10, last) + 1)
         raised = float(np.mean([pelvis_at(armature, f).z for f in window])) - height
         hip = pelvis_at(armature, frame)  # (and the scene back at the frame it renders)
-        target = Vector((hip.x, hip.y, 0.8 * height + raised))
-        camera.location = target + side * (3.2 * height)
+        target = Vector((hip.x, hip.y, 0.42 * tall + raised))
+        camera.location = target + side * (1.7 * tall)
         camera.rotation_euler = (target - camera.location).to_track_quat("-Z", "Y").to_euler()
         pngs.append(out.with_name(f"{out.stem}.{label}.{frame}.png"))
         scene.render.filepath = str(pngs[-1])
