@@ -479,17 +479,35 @@ static double room_behind(const gw_model *K, int leg, const double *s, const dou
     return kick_room(K, leg, rise, margin);
 }
 
+/* The landing (placed_on) for the span fits of a sole L long (from its ankle) on a surface from b
+ * to a along its line landed at from, the room behind its ankle kicks back into there kick: 0, the
+ * whole sole clear of the edges as ground_under's clean asks, with that room, keeping margin more
+ * behind (its clearance ahead is in its span); 1, its ankle and toe with that room, keeping margin
+ * more at both ends; 2, its ankle and toe alone, keeping margin at both ends, or (a foot whose
+ * kick back needs room) all the room there is behind, the toe to the edge ahead: centred,
+ * RobotExpressive's left ankle, which kicks back 7 cm as it lifts, went 147 mm into the riser
+ * behind a 35 cm tread. The span's middle goes to middle. */
+static double place_span(int fits, double L, double margin, double kick, double from, double b, double a, double want, double lo, double hi, double *room,
+                         double *middle) {
+    double back = -kick, ahead = L, keep_behind = margin, keep_ahead = margin;
+    if (fits == 0) back = pymin(-(HEEL_BACK + CLEAR_BEHIND) * L - margin, -kick), ahead = (1.0 + TIP_AHEAD) * L + margin, keep_ahead = 0.0;
+    if (fits == 2) back = 0.0, keep_behind = kick > 0.0 ? kick : margin, keep_ahead = kick > 0.0 ? 0.0 : margin;
+    *middle = 0.5 * (back + ahead);
+    return placed_on(from, b, a, back, ahead, want, keep_behind, keep_ahead, lo, hi, room);
+}
+
 /* A landing whose sole would straddle an edge (a stair nosing) goes onto one surface (a tread),
  * placed there from the ground's shape rather than looked for: the ground along the sole's line,
  * over every landing within LANDING_REACH either way and within the step lengths a step may take
  * (half to one and a half times the steady one, and no longer than the legs allow), is cut into its
  * surfaces (surface_runs), and on each the landing nearest the planned one is found (placed_on)
  * that keeps the sole's span on it with 1.5 grid cells (up to CLEAR_MAX) more behind it, and, for
- * its ankle and toe alone, as much ahead: where less fits, what fits is shared, and a sole that
- * does not fit is centred, its overhang shared. The spans, the first that fits on any surface taken,
+ * its ankle and toe, as much ahead: where less fits, what fits is shared, and a sole that does not
+ * fit is centred, its overhang shared. The spans, the first that fits on any surface taken,
  * nearest the planned landing: the whole sole clear of the edges as ground_under's clean asks; its
  * ankle and toe (ground_under's bears); each with the room behind its ankle kicks back into as it
- * lifts (room_behind); then its ankle and toe alone; else the one with the most room. The room kept
+ * lifts (room_behind); then its ankle and toe alone, as far from the riser behind as they fit
+ * (place_span); else the one with the most room. The room kept
  * behind is the heel's to the nosing a foot stepping down passes over as it comes down: landed just
  * clear of it (clean, no more), bandai2 masculine's swing ankle cut through the nosing down the
  * strip, 61 mm below its height. Moved to the middle of the landings that fit instead, CesiumMan's
@@ -513,24 +531,20 @@ double ground_landing(const gw_model *K, int k, double landing, double length, d
     lo = pymax(lo, landing - LANDING_REACH), hi = pymin(hi, landing + LANDING_REACH);
     if (!(lo <= hi)) return landing;
     int leg = 1 - k;
-    double L = K->foot_length[leg], margin = pymin(CLEAR_CELLS * K->terrain.cell, CLEAR_MAX);
-    /* From the ankle: the sole clear of edges as ground_under's clean asks, its ankle and toe (with
-     * the room behind for the kick back, then without), and the room each keeps ahead (the whole
-     * sole's clearance ahead is in its span). */
-    const double backs[3] = {-(HEEL_BACK + CLEAR_BEHIND) * L - margin, 0.0, 0.0}, aheads[3] = {(1.0 + TIP_AHEAD) * L + margin, L, L};
-    const double room_ahead[3] = {0.0, margin, margin}, reach = kick_room(K, leg, INFINITY, margin);
-    double s[MAX_PIECES], g[MAX_PIECES], c, sn;
+    double L = K->foot_length[leg], margin = pymin(CLEAR_CELLS * K->terrain.cell, CLEAR_MAX), reach = kick_room(K, leg, INFINITY, margin);
+    double behind_most = pymin(-(HEEL_BACK + CLEAR_BEHIND) * L - margin, -reach), ahead_most = (1.0 + TIP_AHEAD) * L + margin;
+    double s[MAX_PIECES], g[MAX_PIECES], c, sn, middle;
     int from[MAX_PIECES], to[MAX_PIECES];
     vec3 ankle, dir;
     sole_line(K, landing_frame(K, k, landing, lateral, alpha, origin, heading), heading + alpha, leg, &ankle, &dir, &c, &sn);
-    int n = ground_profile(&K->terrain, ankle, dir, lo - landing + pymin(backs[0], -reach), hi - landing + aheads[0], s, g);
+    int n = ground_profile(&K->terrain, ankle, dir, lo - landing + behind_most, hi - landing + ahead_most, s, g);
     int runs = surface_runs(s, g, n, from, to);
     double best = landing, best_room = -INFINITY;
     int level = 4, chosen = 2; /* the first of the spans that fits (3: none does; chosen: the span placed) */
     for (int r = 0; r < runs; r++) {
         double kick = room_behind(K, leg, s, g, from[r], reach, margin);
         for (int fits = 0; fits < 3; fits++) {
-            double room, at = placed_on(landing, s[from[r]], s[to[r]], pymin(backs[fits], fits < 2 ? -kick : 0.0), aheads[fits], landing, margin, room_ahead[fits], lo, hi, &room);
+            double room, at = place_span(fits, L, margin, kick, landing, s[from[r]], s[to[r]], landing, lo, hi, &room, &middle);
             int here = room >= 0.0 ? fits : 3;
             if (here == 3 && fits < 2) continue; /* (a sole none of whose spans fits is measured by its ankle and toe alone) */
             if (here < level || (here == level && (here < 3 ? fabs(at - landing) < fabs(best - landing) : room > best_room)))
@@ -542,12 +556,12 @@ double ground_landing(const gw_model *K, int k, double landing, double length, d
     /* Found again from the ground along the sole's line where it lands: the surface under the
      * middle of what is placed. */
     sole_line(K, landing_frame(K, k, best, lateral, alpha, origin, heading), heading + alpha, leg, &ankle, &dir, &c, &sn);
-    n = ground_profile(&K->terrain, ankle, dir, pymin(backs[0], -reach) - LANDING_REACH, aheads[0] + LANDING_REACH, s, g);
+    n = ground_profile(&K->terrain, ankle, dir, behind_most - LANDING_REACH, ahead_most + LANDING_REACH, s, g);
     runs = surface_runs(s, g, n, from, to);
     for (int r = 0; r < runs; r++) {
-        double kick = chosen < 2 ? room_behind(K, leg, s, g, from[r], reach, margin) : 0.0, back = pymin(backs[chosen], -kick);
-        double middle = 0.5 * (back + aheads[chosen]), room;
-        if (s[from[r]] <= middle && middle <= s[to[r]]) best = placed_on(best, s[from[r]], s[to[r]], back, aheads[chosen], landing, margin, room_ahead[chosen], lo, hi, &room);
+        double kick = room_behind(K, leg, s, g, from[r], reach, margin), room;
+        double at = place_span(chosen, L, margin, kick, best, s[from[r]], s[to[r]], landing, lo, hi, &room, &middle);
+        if (s[from[r]] <= middle && middle <= s[to[r]]) best = at;
     }
     *land = landing_ground(K, k, best, lateral, alpha, origin, heading);
     return best;
