@@ -22,7 +22,7 @@ from gaitwalk.gaitlib.model import GaitModel, build_model
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.skeleton import forward_kinematics
 from gaitwalk.gaitlib.trajectory import Stand, Straight, Trajectory
-from gaitwalk.gaitlib.walker import Walker, initial_state, run
+from gaitwalk.gaitlib.walker import Crowd, Walker, initial_state, run
 from gaitwalk.io.clips import read_clip
 from gaitwalk.io.profile_file import load_profile
 from walk_metrics import contact_runs, planted_drift, second_differences
@@ -51,6 +51,13 @@ KNOWN = {
         "bvh/bandai1_walk_sad_001.bvh",
     ): "pop ratio 3.3 (stop at 115, on 16 frames later): its right knee two frames after the first step switch "
     "of the ramp back to 1.3 m/s, twice its clip's speed, re-planned every frame as the speed rises",
+    ("speed step 0.6 to 1.3", "bundled"): "pop ratio 3.2: the trailing knee at lift-off after the first 1.3 m/s step, when the step "
+    "came as the swing foot came down (carried to the step switch: 2.7 for a step at the switch on main too)",
+    ("speed step 1.3 to 0.6", "bvh/bandai1_walk_tired_001.bvh"): "pop ratio 3.5: its right knee walking steadily at 1.3 m/s, before "
+    "the step (0.093 m/frame^2, alone a pop ratio of 2.5), over the 0.6 m/s walk's lower percentile",
+    ("speed step 0.6 to 1.3", "bvh/bandai1_walk_tired_001.bvh"): "pop ratio 3.0: its right knee walking steadily at 1.3 m/s, as 1.3 to 0.6",
+    ("speed step 0.6 to 1.3", "bvh/bandai1_walk_sad_001.bvh"): "pop ratio 3.5 (as on main): its left toe, re-planned 0.3-0.55 s "
+    "before the landing, 1.3 m/s twice its clip's speed",
 }
 CLIPS = (
     [
@@ -400,6 +407,51 @@ def test_walking_on_during_a_stop_does_not_pop(spec: str, request: pytest.Fixtur
             assert d2[stop_at - 2 :].max() / steady <= 3.0, f"{label}: pop ratio {d2[stop_at - 2 :].max() / steady:.1f}"
             pelvis = pos[:, model.canon.pelvis, 2]
             assert pelvis[-1] - pelvis[stop_at + delay] > 1.0, f"{label}: does not walk on"
+
+
+SPEED_STEPS = ((1.3, 0.6), (0.6, 1.3), (2.0, 1.3), (1.3, 2.0), (2.0, 0.5), (0.5, 2.0))
+_MODELS: dict[str, GaitModel] = {}
+
+
+def _cached_model(spec: str) -> GaitModel:
+    if spec not in _MODELS:
+        _MODELS[spec] = _model(spec)
+    return _MODELS[spec]
+
+
+@pytest.mark.parametrize("before, after", SPEED_STEPS)
+@pytest.mark.parametrize("spec", ["bundled", *CLIPS])
+def test_an_online_speed_step_anywhere_in_a_stride_does_not_pop(
+    spec: str, before: float, after: float, request: pytest.FixtureRequest
+) -> None:
+    """Online, the velocity stepping from one walking speed to another at each frame of a stride
+    (one walker per frame, 2 s after the walk began): the pop ratio (the largest second difference
+    of any joint over the 99th percentile of all of them, issue 12) stays <= 3 over the whole walk.
+    Re-planned with the swing foot a few frames from landing, the landing moved by the two steps'
+    difference in length: on the bundled walk, 1.3 to 0.6 m/s, a pop ratio of 4.5 at the toe."""
+    _known(request, f"speed step {before} to {after}", spec)
+    model = _cached_model(spec)
+    parents = model.canon.clip.skeleton.parents
+    warm, stride, after_s = 60, 45, 75  # frames: 45 is a stride at 0.5 m/s on every clip
+    step_at = warm + np.arange(stride)
+    walkers = len(step_at)
+    crowd = Crowd(model, np.zeros((walkers, 2)), 0.0, np.full(walkers, before))
+    velocity = np.zeros((walkers, 2))
+    rots, trans = [], []
+    for f in range(warm + stride + after_s):
+        velocity[:, 1] = np.where(f >= step_at, after, before)
+        pose = crowd.update(1.0 / FPS, velocity)
+        rots.append(pose.rotations.copy())
+        trans.append(pose.translations.copy())
+    rotations, translations = np.array(rots), np.array(trans)
+    for w, at in enumerate(step_at):
+        pos = forward_kinematics(parents, rotations[:, w], translations[:, w])[1]
+        pos = pos[:, np.isfinite(pos[0, :, 0])]
+        d2 = np.linalg.norm(pos[2:] - 2.0 * pos[1:-1] + pos[:-2], axis=-1)
+        ratio = d2.max() / np.percentile(d2, 99)
+        assert ratio <= 3.0, (
+            f"{spec}: {before} to {after} m/s at frame {at}: pop ratio {ratio:.2f} at frame {np.argmax(d2.max(axis=1)) + 1}"
+        )
 
 
 def _stands_at(result, point: np.ndarray, seconds: float) -> bool:

@@ -72,12 +72,13 @@ def test_no_foot_skate_at_every_speed(model: GaitModel, speed: float) -> None:
     assert travel == pytest.approx(speed * result.driven_frames / FPS, abs=0.05)
 
 
-def pelvis_error_at_loop_ends(result: Synthesis) -> tuple[np.ndarray, float]:
+def pelvis_error_at_loop_ends(result: Synthesis) -> tuple[np.ndarray, np.ndarray, float]:
     """Pelvis-to-ideal ground distance at the end of every second step (where step 1 hands over
-    to step 0 again, closing the clip's loop), and the worst anywhere."""
+    to step 0 again, closing the clip's loop), those frames, and the worst anywhere."""
     err = np.linalg.norm(result.root[:, [0, 2]] - result.ideal, axis=1)
     loop_ends = np.nonzero((result.step[1:] == 0) & (result.step[:-1] == 1))[0] + 1
-    return err[loop_ends[loop_ends <= result.driven_frames]], float(err.max())
+    loop_ends = loop_ends[loop_ends <= result.driven_frames]
+    return err[loop_ends], loop_ends, float(err.max())
 
 
 CASES = {
@@ -95,13 +96,23 @@ def test_paths_skate_free_and_faithful(model: GaitModel, case: str) -> None:
     speeds, headings = CASES[case](t)
     result = walk(model, speeds, headings)
     assert planted_drift(result, model.canon.legs) < 1.0 * MM
-    ends, worst = pelvis_error_at_loop_ends(result)
+    ends, frames, worst = pelvis_error_at_loop_ends(result)
     quarter_stride = 0.25 * 2.0 * model.profile.step_length(np.array(speeds.max()))
     assert worst < quarter_stride
-    # Every second step the pelvis meets the ideal position; a sharp corner may take one extra loop.
-    tolerance_misses = 1 if "corner" in case else 0
     assert len(ends) >= 4
-    assert np.sum(ends > 0.01) <= tolerance_misses, ends
+    # Every second step the pelvis meets the ideal position; a sharp corner may take one extra loop.
+    # So may a speed step met as the swing foot comes down, which lands where it was going to
+    # (ckernel/advance.c): the first loop end after it misses by at most the speed change times
+    # what is left of that step at the old speed (its step duration), every later one meets it.
+    misses = np.flatnonzero(ends > 0.01)
+    if "corner" in case:
+        assert len(misses) <= 1, ends
+    else:
+        changed = np.flatnonzero(np.diff(speeds))
+        assert len(misses) == 0 or (len(changed) == 1 and list(misses) == [np.searchsorted(frames, changed[0])]), ends
+        if len(misses):
+            old, new = speeds[changed[0]], speeds[changed[0] + 1]
+            assert ends[misses[0]] <= abs(new - old) * float(model.profile.step_length(np.array(old))) / old, ends
 
 
 @pytest.mark.parametrize("low, high", [(0.5, 2.0), (2.0, 0.5), (1.0, 1.6)])
@@ -264,7 +275,8 @@ def _landings(model: GaitModel, result) -> np.ndarray:
 
 def test_a_disturbance_dies_out_in_the_step_lengths(model: GaitModel) -> None:
     """A speed change mid-stride from 1.0 to 1.8 m/s: the step lengths settle on the new steady
-    step, each step's error smaller than the one before (not long and short steps in turn)."""
+    step, each step's error smaller than the one before (not long and short steps in turn), or
+    within the steady steps' own spread about their median (the clip's two steps differ)."""
     change = seconds(2.37)
     result = walk(model, np.r_[np.full(change, 1.0), np.full(seconds(6.0), 1.8)])
     lengths = np.diff(_landings(model, result))
@@ -272,4 +284,4 @@ def test_a_disturbance_dies_out_in_the_step_lengths(model: GaitModel) -> None:
     steady = float(np.median(after[-4:]))
     error = np.abs(after - steady)
     assert error[-4:].max() < 0.01 * steady
-    assert np.all(error[1:6] <= error[:5] + 1e-3)
+    assert np.all(error[1:6] <= np.maximum(error[:5], error[-4:].max()) + 1e-3)

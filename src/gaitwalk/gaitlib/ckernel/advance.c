@@ -183,7 +183,8 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
     double end_w = S->step_end[i];
     int switched = time >= end_w;
     int new_speed = fabs(speed - S->plan_speed[i]) > EPS_CHANGE;
-    if (!(switched || new_speed || fabs(wrap_angle(heading - S->plan_heading[i])) > EPS_CHANGE)) {
+    int new_heading = fabs(wrap_angle(heading - S->plan_heading[i])) > EPS_CHANGE;
+    if (!(switched || new_speed || new_heading)) {
         S->time[i] = time;
         ground_filter(K, S, i, dt);
         return 0;
@@ -236,9 +237,26 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
     } else {
         /* Re-plan from now (Table 4): the input changed. The time warp, retimed, and the
          * trailing foot's flexion, kept, are planned where they are. */
-        gaits = pace_on(K, speed, freq, origin, direction, lean);
         curves_at(K, S, i, time, value, slope);
         value[TAU] = pymin(value[TAU], ev[k][3] - 1e-6);
+        /* A new speed asked for once the swing foot is coming down (past feet adjacent) keeps this
+         * step's landing, where and when: the step switch plans the next step at the new speed
+         * from this one's value and slope (section 4.4's re-planning), as stand.c's braking step
+         * lets a swing foot coming down land. Re-planned with a few frames left, the landing moved
+         * by the steps' difference in length and the swing toe jumped (online, 1.3 to 0.6 m/s, a
+         * pop ratio of 4.5 on the bundled walk and up to 6.6 on the shared clips). A turn asked
+         * for then is still re-planned, at the speed the step was planned for. */
+        if (new_speed && S->mode[i] == MODE_WALK && value[TAU] >= ev[k][2]) {
+            if (!new_heading) {
+                S->time[i] = time;
+                ground_filter(K, S, i, dt);
+                return 0;
+            }
+            speed = S->plan_speed[i];
+            freq = gait(K, GAIT_FREQ, speed);
+            new_speed = 0;
+        }
+        gaits = pace_on(K, speed, freq, origin, direction, lean);
         curve_knots *curves = walker_curves(S, i);
         /* A corner (the input heading turning faster than the walker can, or a turn a corner left
          * to the next step) met late in the swing: the landing waits as long as the rest of the
