@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 import terrain_walks
 from gaitwalk.api import bundled_clip_path, synthesize_trajectory
 from gaitwalk.gaitlib import quality as Q
-from gaitwalk.gaitlib.kernel import MODE_STAND
+from gaitwalk.gaitlib.kernel import MODE_STAND, MODE_START
 from gaitwalk.gaitlib.model import GaitModel, build_model
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.skeleton import forward_kinematics
@@ -407,6 +407,42 @@ def test_walking_on_during_a_stop_does_not_pop(spec: str, request: pytest.Fixtur
             assert d2[stop_at - 2 :].max() / steady <= 3.0, f"{label}: pop ratio {d2[stop_at - 2 :].max() / steady:.1f}"
             pelvis = pos[:, model.canon.pelvis, 2]
             assert pelvis[-1] - pelvis[stop_at + delay] > 1.0, f"{label}: does not walk on"
+
+
+@pytest.mark.parametrize("spec", ["bundled", *CLIPS])
+def test_a_go_as_the_walker_settles_starts_within_half_a_step(spec: str) -> None:
+    """Online, a stop, and a velocity again 0 to 9 frames after the closing step has ended (the
+    walker settling into standing): the start begins within half of the clip's mean step of the
+    go, and nothing pops from the stop on (pop ratio <= 3 against the walk before). Settled first
+    as a stop does, over a whole mean step, the bundled walk started 0.57 s after the go, CesiumMan
+    1.0 s (its mean step)."""
+    model = _model(spec)
+    parents = model.canon.clip.skeleton.parents
+    mean_step = float(np.mean(model.canon.step_durations))
+    stop_at = 90
+    for delay in (0, 3, 6, 9):
+        walker = Walker(model, (0.0, 0.0), 0.0, SPEED)
+        rots, trans = [], []
+        go_at = start_at = None
+        for f in range(stop_at + 150):
+            go = f < stop_at or (go_at is not None and f >= go_at)
+            pose = walker.update(1.0 / FPS, (0.0, SPEED) if go else (0.0, 0.0))
+            rots.append(pose.rotations)
+            trans.append(pose.translations)
+            mode = walker.state.mode[0]
+            if go_at is None and f > stop_at and mode == MODE_STAND:
+                go_at = f + 1 + delay
+            elif go_at is not None and start_at is None and f >= go_at and mode == MODE_START:
+                start_at = f
+        label = f"{spec}: go {delay} frames after the closing step"
+        assert go_at is not None and start_at is not None, f"{label}: no start"
+        assert (start_at - go_at) / FPS <= 0.5 * mean_step, (
+            f"{label}: starts {(start_at - go_at) / FPS:.2f} s after the go (mean step {mean_step:.2f} s)"
+        )
+        pos = forward_kinematics(parents, np.array(rots), np.array(trans))[1]
+        d2 = second_differences(pos[:, np.isfinite(pos[0, :, 0])])
+        steady = np.percentile(d2[30 : stop_at - 2], 99)
+        assert d2[stop_at - 2 :].max() / steady <= 3.0, f"{label}: pop ratio {d2[stop_at - 2 :].max() / steady:.1f}"
 
 
 SPEED_STEPS = ((1.3, 0.6), (0.6, 1.3), (2.0, 1.3), (1.3, 2.0), (2.0, 0.5), (0.5, 2.0))

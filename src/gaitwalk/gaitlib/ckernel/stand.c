@@ -1282,6 +1282,10 @@ int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
         }
         S->stand_time[i] += dt;
         if (!feet_stored(S, i)) {
+            /* Asked online to walk again as it settles, it settles quicker (as asked when its
+             * closing foot came down), and starts: at the closing step's SETTLE_STEPS, a go just
+             * after the closing foot landed waited 0.57 s for the start on the bundled walk. */
+            if (!halt && !has_rest && raw > 1e-9) S->blend[4 * i + 2] = pymin(S->blend[4 * i + 2], GO_SETTLE_STEPS * mean_step(K));
             S->time[i] = pymin(S->time[i] + dt, S->blend[4 * i + 3]);
             blend_step(S, i, dt, 1.0);
             foot feet[2];
