@@ -52,6 +52,10 @@ ADVERSARIAL = {
     "far below, then above, every frame": velocity(np.where(np.arange(_BAD) % 2, 1e-4, 50.0), np.zeros(_BAD)),
     "white noise": _RNG.normal(0.0, 3.0, (_BAD, 2)),
     "random speed and heading every frame": velocity(_RNG.uniform(0.0, 5.0, _BAD), _RNG.uniform(-np.pi, np.pi, _BAD)),
+    # Two more draws of the noise, after which the walker is left 1.6-2.5 m behind its ideal
+    # position: caught up by its landings alone (0.1 m a step), it was still up to 7 and 21 cm
+    # behind 8 s later.
+    **{f"white noise, draw {seed}": np.random.default_rng(seed).normal(0.0, 3.0, (_BAD, 2)) for seed in (9, 10)},
 }
 _SANE = frames(12.0)  # then straight and steady, to see the walker catch up with its ideal position
 

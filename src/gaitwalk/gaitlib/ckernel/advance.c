@@ -130,6 +130,24 @@ static double lean_spring(const gw_model *K, gw_state *S, long long i, double dt
  * walker turns as the input asks, without waiting: keeping up comes before a smooth corner. */
 #define BEHIND_MAX 2.0
 
+/* How much faster than asked a walker far behind its ideal position walks its next step. A step
+ * catches up by its landing (plan.c's end_of_step: a pelvis target at most half its forward bias
+ * beyond the steady one, and the legs' reach less), about 0.1 m a step at 1.3 m/s: a walker left
+ * 2.2 m behind (white-noise input, then 1.3 m/s straight on) was still 0.3 m behind 12 s later.
+ * What a step's landing cannot take up is walked off over CATCH_UP_STEPS steps at a quicker gait
+ * (up to the top speed), planned at the step switch (that walker: within 1 cm in 5 s); the ideal
+ * goes on at the input's speed, and the plan's speed stays the input's, so no re-plan undoes it. */
+#define CATCH_UP_STEPS 4.0
+static double catch_up_speed(const gw_model *K, int k, double speed, const pace *gaits, ground origin, ground direction, ground ideal) {
+    const steady_gait *g = &gaits->step[k];
+    /* Along the input direction, how far the ideal at the step's end is beyond where the steady
+     * step puts the pelvis (zero walking steadily). */
+    double behind = (ideal.x - origin.x) * direction.x + (ideal.z - origin.z) * direction.z + speed * g->duration + K->end_offset[k][1] -
+                    K->beta_p[k] * g->length;
+    double landing_takes = 0.5 * K->beta_p[k] * g->length;
+    return behind > landing_takes ? pymin(speed + (behind - landing_takes) / (CATCH_UP_STEPS * g->duration), K->speed_hi) : speed;
+}
+
 static double swing_time(const pace *gaits, int k) { return gaits->step[k].duration * (1.0 - gaits->step[k].ds); }
 
 /* The most step k's swing can turn in the time remaining to its landing. */
@@ -202,6 +220,10 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         ground new_origin = {origin.x + moved.x, origin.z + moved.z};
         gaits = pace_on(K, speed, freq, new_origin, direction, lean);
         int new_k = 1 - k;
+        double remainder = time - end_w;
+        ground ideal = {S->ideal[2 * i] - vel.x * remainder, S->ideal[2 * i + 1] - vel.z * remainder};
+        double gait_speed = S->mode[i] == MODE_WALK ? catch_up_speed(K, new_k, speed, &gaits, new_origin, direction, ideal) : speed;
+        if (gait_speed > speed) gaits = pace_on(K, gait_speed, gait(K, GAIT_FREQ, gait_speed), new_origin, direction, lean);
         /* The landing foot becomes the support foot: carry the pelvis and flexion curves over. */
         double *carried = work->carried, *carried_slope = work->carried_slope;
         for (int c = 0; c < NUM_CURVES; c++) carried[c] = carried_slope[c] = 0.0;
@@ -216,12 +238,10 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         carried_slope[FLEX_SUPPORT] = slope[FLEX_SWING];
         work->trailing_flex = walker_curves(S, i)[FLEX_SUPPORT];
         for (int a = 0; a < KNOTS; a++) work->trailing_flex.t[a] -= end_w;
-        double remainder = time - end_w;
         knots3 st = steady_tau(K, new_k, gaits.step[new_k], gaits.step[k]);
         put_knot(&work->cand, 0, st.t[0], st.x[0], slope[TAU], 1);
         for (int a = 1; a < 3; a++) put_knot(&work->cand, a, st.t[a], st.x[a], st.dx[a], 1);
         pack_knots(&work->cand, 3, &work->tau);
-        ground ideal = {S->ideal[2 * i] - vel.x * remainder, S->ideal[2 * i + 1] - vel.z * remainder};
         w_oc = warp_end(K, new_k, work->tau.t, work->tau.x, work->tau.dx);
         const double any_turn[2] = {-K->max_turn, K->max_turn};
         plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, &work->trailing_flex, ideal, vel, &gaits, heading, direction,
