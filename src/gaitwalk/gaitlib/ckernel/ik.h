@@ -13,8 +13,8 @@ static inline leg_bones bones_of(vec3 knee_offset, vec3 ankle_offset) {
     return b;
 }
 
-/* World rotations of thigh and knee that put the ankle at target with the knee at swivel radians
- * about the hip-target axis from forward.
+/* World rotations of thigh and knee that put the ankle at target with the knee at a swivel (the
+ * angle whose cosine and sine are swivel_cos and swivel_sin) about the hip-target axis from forward.
  *
  * The knee position is unique given the swivel; the rotations are the smallest ones carrying the
  * reference pose's bones (thigh_ref, knee_ref: world rotations) onto the solved ones, so bone
@@ -41,7 +41,7 @@ static inline double knee_off_axis(const leg_bones *bones, double dist) {
     return bones->thigh_length * sqrt(1.0 - cos_hip * cos_hip);
 }
 
-ALWAYS_INLINE leg_rotations two_bone_ik(vec3 hip, vec3 target, double swivel, vec3 forward, quat thigh_ref, quat knee_ref, const leg_bones *bones) {
+ALWAYS_INLINE leg_rotations two_bone_ik(vec3 hip, vec3 target, double swivel_cos, double swivel_sin, vec3 forward, quat thigh_ref, quat knee_ref, const leg_bones *bones) {
     double thigh_length = bones->thigh_length, shin_length = bones->shin_length;
     vec3 knee_offset = bones->knee_offset, ankle_offset = bones->ankle_offset;
     vec3 u = sub(target, hip);
@@ -56,7 +56,7 @@ ALWAYS_INLINE leg_rotations two_bone_ik(vec3 hip, vec3 target, double swivel, ve
         along = cross(axis, fabs(axis.x) < 0.9 ? v3(1.0, 0.0, 0.0) : v3(0.0, 1.0, 0.0));
     vec3 ref = unit(along);
     vec3 side = cross(axis, ref);
-    vec3 bend = add(scale(ref, cos(swivel)), scale(side, sin(swivel)));
+    vec3 bend = add(scale(ref, swivel_cos), scale(side, swivel_sin));
     vec3 knee = add(hip, scale(add(scale(axis, cos_hip), scale(bend, sin_hip)), thigh_length));
     vec3 ankle = add(hip, scale(axis, reach));
     leg_rotations r;

@@ -327,10 +327,14 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
             bend_cos += mix->weight * (mix->bend[leg][0] - bend_cos);
             bend_sin += mix->weight * (mix->bend[leg][1] - bend_sin);
         }
-        vec3 target = swing_target(K, leg, hips[leg], ankles[leg], exact[leg], hip_ankle_distance(&K->bones[leg], hypot(bend_cos, bend_sin)));
+        double bend = sqrt(bend_cos * bend_cos + bend_sin * bend_sin);
+        vec3 target = swing_target(K, leg, hips[leg], ankles[leg], exact[leg], hip_ankle_distance(&K->bones[leg], bend));
         double wanted = knee_off_axis(&K->bones[leg], norm(sub(target, hips[leg])));
-        double swivel = atan2(bend_sin, bend_cos + pymax(0.0, wanted - hypot(bend_cos, bend_sin)));
-        leg_rotations w = two_bone_ik(hips[leg], target, swivel, forwards[leg], thigh_ref, knee_ref, &K->bones[leg]);
+        /* The swivel's cosine and sine: the bend, lengthened forward to what the knee needs, normalised. */
+        double forward_bend = bend_cos + pymax(0.0, wanted - bend);
+        double length = sqrt(forward_bend * forward_bend + bend_sin * bend_sin);
+        double swivel_cos = length > 0.0 ? forward_bend / length : 1.0, swivel_sin = length > 0.0 ? bend_sin / length : 0.0;
+        leg_rotations w = two_bone_ik(hips[leg], target, swivel_cos, swivel_sin, forwards[leg], thigh_ref, knee_ref, &K->bones[leg]);
         q4_put(rot + 4 * thigh, qmul(qinv(parent_rot), w.thigh));
         q4_put(rot + 4 * knee, qmul(qinv(w.thigh), w.knee));
         q4_put(rot + 4 * ankle, qmul(qinv(w.knee), ankle_rots[leg]));
