@@ -401,9 +401,10 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     vec3 axis_point = v3(K->line_x[k], 0.0, root.z);
     root = add(axis_point, qrot(lean_q, sub(root, axis_point)));
     root_rot = qmul(lean_q, root_rot);
-    double alpha = value[TURN_ALPHA];
-    vec3 root_world = add(place, yaw_rotate(turn, rotate_y(alpha, v3(root.x + value[TURN_D], root.y, root.z))));
-    quat root_rot_world = qmul(qabout_y(heading + alpha), root_rot);
+    /* The swing space turned by alpha from the step's heading: heading + alpha's yaw, composed. */
+    yaw turned = yaw_add(turn, yaw_of(value[TURN_ALPHA]));
+    vec3 root_world = add(place, yaw_rotate(turned, v3(root.x + value[TURN_D], root.y, root.z)));
+    quat root_rot_world = qmul(yaw_quat(turned), root_rot);
 
     /* Support foot: planted in step space, pitched by its flexion about the joint in contact. */
     foot planted = foot_minus(foot_of_channels(K, clip, g, k), anchor_k);
@@ -462,7 +463,8 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
          * a frame). */
         vec3 lateral = qrot(f.rot, K->foot_lateral[swing]);
         vec3 axis = unit(v3(lateral.x, 0.0, lateral.z));
-        quat w_rot = qmul(qabout_y(fv[SWING_YAW]), qmul(qaxis(axis, fv[FLEX_SWING]), f.rot));
+        yaw swing_yaw = yaw_of(fv[SWING_YAW]);
+        quat w_rot = qmul(yaw_quat(swing_yaw), qmul(qaxis(axis, fv[FLEX_SWING]), f.rot));
         /* Clearance: the swing foot's flexion pitches it about the ankle; where that would carry
          * the toe lower than the clip's toe is at this point of the swing, the foot is raised by
          * the difference (a smooth positive part, so nothing pops where it starts). The toes keep
@@ -478,15 +480,16 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
          * the landing, bandai2 masculine at 0.5 m/s) hung 55 mm up in the frame before it landed. */
         if (!closing) raise *= 1.0 - smoothstep((t_foot - K->toe_down[k]) / (ev[k][3] - K->toe_down[k]));
         w_ankle.y += raise;
-        swing_ankle = add(place, yaw_rotate(turn, rotate_y(foot_alpha, w_ankle)));
-        swing_rot = qmul(qabout_y(heading + foot_alpha), w_rot);
-        swing_base = qmul(qabout_y(heading + foot_alpha), qmul(qabout_y(fv[SWING_YAW]), f.base));
+        yaw foot_turned = fv == value ? turned : yaw_add(turn, yaw_of(foot_alpha)); /* heading + foot_alpha */
+        swing_ankle = add(place, yaw_rotate(foot_turned, w_ankle));
+        swing_rot = qmul(yaw_quat(foot_turned), w_rot);
+        swing_base = qmul(yaw_quat(foot_turned), qmul(yaw_quat(swing_yaw), f.base));
         swing_heading = heading + foot_alpha;
         /* The knee's plane turns with the swing foot (SWING_YAW from the trailing foot's heading at
          * lift-off), as it turned with the trailing foot until then: taken from the step's heading,
          * it swung by the foot's whole yaw in the lift-off frame (after a late corner the knee went
          * 12 cm in a frame). */
-        swing_forward = heading_direction(swing_heading + fv[SWING_YAW]);
+        swing_forward = yaw_direction(yaw_add(foot_turned, swing_yaw));
     } else {
         ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
         foot f = trailing_foot(K, k, swing_clip, trailing, heading_yaw(S, i, 1), fv[FLEX_TRAILING], swing);

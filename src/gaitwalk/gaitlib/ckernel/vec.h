@@ -151,12 +151,19 @@ static inline vec3 heading_direction(double angle) {
 }
 
 /* A turn about +Y by an angle, as rotate_y, qabout_y and heading_direction take it: the sine and
- * cosine of the angle and of half of it, for a heading kept over many frames (model.h's heading_yaw). */
+ * cosine of the angle and of half of it, for a heading kept over many frames (model.h's heading_yaw).
+ * The whole angle's from the half's (the double-angle formulas): one sincos, not two. */
 typedef struct { double s, c, half_s, half_c; } yaw;
 static inline yaw yaw_of(double angle) {
     yaw y;
-    sin_cos(angle, &y.s, &y.c);
     sin_cos(0.5 * angle, &y.half_s, &y.half_c);
+    y.s = 2.0 * y.half_s * y.half_c;
+    y.c = 1.0 - 2.0 * y.half_s * y.half_s;
+    return y;
+}
+/* The yaw of the sum of two angles, from theirs (the angle-addition formulas, halves and wholes). */
+static inline yaw yaw_add(yaw a, yaw b) {
+    yaw y = {a.s * b.c + a.c * b.s, a.c * b.c - a.s * b.s, a.half_s * b.half_c + a.half_c * b.half_s, a.half_c * b.half_c - a.half_s * b.half_s};
     return y;
 }
 static inline vec3 yaw_rotate(yaw y, vec3 v) { return v3(y.c * v.x + y.s * v.z, v.y, -y.s * v.x + y.c * v.z); }
