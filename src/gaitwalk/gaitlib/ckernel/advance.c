@@ -184,8 +184,10 @@ static void turn_range(const gw_model *K, int k, const pace *gaits, double value
 int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double vx, double vz) {
     double raw = sqrt(vx * vx + vz * vz);
     double speed = clamp(raw, K->speed_lo, K->speed_hi);
+    /* The input heading, and its sine and cosine (end_of_step's too): the velocity's direction. */
     double heading = raw > 1e-9 ? atan2(vx, vz) : S->velocity_heading[i];
-    ground direction = {sin(heading), cos(heading)}; /* end_of_step's too */
+    ground direction = {vx / raw, vz / raw};
+    if (!(raw > 1e-9)) direction = (ground){sin(heading), cos(heading)};
     ground vel = {speed * direction.x, speed * direction.z};
     double freq = gait(K, GAIT_FREQ, speed); /* the lean's, the re-plan's and the corner test's */
     double lean = lean_spring(K, S, i, dt, speed, freq, heading);

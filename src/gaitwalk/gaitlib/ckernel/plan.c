@@ -79,8 +79,11 @@ step_end end_of_step(const gw_model *K, int k, double length, double w_remaining
     double c = target_direction.z, s = target_direction.x;
     double target_x = ideal.x + velocity.x * w_remaining + (c * off_x + s * off_z);
     double target_z = ideal.z + velocity.z * w_remaining + (-s * off_x + c * off_z);
-    e.alpha = clamp(wrap_angle(target_heading - heading), turn_range[0], turn_range[1]);
-    vec3 local = rotate_y(-(heading + e.alpha), v3(target_x - origin.x, 0.0, target_z - origin.z));
+    double turn = wrap_angle(target_heading - heading);
+    e.alpha = clamp(turn, turn_range[0], turn_range[1]);
+    /* Into the turned step's space: unless the turn is clamped, heading + alpha is the target heading. */
+    vec3 to_target = v3(target_x - origin.x, 0.0, target_z - origin.z);
+    vec3 local = e.alpha == turn ? v3(c * to_target.x - s * to_target.z, 0.0, s * to_target.x + c * to_target.z) : rotate_y(-(heading + e.alpha), to_target);
     /* A target the legs cannot reach (a reversal, a 180-degree turn in one frame) would have the IK
      * drag a planted foot: keep the pelvis between the feet and at most MAX_LATERAL step lengths
      * aside (normal paths stay well inside: a 90-degree corner takes 0.26), and let the next steps
