@@ -59,16 +59,17 @@ static inline double hermite_invert(const double *t, const double *x, const doub
         if (!(x[i + 1] >= target)) continue;
         double t0 = t[i], h = t[i + 1] - t[i], x0 = x[i], x1 = x[i + 1];
         double m0 = dx[i] * h, m1 = dx[i + 1] * h;
+        /* The segment's cubic less target in powers of u, for Horner's rule: ((a u + b) u + m0) u + c. */
+        double a = 2.0 * (x0 - x1) + m0 + m1, b = 3.0 * (x1 - x0) - 2.0 * m0 - m1, c = x0 - target;
         double lo = 0.0, hi = 1.0;
         double u = (target - x0) / (x1 - x0);
         for (int n = 0; n < 60; n++) {
-            double u2 = u * u, u3 = u2 * u;
-            double f = (2 * u3 - 3 * u2 + 1) * x0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * x1 + (u3 - u2) * m1 - target;
+            double f = ((a * u + b) * u + m0) * u + c;
             if (f < 0.0)
                 lo = u;
             else
                 hi = u;
-            double d = (6 * u2 - 6 * u) * x0 + (3 * u2 - 4 * u + 1) * m0 + (-6 * u2 + 6 * u) * x1 + (3 * u2 - 2 * u) * m1;
+            double d = (3.0 * a * u + 2.0 * b) * u + m0;
             double step = d > 0.0 ? u - f / d : -1.0;
             if (fabs(step - u) < 1e-15 || hi - lo < 1e-15) {
                 u = clamp(step, lo, hi);
