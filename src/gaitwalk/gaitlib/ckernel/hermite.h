@@ -7,17 +7,20 @@
 
 typedef struct { double value, slope; } hermite_vs;
 
-/* The cubic of one segment h long from (x0, slope m0) to (x1, m1), u of the way along it (0 to 1):
- * its value and its slope. */
-static inline double segment_value(double u, double h, double x0, double x1, double m0, double m1) {
-    double u2 = u * u, u3 = u2 * u;
-    return (2 * u3 - 3 * u2 + 1) * x0 + (u3 - 2 * u2 + u) * h * m0 + (-2 * u3 + 3 * u2) * x1 + (u3 - u2) * h * m1;
+/* The cubic of one segment h long from (x0, slope m0) to (x1, m1), u of the way along it (0 to 1),
+ * in powers of u: x0 + (h m0 + (b + a u) u) u (segment_powers gives a and b); its value and its
+ * slope by Horner's rule. */
+static inline void segment_powers(double h, double x0, double x1, double m0, double m1, double *a, double *b) {
+    *a = 2.0 * (x0 - x1) + h * (m0 + m1);
+    *b = 3.0 * (x1 - x0) - h * (2.0 * m0 + m1);
 }
 
-static inline double segment_slope(double u, double h, double x0, double x1, double m0, double m1) {
-    double u2 = u * u;
-    return ((6 * u2 - 6 * u) * x0 + (3 * u2 - 4 * u + 1) * h * m0 + (-6 * u2 + 6 * u) * x1 + (3 * u2 - 2 * u) * h * m1) / h;
-}
+static inline double segment_value(double u, double h, double x0, double m0, double a, double b) { return ((a * u + b) * u + h * m0) * u + x0; }
+
+/* The cubic's derivative in u; over h, its slope. */
+static inline double segment_rate(double u, double h, double m0, double a, double b) { return (3.0 * a * u + 2.0 * b) * u + h * m0; }
+
+static inline double segment_slope(double u, double h, double m0, double a, double b) { return segment_rate(u, h, m0, a, b) / h; }
 
 /* Value and slope at s of the curve through the first k knots of t, x, dx; past either end the
  * curve continues along the end tangent. */
@@ -43,9 +46,10 @@ ALWAYS_INLINE hermite_vs hermite_at(const double *t, const double *x, const doub
         return r;
     }
     double h = t1 - t0;
-    double u = clamp((s - t0) / h, 0.0, 1.0);
-    r.value = segment_value(u, h, x0, x1, m0, m1);
-    r.slope = segment_slope(u, h, x0, x1, m0, m1);
+    double u = clamp((s - t0) / h, 0.0, 1.0), a, b;
+    segment_powers(h, x0, x1, m0, m1, &a, &b);
+    r.value = segment_value(u, h, x0, m0, a, b);
+    r.slope = segment_slope(u, h, m0, a, b);
     return r;
 }
 
@@ -57,19 +61,17 @@ static inline double hermite_invert(const double *t, const double *x, const doub
     if (!(target > x[0])) return t[0];
     for (long long i = 0; i < k - 1; i++) {
         if (!(x[i + 1] >= target)) continue;
-        double t0 = t[i], h = t[i + 1] - t[i], x0 = x[i], x1 = x[i + 1];
-        double m0 = dx[i] * h, m1 = dx[i + 1] * h;
-        /* The segment's cubic less target in powers of u, for Horner's rule: ((a u + b) u + m0) u + c. */
-        double a = 2.0 * (x0 - x1) + m0 + m1, b = 3.0 * (x1 - x0) - 2.0 * m0 - m1, c = x0 - target;
+        double t0 = t[i], h = t[i + 1] - t[i], x0 = x[i], x1 = x[i + 1], m0 = dx[i], a, b;
+        segment_powers(h, x0, x1, m0, dx[i + 1], &a, &b);
         double lo = 0.0, hi = 1.0;
         double u = (target - x0) / (x1 - x0);
         for (int n = 0; n < 60; n++) {
-            double f = ((a * u + b) * u + m0) * u + c;
+            double f = segment_value(u, h, x0 - target, m0, a, b);
             if (f < 0.0)
                 lo = u;
             else
                 hi = u;
-            double d = (3.0 * a * u + 2.0 * b) * u + m0;
+            double d = segment_rate(u, h, m0, a, b);
             double step = d > 0.0 ? u - f / d : -1.0;
             if (fabs(step - u) < 1e-15 || hi - lo < 1e-15) {
                 u = clamp(step, lo, hi);

@@ -269,16 +269,18 @@ static inline void curves_at(const gw_model *K, const gw_state *S, long long i, 
         x0[c] = curves[c].x[at], x1[c] = curves[c].x[at + 1];
         m0[c] = curves[c].dx[at], m1[c] = curves[c].dx[at + 1];
     }
+    double a[NUM_CURVES], b[NUM_CURVES], u[NUM_CURVES];
     for (int c = 0; c < count; c++) {
-        double h = t1[c] - t0[c], u = clamp((w - t0[c]) / h, 0.0, 1.0);
-        double inside = segment_value(u, h, x0[c], x1[c], m0[c], m1[c]);
+        double h = t1[c] - t0[c];
+        u[c] = clamp((w - t0[c]) / h, 0.0, 1.0);
+        segment_powers(h, x0[c], x1[c], m0[c], m1[c], &a[c], &b[c]);
+        double inside = segment_value(u[c], h, x0[c], m0[c], a[c], b[c]);
         value[c] = w < t0[c] ? x0[c] + m0[c] * (w - t0[c]) : w > t1[c] ? x1[c] + m1[c] * (w - t1[c]) : inside;
     }
     for (int c = count; c < NUM_CURVES; c++) value[c] = 0.0;
     if (slope == NULL) return;
     for (int c = 0; c < count; c++) {
-        double h = t1[c] - t0[c], u = clamp((w - t0[c]) / h, 0.0, 1.0);
-        double inside = segment_slope(u, h, x0[c], x1[c], m0[c], m1[c]);
+        double inside = segment_slope(u[c], t1[c] - t0[c], m0[c], a[c], b[c]);
         slope[c] = w < t0[c] ? m0[c] : w > t1[c] ? m1[c] : inside;
     }
     for (int c = count; c < NUM_CURVES; c++) slope[c] = 0.0;
