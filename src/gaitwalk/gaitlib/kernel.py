@@ -81,6 +81,7 @@ class CrowdState(NamedTuple):
     ideal_path: Array  # (N, 10) the ideal's own curve in a start or a stop
     input_ideal: Array  # (N, 2) where the input alone puts the ideal since a start (the ramp catches it up)
     heading_yaw: Array  # (N, 2, 4) sine and cosine of heading and of half of it, then of trailing_heading: what a frame's pose turns by
+    lean_yaw: Array  # (N, 4) sine and cosine of lean and of half of it: what the pose leans by
 
     @property
     def knot_t(self) -> Array:
@@ -115,7 +116,7 @@ class CrowdState(NamedTuple):
         return CrowdState(
             np.zeros(n, dtype=np.int64), f(), f(2), f(), f(2), f(), f(NUM_CURVES, 3, KNOTS), f(),
             f(2), f(), f(), f(), f(), f(), np.zeros(n, dtype=np.bool_), f(GROUND_STATE),
-            np.zeros(n, dtype=np.int64), f(), f(2), f(4), f(2, 7), f(), f(6), f(2), f(10), f(2), f(2, 4),
+            np.zeros(n, dtype=np.int64), f(), f(2), f(4), f(2, 7), f(), f(6), f(2), f(10), f(2), f(2, 4), f(4),
         )  # fmt: skip
 
 

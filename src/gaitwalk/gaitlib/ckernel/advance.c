@@ -24,7 +24,7 @@ void store_replan(const gw_model *K, gw_state *S, long long i, const curve_knots
 
 /* Both steps' steady gait at speed (step frequency freq: gait(K, GAIT_FREQ, speed)) for a step from
  * origin in direction: on a terrain, at the cadence of the slope ahead (terrain.c's ground_cadence). */
-static pace pace_on(const gw_model *K, double speed, double freq, ground origin, ground direction, double lean) {
+static pace pace_on(const gw_model *K, double speed, double freq, ground origin, ground direction, yaw lean) {
     return pace_turning(K, speed, freq, K->terrain.heights ? ground_cadence(K, speed, origin, direction) : 1.0, turn_stretch(K, speed, lean));
 }
 
@@ -62,7 +62,7 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     S->step[i] = 0;
     double w_oc = warp_end(K, 0, work->tau.t, work->tau.x, work->tau.dx);
     const double any_turn[2] = {-K->max_turn, K->max_turn};
-    plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, &gaits, heading, direction, 0.0, any_turn,
+    plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, &gaits, heading, direction, yaw_of(0.0), any_turn,
          &work->tau, w_oc, work->plan, &work->cand);
     if (!K->terrain.heights) flat_ground_curves(&work->cand, work->plan, 0.0);
     /* The pelvis height offset at T_IC: the value the periodic extension gives at T_OC. */
@@ -79,7 +79,7 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     S->plan_speed[i] = speed;
     S->plan_heading[i] = heading;
     S->velocity_heading[i] = heading;
-    S->lean[i] = 0.0;
+    set_lean(S, i, 0.0);
     S->lean_rate[i] = 0.0;
     S->clamped[i] = 0;
     ground_initial(K, S, i, origin, trailing_origin, heading);
@@ -94,8 +94,8 @@ static double max_turn_rate(const gw_model *K, const gw_state *S, long long i, d
 /* The lean (section 4.4): a critically damped spring driven by the centripetal acceleration,
  * integrated exactly over dt. The walker turns at most max_turn_per_step a step: an input heading
  * changing faster (a reversal in one frame) is not a turn it could lean into, and would throw the
- * hips out of reach. Returns the new lean. */
-static double lean_spring(const gw_model *K, gw_state *S, long long i, double dt, double speed, double freq, double heading) {
+ * hips out of reach. Sets the new lean (set_lean). */
+static void lean_spring(const gw_model *K, gw_state *S, long long i, double dt, double speed, double freq, double heading) {
     double max_rate = max_turn_rate(K, S, i, freq);
     double turn_rate = clamp(wrap_angle(heading - S->velocity_heading[i]) / dt, -max_rate, max_rate);
     double target = atan(speed * turn_rate / GRAVITY);
@@ -105,8 +105,7 @@ static double lean_spring(const gw_model *K, gw_state *S, long long i, double dt
     double decay = exp(-omega * dt);
     double lean = target + (err + j * dt) * decay;
     S->lean_rate[i] = (S->lean_rate[i] - j * omega * dt) * decay;
-    S->lean[i] = lean;
-    return lean;
+    set_lean(S, i, lean);
 }
 
 /* How fast a swing may be turned: by at most SWING_TURN times max_turn over its whole time, and
@@ -190,7 +189,8 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
     if (!(raw > 1e-9)) direction = (ground){sin(heading), cos(heading)};
     ground vel = {speed * direction.x, speed * direction.z};
     double freq = gait(K, GAIT_FREQ, speed); /* the lean's, the re-plan's and the corner test's */
-    double lean = lean_spring(K, S, i, dt, speed, freq, heading);
+    lean_spring(K, S, i, dt, speed, freq, heading);
+    yaw lean = lean_yaw(S, i);
     S->clamped[i] = raw < K->speed_lo - 1e-9 || raw > K->speed_hi + 1e-9;
     S->velocity_heading[i] = heading;
 

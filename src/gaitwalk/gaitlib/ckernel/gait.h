@@ -55,11 +55,11 @@ static inline pace pace_at(const gw_model *K, double speed) { return pace_at_cad
  * foot is outside the pelvis's path by the lean's sway and half the stance width, so its circle is
  * wider by as much, and the pelvis turning over the trailing foot carries that leg's hip forward
  * by its half-width per radian, against a trailing reach of about half a step. */
-static inline double turn_stretch(const gw_model *K, double speed, double lean) {
-    if (lean == 0.0) return 1.0;
-    double curvature = GRAVITY * tan(fabs(lean)) / pymax(speed * speed, 1e-6);
+static inline double turn_stretch(const gw_model *K, double speed, yaw lean) {
+    if (lean.s == 0.0) return 1.0;
+    double curvature = GRAVITY * fabs(lean.s) / lean.c / pymax(speed * speed, 1e-6);
     double hips = 0.5 * fabs(K->step_hips[0][1][0][0] - K->step_hips[0][1][1][0]);
-    return pymin(1.0 + curvature * (K->root_end[0][1] * sin(fabs(lean)) + 0.5 * K->stance_width + 2.0 * hips), 1.1);
+    return pymin(1.0 + curvature * (K->root_end[0][1] * fabs(lean.s) + 0.5 * K->stance_width + 2.0 * hips), 1.1);
 }
 
 static inline steady_gait steady(const gw_model *K, double speed, int step) { return pace_at(K, speed).step[step]; }

@@ -200,6 +200,7 @@ typedef struct {
     double *ideal_path;                /* (N, 10) the ideal's own curve in a start or stop: from, velocity, to, velocity, duration, elapsed */
     double *input_ideal;               /* (N, 2) where the input alone puts the ideal since a start: the ramp catches it up */
     double *heading_yaw;               /* (N, 2, 4) yaw_of heading and of trailing_heading, set with them (set_headings): a frame's pose turns by them */
+    double *lean_yaw;                  /* (N, 4) yaw_of lean, set with it (set_lean): the pose leans by it, a re-plan reads its sine */
     long long size;
 } gw_state;
 
@@ -212,6 +213,20 @@ static inline void set_headings(gw_state *S, long long i, double heading, double
         double *at = S->heading_yaw + 8 * i + 4 * t;
         at[0] = y[t].s, at[1] = y[t].c, at[2] = y[t].half_s, at[3] = y[t].half_c;
     }
+}
+
+/* Walker i's lean, and its yaw_of, which the pose and every re-plan read. */
+static inline void set_lean(gw_state *S, long long i, double lean) {
+    S->lean[i] = lean;
+    yaw y = yaw_of(lean);
+    double *at = S->lean_yaw + 4 * i;
+    at[0] = y.s, at[1] = y.c, at[2] = y.half_s, at[3] = y.half_c;
+}
+
+static inline yaw lean_yaw(const gw_state *S, long long i) {
+    const double *at = S->lean_yaw + 4 * i;
+    yaw y = {at[0], at[1], at[2], at[3]};
+    return y;
 }
 
 /* yaw_of walker i's heading (trailing 0) or trailing heading (1). */
@@ -314,7 +329,7 @@ typedef struct { double alpha, root_z, lateral, landing, swing_x, swing_y, swing
 
 /* plan.c: planning a step (sections 4.2-4.4). */
 step_end end_of_step(const gw_model *K, int k, double length, double w_remaining, ground origin, double heading, ground ideal, ground velocity,
-                     double target_heading, ground target_direction, double lean, const double turn_range[2]);
+                     double target_heading, ground target_direction, yaw lean, const double turn_range[2]);
 void plan_step(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading,
                ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, const step_end *end, const pace *gaits,
                const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand);
@@ -322,7 +337,7 @@ void retime(const gw_model *K, int k, double w_c, const double *value, const dou
             candidates *cand, curve_knots *tau);
 void plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading, ground trailing_origin,
           double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading,
-          ground target_direction, double lean, const double turn_range[2], const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand);
+          ground target_direction, yaw lean, const double turn_range[2], const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand);
 
 /* advance.c: a walker's frame (section 4.3's online update, the lean of 4.4). */
 void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double px, double pz, double heading, double start_speed);

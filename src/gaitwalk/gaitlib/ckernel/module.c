@@ -322,6 +322,7 @@ static const struct {
     {"ideal_path", S(ideal_path), 80},
     {"input_ideal", S(input_ideal), 16},
     {"heading_yaw", S(heading_yaw), 64},
+    {"lean_yaw", S(lean_yaw), 32},
 };
 #define NUM_STATE_FIELDS (sizeof(STATE_FIELDS) / sizeof(STATE_FIELDS[0]))
 

@@ -71,7 +71,7 @@ static vec3 swing_offset(const gw_model *K, int k, const foot *clip, ground trai
  * (target_direction: the sine and cosine of target_heading, which the caller's velocity took);
  * the step turns by no less than turn_range[0] and no more than turn_range[1]. */
 step_end end_of_step(const gw_model *K, int k, double length, double w_remaining, ground origin, double heading, ground ideal,
-                            ground velocity, double target_heading, ground target_direction, double lean, const double turn_range[2]) {
+                            ground velocity, double target_heading, ground target_direction, yaw lean, const double turn_range[2]) {
     step_end e;
     /* Where the pelvis must be at the end of the step: the ideal position then, plus the clip's own
      * offset from its line of travel (zero every second step). */
@@ -91,7 +91,7 @@ step_end end_of_step(const gw_model *K, int k, double length, double w_remaining
     double root_target_z = pymin(pymax(local.z, 0.0), 1.5 * K->beta_p[k] * length);
     /* The lean swings the pelvis about the line of travel on the ground; place the line so the
      * leaning pelvis, not the upright one, meets the target. */
-    double lateral = local.x - K->root_end[k][0] - K->root_end[k][1] * sin(lean);
+    double lateral = local.x - K->root_end[k][0] - K->root_end[k][1] * lean.s;
     e.lateral = clamp(lateral, -MAX_LATERAL * length, MAX_LATERAL * length);
     /* The landing: the steady step, corrected toward where the pelvis target puts it by only
      * LANDING_GAIN of the difference. Placed to put the pelvis at its forward bias exactly, a
@@ -417,7 +417,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
  * (tau reaches T_OC at w_oc). */
 void plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading, ground trailing_origin,
           double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading,
-          ground target_direction, double lean, const double turn_range[2], const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand) {
+          ground target_direction, yaw lean, const double turn_range[2], const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand) {
     step_end end = end_of_step(K, k, gaits->step[k].length, w_oc - w_c, origin, heading, ideal, velocity, target_heading, target_direction, lean,
                                turn_range);
     within_reach(K, k, gaits->step[k].length, origin, heading, &end);

@@ -397,7 +397,8 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     root = v3(root.x, root.y + value[ROOT_Y], root.z + value[ROOT_Z]);
     quat clip_rot = qnormalize(q4_at(clip + CH_ROOT + 3));
     quat root_rot = qmul(qabout_y((value[ROOT_RY] - 1.0) * qheading(clip_rot)), clip_rot);
-    quat lean_q = qaxis(v3(0.0, 0.0, 1.0), -S->lean[i]);
+    yaw lean = lean_yaw(S, i);
+    quat lean_q = q4(0.0, 0.0, -lean.half_s, lean.half_c); /* about +Z by minus the lean */
     vec3 axis_point = v3(K->line_x[k], 0.0, root.z);
     root = add(axis_point, qrot(lean_q, sub(root, axis_point)));
     root_rot = qmul(lean_q, root_rot);

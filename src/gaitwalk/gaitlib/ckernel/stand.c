@@ -1074,7 +1074,8 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     S->plan_speed[i] = clamp(reached, K->speed_lo, K->speed_hi);
     S->plan_heading[i] = target_heading;
     S->velocity_heading[i] = target_heading;
-    S->lean[i] = S->lean_rate[i] = 0.0;
+    set_lean(S, i, 0.0);
+    S->lean_rate[i] = 0.0;
     /* The ideal: from under the standing pelvis to where the first step puts it, then on at the speed reached. */
     double turned = heading + end.alpha;
     vec3 pelvis_end = rotate_y(turned, v3(K->root_end[k][0], 0.0, K->beta_p[k] * first));
