@@ -6,6 +6,7 @@ ground by rays against the mesh's own triangles (tests/terrain_oracle.py), never
 
 from __future__ import annotations
 
+import functools
 import tempfile
 from pathlib import Path
 
@@ -22,6 +23,19 @@ FLAT_M, LANDING_M, STEPS = 2.0, 1.5, 4
 STAIRS = [(0.28, 0.18), (0.30, 0.15), (0.35, 0.15), (0.40, 0.18)]
 ONE_TREAD_M = 0.001  # the ground between a landing's ankle and toe: flat to within this
 PLANTED_M = 0.006  # issue 16: a planted ankle or toe within this of its flat-ground standing height above the ground
+BELOW_M = 0.005  # issue 16: no foot joint more than this below its standing height above the ground, at any frame
+# Walks that go deeper, measured on ec4def5 (the worst joint, frame and why), for issue 16's swing to fix.
+TOO_DEEP = {
+    ("gltf/CesiumMan.glb", 0.30, 0.15): "58 mm: right ankle at frame 71 crossing the top riser's nosing going up; "
+    "its leg is straight (hip to ankle = thigh + shin, 0.542 m) from frame 69 to 77, so the planned lift is not reached",
+    ("gltf/CesiumMan.glb", 0.35, 0.15): "15 mm: right ankle at frame 78, z 3.08, just past the top riser going up",
+    ("gltf/RobotExpressive.glb:Walking", 0.28, 0.18): "177 mm: left ankle, planted 2 cm in front of the riser behind it going down, "
+    "kicks back 7 cm at its planted height as it lifts (frames 118 to 120, z 4.640 to 4.570), into the step above",
+    ("gltf/RobotExpressive.glb:Walking", 0.30, 0.15): "147 mm: the same, planted 4 cm in front of the riser "
+    "(frames 118 to 120, z 4.740 to 4.671)",
+    ("bvh/bandai1_walk_sad_001.bvh", 0.28, 0.18): "15 mm: right ankle at frame 63, z 2.56, going up",
+    ("bvh/bandai1_walk_tired_001.bvh", 0.35, 0.15): "13 mm: left ankle at frame 132, z 5.59, going down",
+}
 
 
 def stairs_profile(tread: float, rise: float) -> list[tuple[float, float]]:
@@ -41,10 +55,12 @@ def stairs_profile(tread: float, rise: float) -> list[tuple[float, float]]:
 Landing = tuple[int, int, np.ndarray, np.ndarray, float, float]
 
 
-def _landings(spec: str | None, tread: float, rise: float) -> tuple[list[Landing], np.ndarray]:
+@functools.cache
+def _landings(spec: str | None, tread: float, rise: float) -> tuple[list[Landing], np.ndarray, float]:
     """Every stance of the walk over the stairs: (frame, leg, its ankle's and its toe's place where
     each is first planted, the most each of them stands off its flat-ground standing height above
-    the ground while planted); and the stairs' triangles as the file the walk was given has them."""
+    the ground while planted); the stairs' triangles as the file the walk was given has them; and
+    the deepest any ankle or toe goes below its standing height above the ground, at any frame."""
     clip, anim = (None, None) if spec is None else (terrain_walks.DATA / spec.partition(":")[0], spec.partition(":")[2] or None)
     profile = stairs_profile(tread, rise)
     with tempfile.TemporaryDirectory() as tmp:
@@ -58,13 +74,15 @@ def _landings(spec: str | None, tread: float, rise: float) -> tuple[list[Landing
         triangles = gltf_triangles(ground)
     synthesized, flat_synthesized = walk.clip.world()[1], flat.clip.world()[1]
     legs = model.canon.legs
-    out = []
+    out, below = [], 0.0
     for leg in range(2):
         joints = [int(legs[leg, 2]), int(legs[leg, 3])]
         # An IK rig's undriven virtual toe is not in the file: where the synthesis puts it.
         read = [p[:, j] if np.isfinite(p[0, j, 0]) else synthesized[:, j] for j in joints]
         flat_read = [flat_p[:, j] if np.isfinite(flat_p[0, j, 0]) else flat_synthesized[:, j] for j in joints]
         standing = [float(np.median(flat_read[c][flat.contacts[:, leg, c], 1])) for c in range(2)]
+        for c in range(2):
+            below = max(below, float(np.nanmax(standing[c] - (read[c][:, 1] - ray_heights(triangles, read[c][:, 0], read[c][:, 2])))))
         for a, b in contact_runs(walk.contacts[:, leg, 0] | walk.contacts[:, leg, 1]):
             planted = [np.arange(a, b + 1)[walk.contacts[a : b + 1, leg, c]] for c in range(2)]
             if not all(len(f) for f in planted):
@@ -75,7 +93,7 @@ def _landings(spec: str | None, tread: float, rise: float) -> tuple[list[Landing
                 at = read[c][planted[c]]
                 off.append(float(np.abs(at[:, 1] - ray_heights(triangles, at[:, 0], at[:, 2]) - standing[c]).max()))
             out.append((a, leg, places[0], places[1], off[0], off[1]))
-    return sorted(out, key=lambda landing: landing[0]), triangles
+    return sorted(out, key=lambda landing: landing[0]), triangles, below
 
 
 @pytest.mark.parametrize(("tread", "rise"), STAIRS)
@@ -90,7 +108,7 @@ def test_every_landing_puts_its_ankle_and_toe_on_one_tread(spec: str | None, tre
     at the top of the 35 cm stairs going down (15 cm), and on the 30 cm treads its toe 117 mm off
     its height: its toe, which the file does not have, unmeasured by the walks on the strip."""
     first_riser, last_riser = FLAT_M, stairs_profile(tread, rise)[-2][0]
-    landings, triangles = _landings(spec, tread, rise)
+    landings, triangles, _ = _landings(spec, tread, rise)
     on_stairs = [landing for landing in landings if first_riser - 0.5 < landing[2][2] < last_riser + 0.5]
     assert len(on_stairs) >= 4, f"{spec}: {len(on_stairs)} landings on the stairs"
     for frame, leg, ankle, toe, ankle_off, toe_off in on_stairs:
@@ -100,3 +118,23 @@ def test_every_landing_puts_its_ankle_and_toe_on_one_tread(spec: str | None, tre
         where += f", ankle z {ankle[2]:.3f}, toe z {toe[2]:.3f}"
         assert np.ptp(ground) <= ONE_TREAD_M, f"{where}: the ground between them spans {np.ptp(ground) * 1000:.0f} mm"
         assert max(ankle_off, toe_off) <= PLANTED_M, f"{where}: planted {ankle_off * 1000:.1f} / {toe_off * 1000:.1f} mm off their height"
+
+
+def _depth_cases() -> list:
+    cases = []
+    for spec in [None, *terrain_walks.real_clips()]:
+        for tread, rise in STAIRS:
+            cause = TOO_DEEP.get((spec, tread, rise))
+            marks = [pytest.mark.xfail(strict=True, reason=cause)] if cause else []
+            cases.append(pytest.param(spec, tread, rise, marks=marks))
+    return cases
+
+
+@pytest.mark.parametrize(("spec", "tread", "rise"), _depth_cases())
+def test_no_foot_joint_goes_below_its_standing_height(spec: str | None, tread: float, rise: float) -> None:
+    """Issue 16: over the whole walk up and down the stairs, no ankle or toe is more than 5 mm below
+    its flat-ground standing height above the ground (rays against the mesh's triangles) at any
+    frame: the swing foot clears each riser and nosing, and no planted foot sinks."""
+    below = _landings(spec, tread, rise)[2]
+    where = f"{spec}, {tread * 100:.0f} cm treads, {rise * 100:.0f} cm risers"
+    assert below <= BELOW_M, f"{where}: a foot joint {below * 1000:.1f} mm below its standing height"
