@@ -14,60 +14,37 @@ the frame the step came at and the frame and joint of the pop.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from gaitwalk.api import bundled_clip_path
-from gaitwalk.gaitlib import quality as Q
-from gaitwalk.gaitlib.model import GaitModel, build_model
-from gaitwalk.gaitlib.prep import prepare
-from gaitwalk.gaitlib.skeleton import forward_kinematics
-from gaitwalk.gaitlib.walker import Crowd
-from gaitwalk.io.clips import read_clip
-from gaitwalk.io.profile_file import load_profile
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+from gaitwalk.gaitlib import quality as Q
+from gaitwalk.gaitlib.model import GaitModel
+from prepare_clips import DATA, clip_model, shared_clips
+from walk_metrics import crowd_positions
+
 FPS = 30.0
 PAIRS = ((1.3, 0.6), (0.6, 1.3), (2.0, 1.3), (1.3, 2.0), (2.0, 0.5), (0.5, 2.0))
 WARM, STRIDE, AFTER = 60, 45, 75  # frames
 
 
-def clips(data: Path) -> list[str]:
-    """The bundled walk and every shared clip, as 'folder/file[:animation]'."""
-    gltf = ("gltf/CesiumMan.glb", "gltf/RobotExpressive.glb:Walking", "gltf/bandai1_walk_normal_001_blender_skeleton_only.glb")
-    shared = [*(f"bvh/{p.name}" for p in sorted((data / "bvh").glob("*.bvh"))), *gltf] if data.exists() else []
-    return ["bundled", *shared]
-
-
-def model_of(spec: str, data: Path) -> GaitModel:
-    rel, _, animation = spec.partition(":")
-    path = bundled_clip_path() if rel == "bundled" else data / rel
-    return build_model(prepare(read_clip(path, animation=animation or None).clip).canonical, load_profile())
-
-
 def worst_step(model: GaitModel, before: float, after: float) -> tuple[float, int, int, str]:
     """The worst pop ratio over the walkers, the frame its step came at, the frame of its pop and the joint."""
-    skeleton = model.canon.clip.skeleton
     step_at = WARM + np.arange(STRIDE)
-    crowd = Crowd(model, np.zeros((STRIDE, 2)), 0.0, np.full(STRIDE, before))
-    velocity = np.zeros((STRIDE, 2))
-    rotations, translations = [], []
-    for f in range(WARM + STRIDE + AFTER):
-        velocity[:, 1] = np.where(f >= step_at, after, before)
-        pose = crowd.update(1.0 / FPS, velocity)
-        rotations.append(pose.rotations.copy())
-        translations.append(pose.translations.copy())
-    rot, trans = np.array(rotations), np.array(translations)
+    frames = np.arange(WARM + STRIDE + AFTER)[:, None]
+    velocities = np.stack([np.zeros((len(frames), STRIDE)), np.where(frames >= step_at, after, before)], axis=-1)
+    positions, driven = crowd_positions(model, velocities, FPS)
+    names = np.array(model.canon.clip.skeleton.names)[driven]
     worst = (0.0, 0, 0, "")
-    for w, at in enumerate(step_at):
-        pos = forward_kinematics(skeleton.parents, rot[:, w], trans[:, w])[1]
-        read = np.isfinite(pos[0, :, 0])  # an IK rig's undriven virtual joints are NaN
-        ratio = Q.pop_ratio(pos[:, read])
+    for at, pos in zip(step_at, positions, strict=True):
+        ratio = Q.pop_ratio(pos)
         if ratio > worst[0]:
-            d2 = Q.second_differences(pos[:, read])
+            d2 = Q.second_differences(pos)
             frame, joint = np.unravel_index(np.argmax(d2), d2.shape)
-            worst = (ratio, int(at), int(frame) + 1, np.array(skeleton.names)[read][joint])
+            worst = (ratio, int(at), int(frame) + 1, str(names[joint]))
     return worst
 
 
@@ -77,8 +54,8 @@ def main() -> None:
     parser.add_argument("--clip", action="append", help="a clip as 'bundled' or 'folder/file[:animation]' (default: all)")
     args = parser.parse_args()
     overall = 0.0
-    for spec in args.clip or clips(args.data):
-        model = model_of(spec, args.data)
+    for spec in args.clip or ["bundled", *shared_clips(args.data)]:
+        model = clip_model(spec, args.data)
         print(spec)
         for before, after in PAIRS:
             ratio, at, frame, joint = worst_step(model, before, after)

@@ -10,29 +10,34 @@ from types import ModuleType
 
 import numpy as np
 
+from gaitwalk.api import bundled_clip_path
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.canonical import ANKLE, FORWARD, KNEE, THIGH, TOE, CanonicalClip
 from gaitwalk.gaitlib.ik import two_bone_ik
+from gaitwalk.gaitlib.model import GaitModel, build_model
+from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.prep.axes import Placement, place
 from gaitwalk.gaitlib.prep.canonicalize import cyclic_runs
 from gaitwalk.gaitlib.skeleton import Clip, Skeleton
 from gaitwalk.io.bvh import read_bvh
+from gaitwalk.io.clips import read_clip
+from gaitwalk.io.profile_file import load_profile
 
 BUNDLED = Path(__file__).resolve().parents[1] / "src" / "gaitwalk" / "data" / "walk.bvh"
 GENERATOR = Path(__file__).resolve().parents[1] / "examples" / "make_bundled_walk.py"
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 CMU_UNIT = 0.0254 / 0.45
-# Every shared real clip as "folder/file[:animation]" (none when the shared data is absent).
-SHARED_CLIPS = (
-    [
-        *(f"bvh/{p.name}" for p in sorted((DATA / "bvh").glob("*.bvh"))),
-        "gltf/CesiumMan.glb",
-        "gltf/RobotExpressive.glb:Walking",
-        "gltf/bandai1_walk_normal_001_blender_skeleton_only.glb",
-    ]
-    if DATA.exists()
-    else []
-)
+
+
+def shared_clips(data: Path) -> list[str]:
+    """Every shared real clip in ``data`` as "folder/file[:animation]" (none when it is absent)."""
+    if not data.exists():
+        return []
+    gltf = ("gltf/CesiumMan.glb", "gltf/RobotExpressive.glb:Walking", "gltf/bandai1_walk_normal_001_blender_skeleton_only.glb")
+    return [*(f"bvh/{p.name}" for p in sorted((data / "bvh").glob("*.bvh"))), *gltf]
+
+
+SHARED_CLIPS = shared_clips(DATA)
 
 # The bundled walk's own numbers (examples/make_bundled_walk.py): 1.3 m/s, left IC at frame 0.
 BUNDLED_SPEED = 1.3
@@ -48,6 +53,14 @@ CONVENTIONS = {
     "LAFAN": ("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToe"),
 }
 _MB = ("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase")
+
+
+def clip_model(spec: str, data: Path = DATA) -> GaitModel:
+    """The gait model of the bundled walk ("bundled") or of a shared clip ("folder/file[:animation]"
+    in ``data``), prepared and with the default profile."""
+    rel, _, animation = spec.partition(":")
+    path = bundled_clip_path() if rel == "bundled" else data / rel
+    return build_model(prepare(read_clip(path, animation=animation or None).clip).canonical, load_profile())
 
 
 def right_names(left: tuple[str, ...]) -> tuple[str, ...]:

@@ -15,19 +15,17 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import terrain_walks
-from gaitwalk.api import bundled_clip_path, synthesize_trajectory
+from gaitwalk.api import synthesize_trajectory
 from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib.kernel import MODE_STAND, MODE_START
 from gaitwalk.gaitlib.model import GaitModel, build_model
-from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.skeleton import forward_kinematics
 from gaitwalk.gaitlib.trajectory import Stand, Straight, Trajectory
-from gaitwalk.gaitlib.walker import Crowd, Walker, initial_state, run
-from gaitwalk.io.clips import read_clip
+from gaitwalk.gaitlib.walker import Walker, initial_state, run
 from gaitwalk.io.profile_file import load_profile
-from walk_metrics import contact_runs, planted_drift, second_differences
+from prepare_clips import DATA, SHARED_CLIPS, clip_model
+from walk_metrics import contact_runs, crowd_positions, planted_drift, second_differences
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 FPS = 30.0
 SPEED = 1.3
 WALK_M = 5.2
@@ -59,14 +57,7 @@ KNOWN = {
     ("speed step 0.6 to 1.3", "bvh/bandai1_walk_sad_001.bvh"): "pop ratio 3.5 (as on main): its left toe, re-planned 0.3-0.55 s "
     "before the landing, 1.3 m/s twice its clip's speed",
 }
-CLIPS = (
-    [
-        *(f"bvh/{p.name}" for p in sorted((DATA / "bvh").glob("*.bvh"))),
-        *(f"gltf/{n}" for n in ("CesiumMan.glb", "RobotExpressive.glb:Walking", "bandai1_walk_normal_001_blender_skeleton_only.glb")),
-    ]
-    if DATA.exists()
-    else []
-)
+CLIPS = SHARED_CLIPS
 
 
 def _known(request: pytest.FixtureRequest, test: str, clip: str) -> None:
@@ -75,16 +66,10 @@ def _known(request: pytest.FixtureRequest, test: str, clip: str) -> None:
         request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
 
 
-def _model(spec: str) -> GaitModel:
-    rel, _, animation = spec.partition(":")
-    path = bundled_clip_path() if rel == "bundled" else DATA / rel
-    return build_model(prepare(read_clip(path, animation=animation or None).clip).canonical, load_profile())
-
-
 @pytest.fixture(scope="module", params=["bundled", *CLIPS])
 def stop_walk(request: pytest.FixtureRequest):
     """Stand 2.5 s, walk 5.2 m at 1.3 m/s, stand 4 s: a trajectory file's start and stop."""
-    model = _model(request.param)
+    model = clip_model(request.param)
     path = Trajectory.from_segments([Stand(duration=STAND_S), Straight(length=WALK_M, speed=SPEED), Stand(duration=END_STAND_S)])
     result = synthesize_trajectory(model, path, FPS)
     return request.param, model, result, result.clip.world()[1]
@@ -314,7 +299,7 @@ def test_the_idle_sways_the_standing_pelvis_and_keeps_the_feet(spec: str) -> Non
     of its height a second squared); without it the pelvis is still."""
     from dataclasses import replace
 
-    canon = _model(spec).canon
+    canon = clip_model(spec).canon
     path = Trajectory.from_segments([Stand(duration=8.0)])
     for idle in (True, False):
         model = build_model(canon, replace(load_profile(), stand_idle=idle))
@@ -346,7 +331,7 @@ def test_a_position_csv_that_stops_short_does_not_turn_the_standing_walker(spec:
     rows = "t, x, z\n" + "".join(f"{t / 10:g}, 0, {min(1.3 * t / 10, 5.2):g}\n" for t in range(0, 130))
     path = parse_trajectory(rows, "csv")
     assert path.frame_velocities(FPS)[:, 1].min() >= -1e-9
-    model = _model(spec)
+    model = clip_model(spec)
     result = synthesize_trajectory(model, path, FPS)
     all_feet = _feet(model, result.clip.world()[1])
     feet = all_feet[-round(3 * FPS) :]
@@ -389,7 +374,7 @@ def test_walking_on_during_a_stop_does_not_pop(spec: str, request: pytest.Fixtur
     0.25 m/frame^2 out of a braking step (a pop ratio of 5.5) and 0.29 out of the closing step,
     whose closing terms dropped out at once (7.5)."""
     _known(request, "walk on", spec)
-    model = _model(spec)
+    model = clip_model(spec)
     parents = model.canon.clip.skeleton.parents
     for stop_at in (95, 105, 115):
         for delay in range(1, 41, 3):
@@ -416,7 +401,7 @@ def test_a_go_as_the_walker_settles_starts_within_half_a_step(spec: str) -> None
     go, and nothing pops from the stop on (pop ratio <= 3 against the walk before). Settled first
     as a stop does, over a whole mean step, the bundled walk started 0.57 s after the go, CesiumMan
     1.0 s (its mean step)."""
-    model = _model(spec)
+    model = clip_model(spec)
     parents = model.canon.clip.skeleton.parents
     mean_step = float(np.mean(model.canon.step_durations))
     stop_at = 90
@@ -451,7 +436,7 @@ _MODELS: dict[str, GaitModel] = {}
 
 def _cached_model(spec: str) -> GaitModel:
     if spec not in _MODELS:
-        _MODELS[spec] = _model(spec)
+        _MODELS[spec] = clip_model(spec)
     return _MODELS[spec]
 
 
@@ -466,28 +451,15 @@ def test_an_online_speed_step_anywhere_in_a_stride_does_not_pop(
     Re-planned with the swing foot a few frames from landing, the landing moved by the two steps'
     difference in length: on the bundled walk, 1.3 to 0.6 m/s, a pop ratio of 4.5 at the toe."""
     _known(request, f"speed step {before} to {after}", spec)
-    model = _cached_model(spec)
-    parents = model.canon.clip.skeleton.parents
     warm, stride, after_s = 60, 45, 75  # frames: 45 is a stride at 0.5 m/s on every clip
     step_at = warm + np.arange(stride)
-    walkers = len(step_at)
-    crowd = Crowd(model, np.zeros((walkers, 2)), 0.0, np.full(walkers, before))
-    velocity = np.zeros((walkers, 2))
-    rots, trans = [], []
-    for f in range(warm + stride + after_s):
-        velocity[:, 1] = np.where(f >= step_at, after, before)
-        pose = crowd.update(1.0 / FPS, velocity)
-        rots.append(pose.rotations.copy())
-        trans.append(pose.translations.copy())
-    rotations, translations = np.array(rots), np.array(trans)
-    for w, at in enumerate(step_at):
-        pos = forward_kinematics(parents, rotations[:, w], translations[:, w])[1]
-        pos = pos[:, np.isfinite(pos[0, :, 0])]
-        d2 = np.linalg.norm(pos[2:] - 2.0 * pos[1:-1] + pos[:-2], axis=-1)
-        ratio = d2.max() / np.percentile(d2, 99)
-        assert ratio <= 3.0, (
-            f"{spec}: {before} to {after} m/s at frame {at}: pop ratio {ratio:.2f} at frame {np.argmax(d2.max(axis=1)) + 1}"
-        )
+    frames = np.arange(warm + stride + after_s)[:, None]
+    velocities = np.stack([np.zeros((len(frames), stride)), np.where(frames >= step_at, after, before)], axis=-1)
+    positions, _ = crowd_positions(_cached_model(spec), velocities, FPS)
+    for at, pos in zip(step_at, positions, strict=True):
+        ratio = Q.pop_ratio(pos)
+        worst = np.argmax(Q.second_differences(pos).max(axis=1)) + 1
+        assert ratio <= 3.0, f"{spec}: {before} to {after} m/s at frame {at}: pop ratio {ratio:.2f} at frame {worst}"
 
 
 def _stands_at(result, point: np.ndarray, seconds: float) -> bool:

@@ -12,15 +12,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gaitwalk.api import bundled_clip_path
-from gaitwalk.gaitlib.model import build_model
-from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.quality import pop_ratio
-from gaitwalk.gaitlib.skeleton import forward_kinematics
-from gaitwalk.gaitlib.walker import Crowd
-from gaitwalk.io.clips import read_clip
-from gaitwalk.io.profile_file import load_profile
-from prepare_clips import DATA, SHARED_CLIPS
+from prepare_clips import SHARED_CLIPS, clip_model
+from walk_metrics import crowd_positions
 
 FPS = 30.0
 SECONDS = 6.0
@@ -31,24 +25,9 @@ MAX_POP = 3.0
 @pytest.fixture(scope="module", params=["bundled", *SHARED_CLIPS])
 def steady_walks(request: pytest.FixtureRequest) -> tuple[str, dict[float, float]]:
     """Each speed's pop ratio for one clip: four walkers, each straight on at one speed."""
-    rel, _, animation = request.param.partition(":")
-    path = bundled_clip_path() if rel == "bundled" else DATA / rel
-    model = build_model(prepare(read_clip(path, animation=animation or None).clip).canonical, load_profile())
-    speeds = np.array(SPEEDS)
-    crowd = Crowd(model, np.zeros((len(speeds), 2)), 0.0, speeds)
-    velocity = np.stack([np.zeros_like(speeds), speeds], axis=1)
-    rotations, translations = [], []
-    for _ in range(round(SECONDS * FPS)):
-        pose = crowd.update(1.0 / FPS, velocity)
-        rotations.append(pose.rotations.copy())
-        translations.append(pose.translations.copy())
-    r, t = np.array(rotations), np.array(translations)
-    parents = model.canon.clip.skeleton.parents
-    ratios = {}
-    for w, speed in enumerate(SPEEDS):
-        positions = forward_kinematics(parents, r[:, w], t[:, w])[1]
-        ratios[speed] = pop_ratio(positions[:, np.isfinite(positions[0, :, 0])])
-    return request.param, ratios
+    velocity = np.stack([np.zeros(len(SPEEDS)), np.array(SPEEDS)], axis=1)
+    positions, _ = crowd_positions(clip_model(request.param), np.tile(velocity, (round(SECONDS * FPS), 1, 1)), FPS)
+    return request.param, {speed: pop_ratio(positions[w]) for w, speed in enumerate(SPEEDS)}
 
 
 @pytest.mark.parametrize("speed", SPEEDS)

@@ -6,7 +6,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from gaitwalk.gaitlib.model import GaitModel
+from gaitwalk.gaitlib.skeleton import forward_kinematics
 from gaitwalk.gaitlib.synthesize import Synthesis
+from gaitwalk.gaitlib.walker import Crowd
 
 
 def contact_runs(flags: NDArray[np.bool_]) -> list[tuple[int, int]]:
@@ -47,3 +50,20 @@ def second_differences(positions: NDArray[np.float64]) -> NDArray[np.float64]:
     """(F - 2,) largest per-frame second difference over joints, in metres."""
     d2 = positions[2:] - 2.0 * positions[1:-1] + positions[:-2]
     return np.linalg.norm(d2, axis=-1).max(axis=-1)
+
+
+def crowd_positions(model: GaitModel, velocities: NDArray[np.float64], fps: float) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """A crowd walked online, one frame per row of ``velocities`` (F, W, 2), each walker from its
+    first velocity's speed: FK of its poses, (W, F, J', 3) world positions of the joints it drives,
+    and which of the skeleton's joints those are (J,): an IK rig's undriven virtual joints are NaN."""
+    crowd = Crowd(model, np.zeros((velocities.shape[1], 2)), 0.0, np.linalg.norm(velocities[0], axis=-1))
+    rotations, translations = [], []
+    for velocity in velocities:
+        pose = crowd.update(1.0 / fps, velocity)
+        rotations.append(pose.rotations.copy())
+        translations.append(pose.translations.copy())
+    r, t = np.array(rotations), np.array(translations)
+    parents = model.canon.clip.skeleton.parents
+    positions = np.stack([forward_kinematics(parents, r[:, w], t[:, w])[1] for w in range(r.shape[1])])
+    driven = np.isfinite(positions[0, 0, :, 0])
+    return positions[:, :, driven], driven
