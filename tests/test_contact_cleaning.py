@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.prep import prepare
-from gaitwalk.gaitlib.prep.canonicalize import HEEL_CLEAR, LIFT_HEIGHT, LIFT_KNEE, _Pin, _rigid, lift_off_floor
+from gaitwalk.gaitlib.prep.canonicalize import BAND_CLEAR, LIFT_HEIGHT, LIFT_KNEE, _Pin, _rigid, lift_off_floor
 from gaitwalk.io.clips import read_clip
 from prepare_clips import DATA, SHARED_CLIPS
 
@@ -118,7 +118,7 @@ def test_a_heel_lifted_about_its_pinned_toe_bends_a_straight_knee_no_more_than_a
     it: the foot pitches about the toe, which draws the ankle towards a hip ahead of it. On a
     nearly straight leg the pitch stops where it would bend the knee by more than LIFT_KNEE
     (CesiumMan's heel-off bent its knee 3 degrees more than the take's), but not before the heel
-    is HEEL_CLEAR up (clear of the band in which it would count as planted, and slide). With the
+    is BAND_CLEAR up (clear of the band in which it would count as planted, and slide). With the
     hip far above, the whole lift is taken. The toe never moves."""
     toe_offset = np.array([0.0, -0.04, 0.14])
     pin_ankle = np.array([0.0, 0.08, 0.0])
@@ -142,11 +142,45 @@ def test_a_heel_lifted_about_its_pinned_toe_bends_a_straight_knee_no_more_than_a
 
     height, bend = lifted(0.003, 0.839)
     assert bend == pytest.approx(LIFT_KNEE, abs=1e-5)
-    assert HEEL_CLEAR < height < LIFT_HEIGHT
+    assert BAND_CLEAR < height < LIFT_HEIGHT
     height, bend = lifted(0.001, 0.8399)
-    assert height == pytest.approx(HEEL_CLEAR, abs=1e-9)
+    assert height == pytest.approx(BAND_CLEAR, abs=1e-9)
     assert bend > LIFT_KNEE
     height, bend = lifted(0.001, 0.7)
+    assert height == pytest.approx(LIFT_HEIGHT, abs=1e-9)
+    assert bend < LIFT_KNEE
+
+
+def test_a_toe_lifting_off_after_its_heel_clears_the_band_on_a_straight_knee() -> None:
+    """After heel-off only the toe is pinned; a frame later it has moved 3 mm on at its pin's
+    height and must rise LIFT_HEIGHT over it. Raised whole on a nearly straight leg, the lift stops
+    where it would bend the knee by more than LIFT_KNEE, but not before the toe is BAND_CLEAR up:
+    hovering in the band in which it counts as planted, it would read as a planted toe sliding
+    (CMU 131's right toe at 2.9-3.0 mm, sweeping sideways). With the hip far above, the whole lift
+    is taken. The pinned frame does not move."""
+    toe_offset = np.array([0.0, -0.04, 0.14])
+    pin_toe = np.array([0.0, 0.04, 0.14])
+    pin = _Pin(np.array([], dtype=np.int64), np.array([0]), np.zeros(3), pin_toe)
+    pinned = np.array([[False, True], [False, False]])
+
+    def flexion(hip: np.ndarray, a: np.ndarray) -> float:
+        d = float(np.linalg.norm(hip - a))
+        return float(np.arccos(np.clip((d * d - 2 * 0.42**2) / (2 * 0.42**2), -1.0, 1.0)))
+
+    def lifted(reach: float) -> tuple[float, float]:
+        """The toe's height over its pin (m) after the lift and how much more its knee bends."""
+        ankle = np.stack([pin_toe - toe_offset, pin_toe - toe_offset + np.array([0.0, 0.0, 0.003])])
+        hip = ankle[1] + np.array([0.0, reach, 0.0])
+        out, turned = lift_off_floor(
+            ankle, quat.identity((2,)), toe_offset, pinned, [pin], np.array([0.0, 0.0, 1.2]), np.stack([hip, hip]), (0.42, 0.42)
+        )
+        np.testing.assert_allclose(out[0], ankle[0], atol=1e-12)
+        return float((out[1] + quat.rotate(turned[1], toe_offset))[1] - pin_toe[1]), flexion(hip, out[1]) - flexion(hip, ankle[1])
+
+    height, bend = lifted(0.8399)
+    assert height == pytest.approx(BAND_CLEAR, abs=1e-9)
+    assert bend > LIFT_KNEE
+    height, bend = lifted(0.7)
     assert height == pytest.approx(LIFT_HEIGHT, abs=1e-9)
     assert bend < LIFT_KNEE
 

@@ -86,10 +86,10 @@ HOLD_REACH = 0.005
 LIFT_KNEE = np.radians(1.75)
 # Bisections of a heel's lift about its toe to the most that keeps the knee (0.1 mm / 2^20).
 PITCH_BISECTIONS = 20
-# The least (m) a heel turned up about its pinned toe rises over its pin even where that bends the
-# knee more than LIFT_KNEE: clear of the 3 mm band in which it counts as planted (LIFT_HEIGHT's),
-# for a heel that hovers in it slides.
-HEEL_CLEAR = 0.0035
+# The least (m) a foot joint lifted off its pin rises over it even where that bends the knee more
+# than LIFT_KNEE (a heel turned up about its pinned toe, a toe lifting off after its heel): clear of
+# the 3 mm band in which it counts as planted (LIFT_HEIGHT's), for a joint that hovers in it slides.
+BAND_CLEAR = 0.0035
 
 
 def resample(clip: Clip, start: float, end: float, frames: int, before: int = 0, after: int = 0) -> Clip:
@@ -1000,7 +1000,7 @@ def _knee_kept_rise(ankle: Array, hip: Array, bones: tuple[float, float]) -> Arr
 def _knee_kept_pitch(toe: Array, ankle: Array, lift: Array, hip: Array, bones: tuple[float, float]) -> Array:
     """(n,) as much of each ``lift`` (n,) of an ankle (n, 3) pitched about its toe (n, 3,
     :func:`_pitched`) as bends the knee at most LIFT_KNEE more (:func:`_knee_kept_reach`), but at
-    least what raises it HEEL_CLEAR: turning a heel up about a planted toe draws a nearly straight
+    least what raises it BAND_CLEAR: turning a heel up about a planted toe draws a nearly straight
     leg in (CesiumMan's heel-off bent its knee 3 degrees more than the take's)."""
     allowed = _knee_kept_reach(ankle, hip, bones)
     arm = ankle - toe
@@ -1014,8 +1014,13 @@ def _knee_kept_pitch(toe: Array, ankle: Array, lift: Array, hip: Array, bones: t
         mid = 0.5 * (lo + hi)
         ok = fits(mid)
         lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
-    least = np.clip(lift - (LIFT_HEIGHT - HEEL_CLEAR), 0.0, lift)
-    return np.where(fits(lift), lift, np.maximum(lo, least))
+    return np.where(fits(lift), lift, np.maximum(lo, _band_cleared(lift)))
+
+
+def _band_cleared(lift: Array) -> Array:
+    """(n,) the least of each ``lift`` (n,) towards LIFT_HEIGHT over a pin that a joint takes
+    whatever it costs the knee: what leaves it BAND_CLEAR over the pin."""
+    return np.clip(lift - (LIFT_HEIGHT - BAND_CLEAR), 0.0, lift)
 
 
 def lift_off_floor(
@@ -1026,7 +1031,8 @@ def lift_off_floor(
     ankle raised (turned about the toe where the toe is pinned), then the toe (the foot pitched
     about the ankle where the ankle is pinned, raised whole elsewhere: pitching a foot that hangs
     toe down swings it forward). Planted joints do not move; an ankle raised, whole or about its
-    toe, rises no more than bends its knee (hips (n, 3), ``bones``) LIFT_KNEE further."""
+    toe, rises no more than bends its knee (hips (n, 3), ``bones``) LIFT_KNEE further, except that
+    a heel turned up about its toe and a toe raised whole clear the band: BAND_CLEAR over the pin."""
     ankle, rotation = ankle.copy(), rotation.copy()
     ankle_pins = np.array([p.ankle_target for p in pins if len(p.ankle)]).reshape(-1, 3)
     toe_pins = np.array([p.toe_target for p in pins if len(p.toe)]).reshape(-1, 3)
@@ -1058,7 +1064,10 @@ def lift_off_floor(
     about_ankle = pinned[:, 0] & (lift > 0.0)
     if about_ankle.any():
         rotation[about_ankle] = quat.mul(_pitched(toe[about_ankle] - ankle[about_ankle], lift[about_ankle]), rotation[about_ankle])
-    ankle[:, 1] += np.where(about_ankle, 0.0, np.minimum(lift, budget - rise))
+    # A toe lifting off after its heel clears the band even where the knee would not let it: at
+    # the knee's limit CMU 131's right toe hovered 2.9-3.0 mm over its pin while it swept 20 mm
+    # sideways, and where the walker's frames fell it read as a planted toe sliding 1.25 mm.
+    ankle[:, 1] += np.where(about_ankle, 0.0, np.maximum(np.minimum(lift, budget - rise), _band_cleared(lift)))
     return ankle, quat.normalize(rotation)
 
 
