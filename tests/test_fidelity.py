@@ -83,16 +83,22 @@ def test_canonical_clip_is_the_source_window(prepared) -> None:
 TIPPED = ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)]
 
 
-@pytest.mark.parametrize("spec", TIPPED)
-def test_a_pinned_toe_lies_as_the_takes_does(spec: str) -> None:
-    """The cleaning turns a foot about its pinned toe through heel-off; the toe segment stays where
-    the take has it on the floor. On every canonical frame on which leg 0's toe is pinned and the
-    seam's cross-fade does not reach, its toe segment (the toe joint to its End Site, or to its one
-    child joint, where that has a length) points where the take's does, read by the independent
-    reader, within 0.5 degree. Turning with the foot, CMU 131's was up to 3 degrees off and its
-    tip dipped 8 mm lower than the take's at toe-off. (Leg 1 stands across the seam, where the
-    loop closure places its foot from the take's two cycles: the bundled walk's right toe is 3
-    degrees off the take's there, as it was before.)"""
+@dataclass(frozen=True)
+class _ToeTips:
+    """Leg 0's toe joint and toe tip (its End Site, or its one child joint) on every canonical frame:
+    ours (the canonical clip's FK) and the take's (the independent reader), with the clip and its
+    source window."""
+
+    canon: CanonicalClip
+    window: source_window.Window
+    ours_toe: Array
+    ours_tip: Array
+    take_toe: Array
+    take_tip: Array
+
+
+def _leg0_toe_tips(spec: str) -> _ToeTips | None:
+    """Leg 0's toe and tip, ours and the take's (see :class:`_ToeTips`); None when its toe has no tip."""
     path, animation = _load(spec)
     loaded = read_clip(path, animation=animation)
     result = prepare(loaded.clip)
@@ -103,27 +109,42 @@ def test_a_pinned_toe_lies_as_the_takes_does(spec: str) -> None:
     times = win.take_times(np.arange(canon.clip.num_frames) / canon.clip.fps)
     take = win.source_at(times)
     sites = end_sites(path) if path.suffix.lower() == ".bvh" else {}
-    checked = 0
-    for leg in (0,):
-        toe = int(win.legs[leg, TOE])
-        name = character.skeleton.names[toe]
-        children = np.flatnonzero(character.skeleton.parents == toe)
-        if name in sites:
-            tip = bvh_world_positions(path, times).of([f"{name} End Site"])[:, 0]
-            take_segment = quat.rotate(win.placement.rotation, tip * win.placement.scale) + win.placement.translation - take[:, toe]
-            ours_segment = quat.rotate(rot[:, toe], np.asarray(sites[name]) * result.report.scale)
-        elif len(children) == 1:
-            take_segment, ours_segment = take[:, children[0]] - take[:, toe], pos[:, children[0]] - pos[:, toe]
-        else:
-            continue
-        frames = canon.contacts[:, leg, 1] & (win.shares[:, toe] == 0.0) & (np.linalg.norm(take_segment, axis=1) > 1e-3)
-        a, b = take_segment[frames], ours_segment[frames]
-        cos = np.sum(a * b, axis=1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
-        turned = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-        assert turned.max(initial=0.0) <= 0.5, f"{spec}: leg {leg}'s pinned toe segment {turned.max():.2f} deg off the take's"
-        checked += int(frames.sum())
-    if not checked:
-        pytest.skip(f"{spec}: no toe with a tip, or no pinned toe frame beyond the seam")
+    toe = int(win.legs[0, TOE])
+    name = character.skeleton.names[toe]
+    children = np.flatnonzero(character.skeleton.parents == toe)
+    if name in sites:
+        tip = bvh_world_positions(path, times).of([f"{name} End Site"])[:, 0]
+        take_tip = quat.rotate(win.placement.rotation, tip * win.placement.scale) + win.placement.translation
+        ours_tip = pos[:, toe] + quat.rotate(rot[:, toe], np.asarray(sites[name]) * result.report.scale)
+    elif len(children) == 1:
+        take_tip, ours_tip = take[:, children[0]], pos[:, children[0]]
+    else:
+        return None
+    return _ToeTips(canon, win, pos[:, toe], ours_tip, take[:, toe], take_tip)
+
+
+@pytest.mark.parametrize("spec", TIPPED)
+def test_a_pinned_toe_lies_as_the_takes_does(spec: str) -> None:
+    """The cleaning turns a foot about its pinned toe through heel-off; the toe segment stays where
+    the take has it on the floor. On every canonical frame on which leg 0's toe is pinned and the
+    seam's cross-fade does not reach, its toe segment (the toe joint to its End Site, or to its one
+    child joint, where that has a length) points where the take's does, read by the independent
+    reader, within 0.5 degree. Turning with the foot, CMU 131's was up to 3 degrees off and its
+    tip dipped 8 mm lower than the take's at toe-off. (Leg 1 stands across the seam, where the
+    loop closure places its foot from the take's two cycles: the bundled walk's right toe is 3
+    degrees off the take's there, as it was before.)"""
+    tips = _leg0_toe_tips(spec)
+    if tips is None:
+        pytest.skip(f"{spec}: no toe with a tip")
+    toe = int(tips.window.legs[0, TOE])
+    take_segment, ours_segment = tips.take_tip - tips.take_toe, tips.ours_tip - tips.ours_toe
+    frames = tips.canon.contacts[:, 0, 1] & (tips.window.shares[:, toe] == 0.0) & (np.linalg.norm(take_segment, axis=1) > 1e-3)
+    if not frames.any():
+        pytest.skip(f"{spec}: no pinned toe frame beyond the seam")
+    a, b = take_segment[frames], ours_segment[frames]
+    cos = np.sum(a * b, axis=1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+    turned = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    assert turned.max() <= 0.5, f"{spec}: leg 0's pinned toe segment {turned.max():.2f} deg off the take's"
 
 
 def test_synthesis_at_the_clip_speed_is_the_source_window(prepared) -> None:
