@@ -147,6 +147,26 @@ def test_a_pinned_toe_lies_as_the_takes_does(spec: str) -> None:
     assert turned.max() <= 0.5, f"{spec}: leg 0's pinned toe segment {turned.max():.2f} deg off the take's"
 
 
+@pytest.mark.parametrize("spec", TIPPED)
+def test_a_flat_foot_rests_its_toe_tip_where_the_take_does(spec: str) -> None:
+    """While leg 0's whole foot is pinned flat, beyond the seam's cross-fade, its toe tip comes down
+    at least as low as the take's does over the same frames, read by the independent reader, to
+    within 0.1 mm: the toe stands where the take's is when its foot lies on the floor. A take that
+    rocks its foot up mid-stance has its tip down only for a moment; pinned at the bottom of its
+    contact (a low quantile of its heights), CMU 131's toe stood 0.8 mm above that and its tip never
+    came down to where the take's rests, so a swing's dips and clearance, measured from where the
+    tip stands, read 0.8 mm worse than the take's."""
+    tips = _leg0_toe_tips(spec)
+    if tips is None:
+        pytest.skip(f"{spec}: no toe with a tip")
+    toe = int(tips.window.legs[0, TOE])
+    flat = tips.canon.contacts[:, 0, 0] & tips.canon.contacts[:, 0, 1] & (tips.window.shares[:, toe] == 0.0)
+    if not flat.any():
+        pytest.skip(f"{spec}: no flat foot frame beyond the seam")
+    ours, take = float(tips.ours_tip[flat, 1].min()), float(tips.take_tip[flat, 1].min())
+    assert ours <= take + 1e-4, f"{spec}: leg 0's toe tip rests {1000 * ours:.2f} mm up, the take's {1000 * take:.2f}"
+
+
 def test_synthesis_at_the_clip_speed_is_the_source_window(prepared) -> None:
     """Item 3: three cycles walked at the clip's own speed on a straight line, at 30 fps, against
     the take at the same phase (the walker starts at the window's first initial contact and, at

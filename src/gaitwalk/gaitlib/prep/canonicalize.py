@@ -21,7 +21,7 @@ the seam (leg 1's, which starts mid-clip and ends after the next IC) is handled 
   REST_BAND of the height at which it stands): a toe peeling off the floor is lifting, and holding
   it down dragged the leg back by centimetres. Each planted ankle is then pinned at the middle of
   the positions it takes while the foot is flat, each planted toe at the middle of its own (at
-  the height where it rests, the bottom of its contact), one foot bone apart, so no frame moves
+  its lowest while the foot is flat), one foot bone apart, so no frame moves
   along the floor further than half its slide; the ankle rotation turns so the toe lands there
   during foot-flat, and while only the toe is down the foot turns about the pinned toe to keep
   the ankle nearest the take's (at the take's hip-ankle distance, so the knee keeps its bend),
@@ -646,7 +646,8 @@ def _pins(
         toe = _hull(frames, planted[frames % n, 1])
         flat = np.intersect1d(ankle, toe)
         pa = _box_middle(_unwrapped(ref_ankle, placing(flat if len(flat) else ankle, 0), ref_travel)) if len(ankle) else np.zeros(3)
-        pt = _toe_middle(_unwrapped(ref_toe, placing(toe, 1), ref_travel)) if len(toe) else np.zeros(3)
+        resting_toe = placing(toe, 1)
+        pt = _toe_middle(_unwrapped(ref_toe, resting_toe, ref_travel), np.isin(resting_toe, flat)) if len(toe) else np.zeros(3)
         if foot is not None and len(flat):
             pa, pt = _rigid(pa, pt, foot)
         pins.append(_Pin(ankle, toe, pa, pt))
@@ -700,42 +701,50 @@ def _box_middle(points: Array) -> Array:
     return 0.5 * (points.min(axis=0) + points.max(axis=0))
 
 
-def _toe_height(heights: Array) -> float:
-    """The height a toe resting at ``heights`` (m,) over one contact stands at: where it rests, the
-    bottom of its contact (:func:`rest_level`), where the take's toe stands when it is down. Their
-    median stood it higher by as much as the take rocks its foot up mid-stance (CMU 131's toe 6 mm;
-    the pin 1.5 mm above where the take's toe stands, and the swing's clearance above where it
-    stands read that much less than the take's: up to 1.2 mm on the Bandai takes). A toe whose
-    median lies more than REST_BAND above that bottom is not resting there but sinking through the
-    floor mid-contact (CesiumMan's keyframed toe, by 11 mm): it stands at its median, on the floor
-    its heel and knee are fitted to."""
+def _toe_height(heights: Array, flat: Bool) -> float:
+    """The height a toe resting at ``heights`` (m,) over one contact stands at: where it rests, its
+    lowest while the whole foot is flat (``flat`` (m,): the frames in which its heel is down too),
+    where the take's toe is when its foot lies on the floor; for a toe whose heel is never down
+    with it, the bottom of its contact (:func:`rest_level`). A take that rocks its foot up
+    mid-stance has its toes down, their tips on the floor, only for a moment: the bottom of the
+    contact stood CMU 131's left toe 0.8 mm above that (77.1 mm, the take's 76.3), so its tip, which
+    keeps the take's pitch, never came down to where the take's rests (44.6 mm, the take's 43.8).
+    After heel-off a toe may press deeper as it pushes off (a Bandai sad toe by 2.8 mm in its last
+    three frames): a dip, not where it rests. A toe whose median lies more than REST_BAND above the
+    bottom of its contact is not resting there but sinking through the floor mid-contact
+    (CesiumMan's keyframed toe, by 11 mm): it stands at its median, on the floor its heel and knee
+    are fitted to."""
     bottom, median = rest_level(heights), float(np.median(heights))
-    return bottom if median - bottom <= REST_BAND else median
+    if median - bottom > REST_BAND:
+        return median
+    return float(np.min(heights[flat])) if np.any(flat) else bottom
 
 
-def _toe_middle(points: Array) -> Array:
+def _toe_middle(points: Array, flat: Bool) -> Array:
     """Where a toe resting at ``points`` is pinned: along the floor the box's middle, in height
-    :func:`_toe_height`. The ankle keeps the box's middle: at its median, CesiumMan's sliding
-    keyframed heel drifted 1.1 mm through starts and stops."""
+    :func:`_toe_height` (``flat``: the frames in which its heel is down too). The ankle keeps the
+    box's middle: at its median, CesiumMan's sliding keyframed heel drifted 1.1 mm through starts
+    and stops."""
     middle = _box_middle(points)
-    middle[1] = _toe_height(points[:, 1])
+    middle[1] = _toe_height(points[:, 1], flat)
     return middle
 
 
-def settled(planted: Bool, heights: Array, stands_at: Callable[[Array], float] = np.median, band: float = REST_BAND) -> Bool:
+def settled(planted: Bool, heights: Array, heel_down: Bool | None = None, band: float = REST_BAND) -> Bool:
     """``planted`` (n,) on a periodic timeline, each contact trimmed at both ends to the frames in
-    which the joint (heights (n,)) is within ``band`` of the height at which it stands there
-    (``stands_at`` its heights: their median for an ankle, :func:`_toe_height` for a toe, where its
-    pin stands it): a joint that has begun to lift is not held down. At that height it is held
-    however it moves, a toe creeping forward on the floor included: that is the slide cleaning
-    removes. (Trimmed about its median, CMU 131's toe stayed pinned until its take had lifted it
-    4.7 mm above its pin, and the pin's fading correction dipped its tip 1.9 mm below the take's
-    at toe-off.)"""
+    which the joint (heights (n,)) is within ``band`` of the height at which it stands there: an
+    ankle's median, a toe's :func:`_toe_height` (``heel_down`` (n,): the frames in which its heel is
+    down), where its pin stands it. A joint that has begun to lift is not held down. At that height
+    it is held however it moves, a toe creeping forward on the floor included: that is the slide
+    cleaning removes. (Trimmed about its median, CMU 131's toe stayed pinned until its take had
+    lifted it 4.7 mm above its pin, and the pin's fading correction dipped its tip 1.9 mm below
+    the take's at toe-off.)"""
     out = np.zeros_like(planted)
     n = len(planted)
     for a, b in cyclic_runs(planted):
         frames = np.arange(a, b) % n
-        low = heights[frames] <= stands_at(heights[frames]) + band
+        level = float(np.median(heights[frames])) if heel_down is None else _toe_height(heights[frames], heel_down[frames])
+        low = heights[frames] <= level + band
         out[_hull(frames, low)] = True
     return out
 
@@ -859,7 +868,7 @@ def clean_contacts(clip: Clip, legs: NDArray[np.int64], planted: Bool) -> Cleani
             travel,
         )
         ankle_down = settled(planted[:n, k, 0], leg.ankle_p[:n, 1])
-        mask = np.stack([ankle_down, settled(planted[:n, k, 1], leg.toe_p[:n, 1], _toe_height)], axis=-1)
+        mask = np.stack([ankle_down, settled(planted[:n, k, 1], leg.toe_p[:n, 1], ankle_down)], axis=-1)
         foot = float(np.linalg.norm(leg.toe_offset))
         rest = mask
         pins = _pins(rest, world_pos[:, ankle], world_pos[:, toe], travel, foot)
