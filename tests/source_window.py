@@ -9,7 +9,9 @@ to change is allowed for, and nothing else:
 - the loop closure cross-fades the take's two cycles over the frames beside the seam
   (:func:`gaitwalk.gaitlib.prep.canonicalize.seam_shares` says how much of each frame and joint is
   the other cycle): a joint may be off by that share of how far the take's two cycles differ there;
-- the contact cleaning moves a planted foot by at most the slide prepare reports for it.
+- the contact cleaning moves a planted foot by at most the slide prepare reports for it;
+- an IK rig's keyed foot follows its shin's tail (prepare's ``foot_off_shin_mm``): a foot may be
+  off by as far as the take's foot lies from a rigid shin of the canonical length, read here.
 
 Used by ``tests/test_fidelity.py`` and ``benchmarks/fidelity.py``.
 """
@@ -46,7 +48,8 @@ class Window:
     folded into the feet they drive): ``pelvis``, ``legs`` (2, 4) in canonical leg order, the
     hips ``thighs`` (left, right) for the heading frame, the window ``start``/``end`` in the take
     (seconds), the canonical clip's ``duration`` and ``frames``, the cross-fade ``shares`` (frames
-    + 1, J), and per canonical leg the slide prepare reports (m)."""
+    + 1, J), and per canonical leg the slide prepare reports (m) and, for an IK-style leg, the
+    length of the rigid shin its foot follows (m; None for a foot the shin carries)."""
 
     path: Path
     animation: str | None
@@ -62,6 +65,7 @@ class Window:
     frames: int
     shares: Array
     slides: tuple[float, float]
+    shins: tuple[float | None, float | None]
     period: float | None
     take_duration: float
     first_key: float
@@ -109,6 +113,16 @@ class Window:
     def knees(self, positions: Array) -> Array:
         """(T, 2) knee flexion (degrees) of canonical legs 0 and 1."""
         return np.stack([knee_flexion_deg(*(positions[:, self.legs[k, c]] for c in (THIGH, KNEE, ANKLE))) for k in range(2)], axis=1)
+
+    def off_shins(self, positions: Array) -> Array:
+        """(T, 2) how far each canonical leg's foot in ``positions`` (T, J, 3) lies from the tail of
+        a rigid shin of the leg's length hung from its knee and pointing at it (0 for a foot the
+        shin carries)."""
+        out = np.zeros((len(positions), 2))
+        for k, shin in enumerate(self.shins):
+            if shin is not None:
+                out[:, k] = np.abs(np.linalg.norm(positions[:, self.legs[k, ANKLE]] - positions[:, self.legs[k, KNEE]], axis=-1) - shin)
+        return out
 
     def classes(self) -> dict[str, list[int]]:
         """Joint indices by class: ``upper body``, ``legs`` (thighs and knees), ``foot 0``/``foot 1``
@@ -164,11 +178,21 @@ def window(path: Path, animation: str | None, loaded: Any, result: PrepareResult
         frames=frames,
         shares=_character_shares(canon, report.seam_carried, before, after),
         slides=(slides.get(report.leg0, 0.0), slides.get(other, 0.0)),
+        shins=_shins(canon),
         period=period,
         take_duration=loaded.clip.duration,
         first_key=0.0 if suffix == ".bvh" else float(independent.gltf_animation_times(path, animation, loaded.clip.fps)[0]),
         placement=result.placement,
     )
+
+
+def _shins(canon: Any) -> tuple[float | None, float | None]:
+    """Per canonical leg the length of its shin (knee to virtual ankle) where the ankle is a
+    virtual one driving a keyed foot, else None."""
+    drives = {int(v): int(d) for v, d in canon.virtual}
+    offsets = canon.clip.local_translations()[0]
+    out = [float(np.linalg.norm(offsets[int(leg[ANKLE])])) if drives.get(int(leg[ANKLE]), -1) >= 0 else None for leg in canon.legs]
+    return out[0], out[1]
 
 
 def _character_shares(canon: Any, carried: bool, before: int, after: int) -> Array:
@@ -188,8 +212,8 @@ def _character_shares(canon: Any, carried: bool, before: int, after: int) -> Arr
 @dataclass(frozen=True)
 class Against:
     """A motion against its source window: per joint class the RMS and the largest error beyond
-    what the loop closure may move (m); per foot the largest error (m) and its limit (slide +
-    FOOT_MARGIN_M); per leg the largest knee difference beyond the closure's (degrees) and the
+    what the loop closure may move (m); per foot the largest error beyond its foot's distance off
+    the shin (m) and its limit (slide + FOOT_MARGIN_M); per leg the largest knee difference beyond the closure's (degrees) and the
     swing ankle's peak height above where it stands, ours and the take's (m)."""
 
     body: dict[str, tuple[float, float]]
@@ -205,7 +229,7 @@ class Against:
         for k in range(2):
             worst, limit = self.feet[k]
             if worst > limit:
-                out.append(f"foot {k}: {worst * 1000:.1f} mm off, more than its slide + 5 mm ({limit * 1000:.1f})")
+                out.append(f"foot {k}: {worst * 1000:.1f} mm off (past its shin's), more than its slide + 5 mm ({limit * 1000:.1f})")
             if self.knee_deg[k] > KNEE_DEG:
                 out.append(f"knee {k}: {self.knee_deg[k]:.1f} deg off beyond the seam's")
             ours, take = self.ankle_peak[k]
@@ -227,7 +251,8 @@ def against(win: Window, positions: Array, phase: Array) -> Against:
         for label, j in classes.items()
         if "foot" not in label and j
     }
-    feet = tuple((float(beyond[:, classes[f"foot {k}"]].max()), win.slides[k] + FOOT_MARGIN_M) for k in range(2))
+    off = win.off_shins(source)
+    feet = tuple((float((beyond[:, classes[f"foot {k}"]] - off[:, k : k + 1]).max()), win.slides[k] + FOOT_MARGIN_M) for k in range(2))
     knees = np.maximum(np.abs(win.knees(positions) - win.knees(source)) - knee_allow, 0.0).max(axis=0)
     peaks = tuple((_peak(positions[:, win.legs[k, ANKLE], 1]), _peak(source[:, win.legs[k, ANKLE], 1])) for k in range(2))
     return Against(body, feet, (float(knees[0]), float(knees[1])), peaks)  # type: ignore[arg-type]

@@ -32,14 +32,15 @@ from walk_metrics import contact_runs
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 # RobotExpressive, an in-place keyframed cycle, gets its travel rebuilt from feet that slide under
-# the body, and pinning them still moves a leg 7 cm and its knee 11 degrees: open in issue 12, and
-# strict, so the mark goes when that is fixed. Item 3 cannot hold for it as it stands: its clip
-# speed, 3.2 m/s (Froude 0.68, its take in the air between its steps), is beyond the profile's 2.69,
-# so its walk "at the clip's speed" runs at 0.84 of it and falls out of phase with the take (the
-# comparison reads joints up to 7.7 m off). (CesiumMan's keyframed feet sink 6-9 mm into the floor
+# the body; prepare moves its feet by the slides and the feet off the shins it reports (item 2).
+# Item 3 cannot hold for it as it stands: its clip speed, 3.2 m/s (Froude 0.68, its take in the
+# air between its steps), is beyond the profile's 2.69, so its walk "at the clip's speed" runs at
+# 0.84 of it and falls out of phase with the take (the comparison reads joints up to 7.7 m off);
+# nor do the slower and faster walks, which set it against the take at its own speed. (CesiumMan's keyframed feet sink 6-9 mm into the floor
 # mid-stance; stood on the floor, its knees keep the take's bend, the pelvis rising and falling to
 # fit: canonicalize.py's _knee_keeping_drop.)
-IN_PLACE = pytest.mark.xfail(strict=True, reason="issue 12: in-place keyframed cycle, travel rebuilt from sliding feet")
+ROBOT = "gltf/RobotExpressive.glb:Walking"
+BEYOND_THE_PROFILE = pytest.mark.xfail(strict=True, reason="issue 12: its clip speed, 3.2 m/s, is beyond the profile's 2.69")
 SHARED = (
     [
         *(f"bvh/{name}" for name in sorted(p.name for p in (DATA / "bvh").glob("*.bvh"))),
@@ -50,7 +51,6 @@ SHARED = (
     if DATA.exists()
     else []
 )
-CLIPS = [pytest.param(spec, marks=IN_PLACE) if spec.startswith("gltf/RobotExpressive") else spec for spec in SHARED]
 FPS = 30.0
 
 
@@ -59,7 +59,7 @@ def _load(spec: str) -> tuple[Path, str | None]:
     return (bundled_clip_path() if rel == "bundled" else DATA / rel), animation or None
 
 
-@pytest.fixture(scope="module", params=["bundled", *CLIPS])
+@pytest.fixture(scope="module", params=["bundled", *SHARED])
 def prepared(request: pytest.FixtureRequest):
     path, animation = _load(request.param)
     loaded = read_clip(path, animation=animation)
@@ -79,8 +79,25 @@ def test_canonical_clip_is_the_source_window(prepared) -> None:
     assert not failures, f"{name}: " + "; ".join(failures)
 
 
-# Every shared clip whose toes have a tip (a BVH End Site, or one child joint), without the in-place marks.
-TIPPED = ["bundled", *(c if isinstance(c, str) else c.values[0] for c in CLIPS)]
+def test_the_feet_off_the_shins_are_the_takes(prepared) -> None:
+    """prepare's ``foot_off_shin_mm``, the correction the comparison above allows an IK rig's feet,
+    is how far the take's keyed feet lie from a rigid shin over the window, read by the independent
+    reader (within 1 mm); a leg whose shin carries its foot reports none."""
+    name, result, win = prepared
+    reported = {s["leg"]: s["mm"] for s in result.report.foot_off_shin_mm}
+    canon = result.canonical
+    take = win.source_at(win.take_times(np.arange(canon.clip.num_frames) / canon.clip.fps))
+    off = win.off_shins(take).max(axis=0) * 1000.0
+    sides = (result.report.leg0, "left" if result.report.leg0 == "right" else "right")
+    for k, side in enumerate(sides):
+        if win.shins[k] is None:
+            assert side not in reported, f"{name}: the {side} foot, carried by its shin, reported {reported.get(side)} mm off it"
+        else:
+            assert reported[side] == pytest.approx(off[k], abs=1.0), f"{name}: the {side} foot off its shin"
+
+
+# Every shared clip whose toes have a tip (a BVH End Site, or one child joint).
+TIPPED = ["bundled", *SHARED]
 
 
 @dataclass(frozen=True)
@@ -167,11 +184,13 @@ def test_a_flat_foot_rests_its_toe_tip_where_the_take_does(spec: str) -> None:
     assert ours <= take + 1e-4, f"{spec}: leg 0's toe tip rests {1000 * ours:.2f} mm up, the take's {1000 * take:.2f}"
 
 
-def test_synthesis_at_the_clip_speed_is_the_source_window(prepared) -> None:
+def test_synthesis_at_the_clip_speed_is_the_source_window(prepared, request: pytest.FixtureRequest) -> None:
     """Item 3: three cycles walked at the clip's own speed on a straight line, at 30 fps, against
     the take at the same phase (the walker starts at the window's first initial contact and, at
     the clip's speed, plays the clip at its own rate)."""
     name, result, win = prepared
+    if name == ROBOT:
+        request.applymarker(BEYOND_THE_PROFILE)
     model = build_model(result.canonical, load_profile())
     cycles = 3
     frames = round(cycles * result.canonical.duration * FPS)
@@ -185,7 +204,7 @@ def test_synthesis_at_the_clip_speed_is_the_source_window(prepared) -> None:
     assert not failures, f"{name}: " + "; ".join(failures)
 
 
-OFF_SPEED_WALKS = [(spec, factor) for spec in ["bundled", *(c for c in CLIPS if isinstance(c, str))] for factor in (0.6, 1.5)]
+OFF_SPEED_WALKS = [(spec, factor) for spec in ["bundled", *SHARED] if spec != ROBOT for factor in (0.6, 1.5)]
 
 
 def _standing_height(heights: np.ndarray) -> float:

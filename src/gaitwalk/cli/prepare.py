@@ -179,6 +179,9 @@ def _print_report(clip: Path, output: Path, r: dict[str, Any]) -> None:
     )
     slides = ", ".join(f"{s['leg']} {s['ankle_mm']:.0f}/{s['toe_mm']:.0f}" for s in r["stance_slide_mm"])
     table.add_row("slide before cleaning", f"{slides} mm (ankle/toe per stance); now 0")
+    if r["foot_off_shin_mm"]:
+        off = ", ".join(f"{s['leg']} {s['mm']:.0f}" for s in r["foot_off_shin_mm"])
+        table.add_row("IK feet off the shin", f"{off} mm at most; the feet follow the shins' tails (keys a rigid leg does not reach)")
     seam = f"{r['seam_residual_mm']:.1f} mm, {r['seam_residual_deg']:.1f}° cross-faded over the frames beside it"
     if r["seam_carried"]:
         seam += f"; the {'right' if r['leg0'] == 'left' else 'left'} leg keeps its stance across it and changes in its swing"

@@ -110,6 +110,7 @@ class PrepareReport:
     flexion_deg: list[float]
     flexion_ratios: dict[str, list[float]]
     stance_slide_mm: list[dict[str, Any]]
+    foot_off_shin_mm: list[dict[str, Any]]
     seam_residual_mm: float
     seam_residual_deg: float
     seam_carried: bool
@@ -248,6 +249,7 @@ def prepare(clip: Clip, options: PrepareOptions | None = None) -> PrepareResult:
 
     ik_mm, ik_deg = ik_reproduction_error(canon)
     slides = [{"leg": _side(int(order[k])), "ankle_mm": a, "toe_mm": t} for k, a, t in raw_slides]
+    off_shins = [{"leg": _side(int(order[k])), "mm": mm} for k, mm in virtual.feet_off_shins(sub, canon_legs, drives)]
     source_dir = quat.rotate(quat.inv(axes.up_rotation(up)), direction)
     names = skel.names
     joints = {
@@ -290,6 +292,7 @@ def prepare(clip: Clip, options: PrepareOptions | None = None) -> PrepareResult:
         forward_bias_support=canon.forward_bias[1].tolist(),
         **_flexion(canon),
         stance_slide_mm=slides,
+        foot_off_shin_mm=off_shins,
         seam_residual_mm=closure.position_mm,
         seam_residual_deg=closure.rotation_deg,
         seam_carried=closing.blend.stance is not None,

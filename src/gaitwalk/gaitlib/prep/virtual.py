@@ -130,6 +130,20 @@ def attach_feet(clip: Clip, legs: Ints, up: Array, forward: Array | None = None)
     return Attached(out, out_legs, np.array(virtual, dtype=np.int64).reshape(-1, 2))
 
 
+def feet_off_shins(clip: Clip, legs: Ints, virtual: Ints) -> list[tuple[int, float]]:
+    """Per leg ``k`` of ``legs`` (2, 4) whose ankle is a virtual one driving a keyed foot, ``(k,
+    mm)``: the farthest the keyed foot lies from the shin's tail (the virtual ankle) over ``clip``,
+    the correction prepare makes where the take keys a foot a rigid leg does not reach."""
+    pos = clip.world()[1]
+    driven = dict(zip(virtual[:, 0].tolist(), virtual[:, 1].tolist(), strict=True))
+    out = []
+    for k, leg in enumerate(legs):
+        foot = driven.get(int(leg[2]), -1)
+        if foot >= 0:
+            out.append((k, float(np.linalg.norm(pos[:, int(leg[2])] - pos[:, foot], axis=-1).max() * 1000.0)))
+    return out
+
+
 def _knee_forward(pos: Array, legs: Ints, up: Array) -> Array:
     """Where the knees point, off the hip–foot line, flattened onto the floor (world positions (F, J, 3))."""
     bend = np.zeros(3)
