@@ -53,6 +53,9 @@
 #define HEEL_LIFT_DEPTH 0.03            /* m: a foot this far below the pelvis's ground takes its full heel-lift share */
 #define REACH_EASE 0.04                 /* m: and its leg's reach limit sets in over this much before the clip's longest (reach_drop) */
 #define HEEL_PLANTED_RISE 2e-4         /* m: an ankle lifted more than this for its heel is not planted */
+#define KICK_RISE 0.01                  /* m: ground behind a planted ankle this far above its sole's plane is a riser it must not kick back into */
+                                        /* (at 3 mm the foot of the strip's 8 degree ramp was one too), */
+#define KICK_SOFT 0.03                  /* m: and its kick back slows over this much (at most all the room there is) before it */
 
 static void ground_put(double *slot, const foot_ground *g) {
     q4_put(slot, g->rot);
@@ -176,6 +179,30 @@ static double kick_room(const gw_model *K, int leg, double rise, double margin) 
         if (back > 0.0 && rise >= K->stance_rise[leg][q] + K->foot_ankle[leg][1]) room = pymax(room, back + margin);
     }
     return room;
+}
+
+/* A planted foot's ankle p (on the ground g of a foot standing in the frame at origin, heading
+ * heading), kept off the ground behind it: a foot that kicks its ankle back low as it lifts (the
+ * clip's stance_back) on a tread shorter than the sole and its kick back (a 28 cm tread under
+ * RobotExpressive's 0.26 m sole and 7 cm kick: ground_landing leaves it 2 cm), back along the
+ * heading no further than the start of the grid piece in which the ground behind its flat-standing
+ * ankle rises KICK_RISE above the sole's plane. Within KICK_SOFT of there the way back eases (C1)
+ * toward it; short of that, and wherever no such rise is within reach (flat ground), the ankle is
+ * where it was. Lifted over the riser instead, it would have to rise 18 cm in the frame it
+ * crosses it. */
+static vec3 kept_off_behind(const gw_model *K, const foot_ground *g, ground origin, double heading, int leg, vec3 p) {
+    double c = cos(heading), sn = sin(heading);
+    vec3 dir = v3(sn, 0.0, c), ankle = add(v3(origin.x, 0.0, origin.z), turn_y(c, sn, v3_at(K->foot_ankle[leg])));
+    double back = dot(sub(ankle, p), dir);
+    if (!(back > 0.0)) return p;
+    double s[MAX_PIECES], h[MAX_PIECES], slope = tan(g->pitch), limit = INFINITY;
+    int n = ground_profile(&K->terrain, ankle, scale(dir, -1.0), 0.0, back + KICK_SOFT, s, h);
+    for (int j = 1; j < n && limit == INFINITY; j++)
+        if (h[j] - h[0] + slope * s[j] > KICK_RISE) limit = s[j - 1]; /* (the riser is somewhere in the piece that rises: at its start, at worst) */
+    double soft = pymin(limit, KICK_SOFT), from = limit - soft;
+    if (!(back > from)) return p;
+    double kept = soft > 0.0 ? from + soft * (1.0 - exp(-(back - from) / soft)) : from;
+    return add(p, scale(dir, back - kept));
 }
 
 /* The line a leg's sole lies along for a step's frame at origin heading heading: its ankle's place
@@ -700,7 +727,8 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
     if (before_ot) { /* (after lift-off the curves go on from where they are: the trailing ground is not needed) */
         foot_ground trail = ground_under(K, trailing_origin, trailing_heading, swing);
         foot later = trailing_foot(K, k, K->lift_off_feet[k][1], trailing_origin, trailing, flex.value + flex.slope * eps / rate, swing);
-        vec3 d0 = sub(on_ground(&trail, lift.ankle), lift.ankle), d1 = sub(on_ground(&trail, later.ankle), later.ankle);
+        vec3 d0 = sub(kept_off_behind(K, &trail, trailing_origin, trailing_heading, swing, on_ground(&trail, lift.ankle)), lift.ankle);
+        vec3 d1 = sub(kept_off_behind(K, &trail, trailing_origin, trailing_heading, swing, on_ground(&trail, later.ankle)), later.ankle);
         vec3 d_rate = scale(sub(d1, d0), rate / eps);
         const double x0[5] = {d0.x, d0.y, d0.z, trail.pitch, trail.roll}, dx0[5] = {d_rate.x, d_rate.y, d_rate.z, 0.0, 0.0};
         for (int c = 0; c < 5; c++) start_t[c] = w_ot, start_x[c] = x0[c], start_dx[c] = dx0[c];
@@ -816,10 +844,11 @@ void ground_pose(const gw_model *K, const gw_state *S, long long i, const double
                  quat *support_base, vec3 *swing_ankle, quat *swing_rot, quat *swing_base, double swing_heading, vec3 *root, quat *root_rot) {
     const double *slot = S->ground + GROUND_STATE * i;
     foot_ground support = ground_get(slot + 2);
-    *support_ankle = on_ground(&support, *support_ankle);
+    int step = (int)S->step[i], swing = 1 - step;
+    ground origin = {S->origin[2 * i], S->origin[2 * i + 1]}, trailing_origin = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
+    *support_ankle = kept_off_behind(K, &support, origin, S->heading[i], step, on_ground(&support, *support_ankle));
     *support_rot = qmul(support.rot, *support_rot);
     *support_base = qmul(support.rot, *support_base);
-    int swing = 1 - (int)S->step[i];
     if (lifted) {
         *swing_ankle = add(*swing_ankle, v3(foot_value[GROUND_X], foot_value[GROUND_Y], foot_value[GROUND_Z]));
         double hd = swing_heading + foot_value[SWING_YAW] + K->toe_out[swing];
@@ -828,7 +857,7 @@ void ground_pose(const gw_model *K, const gw_state *S, long long i, const double
         *swing_base = qmul(tilt, *swing_base);
     } else {
         foot_ground trailing = ground_get(slot + 12);
-        *swing_ankle = on_ground(&trailing, *swing_ankle);
+        *swing_ankle = kept_off_behind(K, &trailing, trailing_origin, S->trailing_heading[i], swing, on_ground(&trailing, *swing_ankle));
         *swing_rot = qmul(trailing.rot, *swing_rot);
         *swing_base = qmul(trailing.rot, *swing_base);
     }
