@@ -28,11 +28,11 @@ BELOW_M = 0.005  # issue 16: no foot joint more than this below its standing hei
 # the worst joint, frame and why), for issue 16's swing to fix.
 TOO_DEEP = {
     ("gltf/CesiumMan.glb", 0.30, 0.15): "58 mm: right ankle at frame 71 crossing the top riser's nosing going up; "
-    "its leg is straight (hip to ankle = thigh + shin, 0.542 m) from frame 69 to 77, so the planned lift is not reached",
+    "it is the support foot, which the clip lifts (bearing nothing from frame 70) and carries 8 cm forward before the "
+    "step ends, on its own tread's ground: its target is over the landing 8 cm below its height, its leg straight (0.542 m)",
     ("gltf/CesiumMan.glb", 0.35, 0.15): "15 mm: right ankle at frame 78, z 3.08, just past the top riser going up",
     ("gltf/RobotExpressive.glb:Walking", 0.30, 0.15): "19 mm: left toe at frame 82, z 2.925, 2 cm above the top landing "
     "as the swing foot, pitched toe down, reaches over the top riser's nosing going up",
-    ("bvh/bandai1_walk_sad_001.bvh", 0.28, 0.18): "15 mm: right ankle at frame 63, z 2.56, going up",
     ("bvh/bandai1_walk_tired_001.bvh", 0.35, 0.15): "13 mm: left ankle at frame 132, z 5.59, going down",
 }
 

@@ -41,7 +41,7 @@
 #define EARLY_FROM 0.03                  /* m: ground this far above a swing's straight way down (or up) has an edge the foot steps over, */
 #define EARLY_FULL 0.15                  /* and from this far on, the swing reaches over it early: */
 #define EARLY_MOST 0.3                   /* it is over its landing horizontally this much of the swing before it lands */
-#define LATE_MOST 0.75                   /* up over one (a riser), late: its way at most that at the swing fraction to the power 1 / (1 - this), */
+#define LATE_MOST 0.5                    /* up over one (a riser), late: its way at most that at the swing fraction to the power 1 / (1 - this), */
 #define LATE_STEP 0.05                   /* as late as it must be, tried in these steps, */
 #define LIFT_ACCEL 10.0                  /* m/s^2: for its lift to the ground ahead to need no more than this mean acceleration from lift-off */
 #define EARLY_KNOTS 3                    /* knots of GROUND_X and GROUND_Z that carry it */
@@ -761,8 +761,10 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
      * forward), as late as it must (up to LATE_MOST) for the lift the ground ahead asks for to need
      * no more than LIFT_ACCEL from lift-off. Taken late by a fixed amount, a trailing foot two
      * treads below, its toe 10 cm from the riser, rose 15 cm in the first two frames of its swing,
-     * and the pelvis lowered for that stretched leg with it. From a landing EARLY_FROM lower to one
-     * as much higher, the one turns into the other. */
+     * and the pelvis lowered for that stretched leg with it. Taken up to 0.75 late, bandai1 sad's
+     * foot stepping up two 18 cm risers crossed the first while its lift was still planned over
+     * the tread below (GROUND_Y 0.42 of the 0.54 it needed), 15 mm below its height. From a
+     * landing EARLY_FROM lower to one as much higher, the one turns into the other. */
     double above = 0.0;
     for (int j = 1; j < n; j++) above = pymax(above, need[j] - (start_x[1] + (landing_shift.y - start_x[1]) * pymin(swing_way(K, k, at_u[j]) / place_at, 1.0)));
     double down = clamp((start_x[1] - landing_shift.y) / EARLY_FROM, -1.0, 1.0);
