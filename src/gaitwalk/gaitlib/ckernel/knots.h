@@ -21,30 +21,30 @@ static inline void put_knot(candidates *cand, int i, double t, double x, double 
 
 /* KNOTS knots from width candidates in time order, keeping the valid ones. Knots closer than
  * MIN_GAP to the previous one are pushed later; unused trailing slots continue the curve's last
- * tangent 1 s apart, so evaluating past the last knot is the same either way. */
+ * tangent 1 s apart, so evaluating past the last knot is the same either way. The invalid
+ * candidates are left out (after the valid ones, the padding overwrote them); at least one
+ * candidate is valid (every curve has a knot now). */
 static inline void pack_knots(const candidates *cand, int width, curve_knots *out) {
     double *out_t = out->t, *out_x = out->x, *out_dx = out->dx;
-    int count = 0, used = 0;
-    for (int valid_pass = 1; valid_pass >= 0; valid_pass--) {
-        for (int c = 0; c < width; c++) {
-            if ((cand->valid[c] != 0) == valid_pass) {
-                out_t[count] = cand->t[c];
-                out_x[count] = cand->x[c];
-                out_dx[count] = cand->dx[c];
-                count++;
-            }
+    int used = 0;
+    for (int c = 0; c < width; c++) {
+        if (cand->valid[c]) {
+            out_t[used] = cand->t[c];
+            out_x[used] = cand->x[c];
+            out_dx[used] = cand->dx[c];
+            used++;
         }
-        if (valid_pass) used = count;
     }
-    int last = used - 1;
+    /* The last knot's time, value and slope are held here for the padding rather than read back
+     * through out, which the stores before might alias for all the compiler knows. */
+    double t = out_t[0], t_last = t, x_last = out_x[used - 1], dx_last = out_dx[used - 1];
     for (int i = 1; i < KNOTS; i++) {
-        double prev = out_t[i - 1];
         if (i < used) {
-            out_t[i] = pymax(out_t[i], prev + MIN_GAP);
+            out_t[i] = t = t_last = pymax(out_t[i], t + MIN_GAP);
         } else {
-            out_t[i] = prev + 1.0;
-            out_x[i] = out_x[last] + out_dx[last] * (out_t[i] - out_t[last]);
-            out_dx[i] = out_dx[last];
+            out_t[i] = t = t + 1.0;
+            out_x[i] = x_last + dx_last * (t - t_last);
+            out_dx[i] = dx_last;
         }
     }
 }
