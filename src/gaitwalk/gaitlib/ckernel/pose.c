@@ -277,14 +277,11 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
     const long long n = K->joints;
     /* The clip's local rotations, sampled straight into rot (its channels come first, in joint
      * order), then normalised in place. The pelvis's and the ankles' are solved below without
-     * reading the clip's, which they overwrite. */
+     * reading the clip's, which they overwrite: normalised with the rest, they need no test. */
     channels_at(&K->clip, g, 0, 4 * n, rot);
-    for (long long j = 0; j < n; j++) {
-        if (j != K->pelvis && j != K->legs[0][2] && j != K->legs[1][2]) {
-            quat q = qnormalize(q4_at(rot + 4 * j));
-            q4_put(rot + 4 * j, mix == NULL ? q : nlerp(q, q4_at(mix->rotations + 4 * j), mix->weight));
-        }
-    }
+    for (long long j = 0; j < n; j++) q4_put(rot + 4 * j, qnormalize(q4_at(rot + 4 * j)));
+    if (mix != NULL)
+        for (long long j = 0; j < n; j++) q4_put(rot + 4 * j, nlerp(q4_at(rot + 4 * j), q4_at(mix->rotations + 4 * j), mix->weight));
     memcpy(trans, K->rest_offsets, sizeof(double) * 3 * n);
     v3_put(trans, v3_at(K->root_t0));
     /* World transforms from the pelvis down to the thighs' parents. */
