@@ -17,8 +17,8 @@ static inline leg_bones bones_of(vec3 knee_offset, vec3 ankle_offset) {
  * angle whose cosine and sine are swivel_cos and swivel_sin) about the hip-target axis from forward.
  *
  * The knee position is unique given the swivel; the rotations are the smallest ones carrying the
- * reference pose's bones (thigh_ref, knee_ref: world rotations) onto the solved ones, so bone
- * twist comes from the reference. Out of reach, the leg points straight at the target. A leg pointing along
+ * reference pose's bones (thigh_ref: the thigh's world rotation, knee_local: the knee's local
+ * rotation under it) onto the solved ones, so bone twist comes from the reference. Out of reach, the leg points straight at the target. A leg pointing along
  * forward has no swivel: the knee then bends any way that reaches. */
 /* The leg's reach toward a target dist from the hip (within what its bones can do) and the cosine
  * of the hip's angle between the thigh and the hip-target axis. */
@@ -41,7 +41,7 @@ static inline double knee_off_axis(const leg_bones *bones, double dist) {
     return bones->thigh_length * sqrt(1.0 - cos_hip * cos_hip);
 }
 
-ALWAYS_INLINE leg_rotations two_bone_ik(vec3 hip, vec3 target, double swivel_cos, double swivel_sin, vec3 forward, quat thigh_ref, quat knee_ref, const leg_bones *bones) {
+ALWAYS_INLINE leg_rotations two_bone_ik(vec3 hip, vec3 target, double swivel_cos, double swivel_sin, vec3 forward, quat thigh_ref, quat knee_local, const leg_bones *bones) {
     double thigh_length = bones->thigh_length, shin_length = bones->shin_length;
     vec3 knee_offset = bones->knee_offset, ankle_offset = bones->ankle_offset;
     vec3 u = sub(target, hip);
@@ -62,7 +62,7 @@ ALWAYS_INLINE leg_rotations two_bone_ik(vec3 hip, vec3 target, double swivel_cos
     leg_rotations r;
     r.thigh = qmul(qbetween(qrot(thigh_ref, knee_offset), sub(knee, hip)), thigh_ref);
     /* Keep the reference's knee local rotation, then swing the shin onto the solved direction. */
-    quat knee_carried = qmul(r.thigh, qmul(qinv(thigh_ref), knee_ref));
+    quat knee_carried = qmul(r.thigh, knee_local);
     r.knee = qmul(qbetween(qrot(knee_carried, ankle_offset), sub(ankle, knee)), knee_carried);
     return r;
 }

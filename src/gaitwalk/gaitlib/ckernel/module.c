@@ -677,8 +677,8 @@ static PyObject *batched_ik(PyObject *module, PyObject *const *args, Py_ssize_t 
         leg_bones bones = bones_of(v3_at(offsets), v3_at(offsets + 3));
         double swivel_sin, swivel_cos;
         sin_cos(swivel[r], &swivel_sin, &swivel_cos);
-        leg_rotations w = two_bone_ik(v3_at(hip + 3 * r), v3_at(target + 3 * r), swivel_cos, swivel_sin, v3_at(forward + 3 * r), q4_at(thigh_ref + 4 * r),
-                                      q4_at(knee_ref + 4 * r), &bones);
+        quat thigh_r = q4_at(thigh_ref + 4 * r), knee_local = qmul(qinv(thigh_r), q4_at(knee_ref + 4 * r));
+        leg_rotations w = two_bone_ik(v3_at(hip + 3 * r), v3_at(target + 3 * r), swivel_cos, swivel_sin, v3_at(forward + 3 * r), thigh_r, knee_local, &bones);
         q4_put(thigh + 4 * r, w.thigh);
         q4_put(knee + 4 * r, w.knee);
     }
@@ -829,7 +829,7 @@ static PyObject *scalar(PyObject *module, PyObject *args) {
         leg_bones bones = bones_of(V(18), V(21));
         double swivel_sin, swivel_cos;
         sin_cos(a[6], &swivel_sin, &swivel_cos);
-        leg_rotations w = two_bone_ik(V(0), V(3), swivel_cos, swivel_sin, V(7), Q(10), Q(14), &bones);
+        leg_rotations w = two_bone_ik(V(0), V(3), swivel_cos, swivel_sin, V(7), Q(10), qmul(qinv(Q(10)), Q(14)), &bones);
         r[0] = w.thigh.x, r[1] = w.thigh.y, r[2] = w.thigh.z, r[3] = w.thigh.w;
         r[4] = w.knee.x, r[5] = w.knee.y, r[6] = w.knee.z, r[7] = w.knee.w;
         count = 8;

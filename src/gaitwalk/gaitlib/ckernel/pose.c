@@ -315,7 +315,6 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
         long long thigh = K->legs[leg][0], knee = K->legs[leg][1], ankle = K->legs[leg][2];
         quat parent_rot = work->world_rot[slot[K->parents[thigh]]];
         quat thigh_ref = qmul(parent_rot, q4_at(rot + 4 * thigh));
-        quat knee_ref = qmul(thigh_ref, q4_at(rot + 4 * knee));
         /* The swivel of the clip's knee bend, sampled as a vector so that a knee passing through
          * straight does not swing round; bend the clip's knee lacks goes forward, so a knee straight
          * (or hyperextended) in the clip that the walker bends, bends the way knees do. */
@@ -331,7 +330,7 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
         double forward_bend = bend_cos + pymax(0.0, wanted - bend);
         double length = sqrt(forward_bend * forward_bend + bend_sin * bend_sin);
         double swivel_cos = length > 0.0 ? forward_bend / length : 1.0, swivel_sin = length > 0.0 ? bend_sin / length : 0.0;
-        leg_rotations w = two_bone_ik(hips[leg], target, swivel_cos, swivel_sin, forwards[leg], thigh_ref, knee_ref, &K->bones[leg]);
+        leg_rotations w = two_bone_ik(hips[leg], target, swivel_cos, swivel_sin, forwards[leg], thigh_ref, q4_at(rot + 4 * knee), &K->bones[leg]);
         q4_put(rot + 4 * thigh, qmul(qinv(parent_rot), w.thigh));
         q4_put(rot + 4 * knee, qmul(qinv(w.thigh), w.knee));
         q4_put(rot + 4 * ankle, qmul(qinv(w.knee), ankle_rots[leg]));
