@@ -123,21 +123,25 @@ static inline double qheading(quat q) {
     return atan2(f.x, f.z);
 }
 
-/* The shortest rotation taking direction u onto direction v (quat.between). */
+/* The shortest rotation taking direction u onto direction v (quat.between). The quaternion
+ * (u x v, |u||v| + u.v) normalised is the one the unit vectors give, (u x v, 1 + u.v) over their
+ * lengths: u and v need not be normalised first. */
 ALWAYS_INLINE quat qbetween(vec3 u, vec3 v) {
-    u = scale(u, 1.0 / norm(u));
-    v = scale(v, 1.0 / norm(v));
+    double lengths = sqrt(dot(u, u) * dot(v, v));
     vec3 c = cross(u, v);
     double d = dot(u, v);
-    if (1.0 + d < 1e-9) {
+    if (lengths + d < 1e-9 * lengths) {
         /* Nearly opposite: 1 + d has lost its digits, so the half angle's cosine and sine come
          * from |u + v| and |u - v|, about the axis u x v (any axis normal to u when that is 0). */
+        u = scale(u, 1.0 / norm(u));
+        v = scale(v, 1.0 / norm(v));
+        c = cross(u, v);
         double cn = norm(c);
         vec3 axis = cn > 1e-300 ? scale(c, 1.0 / cn) : unit(cross(u, fabs(u.x) < 0.9 ? v3(1.0, 0.0, 0.0) : v3(0.0, 1.0, 0.0)));
         double half_cos = 0.5 * norm(add(u, v)), half_sin = 0.5 * norm(sub(u, v));
         return qnormalize(q4(axis.x * half_sin, axis.y * half_sin, axis.z * half_sin, half_cos));
     }
-    return qnormalize(q4(c.x, c.y, c.z, 1.0 + d));
+    return qnormalize(q4(c.x, c.y, c.z, lengths + d));
 }
 
 /* The angle of d above the ground plane. */
