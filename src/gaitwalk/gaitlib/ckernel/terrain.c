@@ -181,6 +181,15 @@ static double kick_room(const gw_model *K, int leg, double rise, double margin) 
     return room;
 }
 
+/* The line a leg's sole lies along for a step's frame at origin heading heading: its ankle's place
+ * on the ground (y = 0) and its direction (heading + toe_out), and the cosine and sine of heading. */
+static void sole_line(const gw_model *K, ground origin, double heading, int leg, vec3 *ankle, vec3 *dir, double *c, double *sn) {
+    *c = cos(heading), *sn = sin(heading);
+    double fc = *c * K->toe_out_cos[leg] - *sn * K->toe_out_sin[leg], fs = *sn * K->toe_out_cos[leg] + *c * K->toe_out_sin[leg];
+    *dir = v3(fs, 0.0, fc);
+    *ankle = add(v3(origin.x, 0.0, origin.z), turn_y(*c, *sn, v3_at(K->foot_ankle[leg])));
+}
+
 /* A planted foot's ankle p (on the ground g of a foot standing in the frame at origin, heading
  * heading), kept off the ground behind it: a foot that kicks its ankle back low as it lifts (the
  * clip's stance_back) on a tread shorter than the sole and its kick back (a 28 cm tread under
@@ -191,8 +200,10 @@ static double kick_room(const gw_model *K, int leg, double rise, double margin) 
  * where it was. Lifted over the riser instead, it would have to rise 18 cm in the frame it
  * crosses it. */
 static vec3 kept_off_behind(const gw_model *K, const foot_ground *g, ground origin, double heading, int leg, vec3 p) {
-    double c = cos(heading), sn = sin(heading);
-    vec3 dir = v3(sn, 0.0, c), ankle = add(v3(origin.x, 0.0, origin.z), turn_y(c, sn, v3_at(K->foot_ankle[leg])));
+    double c, sn;
+    vec3 ankle, sole;
+    sole_line(K, origin, heading, leg, &ankle, &sole, &c, &sn);
+    vec3 dir = v3(sn, 0.0, c);
     double back = dot(sub(ankle, p), dir);
     if (!(back > 0.0)) return p;
     double s[MAX_PIECES], h[MAX_PIECES], slope = tan(g->pitch), limit = INFINITY;
@@ -203,15 +214,6 @@ static vec3 kept_off_behind(const gw_model *K, const foot_ground *g, ground orig
     if (!(back > from)) return p;
     double kept = soft > 0.0 ? from + soft * (1.0 - exp(-(back - from) / soft)) : from;
     return add(p, scale(dir, back - kept));
-}
-
-/* The line a leg's sole lies along for a step's frame at origin heading heading: its ankle's place
- * on the ground (y = 0) and its direction (heading + toe_out), and the cosine and sine of heading. */
-static void sole_line(const gw_model *K, ground origin, double heading, int leg, vec3 *ankle, vec3 *dir, double *c, double *sn) {
-    *c = cos(heading), *sn = sin(heading);
-    double fc = *c * K->toe_out_cos[leg] - *sn * K->toe_out_sin[leg], fs = *sn * K->toe_out_cos[leg] + *c * K->toe_out_sin[leg];
-    *dir = v3(fs, 0.0, fc);
-    *ankle = add(v3(origin.x, 0.0, origin.z), turn_y(*c, *sn, v3_at(K->foot_ankle[leg])));
 }
 
 foot_ground ground_under(const gw_model *K, ground origin, double heading, int leg) {
