@@ -36,9 +36,9 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 # Item 3 cannot hold for it as it stands: its clip speed, 3.2 m/s (Froude 0.68, its take in the
 # air between its steps), is beyond the profile's 2.69, so its walk "at the clip's speed" runs at
 # 0.84 of it and falls out of phase with the take (the comparison reads joints up to 7.7 m off);
-# nor do the slower and faster walks, which set it against the take at its own speed. (CesiumMan's keyframed feet sink 6-9 mm into the floor
-# mid-stance; stood on the floor, its knees keep the take's bend, the pelvis rising and falling to
-# fit: canonicalize.py's _knee_keeping_drop.)
+# nor do the slower and faster walks, which set it against the take at its own speed.
+# (CesiumMan's keyframed feet sink 6-9 mm into the floor mid-stance; stood on the floor, its knees
+# keep the take's bend, the pelvis rising and falling to fit: canonicalize.py's _knee_keeping_drop.)
 ROBOT = "gltf/RobotExpressive.glb:Walking"
 BEYOND_THE_PROFILE = pytest.mark.xfail(strict=True, reason="issue 12: its clip speed, 3.2 m/s, is beyond the profile's 2.69")
 SHARED = (
