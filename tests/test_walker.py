@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from gaitwalk.api import bundled_clip_path
@@ -250,6 +250,39 @@ velocity_sequences = st.lists(
 )
 
 
+def deferred_lag(model: GaitModel, result: Synthesis, speeds: np.ndarray, headings: np.ndarray) -> np.ndarray:
+    """(F,) at each frame of ``result``, how far the ideal has run from where the walker's own
+    plans' speeds would have taken it. A new speed asked for once the swing foot is coming down
+    (the step's time warp past the clip's feet adjacent) waits for the step switch, which keeps
+    that step's landing, where and when (ckernel/advance.c): until then the ideal moves at the new
+    speed and the step at the speed it was planned for, so the walker falls behind (or runs ahead)
+    by their difference over that time, and catches up from the landing on. Summed over the walk:
+    how far the walker may be left behind, not how soon it catches up. Walks the same online
+    update frame by frame (the last velocity held through the finish, as ``synthesize`` does),
+    checking that it is the same walk and that a speed waits only past feet adjacent."""
+    velocities = heading_velocities(speeds, headings)
+    state = initial_state(model, np.zeros((1, 2)), headings[:1], speeds[:1])
+    lag = np.zeros(len(result.root))
+    for f in range(1, len(lag)):
+        velocity = velocities[min(f, len(velocities)) - 1]
+        now = state.time[0] + 1.0 / FPS
+        clip_time = evaluate(state.knot_t[0, TAU], state.knot_x[0, TAU], state.knot_dx[0, TAU], np.array(now))[0]
+        coming_down = clip_time >= model.canon.events[state.step[0], 2]
+        pose = advance_in_place(model, state, 1.0 / FPS, velocity[None])
+        assert np.abs(pose.root[0] - result.root[f]).max() < 1e-9, f
+        waiting = abs(np.clip(np.linalg.norm(velocity), *model.profile.speed_range) - state.plan_speed[0])
+        assert waiting < 1e-9 or coming_down, f
+        lag[f] = lag[f - 1] + waiting / FPS
+    return lag
+
+
+# Found by hypothesis: 2.0 m/s asked for past feet adjacent of a step slowed to 0.625, 5 frames
+# before the input ends; the step lands 0.35 s later, 0.48 m behind (0.50 m with the pelvis's own
+# sway). Then two that a search of 2000 finds: slowing down past feet adjacent, and waiting in
+# several steps.
+@example([(1.0, 0.0, 7), (0.625, 0.0, 19), (2.0, 0.0, 5)])
+@example([(1.801, 0.0, 90), (0.5, -0.409, 8), (1.801, -0.227, 90), (0.5, -0.409, 8)])
+@example([(0.5, 0.528, 31), (1.0, 0.0, 57), (1.973, 0.445, 76), (0.592, 0.0, 11), (1.9, 0.0, 31), (1.0, 0.0, 57)])
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(velocity_sequences)
 def test_random_velocity_sequences(model: GaitModel, segments: list[tuple[float, float, int]]) -> None:
@@ -261,8 +294,11 @@ def test_random_velocity_sequences(model: GaitModel, segments: list[tuple[float,
     pos = result.clip.world()[1]
     assert np.all(np.isfinite(pos))
     assert planted_drift(result, model.canon.legs, pos) < 1.0 * MM
+    # The pelvis sways about the ideal by less than a quarter stride (issue 4), behind or ahead of
+    # it by what the speeds that waited for a step switch left it at most.
     err = np.linalg.norm(result.root[:, [0, 2]] - result.ideal, axis=1)
-    assert err.max() < 0.25 * 2.0 * model.profile.step_length(np.array(2.0))
+    quarter_stride = 0.25 * 2.0 * model.profile.step_length(np.array(2.0))
+    assert np.all(err < quarter_stride + deferred_lag(model, result, speeds, headings)), err.max()
     assert len(contact_runs(result.contacts[:, 0, 1])) >= 1
 
 
