@@ -17,7 +17,7 @@ from gaitwalk import __version__
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.skeleton import Clip, Skeleton
 from gaitwalk.io.errors import InputError
-from gaitwalk.io.gltf import list_animations, read_accessor, read_gltf
+from gaitwalk.io.gltf import list_animations, read_accessor, read_gltf, read_gltf_phases
 from gaitwalk.io.gltf_write import glb_bytes, write_glb
 from nodetools import three_sample, validate
 
@@ -445,6 +445,31 @@ def test_real_file_fk_matches_independent_evaluation(shared_data: Path, name: st
     linear = expected[..., :3, :3] / np.cbrt(np.linalg.det(expected[..., :3, :3]))[..., None, None]
     angle = (Rotation.from_matrix(linear.reshape(-1, 3, 3)).inv() * Rotation.from_quat(world_rot[frames].reshape(-1, 4))).magnitude()
     assert angle.max() < 1e-4
+
+
+def test_a_take_read_at_sub_frame_offsets_is_the_take_at_those_times(shared_data: Path) -> None:
+    """RobotExpressive's walk is keyed at 24 fps; read at 30 fps it is sampled at other phases of its
+    keys the later the offset. Every offset read has as many frames as the plain read, each the
+    file's pose at ``first key + offset + frame / fps`` (held at the last key past it); an offset
+    outside one frame is refused."""
+    path = real_file(shared_data, "RobotExpressive.glb")
+    plain = read_gltf(path, animation="Walking")
+    offsets = (0.0, 1.0 / 240.0, 7.0 / 240.0)
+    phases = read_gltf_phases(path, animation="Walking", offsets=offsets)
+    doc = pygltflib.GLTF2().load(str(path))
+    index = next(i for n, i, _ in plain.animations if n == "Walking")
+    t0 = min(doc.accessors[s.input].min[0] for s in doc.animations[index].samplers)
+    frames = np.arange(plain.clip.num_frames)
+    size = body_size(plain.clip.world()[1])
+    for offset, asset in zip(offsets, phases, strict=True):
+        assert asset.clip.num_frames == plain.clip.num_frames and asset.clip.fps == 30.0
+        expected = oracle_world(doc, index, asset.joint_nodes, t0 + offset + frames / 30.0)[..., :3, 3]
+        assert np.abs(asset.clip.world()[1] - expected).max() <= 1e-5 * size
+    np.testing.assert_array_equal(phases[0].clip.rotations, plain.clip.rotations)
+    assert np.abs(phases[2].clip.world()[1] - plain.clip.world()[1]).max() > 0.01 * size  # a different phase
+    for bad in (-0.001, 1.0 / 30.0):
+        with pytest.raises(ValueError, match="offset"):
+            read_gltf(path, animation="Walking", offset=bad)
 
 
 def test_robot_walking_is_one_of_many(shared_data: Path) -> None:

@@ -56,3 +56,17 @@ def read_clip(path: str | Path, animation: str | int | None = None, fps: float |
         asset = read_gltf(path, animation=animation, fps=fps or DEFAULT_GLTF_FPS)
         return LoadedClip(asset.clip, path, "gltf", asset.animation, asset, asset.notes)
     raise InputError(path, None, f"unknown clip format {path.suffix or '(no suffix)'!r}; expected one of {', '.join(SUFFIXES)}")
+
+
+def read_phases(path: str | Path, animation: str | int | None = None, fps: float | None = None, count: int = 8) -> tuple[Clip, ...]:
+    """The take :func:`read_clip` reads, sampled ``count - 1`` more times, the k-th ``k / count``
+    of a frame later, frame for frame as many: where else its frames can fall in it. A glTF's keys
+    say what the take does between frames; a BVH or USD take has its own frames only: ``()``."""
+    path = Path(path)
+    if path.suffix.lower() not in (".glb", ".gltf"):
+        return ()
+    from gaitwalk.io.gltf import read_gltf_phases
+
+    rate = fps or DEFAULT_GLTF_FPS
+    offsets = [k / (count * rate) for k in range(1, count)]
+    return tuple(asset.clip for asset in read_gltf_phases(path, animation=animation, fps=rate, offsets=offsets))

@@ -26,6 +26,7 @@ import base64
 import json
 import struct
 import urllib.parse
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath, PureWindowsPath
 from typing import TYPE_CHECKING, NamedTuple
@@ -110,20 +111,32 @@ class GltfAsset:
     notes: tuple[str, ...] = ()
 
 
-def read_gltf(path: str | Path, *, animation: str | int | None = None, fps: float = 30.0) -> GltfAsset:
+def read_gltf(path: str | Path, *, animation: str | int | None = None, fps: float = 30.0, offset: float = 0.0) -> GltfAsset:
     """Read ``path`` (.glb or .gltf) and its animation ``animation`` (name or index) sampled at ``fps``.
 
     With ``animation=None`` the file's only animation, or of several the only one whose name holds
-    "walk" (any case); otherwise the InputError lists them.
+    "walk" (any case); otherwise the InputError lists them. offset: see :func:`read_gltf_phases`.
     """
+    return read_gltf_phases(path, animation=animation, fps=fps, offsets=(offset,))[0]
+
+
+def read_gltf_phases(
+    path: str | Path, *, animation: str | int | None = None, fps: float = 30.0, offsets: Sequence[float] = (0.0,)
+) -> tuple[GltfAsset, ...]:
+    """:func:`read_gltf` once per offset, the file parsed once: offset is how many seconds (0 to a
+    frame) the samples fall after the animation's first key, frame for frame as many as without
+    one (the take at another sub-frame phase)."""
     if not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"fps: must be a positive number, got {fps!r}")
+    for offset in offsets:
+        if not (np.isfinite(offset) and 0.0 <= offset < 1.0 / fps):
+            raise ValueError(f"offset: must be at least 0 and less than a frame (1/fps s), got {offset!r}")
     path = Path(path)
     doc, buffers = load_document(path)
     # The checks below name what they find wrong; this is the net for malformed values the
     # checks do not foresee (a string where a number belongs...), so no traceback escapes.
     try:
-        return _read(path, doc, buffers, animation, float(fps))
+        return tuple(_read(path, doc, buffers, animation, float(fps), float(offset)) for offset in offsets)
     except InputError:
         raise
     except (ValueError, TypeError, KeyError, IndexError, AttributeError, ArithmeticError) as e:
@@ -668,7 +681,9 @@ def _joint_set(doc: pygltflib.GLTF2, parents: NDArray[np.int64], animated: set[i
     return joints, None
 
 
-def _read(path: Path, doc: pygltflib.GLTF2, buffers: tuple[bytes, ...], animation: str | int | None, fps: float) -> GltfAsset:
+def _read(
+    path: Path, doc: pygltflib.GLTF2, buffers: tuple[bytes, ...], animation: str | int | None, fps: float, offset: float
+) -> GltfAsset:
     infos = _animation_infos(doc, buffers, path)
     chosen = _choose_animation(infos, animation, path)
     channels = _channels(doc, buffers, chosen.index, path)
@@ -677,7 +692,7 @@ def _read(path: Path, doc: pygltflib.GLTF2, buffers: tuple[bytes, ...], animatio
     notes = []
     if animation is None and len(infos) > 1:
         notes.append(f"{path.name}: using animation {chosen.name!r}, the only one of {len(infos)} named like a walk (--anim picks another)")
-    return _asset(path, doc, buffers, infos, joint_set, skin, channels, fps, chosen.name, notes, f"/animations/{chosen.index}")
+    return _asset(path, doc, buffers, infos, joint_set, skin, channels, fps, chosen.name, notes, f"/animations/{chosen.index}", offset)
 
 
 def read_gltf_character(path: str | Path) -> GltfAsset:
@@ -718,8 +733,10 @@ def _asset(
     animation: str,
     notes: list[str],
     where: str,
+    offset: float = 0.0,
 ) -> GltfAsset:
-    """The asset with ``channels`` (none: the rest pose, one frame) sampled at ``fps`` on the skeleton of ``joint_set``."""
+    """The asset with ``channels`` (none: the rest pose, one frame) sampled at ``fps``, ``offset``
+    seconds after the first key, on the skeleton of ``joint_set``."""
     parents, order = node_hierarchy(doc, path)
     scene_roots = list(doc.scenes[doc.scene or 0].nodes or []) if doc.scenes else []
     scene_roots = [_index(r, len(doc.nodes), path, "/scenes", "node") for r in scene_roots]
@@ -735,7 +752,7 @@ def _asset(
     if frames * len(joint_nodes) > MAX_FRAME_JOINTS:
         size = f"{frames} frames x {len(joint_nodes)} joints"
         raise InputError(path, where, f"{t1 - t0:.6g} s at {fps:g} fps is {size}; refusing more than {MAX_FRAME_JOINTS}")
-    times = t0 + np.arange(frames) / fps
+    times = t0 + offset + np.arange(frames) / fps
 
     rest_t, rest_r, rest_s, matrices = node_trs(doc, path)
     rest_local = trs_matrix(rest_t, rest_r, rest_s)
