@@ -9,8 +9,11 @@ to a GLB (onto the glTF character where there is one), read the file back and me
 gaitwalk.gaitlib.quality against the reference walk (prepare's window of the source, read with our
 readers: see quality.reference_walk). The source's own value stands beside ours: the source measured
 against itself (for the knee curve: its own cycles against their mean, the take's cycle-to-cycle
-variation). Pass/fail is issue 12's thresholds (item 4); toe clearance allows 1 mm, as penetration
-does, for where 30 fps samples fall in the swing.
+variation). Pass/fail is issue 12's thresholds (item 4); toe clearance and swing height allow 1 mm,
+as penetration does, for where 30 fps samples fall in the swing. The source's swing height is the
+least it reads at the phases of a 30 fps frame the take can show (a glTF at 8 offsets between its
+frames, a 120 fps take from each of its 4 frames in one: quality.reference_walk), as our walk's
+frames fall anywhere in its swings.
 
 The window row (item 3, 1x only) and the prepare block (item 2) compare the 1x walk and the
 canonical clip with the source window read by tests/independent.py (bvhio; pygltflib + numpy), not
@@ -45,7 +48,7 @@ from gaitwalk.gaitlib.canonical import to_character
 from gaitwalk.gaitlib.model import build_model
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.trajectory import Arc, Straight, Trajectory
-from gaitwalk.io.clips import read_clip
+from gaitwalk.io.clips import read_clip, read_phases
 from gaitwalk.io.export import Character, write_clip
 from gaitwalk.io.gltf import GltfAsset
 from gaitwalk.io.profile_file import load_profile
@@ -211,7 +214,7 @@ def run_clip(data: Path, rel: str, animation: str | None, folder: Path) -> dict[
     path = bundled_clip_path() if rel == BUNDLED else data / rel
     loaded = read_clip(path, animation=animation)
     result = prepare(loaded.clip)
-    reference = Q.reference_walk(loaded.clip, end_sites=end_sites(path), prepared=result)
+    reference = Q.reference_walk(loaded.clip, end_sites=end_sites(path), prepared=result, phases=read_phases(path, animation))
     own = Q.compare(reference.motion, reference)
     source_fid = own.reference
     model = build_model(result.canonical, load_profile())

@@ -249,10 +249,34 @@ def gltf_world_positions(
     loops: times wrap onto one period from its first key, and a channel whose last key falls short
     of the first one period on runs from its last key back to its first over that gap (a take
     keyed 0.042..2.0 s looping every 2 s is not held still for the last 1/24 s)."""
-    path = Path(path)
+    doc, times, parents, world = _gltf_world(Path(path), np.asarray(times, dtype=np.float64), animation, rest, period)
+    order = sorted(world)
+    nodes = doc.nodes
+    names = tuple(nodes[n].name or f"node_{n}" for n in order)
+    return WorldPositions(
+        names,
+        tuple(order.index(parents[n]) if parents[n] in world else -1 for n in order),
+        times,
+        np.stack([world[n][:, :3, 3] for n in order], axis=1),
+        tuple(order),
+    )
+
+
+def gltf_world_matrices(
+    path: str | Path, times: Array, animation: str | int | None = None, period: float | None = None
+) -> dict[int, Array]:
+    """(F, 4, 4) world matrix of every node of the default scene, by node index, at ``times`` (s),
+    as :func:`gltf_world_positions` composes them."""
+    return _gltf_world(Path(path), np.asarray(times, dtype=np.float64), animation, False, period)[3]
+
+
+def _gltf_world(
+    path: Path, times: Array, animation: str | int | None, rest: bool, period: float | None
+) -> tuple[pygltflib.GLTF2, Array, list[int], dict[int, Array]]:
+    """The document, the times sampled (wrapped onto the period), each node's parent (-1 for none)
+    and each scene node's world matrices (F, 4, 4)."""
     doc = gltf_document(path)
     buffers = _buffers(doc, path)
-    times = np.asarray(times, dtype=np.float64)
     anim = pygltflib.Animation() if rest else _animation(doc, animation)
     if period is not None:
         first = min((float(_accessor(doc, buffers, s.input)[0, 0]) for s in anim.samplers), default=0.0)
@@ -298,15 +322,7 @@ def gltf_world_positions(
             local = _trs(*trs[n])
         world[n] = local if parents[n] < 0 else world[parents[n]] @ local
         stack.extend(node.children or [])
-    order = sorted(world)
-    names = tuple(nodes[n].name or f"node_{n}" for n in order)
-    return WorldPositions(
-        names,
-        tuple(order.index(parents[n]) if parents[n] in world else -1 for n in order),
-        times,
-        np.stack([world[n][:, :3, 3] for n in order], axis=1),
-        tuple(order),
-    )
+    return doc, times, parents, world
 
 
 def skin_joint_names(path: str | Path, skin: int = 0) -> tuple[str, ...]:

@@ -129,3 +129,15 @@ def test_a_reference_with_no_walk_is_one_line(export: Path, tmp_path: Path) -> N
 def test_a_missing_reference_is_one_line(export: Path, tmp_path: Path) -> None:
     result = runner.invoke(app, ["check", str(export), "--reference", str(tmp_path / "gone.bvh")])
     assert_one_line(result, "gone.bvh", "—", "no such file")
+
+
+def test_a_gltf_reference_reads_its_swing_apex_at_every_phase_of_our_frames(shared_data: Path, tmp_path: Path) -> None:
+    """``--reference`` reads a glTF take at 8 phases of a frame, as benchmarks/fidelity.py does:
+    RobotExpressive's swing apex is the least of them, 419.3 mm (tests/test_quality.py checks each
+    phase against an independent reader), not the 420.9 its first phase alone reads."""
+    take = shared_data / "gltf" / "RobotExpressive.glb"
+    out = tmp_path / "robot.glb"
+    result = runner.invoke(app, ["synth", "--clip", str(take), "--anim", "Walking", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    compared = _reports(str(out), "--reference", str(take), "--reference-anim", "Walking")[0]["reference"]
+    assert compared["reference"]["swing_height_mm"][0] == pytest.approx(419.3, abs=0.1)

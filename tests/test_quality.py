@@ -10,11 +10,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
 
 from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib import quat
-from gaitwalk.gaitlib.prep import axes, prepare
+from gaitwalk.gaitlib.prep import PrepareResult, axes, inplace, legs, prepare, virtual
+from gaitwalk.gaitlib.skeleton import Clip
 from gaitwalk.io.bvh import read_bvh
+from gaitwalk.io.clips import read_clip, read_phases
 
 REAL_BVH = ("bandai1_walk_normal_001.bvh", "bandai1_walk_tired_001.bvh", "cmu_131_01_start_walk_stop_maxfriendly.bvh")
 BVH_NAMES = (
@@ -485,6 +488,98 @@ def test_a_swing_without_a_trough_is_compared_by_its_apex(shared_data: Path) -> 
     lowered = Q.compare(replace(m, positions=p), ref)
     assert lowered.swing_height_deficit_mm == pytest.approx(5.0, abs=0.05)
     assert lowered.toe_clearance_deficit_mm is None
+
+
+def _take_toe_tops(
+    path: Path, animation: str | None, result: PrepareResult, takes: tuple[Clip, ...], nodes: tuple[int, ...], toes: list[str], period: int
+) -> NDArray[np.float64]:
+    """(phases, toes) the top of the take's toe (m, placed as prepare places it) over one loop
+    period, per toe of ``toes`` (joint names) and per phase ``k`` of ``takes`` (the take read
+    ``k / len(takes)`` of a 30 fps frame late), sampled at 30 fps as a tiled reference samples each
+    period: read by tests/independent.py and refined to the top of the parabola through the highest
+    sample and its neighbours. An IK rig's virtual toe (Robot's) is composed here from the take's
+    knee, foot and foot rotation with the two lengths prepare gives it (from the take placed: the
+    shin's length to the virtual ankle, the toe's offset in the foot's frame). nodes: the glTF node
+    of each joint of the take's skeleton."""
+    import independent as I
+
+    first = float(I.gltf_animation_times(path, animation, 30.0)[0])
+    offsets = np.arange(len(takes)) / (30.0 * len(takes))
+    world = I.gltf_world_matrices(path, (first + offsets[:, None] + np.arange(period) / 30.0).ravel(), animation)
+    up = Rotation.from_quat(result.placement.rotation).as_matrix()
+
+    def at(joint: int, k: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """A joint's placed positions (F, 3) and world rotations (F, 3, 3, scale divided out) at phase ``k``."""
+        m = world[nodes[joint]][k * period : (k + 1) * period]
+        turn = up @ m[:, :3, :3]
+        turn /= np.linalg.norm(turn, axis=1, keepdims=True)
+        return result.placement.scale * m[:, :3, 3] @ up.T + result.placement.translation, turn
+
+    tops = np.zeros((len(takes), len(toes)))
+    for k, take in enumerate(takes):
+        placed = axes.place(take, result.placement)
+        found = legs.find_legs(placed.skeleton)
+        attached = virtual.attach_feet(placed, found.legs, np.array([0.0, 1.0, 0.0])) if found.needs_virtual else None
+        for t, name in enumerate(toes):
+            if name in placed.skeleton.names:
+                toe = at(placed.skeleton.names.index(name), k)[0]
+            else:
+                assert attached is not None
+                skeleton = attached.clip.skeleton
+                _, knee, ankle, toe_joint = next(leg for leg in attached.legs if skeleton.names[leg[3]] == name)
+                foot = dict(attached.virtual.tolist())[int(ankle)]
+                knee_p, (foot_p, foot_r) = at(int(knee), k)[0], at(foot, k)
+                shin = (foot_p - knee_p) / np.linalg.norm(foot_p - knee_p, axis=1, keepdims=True)
+                toe = knee_p + np.linalg.norm(skeleton.rest_offsets[ankle]) * shin + foot_r @ skeleton.rest_offsets[toe_joint]
+            y = toe[:, 1]
+            i = int(np.argmax(y))
+            before, top, after = y[i - 1], y[i], y[(i + 1) % period]
+            tops[k, t] = top - (before - after) ** 2 / (8.0 * (before - 2.0 * top + after))
+    return tops
+
+
+@pytest.mark.parametrize(("name", "anim"), [("CesiumMan.glb", None), ("RobotExpressive.glb", "Walking")])
+def test_the_reference_swing_apex_is_the_least_any_phase_of_our_frames_reads(shared_data: Path, name: str, anim: str | None) -> None:
+    """Our walk's 30 fps frames fall anywhere in its swings; a take keyed at 24 fps read at 30 fps
+    has its keyed peak at one phase. The reference reads the take at 8 phases of a frame (its
+    glTF keys say where it is between frames): at each, each leg's swing top is the take's own
+    there (tests/independent.py), and its swing apex is the least over them. RobotExpressive's
+    reads 419.3 mm where its first phase reads 420.9 (its phases 419-426): more than the 1 mm
+    a swing may fall short (benchmarks/fidelity.py). A swing 1.5 mm below that least still falls
+    short by 1.5 mm, past the allowance; 0.5 mm below, by 0.5."""
+    path = shared_data / "gltf" / name
+    loaded = read_clip(path, animation=anim)
+    result = prepare(loaded.clip)
+    takes = (loaded.clip, *read_phases(path, anim))
+    ref = Q.reference_walk(loaded.clip, prepared=result, phases=takes[1:])
+    assert len(ref.phases) == 7 and all(len(m.positions) == len(ref.motion.positions) for m in ref.phases)
+    period = inplace.loop_period(axes.place(loaded.clip, result.placement))
+    assert period is not None and result.report.tiled
+    toes = [ref.motion.names[int(t)] for t in ref.motion.legs[:, 3]]
+    tops = _take_toe_tops(path, anim, result, takes, loaded.asset.joint_nodes, toes, period)  # type: ignore[union-attr]
+    apexes: dict[str, list[float]] = {}
+    for k, motion in enumerate((ref.motion, *ref.phases)):
+        for leg, side in enumerate(Q.SIDES):
+            joint = next(j for j in Q.fidelity(motion).feet if j.label == f"{side} toe")
+            if joint.apex_mm is not None:
+                assert joint.standing_m + joint.apex_mm / 1000.0 == pytest.approx(tops[k, leg], abs=2e-5)
+                apexes.setdefault(joint.label, []).append(joint.apex_mm)
+    same = Q.compare(ref.motion, ref)
+    least = {j.label: j.apex_mm for j in same.reference.feet if j.label in apexes}
+    assert least == pytest.approx({label: min(values) for label, values in apexes.items()}, abs=1e-9)
+    assert same.swing_height_deficit_mm == 0.0
+    if name.startswith("Robot"):
+        assert least["left toe"] == pytest.approx(419.3, abs=0.1) and apexes["left toe"][0] - least["left toe"] > 1.0
+    m = ref.motion
+    toe = int(m.legs[0, 3])
+    first = next(j for j in Q.fidelity(m).feet if j.label == "left toe")
+    assert first.apex_mm is not None
+    high = m.positions[:, toe, 1] > first.standing_m + 0.5 * first.apex_mm / 1000.0
+    for short in (1.5, 0.5):
+        p = np.array(m.positions)
+        p[high, toe, 1] -= (first.apex_mm - least["left toe"] + short) / 1000.0
+        lowered = Q.compare(replace(m, positions=p), ref)
+        assert lowered.swing_height_deficit_mm == pytest.approx(short, abs=0.01)
 
 
 def test_end_sites_give_the_toe_tips_the_independent_reader_finds(shared_data: Path) -> None:

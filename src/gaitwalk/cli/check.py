@@ -59,14 +59,16 @@ def load_motion(
 
 
 def load_reference(path: Path, anim: str | None, fps: float | None) -> ReferenceWalk:
-    """The walk ``path`` holds, as ``synth --clip`` would prepare it."""
+    """The walk ``path`` holds, as ``synth --clip`` would prepare it, with the take's other
+    sub-frame phases for its swing apex (see :func:`gaitwalk.gaitlib.quality.reference_walk`)."""
     from gaitwalk.gaitlib.prep import PrepareError
     from gaitwalk.gaitlib.quality import reference_walk
+    from gaitwalk.io.clips import animation_key, read_phases
     from gaitwalk.io.errors import InputError
 
     clip = read_any_clip(path, anim, fps)
     try:
-        return reference_walk(clip, end_sites=end_sites(path))
+        return reference_walk(clip, end_sites=end_sites(path), phases=read_phases(path, animation_key(anim), fps))
     except PrepareError as exc:
         raise InputError(path, None, f"no walk to compare with ({exc})") from None
     except ValueError as exc:

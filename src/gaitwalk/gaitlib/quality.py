@@ -37,7 +37,8 @@ Issue 12's fidelity criteria (:func:`fidelity`), read at :data:`ANALYSIS_FPS` sa
   **pelvis height** above the toes' standing level.
 
 :func:`compare` sets a synthesised walk beside the reference walk it came from
-(:func:`reference_walk`: prepare's window of the source and whole gait cycles around it).
+(:func:`reference_walk`: prepare's window of the source and whole gait cycles around it; its swing
+apex the least it reads at any phase our 30 fps frames can fall at, :func:`least_apexes`).
 
 :func:`motion_from_clip` turns a clip in its file's own axes and units into positions in ours,
 finding the feet with :mod:`gaitwalk.gaitlib.prep` (rig names or shape, up from the body, the unit
@@ -47,7 +48,7 @@ from the leg length).
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
@@ -817,13 +818,16 @@ class ReferenceWalk:
     prepare does) and :data:`REFERENCE_MARGIN` of it on each side, so each leg has a whole gait
     cycle; ``speed``, its walking speed (m/s), measured as :func:`walking_speed` measures ours;
     ``tips_m``: its End Site offsets in metres, for a walk synthesised from it (``tips_m`` of
-    :func:`motion_from_clip`)."""
+    :func:`motion_from_clip`); ``phases``: the same walk with its :data:`ANALYSIS_FPS` samples
+    falling at other phases of the take, frame for frame as many (see :func:`reference_walk`), read
+    for the swing apex only."""
 
     motion: Motion
     speed: float
     window_s: tuple[float, float]
     tiled: int
     tips_m: dict[str, Array] = field(default_factory=dict)
+    phases: tuple[Motion, ...] = ()
 
 
 def reference_walk(
@@ -833,39 +837,69 @@ def reference_walk(
     end_sites: Mapping[str, ArrayLike] | None = None,
     prepared: PrepareResult | None = None,
     margin: float = REFERENCE_MARGIN,
+    phases: Sequence[Clip] = (),
 ) -> ReferenceWalk:
     """``clip`` (the file's axes and units) as a reference walk, with ``prepare``'s window
     (``prepared``, or prepared here with ``up``/``scale``): placed as prepare placed it, a short
     loop tiled and an in-place walk given its travel back as prepare does, so its planted feet
-    stand still. Raises PrepareError when the clip holds no walk, ValueError as
-    :func:`motion_from_clip` does."""
+    stand still.
+
+    phases: the take of ``clip`` sampled at other sub-frame offsets, frame for frame as many
+    (:func:`gaitwalk.io.clips.read_phases`), each made a reference walk the same way, the loop
+    tiled with ``clip``'s period; a clip at a multiple of :data:`ANALYSIS_FPS` adds the analysis
+    samples starting on each of its own frames between two of them. Our walk's 30 fps frames fall
+    anywhere in its swings, so the reference's swing apex is the least any phase reads (a 24 fps
+    take's keyed peak, read at 30 fps, tops 419-426 mm by phase). Raises PrepareError when the
+    clip holds no walk, ValueError as :func:`motion_from_clip` does, or when a phase's frames are
+    not the clip's."""
+    for take in phases:
+        if take.num_frames != clip.num_frames or abs(take.fps - clip.fps) > 1e-9:
+            frames = f"{take.num_frames} frames at {take.fps:g} fps; the clip, {clip.num_frames} at {clip.fps:g}"
+            raise ValueError(f"a phase of the take has {frames}")
     result = prepared if prepared is not None else prepare(clip, PrepareOptions(up=up, scale=scale))
     report = result.report
-    work = axes.place(clip, result.placement)
-    if report.tiled and (period := inplace.loop_period(work)) is not None:
-        work = inplace.tile(work, period, report.tiled)
+    first = axes.place(clip, result.placement)
+    period = inplace.loop_period(first) if report.tiled else None
+    # Every phase travels as far a period as the clip: its frame after the period is not its first's pose.
+    travel = None if period is None else inplace.period_travel(first, period)
     warnings: tuple[str, ...] = ()
     if report.in_place:
-        found = legs.find_legs(work.skeleton)
-        work = inplace.reconstruct_travel(work, found.legs, report.leg_length)
         warnings = ("the reference walks in place: its travel is rebuilt from its planted feet, as prepare does",)
     sites = {name: np.asarray(offset, dtype=np.float64) * report.scale for name, offset in (end_sites or {}).items()}
-    placed = motion_from_clip(work, "y", 1.0, sites)
-    motion = replace(placed, up_axis=report.up_axis, scale=report.scale, unit=report.unit, warnings=warnings)
+
+    def placed(take: Clip) -> Motion:
+        work = axes.place(take, result.placement)
+        if period is not None:
+            work = inplace.tile(work, period, report.tiled, travel)
+        if report.in_place:
+            work = inplace.reconstruct_travel(work, legs.find_legs(work.skeleton).legs, report.leg_length)
+        motion = motion_from_clip(work, "y", 1.0, sites)
+        return replace(motion, up_axis=report.up_axis, scale=report.scale, unit=report.unit, warnings=warnings)
+
+    def cropped(motion: Motion, a: int, b: int) -> Motion:
+        b = min(len(motion.positions), b)
+        return replace(motion, positions=motion.positions[a:b], tips=None if motion.tips is None else motion.tips[a:b])
+
+    motion = placed(clip)
     start, end = (float(t) for t in report.window_seconds)
     extra = margin * (end - start)
     a = max(0, int(np.floor((start - extra) * motion.fps)))
-    b = min(len(motion.positions), int(np.ceil((end + extra) * motion.fps)) + 1)
-    cropped = replace(motion, positions=motion.positions[a:b], tips=None if motion.tips is None else motion.tips[a:b])
-    speed = walking_speed(at_rate(cropped.positions[:, cropped.pelvis], cropped.fps), ANALYSIS_FPS)
-    return ReferenceWalk(cropped, speed, (start, end), report.tiled, sites)
+    b = int(np.ceil((end + extra) * motion.fps)) + 1
+    reference = cropped(motion, a, b)
+    ratio = motion.fps / ANALYSIS_FPS
+    per_sample = round(ratio) if abs(ratio - round(ratio)) < 1e-9 else 1
+    takes = [motion, *(placed(take) for take in phases)]
+    others = [cropped(m, a + s, b + s) for m in takes for s in range(per_sample)][1:]
+    speed = walking_speed(at_rate(reference.positions[:, reference.pelvis], reference.fps), ANALYSIS_FPS)
+    return ReferenceWalk(reference, speed, (start, end), report.tiled, sites, tuple(others))
 
 
 @dataclass(frozen=True)
 class Comparison:
     """A synthesised walk against the reference walk it came from (see :func:`compare`).
 
-    reference: the reference's own :class:`Fidelity`. speed_ratio: our speed over the reference's.
+    reference: the reference's own :class:`Fidelity`, its swing apexes the least over its phases
+    (:func:`least_apexes`). speed_ratio: our speed over the reference's.
     penetration_excess_mm: the most a foot joint dips below where it stands beyond what the same
     joint does in the reference. toe_clearance_deficit_mm: per leg, how much less minimum toe
     clearance ours has at the toe point lowest at the reference's (0 when at least as much; None
@@ -897,6 +931,21 @@ class Comparison:
     pelvis_drop_cm: float
 
 
+def least_apexes(walk: Fidelity, phases: Sequence[Fidelity]) -> Fidelity:
+    """``walk`` with each foot point's swing apex, and each leg's swing height, the least that it or
+    any of ``phases`` (the same walk sampled at other phases) reads: where frames can fall in a
+    swing, the lowest its top can look."""
+
+    def least(values: Sequence[float | None]) -> float | None:
+        known = [v for v in values if v is not None]
+        return min(known) if known else None
+
+    apexes = [{j.label: j.apex_mm for j in p.feet} for p in phases]
+    feet = [replace(j, apex_mm=least([j.apex_mm, *(p.get(j.label) for p in apexes)])) for j in walk.feet]
+    heights = [least([h, *(p.swing_height_mm[leg] for p in phases)]) for leg, h in enumerate(walk.swing_height_mm)]
+    return replace(walk, feet=feet, swing_height_mm=heights)
+
+
 def same_skeleton(ours: Motion, reference: Motion, name: str = "the motion") -> str | None:
     """None when both have the same joints (by name, in any order), else what differs, calling ours ``name``."""
     if sorted(ours.names) == sorted(reference.names):
@@ -925,7 +974,8 @@ def compare(ours: Motion, reference: ReferenceWalk, thresholds: ContactThreshold
     if problem is not None:
         raise ValueError(problem)
     a, r = _analyse(ours, thresholds), _analyse(reference.motion, thresholds)
-    mine, theirs = _fidelity(ours, a), _fidelity(reference.motion, r)
+    mine = _fidelity(ours, a)
+    theirs = least_apexes(_fidelity(reference.motion, r), [fidelity(m, thresholds) for m in reference.phases])
     dips = {j.label: j.penetration_mm for j in theirs.feet}
     excess = max((j.penetration_mm - dips[j.label] for j in mine.feet if j.label in dips), default=0.0)
     # Like with like, as for the dips: per leg, the trough of the reference's lowest toe point at

@@ -51,9 +51,8 @@ def loop_period(clip: Clip) -> int | None:
     return None
 
 
-def tile(clip: Clip, period: int, repeats: int) -> Clip:
-    """``repeats`` periods of a loop one after another; horizontal travel accumulates."""
-    rot = np.array(clip.rotations[:period])
+def period_travel(clip: Clip, period: int) -> Array:
+    """(J, 3) how far each joint's local translation travels horizontally over one period of a loop."""
     trans = clip.local_translations()
     # Travel of one period: to the frame after the period's last (the next period's first).
     if period < clip.num_frames:
@@ -63,7 +62,16 @@ def tile(clip: Clip, period: int, repeats: int) -> Clip:
     # Whichever joints carry the travel (the root, or a pelvis under a static helper root) advance
     # by it each period; in a loop every other joint's change over a period is nil anyway.
     per[:, 1] = 0.0
-    shift = per
+    return per
+
+
+def tile(clip: Clip, period: int, repeats: int, travel: Array | None = None) -> Clip:
+    """``repeats`` periods of a loop one after another; horizontal travel accumulates, by
+    ``travel`` (J, 3) a period (default: :func:`period_travel`; the same take read at another
+    phase travels as far, though its frame after the period is not its first's pose)."""
+    rot = np.array(clip.rotations[:period])
+    trans = clip.local_translations()
+    shift = period_travel(clip, period) if travel is None else travel
     rots = np.concatenate([rot] * repeats + [rot[:1]])
     trs = np.concatenate([trans[:period] + i * shift for i in range(repeats)] + [trans[:1] + repeats * shift])
     return with_channels(clip, quat.unroll(rots, axis=0), trs)
