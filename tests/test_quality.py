@@ -498,8 +498,8 @@ def _take_toe_tops(
     ``k / len(takes)`` of a 30 fps frame late), sampled at 30 fps as a tiled reference samples each
     period: read by tests/independent.py and refined to the top of the parabola through the highest
     sample and its neighbours. An IK rig's virtual toe (Robot's) is composed here from the take's
-    knee, foot and foot rotation with the two lengths prepare gives it (from the take placed: the
-    shin's length to the virtual ankle, the toe's offset in the foot's frame). nodes: the glTF node
+    knee, foot and foot rotation with the two lengths prepare gives it (from the take placed and
+    tiled: the shin's length to the virtual ankle, the toe's offset in the foot's frame). nodes: the glTF node
     of each joint of the take's skeleton."""
     import independent as I
 
@@ -507,6 +507,7 @@ def _take_toe_tops(
     offsets = np.arange(len(takes)) / (30.0 * len(takes))
     world = I.gltf_world_matrices(path, (first + offsets[:, None] + np.arange(period) / 30.0).ravel(), animation)
     up = Rotation.from_quat(result.placement.rotation).as_matrix()
+    travel = inplace.period_travel(axes.place(takes[0], result.placement), period)
 
     def at(joint: int, k: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """A joint's placed positions (F, 3) and world rotations (F, 3, 3, scale divided out) at phase ``k``."""
@@ -517,7 +518,8 @@ def _take_toe_tops(
 
     tops = np.zeros((len(takes), len(toes)))
     for k, take in enumerate(takes):
-        placed = axes.place(take, result.placement)
+        # Virtual feet on the take as the reference tiles it: their offsets are means over its frames.
+        placed = inplace.tile(axes.place(take, result.placement), period, result.report.tiled, travel)
         found = legs.find_legs(placed.skeleton)
         attached = virtual.attach_feet(placed, found.legs, np.array([0.0, 1.0, 0.0])) if found.needs_virtual else None
         for t, name in enumerate(toes):
@@ -580,6 +582,22 @@ def test_the_reference_swing_apex_is_the_least_any_phase_of_our_frames_reads(sha
         p[high, toe, 1] -= (first.apex_mm - least["left toe"] + short) / 1000.0
         lowered = Q.compare(replace(m, positions=p), ref)
         assert lowered.swing_height_deficit_mm == pytest.approx(short, abs=0.01)
+
+
+def test_an_ik_rigs_reference_gets_its_travel_back_at_the_feet_prepare_uses(shared_data: Path) -> None:
+    """RobotExpressive walks in place on IK legs without toe joints (find_legs gives their toe as
+    -1). Its reference rebuilds the travel as prepare does, at the virtual ankles and toes prepare
+    gives the rig, so it walks the canonical clip's speed (3.22 m/s; 1.47 when the rebuild read the
+    rig's last joint, a knee pole target, as both toes: its right foot slid while down, so that leg
+    had no whole swing). The rebuild refuses a leg without an ankle or toe."""
+    loaded = read_clip(shared_data / "gltf" / "RobotExpressive.glb", animation="Walking")
+    result = prepare(loaded.clip)
+    ref = Q.reference_walk(loaded.clip, prepared=result)
+    assert ref.speed == pytest.approx(result.canonical.speed, rel=0.005)
+    assert all(height is not None for height in Q.fidelity(ref.motion).swing_height_mm)
+    placed = axes.place(loaded.clip, result.placement)
+    with pytest.raises(ValueError, match="lacks"):
+        inplace.reconstruct_travel(placed, legs.find_legs(placed.skeleton).legs, result.report.leg_length)
 
 
 def test_end_sites_give_the_toe_tips_the_independent_reader_finds(shared_data: Path) -> None:

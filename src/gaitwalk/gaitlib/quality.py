@@ -57,6 +57,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.prep import PrepareOptions, PrepareResult, axes, contacts, inplace, legs, prepare, virtual
+from gaitwalk.gaitlib.prep.canonicalize import with_channels
 from gaitwalk.gaitlib.skeleton import Clip, Skeleton
 
 Array = NDArray[np.float64]
@@ -872,7 +873,15 @@ def reference_walk(
         if period is not None:
             work = inplace.tile(work, period, report.tiled, travel)
         if report.in_place:
-            work = inplace.reconstruct_travel(work, legs.find_legs(work.skeleton).legs, report.leg_length)
+            found = legs.find_legs(work.skeleton)
+            if found.needs_virtual:
+                # Rebuilt at the feet prepare rebuilds it at, an IK rig's virtual ankles and toes
+                # (appended after the rig's joints), whose root then carries the travel.
+                feet = virtual.attach_feet(work, found.legs, axes.AXES["+y"])
+                moved = inplace.reconstruct_travel(feet.clip, feet.legs, report.leg_length)
+                work = with_channels(work, np.array(work.rotations), moved.local_translations()[:, : len(work.skeleton.names)])
+            else:
+                work = inplace.reconstruct_travel(work, found.legs, report.leg_length)
         motion = motion_from_clip(work, "y", 1.0, sites)
         return replace(motion, up_axis=report.up_axis, scale=report.scale, unit=report.unit, warnings=warnings)
 

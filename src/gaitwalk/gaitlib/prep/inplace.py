@@ -92,6 +92,8 @@ def reconstruct_travel(clip: Clip, legs: NDArray[np.int64], leg: float) -> Clip:
     A treadmill cycle whose feet ease in and out of their slide so keeps them still, rather than
     sliding against a constant travel.
     """
+    if np.any(legs[:, 2:] < 0):
+        raise ValueError("the travel is rebuilt from ankles and toes: a leg lacks one (attach virtual feet first)")
     world = clip.world()[1]
     planted, _ = foot_contacts(world, legs, clip.fps, leg, use_speed=False)
     vel = np.gradient(world, axis=0) * clip.fps
