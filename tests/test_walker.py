@@ -104,6 +104,9 @@ def test_paths_skate_free_and_faithful(model: GaitModel, case: str) -> None:
     # So may a speed step met as the swing foot comes down, which lands where it was going to
     # (ckernel/advance.c): the first loop end after it misses by at most the speed change times
     # what is left of that step at the old speed (its step duration), every later one meets it.
+    # That holds for this step at 3.3 s. A step to the profile's top speed met at other frames
+    # leaves a lag that no quicker gait can walk off, so only the landings take it up (about
+    # 0.07 m a step): 0.5 to 2.0 m/s at frame 171 misses 5 loop ends, by 0.49 down to 0.12 m.
     misses = np.flatnonzero(ends > 0.01)
     if "corner" in case:
         assert len(misses) <= 1, ends
