@@ -129,6 +129,23 @@ def test_no_pops_at_replans(model: GaitModel, low: float, high: float) -> None:
         assert around.max() <= 3.0 * steady
 
 
+@pytest.mark.parametrize("radius", [1.5, 2.5, 4.0])
+@pytest.mark.parametrize("speed", [0.8, 1.0, 1.4])
+def test_the_pelvis_does_not_pop_at_step_switches_on_a_circle(model: GaitModel, radius: float, speed: float) -> None:
+    """Turning re-plans every frame, the last one before a step switch too. At 60 fps that one can
+    fall within a millisecond of the landing; re-planned there, the landing's targets moved within
+    less than a frame, the slopes that took were carried over the switch, and the pelvis dropped
+    12 mm for one frame (1 m/s on any circle: 6x its 99th percentile). Within two frames of every
+    switch the pelvis's second difference stays within the pop ratio's 3x of its 99th percentile."""
+    t = np.arange(seconds(8.0)) / FPS
+    result = walk(model, np.full_like(t, speed), speed * t / radius)
+    pelvis = second_differences(result.clip.world()[1][:, :1])  # joint 0, the pelvis
+    switches = np.flatnonzero(np.diff(result.step)) + 1
+    assert len(switches) >= 8
+    at_switches = max(pelvis[max(f - 2, 0) : f + 1].max() for f in switches)
+    assert at_switches <= 3.0 * np.percentile(pelvis, 99.0)
+
+
 def test_online_past_does_not_depend_on_future(model: GaitModel) -> None:
     t = np.arange(seconds(6.0)) / FPS
     k = seconds(2.7)

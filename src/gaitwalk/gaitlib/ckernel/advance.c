@@ -204,7 +204,12 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
     int switched = time >= end_w;
     int new_speed = fabs(speed - S->plan_speed[i]) > EPS_CHANGE;
     int new_heading = fabs(wrap_angle(heading - S->plan_heading[i])) > EPS_CHANGE;
-    if (!(switched || new_speed || new_heading)) {
+    /* With the step switch due before the next frame, a re-plan could move the landing's targets
+     * only within less than a frame (within MIN_GAP of the end, past it): the slopes that took,
+     * carried over the switch, dropped the pelvis 12 mm for a frame on a 1.5 m circle at 60 fps.
+     * The step lands as planned, and the switch plans the next one for the new input. */
+    int last_frame = !switched && end_w - time < dt;
+    if (!(switched || new_speed || new_heading) || last_frame) {
         S->time[i] = time;
         ground_filter(K, S, i, dt);
         return 0;
