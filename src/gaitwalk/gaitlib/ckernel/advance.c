@@ -137,14 +137,45 @@ static void lean_spring(const gw_model *K, gw_state *S, long long i, double dt, 
  * (up to the top speed), planned at the step switch (that walker: within 1 cm in 5 s); the ideal
  * goes on at the input's speed, and the plan's speed stays the input's, so no re-plan undoes it. */
 #define CATCH_UP_STEPS 4.0
-static double catch_up_speed(const gw_model *K, int k, double speed, const pace *gaits, ground origin, ground direction, ground ideal) {
+/* A walker whose ideal position at its step's end lies more than OFF_PATH step lengths beside the
+ * steady step's pelvis is off its path: end_of_step's lateral takes MAX_LATERAL step lengths a
+ * step, about 0.3 m a loop at 1.3 m/s, and a walker left 2.8 m off aside (white noise, then
+ * straight on) still missed by 0.23 m 8.7 s later. Such a walker walks diagonally back, as a
+ * person does: toward the point of the ideal's path CATCH_UP_STEPS steps ahead, less the OFF_PATH
+ * the landings take, at the speed that keeps its progress along the path the catch-up's. */
+#define OFF_PATH (2.0 * MAX_LATERAL)
+
+/* The course a walker takes from step k's switch: its gait speed and the heading (and its sine and
+ * cosine) it heads for. */
+typedef struct {
+    double speed, heading;
+    ground direction;
+} course;
+
+/* The course of a walker at origin, walking at speed along heading (direction), whose ideal
+ * position is ideal: the input's, at the catch-up speed if it is far behind its ideal position
+ * (CATCH_UP_STEPS), or back toward its path if it is off it (OFF_PATH). */
+static course rejoin(const gw_model *K, int k, double speed, double heading, ground direction, const pace *gaits, ground origin, ground ideal) {
     const steady_gait *g = &gaits->step[k];
+    double to_x = ideal.x - origin.x, to_z = ideal.z - origin.z;
     /* Along the input direction, how far the ideal at the step's end is beyond where the steady
-     * step puts the pelvis (zero walking steadily). */
-    double behind = (ideal.x - origin.x) * direction.x + (ideal.z - origin.z) * direction.z + speed * g->duration + K->end_offset[k][1] -
-                    K->beta_p[k] * g->length;
+     * step puts the pelvis (zero walking steadily); across it, how far aside (end_of_step's lateral
+     * without the lean). */
+    double behind = to_x * direction.x + to_z * direction.z + speed * g->duration + K->end_offset[k][1] - K->beta_p[k] * g->length;
+    double aside = direction.z * to_x - direction.x * to_z + K->end_offset[k][0] - K->root_end[k][0];
     double landing_takes = 0.5 * K->beta_p[k] * g->length;
-    return behind > landing_takes ? pymin(speed + (behind - landing_takes) / (CATCH_UP_STEPS * g->duration), K->speed_hi) : speed;
+    course c = {speed, heading, direction};
+    if (behind > landing_takes) c.speed = pymin(speed + (behind - landing_takes) / (CATCH_UP_STEPS * g->duration), K->speed_hi);
+    double landings_take = OFF_PATH * g->length;
+    if (fabs(aside) <= landings_take) return c;
+    /* In the input's frame (x aside, z along): the path's point ahead, from the steady pelvis. */
+    double ahead = CATCH_UP_STEPS * speed * g->duration;
+    double across = aside - copysign(landings_take, aside), along = ahead + pymax(behind - landing_takes, 0.0);
+    double distance = hypot(across, along);
+    c.direction = (ground){(direction.z * across + direction.x * along) / distance, (direction.z * along - direction.x * across) / distance};
+    c.heading = atan2(c.direction.x, c.direction.z);
+    c.speed = clamp(speed * distance / ahead, speed, K->speed_hi);
+    return c;
 }
 
 static double swing_time(const pace *gaits, int k) { return gaits->step[k].duration * (1.0 - gaits->step[k].ds); }
@@ -229,8 +260,9 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         int new_k = 1 - k;
         double remainder = time - end_w;
         ground ideal = {S->ideal[2 * i] - vel.x * remainder, S->ideal[2 * i + 1] - vel.z * remainder};
-        double gait_speed = S->mode[i] == MODE_WALK ? catch_up_speed(K, new_k, speed, &gaits, new_origin, direction, ideal) : speed;
-        if (gait_speed > speed) gaits = pace_on(K, gait_speed, gait(K, GAIT_FREQ, gait_speed), new_origin, direction, lean);
+        course to = {speed, heading, direction};
+        if (S->mode[i] == MODE_WALK) to = rejoin(K, new_k, speed, heading, direction, &gaits, new_origin, ideal);
+        if (to.speed > speed) gaits = pace_on(K, to.speed, gait(K, GAIT_FREQ, to.speed), new_origin, to.direction, lean);
         /* The landing foot becomes the support foot: carry the pelvis and flexion curves over. */
         double *carried = work->carried, *carried_slope = work->carried_slope;
         for (int c = 0; c < NUM_CURVES; c++) carried[c] = carried_slope[c] = 0.0;
@@ -251,8 +283,8 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         pack_knots(&work->cand, 3, &work->tau);
         w_oc = warp_end(K, new_k, work->tau.t, work->tau.x, work->tau.dx);
         const double any_turn[2] = {-K->max_turn, K->max_turn};
-        plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, &work->trailing_flex, ideal, vel, &gaits, heading, direction,
-             lean, any_turn, &work->tau, w_oc, walker_curves(S, i), &work->cand);
+        plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, &work->trailing_flex, ideal, vel, &gaits, to.heading,
+             to.direction, lean, any_turn, &work->tau, w_oc, walker_curves(S, i), &work->cand);
         S->step[i] = new_k;
         S->trailing_origin[2 * i] = origin.x;
         S->trailing_origin[2 * i + 1] = origin.z;
@@ -307,8 +339,13 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         w_oc = new_speed || late ? warp_end(K, k, curves[TAU].t, curves[TAU].x, curves[TAU].dx) : end_w;
         double turn[2] = {-K->max_turn, K->max_turn};
         if (cornered || turning > 0.0) turn_range(K, k, &gaits, value[TURN_ALPHA], slope[TURN_ALPHA], w_oc - time, LATE_TURN_MIN, turn);
-        plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], &curves[FLEX_TRAILING], ideal, vel, &gaits, heading, direction,
-             lean, turn, &curves[TAU], w_oc, curves, &work->cand);
+        /* A walker off its path keeps heading back to it (its speed stays the one planned): the
+         * ideal at the step's start, as the switch had it, walked on at the input's velocity. */
+        ground ideal_then = {ideal.x - vel.x * time, ideal.z - vel.z * time};
+        course to = {speed, heading, direction};
+        if (S->mode[i] == MODE_WALK) to = rejoin(K, k, speed, heading, direction, &gaits, origin, ideal_then);
+        plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], &curves[FLEX_TRAILING], ideal, vel, &gaits, to.heading,
+             to.direction, lean, turn, &curves[TAU], w_oc, curves, &work->cand);
         S->time[i] = time;
     }
     S->step_end[i] = w_oc;
