@@ -190,15 +190,27 @@ static void sole_line(const gw_model *K, ground origin, double heading, int leg,
     *ankle = add(v3(origin.x, 0.0, origin.z), turn_y(*c, *sn, v3_at(K->foot_ankle[leg])));
 }
 
+/* How far a joint of a planted foot that has moved moved (> 0) along way (unit, horizontal) from its
+ * flat-standing place from goes: no further than the start of the grid piece in which the ground
+ * along way rises KICK_RISE above the sole's plane (rising slope along way). Within KICK_SOFT of
+ * there its way eases (C1) toward it; short of that, and wherever no such rise is within reach
+ * (flat ground), it goes all of moved. */
+static double kept_short(const gw_terrain *T, vec3 from, vec3 way, double slope, double moved) {
+    double s[MAX_PIECES], h[MAX_PIECES], limit = INFINITY;
+    int n = ground_profile(T, from, way, 0.0, moved + KICK_SOFT, s, h);
+    for (int j = 1; j < n && limit == INFINITY; j++)
+        if (h[j] - h[0] - slope * s[j] > KICK_RISE) limit = s[j - 1]; /* (the riser is somewhere in the piece that rises: at its start, at worst) */
+    double soft = pymin(limit, KICK_SOFT), start = limit - soft;
+    if (!(moved > start)) return moved;
+    return soft > 0.0 ? start + soft * (1.0 - exp(-(moved - start) / soft)) : start;
+}
+
 /* A planted foot's ankle p (on the ground g of a foot standing in the frame at origin, heading
  * heading), kept off the ground behind it: a foot that kicks its ankle back low as it lifts (the
  * clip's stance_back) on a tread shorter than the sole and its kick back (a 28 cm tread under
  * RobotExpressive's 0.26 m sole and 7 cm kick: ground_landing leaves it 2 cm), back along the
- * heading no further than the start of the grid piece in which the ground behind its flat-standing
- * ankle rises KICK_RISE above the sole's plane. Within KICK_SOFT of there the way back eases (C1)
- * toward it; short of that, and wherever no such rise is within reach (flat ground), the ankle is
- * where it was. Lifted over the riser instead, it would have to rise 18 cm in the frame it
- * crosses it. */
+ * heading from its flat-standing ankle no further than kept_short lets it. Lifted over the riser
+ * instead, it would have to rise 18 cm in the frame it crosses it. */
 static vec3 kept_off_behind(const gw_model *K, const foot_ground *g, ground origin, double heading, int leg, vec3 p) {
     double c, sn;
     vec3 ankle, sole;
@@ -206,13 +218,7 @@ static vec3 kept_off_behind(const gw_model *K, const foot_ground *g, ground orig
     vec3 dir = v3(sn, 0.0, c);
     double back = dot(sub(ankle, p), dir);
     if (!(back > 0.0)) return p;
-    double s[MAX_PIECES], h[MAX_PIECES], slope = tan(g->pitch), limit = INFINITY;
-    int n = ground_profile(&K->terrain, ankle, scale(dir, -1.0), 0.0, back + KICK_SOFT, s, h);
-    for (int j = 1; j < n && limit == INFINITY; j++)
-        if (h[j] - h[0] + slope * s[j] > KICK_RISE) limit = s[j - 1]; /* (the riser is somewhere in the piece that rises: at its start, at worst) */
-    double soft = pymin(limit, KICK_SOFT), from = limit - soft;
-    if (!(back > from)) return p;
-    double kept = soft > 0.0 ? from + soft * (1.0 - exp(-(back - from) / soft)) : from;
+    double kept = kept_short(&K->terrain, ankle, scale(dir, -1.0), -tan(g->pitch), back);
     return add(p, scale(dir, back - kept));
 }
 
