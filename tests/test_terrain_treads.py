@@ -24,15 +24,9 @@ STAIRS = [(0.28, 0.18), (0.30, 0.15), (0.35, 0.15), (0.40, 0.18)]
 ONE_TREAD_M = 0.001  # the ground between a landing's ankle and toe: flat to within this
 PLANTED_M = 0.006  # issue 16: a planted ankle or toe within this of its flat-ground standing height above the ground
 BELOW_M = 0.005  # issue 16: no foot joint more than this below its standing height above the ground, at any frame
-# Walks that go deeper, measured on ec4def5 (RobotExpressive 30/15 after its kick back was kept off the riser behind:
-# the worst joint, frame and why), for issue 16's swing to fix.
+# Walks that go deeper, measured on the commit that held a planted foot short of the riser ahead (kept_off_risers: the
+# worst joint, frame and why), for issue 16's swing to fix.
 TOO_DEEP = {
-    ("gltf/CesiumMan.glb", 0.30, 0.15): "58 mm: right ankle at frame 71 crossing the top riser's nosing going up; "
-    "it is the support foot, which the clip lifts (bearing nothing from frame 70) and carries 8 cm forward before the "
-    "step ends, on its own tread's ground: its target is over the landing 8 cm below its height, its leg straight (0.542 m)",
-    ("gltf/CesiumMan.glb", 0.35, 0.15): "15 mm: right ankle at frame 78, z 3.08, just past the top riser going up",
-    ("gltf/RobotExpressive.glb:Walking", 0.30, 0.15): "19 mm: left toe at frame 82, z 2.925, 2 cm above the top landing "
-    "as the swing foot, pitched toe down, reaches over the top riser's nosing going up",
     ("bvh/bandai1_walk_tired_001.bvh", 0.35, 0.15): "13 mm: left ankle at frame 132, z 5.59, going down",
 }
 

@@ -56,6 +56,9 @@
 #define KICK_RISE 0.01                  /* m: ground behind a planted ankle this far above its sole's plane is a riser it must not kick back into */
                                         /* (at 3 mm the foot of the strip's 8 degree ramp was one too), */
 #define KICK_SOFT 0.03                  /* m: and its kick back slows over this much (at most all the room there is) before it */
+#define AHEAD_MARGIN 0.02               /* m: a planted foot carried forward to a riser ahead is held this much short of where it rises */
+                                        /* (a leg that cannot reach its foot straightens it past where it is held: CesiumMan's ankle, 1 cm, */
+                                        /* over the nosing) */
 
 static void ground_put(double *slot, const foot_ground *g) {
     q4_put(slot, g->rot);
@@ -191,35 +194,46 @@ static void sole_line(const gw_model *K, ground origin, double heading, int leg,
 }
 
 /* How far a joint of a planted foot that has moved moved (> 0) along way (unit, horizontal) from its
- * flat-standing place from goes: no further than the start of the grid piece in which the ground
- * along way rises KICK_RISE above the sole's plane (rising slope along way). Within KICK_SOFT of
- * there its way eases (C1) toward it; short of that, and wherever no such rise is within reach
- * (flat ground), it goes all of moved. */
-static double kept_short(const gw_terrain *T, vec3 from, vec3 way, double slope, double moved) {
+ * flat-standing place from goes: no further than margin short of the start of the grid piece in
+ * which the ground along way rises KICK_RISE above the sole's plane (rising slope along way).
+ * Within KICK_SOFT of there its way eases (C1) toward it; short of that, and wherever no such rise
+ * is within reach (flat ground), it goes all of moved. */
+static double kept_short(const gw_terrain *T, vec3 from, vec3 way, double slope, double margin, double moved) {
     double s[MAX_PIECES], h[MAX_PIECES], limit = INFINITY;
-    int n = ground_profile(T, from, way, 0.0, moved + KICK_SOFT, s, h);
+    int n = ground_profile(T, from, way, 0.0, moved + margin + KICK_SOFT, s, h);
     for (int j = 1; j < n && limit == INFINITY; j++)
-        if (h[j] - h[0] - slope * s[j] > KICK_RISE) limit = s[j - 1]; /* (the riser is somewhere in the piece that rises: at its start, at worst) */
+        if (h[j] - h[0] - slope * s[j] > KICK_RISE) limit = pymax(s[j - 1] - margin, 0.0); /* (the riser is somewhere in the piece that rises: at its start, at worst) */
     double soft = pymin(limit, KICK_SOFT), start = limit - soft;
     if (!(moved > start)) return moved;
     return soft > 0.0 ? start + soft * (1.0 - exp(-(moved - start) / soft)) : start;
 }
 
-/* A planted foot's ankle p (on the ground g of a foot standing in the frame at origin, heading
- * heading), kept off the ground behind it: a foot that kicks its ankle back low as it lifts (the
- * clip's stance_back) on a tread shorter than the sole and its kick back (a 28 cm tread under
- * RobotExpressive's 0.26 m sole and 7 cm kick: ground_landing leaves it 2 cm), back along the
- * heading from its flat-standing ankle no further than kept_short lets it. Lifted over the riser
- * instead, it would have to rise 18 cm in the frame it crosses it. */
-static vec3 kept_off_behind(const gw_model *K, const foot_ground *g, ground origin, double heading, int leg, vec3 p) {
+/* A planted foot's ankle p (its rotation rot, on the ground g of a foot standing in the frame at
+ * origin, heading heading), kept off the risers behind and ahead of it, along the heading from its
+ * flat-standing place no further than kept_short lets it: its ankle kicked back low as it lifts
+ * (the clip's stance_back) on a tread shorter than the sole and its kick back (a 28 cm tread under
+ * RobotExpressive's 0.26 m sole and 7 cm kick: ground_landing leaves it 2 cm); and its toe and
+ * ankle carried forward by a clip that lifts its support foot before the step ends (CesiumMan's,
+ * 8 cm forward and 7 cm up, up the 30 cm stairs with the riser 4 cm ahead of its toe: its ankle
+ * went over the landing 58 mm below its height), AHEAD_MARGIN short of it. Lifted over the riser
+ * instead, it would have to rise 15 to 18 cm in the frame it crosses it; the swing, from where it
+ * is held, takes it over. */
+static vec3 kept_off_risers(const gw_model *K, const foot_ground *g, ground origin, double heading, int leg, vec3 p, quat rot) {
     double c, sn;
     vec3 ankle, sole;
     sole_line(K, origin, heading, leg, &ankle, &sole, &c, &sn);
     vec3 dir = v3(sn, 0.0, c);
-    double back = dot(sub(ankle, p), dir);
-    if (!(back > 0.0)) return p;
-    double kept = kept_short(&K->terrain, ankle, scale(dir, -1.0), -tan(g->pitch), back);
-    return add(p, scale(dir, back - kept));
+    double back = dot(sub(ankle, p), dir), slope = tan(g->pitch);
+    if (back > 0.0) p = add(p, scale(dir, back - kept_short(&K->terrain, ankle, scale(dir, -1.0), -slope, 0.0, back)));
+    /* Ahead, the toe and then the ankle, each from its own flat-standing place: a clip that lifts
+     * its heel past upright carries the ankle ahead of the toe (CesiumMan's, by 1.5 cm). */
+    const vec3 from[2] = {add(v3(origin.x, 0.0, origin.z), turn_y(c, sn, v3_at(K->foot_toe[leg]))), ankle};
+    const vec3 offset[2] = {qrot(rot, v3_at(K->toe_offset[leg])), v3(0.0, 0.0, 0.0)};
+    for (int q = 0; q < 2; q++) {
+        double ahead = dot(sub(add(p, offset[q]), from[q]), dir);
+        if (ahead > 0.0) p = sub(p, scale(dir, ahead - kept_short(&K->terrain, from[q], dir, slope, AHEAD_MARGIN, ahead)));
+    }
+    return p;
 }
 
 foot_ground ground_under(const gw_model *K, ground origin, double heading, int leg) {
@@ -735,8 +749,8 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
     if (before_ot) { /* (after lift-off the curves go on from where they are: the trailing ground is not needed) */
         foot_ground trail = ground_under(K, trailing_origin, trailing_heading, swing);
         foot later = trailing_foot(K, k, K->lift_off_feet[k][1], trailing_origin, trailing, flex.value + flex.slope * eps / rate, swing);
-        vec3 d0 = sub(kept_off_behind(K, &trail, trailing_origin, trailing_heading, swing, on_ground(&trail, lift.ankle)), lift.ankle);
-        vec3 d1 = sub(kept_off_behind(K, &trail, trailing_origin, trailing_heading, swing, on_ground(&trail, later.ankle)), later.ankle);
+        vec3 d0 = sub(kept_off_risers(K, &trail, trailing_origin, trailing_heading, swing, on_ground(&trail, lift.ankle), qmul(trail.rot, lift.rot)), lift.ankle);
+        vec3 d1 = sub(kept_off_risers(K, &trail, trailing_origin, trailing_heading, swing, on_ground(&trail, later.ankle), qmul(trail.rot, later.rot)), later.ankle);
         vec3 d_rate = scale(sub(d1, d0), rate / eps);
         const double x0[5] = {d0.x, d0.y, d0.z, trail.pitch, trail.roll}, dx0[5] = {d_rate.x, d_rate.y, d_rate.z, 0.0, 0.0};
         for (int c = 0; c < 5; c++) start_t[c] = w_ot, start_x[c] = x0[c], start_dx[c] = dx0[c];
@@ -856,8 +870,8 @@ void ground_pose(const gw_model *K, const gw_state *S, long long i, const double
     foot_ground support = ground_get(slot + 2);
     int step = (int)S->step[i], swing = 1 - step;
     ground origin = {S->origin[2 * i], S->origin[2 * i + 1]}, trailing_origin = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
-    *support_ankle = kept_off_behind(K, &support, origin, S->heading[i], step, on_ground(&support, *support_ankle));
     *support_rot = qmul(support.rot, *support_rot);
+    *support_ankle = kept_off_risers(K, &support, origin, S->heading[i], step, on_ground(&support, *support_ankle), *support_rot);
     *support_base = qmul(support.rot, *support_base);
     if (lifted) {
         *swing_ankle = add(*swing_ankle, v3(foot_value[GROUND_X], foot_value[GROUND_Y], foot_value[GROUND_Z]));
@@ -867,8 +881,8 @@ void ground_pose(const gw_model *K, const gw_state *S, long long i, const double
         *swing_base = qmul(tilt, *swing_base);
     } else {
         foot_ground trailing = ground_get(slot + 12);
-        *swing_ankle = kept_off_behind(K, &trailing, trailing_origin, S->trailing_heading[i], swing, on_ground(&trailing, *swing_ankle));
         *swing_rot = qmul(trailing.rot, *swing_rot);
+        *swing_ankle = kept_off_risers(K, &trailing, trailing_origin, S->trailing_heading[i], swing, on_ground(&trailing, *swing_ankle), *swing_rot);
         *swing_base = qmul(trailing.rot, *swing_base);
     }
     /* The pelvis over the ground, leaning into the slope it climbs (or back from one it descends):
