@@ -24,11 +24,6 @@ STAIRS = [(0.28, 0.18), (0.30, 0.15), (0.35, 0.15), (0.40, 0.18)]
 ONE_TREAD_M = 0.001  # the ground between a landing's ankle and toe: flat to within this
 PLANTED_M = 0.006  # issue 16: a planted ankle or toe within this of its flat-ground standing height above the ground
 BELOW_M = 0.005  # issue 16: no foot joint more than this below its standing height above the ground, at any frame
-# Walks that go deeper, measured on the commit that held a planted foot short of the riser ahead (kept_off_risers: the
-# worst joint, frame and why), for issue 16's swing to fix.
-TOO_DEEP = {
-    ("bvh/bandai1_walk_tired_001.bvh", 0.35, 0.15): "13 mm: left ankle at frame 132, z 5.59, going down",
-}
 
 
 def stairs_profile(tread: float, rise: float) -> list[tuple[float, float]]:
@@ -113,17 +108,8 @@ def test_every_landing_puts_its_ankle_and_toe_on_one_tread(spec: str | None, tre
         assert max(ankle_off, toe_off) <= PLANTED_M, f"{where}: planted {ankle_off * 1000:.1f} / {toe_off * 1000:.1f} mm off their height"
 
 
-def _depth_cases() -> list:
-    cases = []
-    for spec in [None, *terrain_walks.real_clips()]:
-        for tread, rise in STAIRS:
-            cause = TOO_DEEP.get((spec, tread, rise))
-            marks = [pytest.mark.xfail(strict=True, reason=cause)] if cause else []
-            cases.append(pytest.param(spec, tread, rise, marks=marks))
-    return cases
-
-
-@pytest.mark.parametrize(("spec", "tread", "rise"), _depth_cases())
+@pytest.mark.parametrize(("tread", "rise"), STAIRS)
+@pytest.mark.parametrize("spec", [None, *terrain_walks.real_clips()])
 def test_no_foot_joint_goes_below_its_standing_height(spec: str | None, tread: float, rise: float) -> None:
     """Issue 16: over the whole walk up and down the stairs, no ankle or toe is more than 5 mm below
     its flat-ground standing height above the ground (rays against the mesh's triangles) at any

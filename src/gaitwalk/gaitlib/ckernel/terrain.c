@@ -657,9 +657,10 @@ static double early_way(const gw_model *K, int k, double u, double early) {
  * along it taken early (or late) by early, and whole once the clip's swing has come place_at of
  * its way (a closing foot is over its place sooner: step_end). The sole reaches ahead of and behind the ankle as far
  * as the clip's swing toe is ahead of it then (swing_reach): at lift-off, pitched toe down, the
- * foot is short over the ground, and a flat one would already stand over the riser ahead. */
+ * foot is short over the ground, and a flat one would already stand over the riser ahead.
+ * heel[2 j], heel[2 j + 1]: where its heel is then (x, z). */
 static void clearance_needs(const gw_model *K, int k, const double *at_u, int n, vec3 from_ankle, const foot_ground *land, double trailing_heading,
-                            double start_pitch, double early, double place_at, double *need) {
+                            double start_pitch, double early, double place_at, double *need, double *heel) {
     int swing = 1 - k;
     double from = trailing_heading + K->toe_out[swing], to = land->heading + K->toe_out[swing];
     double from_x = sin(from), from_z = cos(from), to_x = sin(to), to_z = cos(to);
@@ -677,6 +678,7 @@ static void clearance_needs(const gw_model *K, int k, const double *at_u, int n,
         double highest = -1e300;
         for (int q = 0; q < 3; q++) highest = pymax(highest, terrain_height(&K->terrain, fx + dx * d * s[q], fz + dz * d * s[q]) - s[q] * rise);
         need[j] = highest;
+        heel[2 * j] = fx + dx * d * s[0], heel[2 * j + 1] = fz + dz * d * s[0];
     }
 }
 
@@ -767,12 +769,12 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
      * keeps its own flat-ground clearance above the highest ground under it. As many samples as
      * the rest of the swing needs to be sampled SWING_SAMPLES times over the whole of it, so a
      * re-plan late in the swing looks at fewer. */
-    double w0 = start_t[1], need[SWING_SAMPLES], at_u[SWING_SAMPLES];
+    double w0 = start_t[1], need[SWING_SAMPLES], at_u[SWING_SAMPLES], heel[2 * SWING_SAMPLES];
     double u0 = (hermite_at(tau->t, tau->x, tau->dx, KNOTS, w0).value - ev[k][1]) / (ev[k][3] - ev[k][1]);
     int n = (int)imax(2, imin(SWING_SAMPLES, (long long)ceil(SWING_SAMPLES * (1.0 - u0) - 1e-9)));
     for (int j = 1; j < n; j++)
         at_u[j] = clamp((hermite_at(tau->t, tau->x, tau->dx, KNOTS, w0 + (w_oc - w0) * j / n).value - ev[k][1]) / (ev[k][3] - ev[k][1]), 0.0, 1.0);
-    clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], 0.0, place_at, need);
+    clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], 0.0, place_at, need, heel);
     /* Down over an edge (a stair nosing: ground under the way well above the straight line from
      * the foot's start down to its landing), a foot swung as the clip swings it on flat ground
      * passes the edge late and drops onto the lower tread at landing. It reaches over it early
@@ -794,11 +796,32 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
     for (double late = LATE_STEP; down < 0.0 && late < LATE_MOST + 0.5 * LATE_STEP; late += LATE_STEP) {
         if (steepest_lift(need, n, start_x[1], landing_shift.y, w0, w_oc) <= LIFT_ACCEL) break;
         early = late * down;
-        clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], early, place_at, need);
+        clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], early, place_at, need, heel);
     }
     if (early != 0.0) {
-        if (down > 0.0) clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], early, place_at, need);
+        if (down > 0.0) clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], early, place_at, need, heel);
         early_reach(K, k, early, u0, w0, w_oc, tau, land.pivot.x - lift.ankle.x, land.pivot.z - lift.ankle.z, out, cand);
+    }
+    /* Each sample's time; but down over an edge between two samples (a stair nosing: the ground
+     * under the heel's way from the one to the other falls KICK_RISE or more), the heel is over the
+     * higher ground until it passes the edge, and the first sample's need is kept until then: at
+     * the start of the piece of the grid the ground falls in. Kept only at the first sample, GROUND_Y
+     * fell between them while the heel was still over the tread (bandai1 tired down the 35 cm
+     * stairs: its ankle 13 mm below its height over the last nosing); kept to the next sample, the
+     * foot came down later and faster (a pop ratio of 3.08 on the strip), as it did kept to the
+     * end of that piece (cmu's down the 28 cm stairs 6.13, 4.84 kept to its start). */
+    double at_w[SWING_SAMPLES];
+    for (int j = 1; j < n; j++) at_w[j] = w0 + (w_oc - w0) * j / n;
+    for (int j = 1; j + 1 < n; j++) {
+        vec3 a = v3(heel[2 * j], 0.0, heel[2 * j + 1]), way = sub(v3(heel[2 * j + 2], 0.0, heel[2 * j + 3]), a);
+        double length = norm(way), s[MAX_PIECES], g[MAX_PIECES];
+        if (!(length > 1e-6)) continue;
+        int pieces = ground_profile(&K->terrain, a, scale(way, 1.0 / length), 0.0, length, s, g);
+        for (int q = 1; q < pieces; q++)
+            if (g[0] - g[q] >= KICK_RISE) {
+                at_w[j] = pymin(at_w[j] + (at_w[j + 1] - at_w[j]) * s[q - 1] / length, at_w[j + 1] - 2.0 * MIN_GAP);
+                break;
+            }
     }
     need[0] = -1e300;
     for (int j = 1; j < n; j++) need[j] = pymax(need[j], j + 1 < n ? need[j + 1] : landing_shift.y);
@@ -809,17 +832,15 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
     curve_knots *y = &out[GROUND_Y];
     for (int pass = 0; pass < 2 && count < 2 + CLEARANCE_KNOTS; pass++) {
         double short_by[SWING_SAMPLES];
-        for (int j = 1; j < n; j++) {
-            double w = w0 + (w_oc - w0) * j / n;
-            short_by[j] = taken[j] || w - w0 < 2.0 * MIN_GAP ? 0.0 : need[j] - hermite_at(y->t, y->x, y->dx, KNOTS, w).value;
-        }
+        for (int j = 1; j < n; j++)
+            short_by[j] = taken[j] || at_w[j] - w0 < 2.0 * MIN_GAP ? 0.0 : need[j] - hermite_at(y->t, y->x, y->dx, KNOTS, at_w[j]).value;
         int added = 0;
         while (count < 2 + CLEARANCE_KNOTS) {
             int at = -1;
             for (int j = 1; j < n; j++)
                 if (short_by[j] > 1e-3 && (at < 0 || short_by[j] > short_by[at])) at = j;
             if (at < 0) break;
-            double w = w0 + (w_oc - w0) * at / n;
+            double w = at_w[at];
             int place = count - 1; /* before the landing knot, in time order */
             while (place > 1 && kt[place - 1] > w) place--;
             for (int q = count; q > place; q--) kt[q] = kt[q - 1], kx[q] = kx[q - 1], kd[q] = kd[q - 1];
