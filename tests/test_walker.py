@@ -299,8 +299,10 @@ def deferred_lag(model: GaitModel, result: Synthesis, speeds: np.ndarray, headin
 # Found by hypothesis: 2.0 m/s asked for past feet adjacent of a step slowed to 0.625, 5 frames
 # before the input ends; the step lands 0.35 s later, 0.48 m behind (0.50 m with the pelvis's own
 # sway). Then two that a search of 2000 finds: slowing down past feet adjacent, and waiting in
-# several steps.
+# several steps. And one a run on main found: up to 2.0 m/s twice, the second time 5 frames before
+# the end (1.04 m from the ideal, against the flat quarter stride's 0.428).
 @example([(1.0, 0.0, 7), (0.625, 0.0, 19), (2.0, 0.0, 5)])
+@example([(0.5, 0.0, 5), (2.0, 0.0, 22), (0.5, 0.0, 11), (2.0, 0.0, 5)])
 @example([(1.801, 0.0, 90), (0.5, -0.409, 8), (1.801, -0.227, 90), (0.5, -0.409, 8)])
 @example([(0.5, 0.528, 31), (1.0, 0.0, 57), (1.973, 0.445, 76), (0.592, 0.0, 11), (1.9, 0.0, 31), (1.0, 0.0, 57)])
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
