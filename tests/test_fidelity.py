@@ -488,21 +488,7 @@ def test_a_longer_step_reaches_without_snapping_the_knee(spec: str, tmp_path: Pa
     assert pops <= 3.0, f"{spec} at {ratio:.2f}x the clip's speed: pop ratio {pops:.2f}"
 
 
-# Not yet met (issue 12, open): see TURN_OPEN. The slow gait's pelvis targets hold CesiumMan's pelvis
-# 0.5-1.3 cm over the clip's through late stance (ROOT_Y, between the step's two pelvis extremes,
-# where no reach is planned), so its support leg is asked up to 5.6 mm past its length while the
-# clip's knee straightens from 20 to 5 degrees: the reach limit lowers the pelvis 2-5 mm and holds
-# the knee at 1.1 degrees for 4 frames, then it bends 2.4 -> 14.9 degrees in a frame as the heel rises.
-SLOWER_OPEN = {"gltf/CesiumMan.glb": "the knees peak at 36.9 m/s² at 0.6x its speed, the take's at 14.7: a late-stance knee held straight"}
-
-
-@pytest.mark.parametrize(
-    "spec",
-    [
-        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=f"issue 12: {SLOWER_OPEN[s]}")) if s in SLOWER_OPEN else s
-        for s in ["bundled", *SHARED]
-    ],
-)
+@pytest.mark.parametrize("spec", ["bundled", *SHARED])
 def test_a_slower_walk_keeps_the_knees_as_smooth_as_the_take(spec: str, tmp_path: Path) -> None:
     """Item 4 at 0.6x the clip's speed (clamped to the profile's range), straight, read back by the
     independent reader: the knees' peak acceleration is at most 1.5 times the take's own."""

@@ -44,11 +44,6 @@ KNOWN = {
         "turning start",
         "gltf/RobotExpressive.glb:Walking",
     ): "0.16 m RMS: its pelvis surges within each 1.5 m step, as on time",
-    (
-        "walk on",
-        "bvh/bandai1_walk_sad_001.bvh",
-    ): "pop ratio 3.3 (stop at 115, on 16 frames later): its right knee two frames after the first step switch "
-    "of the ramp back to 1.3 m/s, twice its clip's speed, re-planned every frame as the speed rises",
     ("speed step 0.6 to 1.3", "bundled"): "pop ratio 3.2: the trailing knee at lift-off after the first 1.3 m/s step, when the step "
     "came as the swing foot came down (carried to the step switch: 2.7 for a step at the switch on main too)",
     ("speed step 1.3 to 0.6", "bvh/bandai1_walk_tired_001.bvh"): "pop ratio 3.5: its right knee walking steadily at 1.3 m/s, before "

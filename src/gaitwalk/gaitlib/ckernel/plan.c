@@ -398,7 +398,12 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     double drop_oc = landing_drop(K, k, y_end.value, end.root_z, end.lateral, landing_support(K, k, flex_landing).ankle,
                                   v3(ends[0] + end.lateral, ends[1], ends[2]));
     put_knot(cand, 0, w_c, value[ROOT_Y], slope[ROOT_Y], 1);
-    put_knot(cand, 1, w_ext_0, ext_value_0 - drop_0, 0.0, before_ext_0);
+    /* A nadir is the pelvis's lowest: a step begun lower than its nadir's offset (a long step's
+     * landing lowered for the legs' reach, drop_oc, carried over the switch) holds it there, rather
+     * than rising out of the landing's drop into the nadir within a frame or two (2.0 m/s: 8.2 mm
+     * in the 18 ms between them, every step). Offsets, so the clip's own speed keeps the clip's. */
+    double first_y = K->is_apex[k][0] ? ext_value_0 - drop_0 : pymin(ext_value_0 - drop_0, value[ROOT_Y]);
+    put_knot(cand, 1, w_ext_0, first_y, 0.0, before_ext_0);
     put_knot(cand, 2, w_ext_1, ext_value_1, 0.0, before_ext_1);
     put_knot(cand, 3, w_oc, y_end.value - drop_oc, y_end.slope, 1);
     pack_knots(cand, 4, &out[ROOT_Y]);
