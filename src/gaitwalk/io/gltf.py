@@ -136,7 +136,7 @@ def read_gltf_phases(
     # The checks below name what they find wrong; this is the net for malformed values the
     # checks do not foresee (a string where a number belongs...), so no traceback escapes.
     try:
-        return tuple(_read(path, doc, buffers, animation, float(fps), float(offset)) for offset in offsets)
+        return _read(path, doc, buffers, animation, float(fps), [float(offset) for offset in offsets])
     except InputError:
         raise
     except (ValueError, TypeError, KeyError, IndexError, AttributeError, ArithmeticError) as e:
@@ -682,8 +682,9 @@ def _joint_set(doc: pygltflib.GLTF2, parents: NDArray[np.int64], animated: set[i
 
 
 def _read(
-    path: Path, doc: pygltflib.GLTF2, buffers: tuple[bytes, ...], animation: str | int | None, fps: float, offset: float
-) -> GltfAsset:
+    path: Path, doc: pygltflib.GLTF2, buffers: tuple[bytes, ...], animation: str | int | None, fps: float, offsets: Sequence[float]
+) -> tuple[GltfAsset, ...]:
+    """The chosen animation's asset sampled at each of ``offsets``; its channels and joints read once."""
     infos = _animation_infos(doc, buffers, path)
     chosen = _choose_animation(infos, animation, path)
     channels = _channels(doc, buffers, chosen.index, path)
@@ -692,7 +693,8 @@ def _read(
     notes = []
     if animation is None and len(infos) > 1:
         notes.append(f"{path.name}: using animation {chosen.name!r}, the only one of {len(infos)} named like a walk (--anim picks another)")
-    return _asset(path, doc, buffers, infos, joint_set, skin, channels, fps, chosen.name, notes, f"/animations/{chosen.index}", offset)
+    where = f"/animations/{chosen.index}"
+    return tuple(_asset(path, doc, buffers, infos, joint_set, skin, channels, fps, chosen.name, notes, where, offset) for offset in offsets)
 
 
 def read_gltf_character(path: str | Path) -> GltfAsset:
