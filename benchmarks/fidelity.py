@@ -227,7 +227,7 @@ def run_clip(data: Path, rel: str, animation: str | None, folder: Path) -> dict[
         synth = synthesize_trajectory(model, trajectory(speed, turn), fps=FPS, start_standing=False, stop=False)
         file = folder / f"{Path(rel).stem}_{label}.glb"
         write_clip(to_character(synth.clip, model.canon.virtual), file, character=character)
-        back = Q.motion_from_clip(read_clip(file).clip, tips_m=reference.tips_m)
+        back = Q.motion_from_clip(read_clip(file).clip, tips_m=reference.tips_m, feet_m=reference.feet_m)
         fid = Q.fidelity(back)
         comparison = Q.compare(back, reference)
         out["cases"][label] = {

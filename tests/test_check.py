@@ -7,6 +7,7 @@ import io
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rich.console import Console
 from typer.testing import CliRunner
@@ -141,3 +142,50 @@ def test_a_gltf_reference_reads_its_swing_apex_at_every_phase_of_our_frames(shar
     assert result.exit_code == 0, result.output
     compared = _reports(str(out), "--reference", str(take), "--reference-anim", "Walking")[0]["reference"]
     assert compared["reference"]["swing_height_mm"][0] == pytest.approx(419.3, abs=0.1)
+
+
+def test_a_walk_on_an_ik_rig_is_read_at_the_virtual_toes_of_its_reference(shared_data: Path, tmp_path: Path) -> None:
+    """RobotExpressive's toes are virtual, rigid with its IK feet where prepare put them (ahead of
+    the ankle the way the knees point while the foot is down, read from the take's frames). A walk
+    synthesised from it, read back for ``--reference``, is measured at those toes (the reference's
+    ``feet_m``): here composed by tests/independent.py from the file's knee and foot with the
+    canonical clip's two lengths. Placed again from the walk's own frames, around this turn its
+    toes sat 19 and 30 mm elsewhere on the foot (3 and 4 mm on a straight line), so its swing apex
+    was read at another point than the reference's."""
+    import independent as I
+    from gaitwalk.api import synthesize_trajectory
+    from gaitwalk.cli.check import load_motion
+    from gaitwalk.gaitlib import quality as Q
+    from gaitwalk.gaitlib.canonical import to_character
+    from gaitwalk.gaitlib.model import build_model
+    from gaitwalk.gaitlib.prep import prepare
+    from gaitwalk.gaitlib.trajectory import Arc, Straight, Trajectory
+    from gaitwalk.io.clips import read_clip
+    from gaitwalk.io.export import Character, write_clip
+    from gaitwalk.io.profile_file import load_profile
+
+    take = shared_data / "gltf" / "RobotExpressive.glb"
+    loaded = read_clip(take, animation="Walking")
+    result = prepare(loaded.clip)
+    reference = Q.reference_walk(loaded.clip, prepared=result)
+    model = build_model(result.canonical, load_profile())
+    turn = Trajectory.from_segments([Straight(length=1.0, speed=2.0), Arc(angle_deg=180.0, radius=2.5)])
+    walk = synthesize_trajectory(model, turn, fps=30.0, start_standing=False, stop=False)
+    out = tmp_path / "turn.glb"
+    write_clip(to_character(walk.clip, model.canon.virtual), out, character=Character(loaded.asset, result.placement))
+    back = load_motion(out, None, None, None, None, reference)
+    assert back.up_axis == "+Y" and back.scale == 1.0
+
+    # The rig's joints by name from its skin: RobotExpressive's meshes are named as its bones.
+    nodes = dict(zip(I.skin_joint_names(out), I.gltf_document(out).skins[0].joints, strict=True))
+    world = I.gltf_world_matrices(out, I.gltf_animation_times(out, None, 30.0))
+    canon = result.canonical
+    names = canon.clip.skeleton.names
+    offsets = canon.clip.skeleton.rest_offsets
+    for _, knee, ankle, toe in canon.legs:
+        foot = names[dict(canon.virtual.tolist())[int(ankle)]]
+        knee_p, foot_m = world[nodes[names[knee]]][:, :3, 3], world[nodes[foot]]
+        foot_r = foot_m[:, :3, :3] / np.linalg.norm(foot_m[:, :3, :3], axis=1, keepdims=True)
+        shin = (foot_m[:, :3, 3] - knee_p) / np.linalg.norm(foot_m[:, :3, 3] - knee_p, axis=1, keepdims=True)
+        oracle = knee_p + np.linalg.norm(offsets[ankle]) * shin + foot_r @ offsets[toe]
+        np.testing.assert_allclose(back.positions[:, back.names.index(names[toe])], oracle, atol=5e-5)

@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib import quat
-from gaitwalk.gaitlib.prep import PrepareResult, axes, inplace, legs, prepare, virtual
+from gaitwalk.gaitlib.prep import PrepareResult, axes, inplace, legs, prepare
 from gaitwalk.gaitlib.skeleton import Clip
 from gaitwalk.io.bvh import read_bvh
 from gaitwalk.io.clips import read_clip, read_phases
@@ -498,16 +498,15 @@ def _take_toe_tops(
     ``k / len(takes)`` of a 30 fps frame late), sampled at 30 fps as a tiled reference samples each
     period: read by tests/independent.py and refined to the top of the parabola through the highest
     sample and its neighbours. An IK rig's virtual toe (Robot's) is composed here from the take's
-    knee, foot and foot rotation with the two lengths prepare gives it (from the take placed and
-    tiled: the shin's length to the virtual ankle, the toe's offset in the foot's frame). nodes: the glTF node
-    of each joint of the take's skeleton."""
+    knee, foot and foot rotation with the two lengths prepare gave it, the same at every phase (the
+    canonical clip's: the shin's length to the virtual ankle, the toe's offset in the foot's frame).
+    nodes: the glTF node of each joint of the take's skeleton."""
     import independent as I
 
     first = float(I.gltf_animation_times(path, animation, 30.0)[0])
     offsets = np.arange(len(takes)) / (30.0 * len(takes))
     world = I.gltf_world_matrices(path, (first + offsets[:, None] + np.arange(period) / 30.0).ravel(), animation)
     up = Rotation.from_quat(result.placement.rotation).as_matrix()
-    travel = inplace.period_travel(axes.place(takes[0], result.placement), period)
 
     def at(joint: int, k: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """A joint's placed positions (F, 3) and world rotations (F, 3, 3, scale divided out) at phase ``k``."""
@@ -516,21 +515,17 @@ def _take_toe_tops(
         turn /= np.linalg.norm(turn, axis=1, keepdims=True)
         return result.placement.scale * m[:, :3, 3] @ up.T + result.placement.translation, turn
 
+    canon = result.canonical
+    skeleton = canon.clip.skeleton
     tops = np.zeros((len(takes), len(toes)))
     for k, take in enumerate(takes):
-        # Virtual feet on the take as the reference tiles it: their offsets are means over its frames.
-        placed = inplace.tile(axes.place(take, result.placement), period, result.report.tiled, travel)
-        found = legs.find_legs(placed.skeleton)
-        attached = virtual.attach_feet(placed, found.legs, np.array([0.0, 1.0, 0.0])) if found.needs_virtual else None
         for t, name in enumerate(toes):
-            if name in placed.skeleton.names:
-                toe = at(placed.skeleton.names.index(name), k)[0]
+            if name in take.skeleton.names:
+                toe = at(take.skeleton.names.index(name), k)[0]
             else:
-                assert attached is not None
-                skeleton = attached.clip.skeleton
-                _, knee, ankle, toe_joint = next(leg for leg in attached.legs if skeleton.names[leg[3]] == name)
-                foot = dict(attached.virtual.tolist())[int(ankle)]
-                knee_p, (foot_p, foot_r) = at(int(knee), k)[0], at(foot, k)
+                _, knee, ankle, toe_joint = next(leg for leg in canon.legs if skeleton.names[leg[3]] == name)
+                foot = take.skeleton.index(skeleton.names[dict(canon.virtual.tolist())[int(ankle)]])
+                knee_p, (foot_p, foot_r) = at(take.skeleton.index(skeleton.names[knee]), k)[0], at(foot, k)
                 shin = (foot_p - knee_p) / np.linalg.norm(foot_p - knee_p, axis=1, keepdims=True)
                 toe = knee_p + np.linalg.norm(skeleton.rest_offsets[ankle]) * shin + foot_r @ skeleton.rest_offsets[toe_joint]
             y = toe[:, 1]
@@ -545,10 +540,11 @@ def test_the_reference_swing_apex_is_the_least_any_phase_of_our_frames_reads(sha
     """Our walk's 30 fps frames fall anywhere in its swings; a take keyed at 24 fps read at 30 fps
     has its keyed peak at one phase. The reference reads the take at 8 phases of a frame (its
     glTF keys say where it is between frames): at each, each leg's swing top is the take's own
-    there (tests/independent.py), and its swing apex is the least over them. RobotExpressive's
-    reads 419.3 mm where its first phase reads 420.9 (its phases 419-426): more than the 1 mm
-    a swing may fall short (benchmarks/fidelity.py). A swing 1.5 mm below that least still falls
-    short by 1.5 mm, past the allowance; 0.5 mm below, by 0.5."""
+    there (tests/independent.py; RobotExpressive's virtual toe where prepare put it on the foot, at
+    every phase: placed from each phase's own frames, it moved up to 13 mm), and its swing apex is
+    the least over them. RobotExpressive's reads 419.3 mm where its first phase reads 420.9 (its
+    phases 419-426): more than the 1 mm a swing may fall short (benchmarks/fidelity.py). A swing
+    1.5 mm below that least still falls short by 1.5 mm, past the allowance; 0.5 mm below, by 0.5."""
     path = shared_data / "gltf" / name
     loaded = read_clip(path, animation=anim)
     result = prepare(loaded.clip)

@@ -44,16 +44,18 @@ def end_sites(path: Path) -> dict[str, Any]:
 
 
 def load_motion(
-    path: Path, anim: str | None, fps: float | None, up: str | None, scale: str | None, tips_m: dict[str, Any] | None = None
+    path: Path, anim: str | None, fps: float | None, up: str | None, scale: str | None, reference: ReferenceWalk | None = None
 ) -> Motion:
     """``path`` read and put in Y-up metres (bad ``--up``/``--scale`` or no feet: a one-line error).
-    tips_m: End Sites (metres) to use where the file has none of its own (a walk synthesised from a BVH)."""
+    reference: the walk it was synthesised from, whose End Sites (metres) stand in where the file
+    has none of its own (a walk synthesised from a BVH), and whose virtual feet it is measured at."""
     from gaitwalk.gaitlib.quality import motion_from_clip
     from gaitwalk.io.errors import InputError
 
     clip = read_any_clip(path, anim, fps)
     try:
-        return motion_from_clip(clip, up=up, scale=_scale(scale), end_sites=end_sites(path), tips_m=tips_m)
+        tips_m, feet_m = (None, None) if reference is None else (reference.tips_m, reference.feet_m)
+        return motion_from_clip(clip, up=up, scale=_scale(scale), end_sites=end_sites(path), tips_m=tips_m, feet_m=feet_m)
     except ValueError as exc:
         raise InputError(path, None, str(exc)) from None
 
@@ -345,7 +347,7 @@ def _report(
     from gaitwalk.gaitlib.quality import measure, same_skeleton
     from gaitwalk.io.errors import InputError
 
-    motion = load_motion(path, anim, fps, up, scale, None if ref is None else ref.tips_m)
+    motion = load_motion(path, anim, fps, up, scale, ref)
     if ground is not None:
         motion = replace(motion, ground=ground.height)
     if ref is not None and reference is not None and (problem := same_skeleton(motion, ref.motion, path.name)) is not None:

@@ -565,6 +565,7 @@ def motion_from_clip(
     scale: float | str | None = None,
     end_sites: Mapping[str, ArrayLike] | None = None,
     tips_m: Mapping[str, ArrayLike] | None = None,
+    feet_m: Mapping[str, ArrayLike] | None = None,
 ) -> Motion:
     """World positions of ``clip`` in Y-up metres, with its legs.
 
@@ -572,10 +573,13 @@ def motion_from_clip(
     (``m``, ``cm``, ``in``, ``cmu``...). Each is inferred from the body when None. end_sites:
     offsets (file units, in the joint's own frame) of End Sites by joint name, as a BVH has them:
     a toe's is its tip. tips_m: the same in metres, from another file of this skeleton (the clip a
-    walk was synthesised from), for joints without their own. Raises ValueError for a bad
-    ``up``/``scale`` or a skeleton without two feet.
+    walk was synthesised from), for joints without their own. feet_m: the virtual ankles' and
+    toes' offsets (metres, by name) of an IK rig or a foot without a toe, as prepare placed them on
+    the clip a walk was synthesised from (:attr:`ReferenceWalk.feet_m`): otherwise they are derived
+    from this clip's own frames, so the walk and its reference would be measured at different toes.
+    Raises ValueError for a bad ``up``/``scale`` or a skeleton without two feet.
     """
-    skel = clip.skeleton
+    source, skel = clip, clip.skeleton
     raw_rot, raw = clip.world()
     warnings: list[str] = []
     try:
@@ -618,6 +622,12 @@ def motion_from_clip(
         factor, unit = axes.parse_scale(scale)
     else:
         factor, unit = float(scale), f"{float(scale):g} m/unit"
+    if found is not None and found.needs_virtual and feet_m:
+        # Attached again at the given feet, in this clip's unit (read from its legs as they came).
+        given = {name: np.asarray(offset, dtype=np.float64) / factor for name, offset in feet_m.items()}
+        attached = virtual.attach_feet(source, found.legs, up_vec, offsets=given)
+        clip, skel, leg_rows = attached.clip, attached.clip.skeleton, attached.legs
+        raw_rot, raw = clip.world()
     positions = quat.rotate(axes.up_rotation(up_vec), raw * factor)
     if found is not None and not found.sided:
         travel = (positions[-1, pelvis] - positions[0, pelvis]) * np.array([1.0, 0.0, 1.0])
@@ -819,9 +829,11 @@ class ReferenceWalk:
     prepare does) and :data:`REFERENCE_MARGIN` of it on each side, so each leg has a whole gait
     cycle; ``speed``, its walking speed (m/s), measured as :func:`walking_speed` measures ours;
     ``tips_m``: its End Site offsets in metres, for a walk synthesised from it (``tips_m`` of
-    :func:`motion_from_clip`); ``phases``: the same walk with its :data:`ANALYSIS_FPS` samples
-    falling at other phases of the take, frame for frame as many (see :func:`reference_walk`), read
-    for the swing apex only."""
+    :func:`motion_from_clip`); ``feet_m``: the virtual ankles and toes prepare gave the rig (offsets
+    in metres by name), at which it and every phase are measured, and a walk synthesised from it
+    must be (``feet_m`` of :func:`motion_from_clip`); ``phases``: the same walk with its
+    :data:`ANALYSIS_FPS` samples falling at other phases of the take, frame for frame as many (see
+    :func:`reference_walk`), read for the swing apex only."""
 
     motion: Motion
     speed: float
@@ -829,6 +841,7 @@ class ReferenceWalk:
     tiled: int
     tips_m: dict[str, Array] = field(default_factory=dict)
     phases: tuple[Motion, ...] = ()
+    feet_m: dict[str, Array] = field(default_factory=dict)
 
 
 def reference_walk(
@@ -867,6 +880,9 @@ def reference_walk(
     if report.in_place:
         warnings = ("the reference walks in place: its travel is rebuilt from its planted feet, as prepare does",)
     sites = {name: np.asarray(offset, dtype=np.float64) * report.scale for name, offset in (end_sites or {}).items()}
+    # One placement of the virtual feet, prepare's: placed from each phase's own frames, a toe sat
+    # up to 13 mm elsewhere on the foot from phase to phase (RobotExpressive's right).
+    feet = virtual.offsets_of(result.canonical.clip.skeleton, result.canonical.virtual)
 
     def placed(take: Clip) -> Motion:
         work = axes.place(take, result.placement)
@@ -877,12 +893,12 @@ def reference_walk(
             if found.needs_virtual:
                 # Rebuilt at the feet prepare rebuilds it at, an IK rig's virtual ankles and toes
                 # (appended after the rig's joints), whose root then carries the travel.
-                feet = virtual.attach_feet(work, found.legs, axes.AXES["+y"])
-                moved = inplace.reconstruct_travel(feet.clip, feet.legs, report.leg_length)
+                attached = virtual.attach_feet(work, found.legs, axes.AXES["+y"], offsets=feet)
+                moved = inplace.reconstruct_travel(attached.clip, attached.legs, report.leg_length)
                 work = with_channels(work, np.array(work.rotations), moved.local_translations()[:, : len(work.skeleton.names)])
             else:
                 work = inplace.reconstruct_travel(work, found.legs, report.leg_length)
-        motion = motion_from_clip(work, "y", 1.0, sites)
+        motion = motion_from_clip(work, "y", 1.0, sites, feet_m=feet)
         return replace(motion, up_axis=report.up_axis, scale=report.scale, unit=report.unit, warnings=warnings)
 
     def cropped(motion: Motion, a: int, b: int) -> Motion:
@@ -900,7 +916,7 @@ def reference_walk(
     takes = [motion, *(placed(take) for take in phases)]
     others = [cropped(m, a + s, b + s) for m in takes for s in range(per_sample)][1:]
     speed = walking_speed(at_rate(reference.positions[:, reference.pelvis], reference.fps), ANALYSIS_FPS)
-    return ReferenceWalk(reference, speed, (start, end), report.tiled, sites, tuple(others))
+    return ReferenceWalk(reference, speed, (start, end), report.tiled, sites, tuple(others), feet)
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ virtual ankle (see :func:`gaitwalk.gaitlib.canonical.to_character`).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,10 +59,14 @@ def _unique(name: str, taken: set[str]) -> str:
     return out
 
 
-def attach_feet(clip: Clip, legs: Ints, up: Array, forward: Array | None = None) -> Attached:
+def attach_feet(clip: Clip, legs: Ints, up: Array, forward: Array | None = None, offsets: Mapping[str, Array] | None = None) -> Attached:
     """Virtual ankles for legs ``(thigh, knee, foot, toe or -1)`` whose feet are not the knees'
     children, and virtual toes for feet without one. ``up``: the file's up direction (the clip is
-    in its own axes); ``forward``: the character's forward in them (default: where the knees point)."""
+    in its own axes); ``forward``: the character's forward in them (default: where the knees point).
+    offsets: virtual joints' offsets from their parents (clip units) by joint name, as another
+    clip of this rig placed them (prepare's, :func:`offsets_of`): those are not derived from this
+    clip's frames, which place them differently for every take of the same walk."""
+    given = dict(offsets or {})
     skel = clip.skeleton
     rot, pos = clip.world()
     trans = clip.local_translations()
@@ -86,7 +91,8 @@ def attach_feet(clip: Clip, legs: Ints, up: Array, forward: Array | None = None)
         thigh, knee, foot, toe = (int(j) for j in leg)
         ankle = foot
         if skel.parents[foot] != knee:
-            ankle_offset = foot_in_shin[k].mean(axis=0)
+            ankle_name = _unique(f"{skel.names[foot]}_virtual_ankle", taken)
+            ankle_offset = np.asarray(given.get(ankle_name, foot_in_shin[k].mean(axis=0)), dtype=np.float64)
             # The thigh keeps the take's rotation and the shin is turned (the least turn) to point
             # its tail, the virtual ankle, at the foot: the knee where the take has it, bent as the
             # take's knee-to-foot line says. A keyed foot off the shin's tail (RobotExpressive's,
@@ -95,7 +101,7 @@ def attach_feet(clip: Clip, legs: Ints, up: Array, forward: Array | None = None)
             rotations[:, knee] = quat.mul(quat.inv(rot[:, thigh]), knee_w)
             ankle_local = quat.mul(quat.inv(knee_w), rot[:, foot])
             ankle = len(names)
-            names.append(_unique(f"{skel.names[foot]}_virtual_ankle", taken))
+            names.append(ankle_name)
             parents.append(knee)
             offsets.append(ankle_offset)
             rest_rot.append(ankle_local[0])
@@ -104,6 +110,7 @@ def attach_feet(clip: Clip, legs: Ints, up: Array, forward: Array | None = None)
             virtual.append((ankle, foot))
         elif toe >= 0:
             continue
+        toe_name = _unique(f"{skel.names[foot]}_virtual_toe", taken)
         if toe >= 0:
             toe_offset, toe_rot, toe_rest = trans[:, toe].mean(axis=0), clip.rotations[:, toe], skel.rest_rotations[toe]
             driven = toe
@@ -114,8 +121,9 @@ def attach_feet(clip: Clip, legs: Ints, up: Array, forward: Array | None = None)
             local = quat.rotate(quat.inv(rot[down, foot]), np.broadcast_to(forward, (int(down.sum()), 3))).mean(axis=0)
             toe_offset = local / max(float(np.linalg.norm(local)), 1e-12) * FOOT_LENGTH * leg_len
             toe_rot, toe_rest, driven = quat.identity((clip.num_frames,)), quat.identity(), -1
+        toe_offset = np.asarray(given.get(toe_name, toe_offset), dtype=np.float64)
         t = len(names)
-        names.append(_unique(f"{skel.names[foot]}_virtual_toe", taken))
+        names.append(toe_name)
         parents.append(ankle)
         offsets.append(toe_offset)
         rest_rot.append(toe_rest)
@@ -128,6 +136,12 @@ def attach_feet(clip: Clip, legs: Ints, up: Array, forward: Array | None = None)
     all_trans = np.concatenate(new_trans, axis=1)
     out = Clip(skeleton, clip.fps, quat.normalize(np.concatenate(new_rot, axis=1)), all_trans[:, 0], all_trans)
     return Attached(out, out_legs, np.array(virtual, dtype=np.int64).reshape(-1, 2))
+
+
+def offsets_of(skeleton: Skeleton, virtual: Ints, scale: float = 1.0) -> dict[str, Array]:
+    """The offsets of ``skeleton``'s virtual joints (rows ``virtual``, see :class:`Attached`) by
+    name, times ``scale``: for :func:`attach_feet` to place them so on another clip of the rig."""
+    return {skeleton.names[int(v)]: np.asarray(skeleton.rest_offsets[int(v)], dtype=np.float64) * scale for v in virtual[:, 0]}
 
 
 def feet_off_shins(clip: Clip, legs: Ints, virtual: Ints) -> list[tuple[int, float]]:
