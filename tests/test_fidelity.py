@@ -305,22 +305,6 @@ def test_the_loop_closure_leaves_planted_feet_as_still_as_the_take(spec: str, tm
             assert mine <= slid + 1.0, f"{spec}: {name} slides {mine:.1f} mm over a contact's interior, the take's {slid:.1f} mm"
 
 
-# Where the turn is not yet met (issue 12, open), both by a support leg in late stance asked a few mm
-# longer than the take's leg there, where the take's knee is nearly straight and a millimetre of leg
-# is degrees of knee: the plan checks the legs' reach only at the step's first pelvis extreme and at
-# its landing, and a take whose knee straightens fully leaves the reach limit no give (CesiumMan's
-# three reaches lie within 0.03 mm). (RobotExpressive's knees peaked at 723 m/s² while its lifted
-# support foot pulled the pelvis down, and at 182 while its IK-style legs were solved onto the keyed
-# feet, straightening the knee the take bends at toe-off: 144 now, the take's 107.)
-TURN_OPEN = {
-    "bvh/bandai1_walk_musical_001.bvh": "on the straight after the arc the pelvis is still 2.75 cm aside (TURN_D, the step's"
-    " catch-up to the path): the support leg is asked 4.4 mm longer than the clip's at heel-off and its knee goes"
-    " 12.9 -> 0.1 -> 6.1 degrees, 62.5 m/s² against the take's 36.4",
-    "gltf/CesiumMan.glb": "the support knee straightens 12.6 -> 0.8 degrees in a frame in late stance, its leg at its"
-    " length, and stays straight: 26.4 m/s² on the turn against the take's 14.7",
-}
-
-
 @dataclass(frozen=True)
 class _AgainstTheTake:
     """A walk synthesised from a clip, written to BVH and read back by the independent reader
@@ -371,15 +355,14 @@ def _knees_against_the_take(spec: str, factor: float, turn: bool, tmp_path: Path
     return Q.peak_acceleration(mine, FPS), Q.pop_ratio(walk.ours.positions), Q.peak_acceleration(theirs, walk.take_fps), walk.ratio
 
 
-@pytest.mark.parametrize(
-    "spec",
-    [
-        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=f"issue 12: {TURN_OPEN[s]}")) if s in TURN_OPEN else s
-        for s in ["bundled", *SHARED]
-    ],
-)
+@pytest.mark.parametrize("spec", ["bundled", *SHARED])
 def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path) -> None:
-    """Item 4 on a turn at the clip's speed: the knees' peak acceleration is at most 1.5 times the take's own."""
+    """Item 4 on a turn at the clip's speed: the knees' peak acceleration is at most 1.5 times the
+    take's own. A support leg the turn asks a few mm longer than its clip's (the lean and the
+    pelvis turning over the support foot carry the hip aside) where the clip's knee is nearly
+    straight took it in the knee: CesiumMan's went 12.6 to 0.8 degrees in a frame (29.3 m/s²
+    against the take's 14.7), bandai1 musical's stayed straight through late stance (61.9 against
+    36.4)."""
     mine, _, theirs, _ = _knees_against_the_take(spec, 1.0, True, tmp_path)
     assert mine <= 1.5 * theirs, f"{spec}: the knees peak at {mine:.1f} m/s² on the turn, the take's at {theirs:.1f}"
 

@@ -44,11 +44,6 @@ KNOWN = {
         "turning start",
         "gltf/RobotExpressive.glb:Walking",
     ): "0.16 m RMS: its pelvis surges within each 1.5 m step, as on time",
-    ("speed step 0.6 to 1.3", "bundled"): "pop ratio 3.2: the trailing knee at lift-off after the first 1.3 m/s step, when the step "
-    "came as the swing foot came down (carried to the step switch: 2.7 for a step at the switch on main too)",
-    ("speed step 1.3 to 0.6", "bvh/bandai1_walk_tired_001.bvh"): "pop ratio 3.5: its right knee walking steadily at 1.3 m/s, before "
-    "the step (0.093 m/frame^2, alone a pop ratio of 2.5), over the 0.6 m/s walk's lower percentile",
-    ("speed step 0.6 to 1.3", "bvh/bandai1_walk_tired_001.bvh"): "pop ratio 3.0: its right knee walking steadily at 1.3 m/s, as 1.3 to 0.6",
     ("speed step 0.6 to 1.3", "bvh/bandai1_walk_sad_001.bvh"): "pop ratio 3.5 (as on main): its left toe, re-planned 0.3-0.55 s "
     "before the landing, 1.3 m/s twice its clip's speed",
 }

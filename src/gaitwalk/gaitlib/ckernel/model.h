@@ -58,6 +58,8 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
 #define CLOSE_LAND_EASE 0.3 /* of a closing step: how long before the walker comes to rest its closing foot's time begins to run ahead (pose.c) */
 #define CLOSE_DOWN 0.6     /* of the way from feet adjacent to landing, from where a closing foot eases onto its place, forward and sideways (pose.c) */
 #define SWING_EASE 0.03 /* m short of the clip's longest reach, the furthest a swinging foot's reach eases from (pose.c) */
+#define SUPPORT_EASE 0.003 /* m short of the clip's longest reach, the furthest a bearing leg's reach eases from (pose.c's eased_reach) */
+#define SUPPORT_SHARE 0.75 /* of the way from there to a straight leg, the most a bearing leg's reach eases toward (pose.c) */
 #define SMOOTH_MAX 5e-4 /* m: the smooth maximum of the legs' reach needs is within this of the maximum (pose.c) */
 #define HEEL_SOFTNESS 5e-4 /* m: how softly a rolling foot's heel is kept off the floor (pose.c) */
 #define CLEARANCE_SOFTNESS 1e-3 /* m: how softly the swing foot's toe is kept above the clip's (pose.c) */
@@ -154,6 +156,7 @@ typedef struct {
     foot lift_off_feet[2][2];
     foot landing_feet[2][2], extreme_feet[2][2]; /* [step][leg] */
     double extreme_root[2][3];
+    double clip_reach[2][2][2]; /* [step][first extreme, T_OC][leg]: the clip's own hip-ankle distance then (plan.c's drop_for_reach) */
     foot flat_feet[2];
     double flat_headings[2];
     vec3 foot_lateral[2]; /* each foot's lateral axis in its aimed frame (foot_of_channels' rot), from its foot flat */
@@ -371,7 +374,7 @@ double closing_foot_time(const gw_state *S, long long i);
 foot foot_minus(foot f, vec3 base);
 double foot_bearing(const gw_model *K, int leg, foot f);
 void derive_landings(gw_model *K);
-double eased_reach(const gw_model *K, int leg, double dist);
+double eased_reach(const gw_model *K, int leg, double dist, double clip_dist);
 foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw heading, double flex, int leg);
 void derive_model(gw_model *K);
 void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p);

@@ -131,18 +131,19 @@ static lift_off swing_at_lift_off(const gw_model *K, int k, int before_ot, doubl
 }
 
 /* How far to lower the pelvis (root, step space) so that each leg counted (bearing) reaches its
- * ankle as pose.c's reach limit would have it (eased_reach: up to the clip's own longest, eased
- * beyond), hips being each hip's place less the pelvis. Planned into the pelvis's height (ROOT_Y,
+ * ankle as pose.c's reach limit would have it (eased_reach: up to the clip's own leg then,
+ * clip_reach, eased beyond), hips being each hip's place less the pelvis. Planned into the pelvis's height (ROOT_Y,
  * C1) at the step's landing and first extreme, a step longer than the legs were built for brings
  * the pelvis down ahead of the feet's reach; the runtime reach limit (pose.c's reach_drop), which
  * sees the legs only as they reach, dropped it in the last frames of a swing, after snapping the
  * knee straight. Zero at the clip's own step. */
-static double drop_for_reach(const gw_model *K, vec3 root, const double hips[2][3], const vec3 ankles[2], const double bearing[2]) {
+static double drop_for_reach(const gw_model *K, vec3 root, const double hips[2][3], const vec3 ankles[2], const double bearing[2],
+                             const double clip_reach[2]) {
     double drop = 0.0;
     for (int leg = 0; leg < 2; leg++) {
         if (bearing[leg] <= 0.0) continue;
         vec3 delta = sub(add(root, v3_at(hips[leg])), ankles[leg]);
-        double reach = eased_reach(K, leg, norm(delta)), horizontal2 = delta.x * delta.x + delta.z * delta.z;
+        double reach = eased_reach(K, leg, norm(delta), clip_reach[leg]), horizontal2 = delta.x * delta.x + delta.z * delta.z;
         drop = pymax(drop, bearing[leg] * (delta.y - sqrt(pymax(reach * reach - horizontal2, 0.0))));
     }
     return drop;
@@ -173,15 +174,17 @@ static vec3 landing_support_ankle(const gw_model *K, int k, double landing) {
 }
 
 /* drop_for_reach at the landing (T_OC): the pelvis root_y and root_z along the walk and lateral
- * aside from the clip's, the support ankle there (support), the landing ankle swing from the clip's. */
-static double landing_drop(const gw_model *K, int k, double root_y, double root_z, double lateral, vec3 support, vec3 swing) {
+ * aside from the clip's in the swing space turned by alpha, the support ankle there (support, in
+ * the step's space: taken as it was, unturned, a turn's support leg was reached for as if the
+ * pelvis had not turned over it), the landing ankle swing from the clip's. */
+static double landing_drop(const gw_model *K, int k, double root_y, double root_z, double lateral, double alpha, vec3 support, vec3 swing) {
     vec3 ankles[2];
-    ankles[k] = support;
+    ankles[k] = rotate_y(-alpha, support); /* into the swing space, turned by alpha, which the pelvis and the landing foot are in */
     ankles[1 - k] = add(step_ankle(K, k, &K->landing_feet[k][1 - k]), swing);
     double bearing[2];
     bearing[k] = K->landing_bearing[k];
     bearing[1 - k] = 1.0;
-    return drop_for_reach(K, add(v3_at(K->root_end[k]), v3(lateral, root_y, root_z)), K->step_hips[k][1], ankles, bearing);
+    return drop_for_reach(K, add(v3_at(K->root_end[k]), v3(lateral, root_y, root_z)), K->step_hips[k][1], ankles, bearing, K->clip_reach[k][1]);
 }
 
 /* landing_drop of a walking step's end e (its pelvis height offset taken as the clip's), the walker
@@ -196,7 +199,7 @@ static double end_drop(const gw_model *K, int k, const step_end *e, ground origi
         root_y = landing_pelvis_ground(K, k, support_lift, landing_lift) - support_lift;
         swing.y += landing_lift - support_lift;
     }
-    return landing_drop(K, k, root_y, e->root_z, e->lateral, landing_support_ankle(K, k, e->landing), swing);
+    return landing_drop(K, k, root_y, e->root_z, e->lateral, e->alpha, landing_support_ankle(K, k, e->landing), swing);
 }
 
 /* e as the steady step of that length takes it: landing that long, without lateral shift, the
@@ -296,7 +299,7 @@ static double extreme_drop(const gw_model *K, int k, double w, double root_y, co
     } else {
         ankles[1 - k] = ankles[k];
     }
-    return drop_for_reach(K, rotate_y(alpha, root), hips, ankles, bearing);
+    return drop_for_reach(K, rotate_y(alpha, root), hips, ankles, bearing, K->clip_reach[k][0]);
 }
 
 /* A swing curve: from lift-off (or now, once lifted) to end at landing, flat there. */
@@ -395,7 +398,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     double flex_landing = flex_gain * K->flexion_ratio[k][1];
     double drop_0 = before_ext_0 ? extreme_drop(K, k, w_ext_0, ext_value_0, out, trailing_flex, trailing_origin, trailing_heading, origin, heading)
                                  : 0.0;
-    double drop_oc = landing_drop(K, k, y_end.value, end.root_z, end.lateral, landing_support(K, k, flex_landing).ankle,
+    double drop_oc = landing_drop(K, k, y_end.value, end.root_z, end.lateral, end.alpha, landing_support(K, k, flex_landing).ankle,
                                   v3(ends[0] + end.lateral, ends[1], ends[2]));
     put_knot(cand, 0, w_c, value[ROOT_Y], slope[ROOT_Y], 1);
     /* A nadir is the pelvis's lowest: a step begun lower than its nadir's offset (a long step's

@@ -104,6 +104,13 @@ foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw he
     return w;
 }
 
+/* The clip's own hip-ankle distance of leg at g: its knee's bend (CH_BEND) off the hip-ankle axis. */
+static double clip_reach_at(const gw_model *K, segment g, int leg) {
+    double bend[2];
+    channels_at(&K->clip, g, 4 * K->joints + CH_BEND + 2 * leg, 2, bend);
+    return hip_ankle_distance(&K->bones[leg], sqrt(bend[0] * bend[0] + bend[1] * bend[1]));
+}
+
 /* What gw_model derives from its fields once (its last members), at Model(). */
 void derive_model(gw_model *K) {
     for (int k = 0; k < 2; k++) {
@@ -144,6 +151,11 @@ void derive_model(gw_model *K) {
     }
     for (int leg = 0; leg < 2; leg++)
         K->bones[leg] = bones_of(v3_at(K->rest_offsets + 3 * K->legs[leg][1]), v3_at(K->rest_offsets + 3 * K->legs[leg][2]));
+    for (int k = 0; k < 2; k++)
+        for (int at = 0; at < 2; at++) {
+            segment g = seg_at(K, at == 0 ? K->extremes[k][0] : K->events[k][3]);
+            for (int leg = 0; leg < 2; leg++) K->clip_reach[k][at][leg] = clip_reach_at(K, g, leg);
+        }
     /* The swing toe is kept as high as the clip's (walk_targets' clearance) until half way from
      * the clearance that counts (the last trough of its swing, a heel-strike walk's minimum toe
      * clearance, or without one its apex: a swing lifted once and set down; not before feet
@@ -184,8 +196,27 @@ static double eased_toward(double dist, double start, double end) {
  * toward the most a bearing leg may take (leg_reach), never a straight knee. */
 static double eased_from(const gw_model *K, int leg, double dist, double start) { return eased_toward(dist, start, K->leg_reach[leg][1]); }
 
-/* eased_from the clip's own longest reach: what a leg bearing weight is given. */
-double eased_reach(const gw_model *K, int leg, double dist) { return eased_from(K, leg, dist, K->leg_reach[leg][0]); }
+/* Where a leg's reach begins to ease, the clip's own hip-ankle distance at this point being
+ * clip_dist: there, but no more than within short of the clip's longest. */
+static double reach_start(const gw_model *K, int leg, double clip_dist, double within) {
+    double longest = K->leg_reach[leg][0];
+    return pymax(pymin(clip_dist, longest), longest - within);
+}
+
+/* What a leg bearing weight is given, asked for dist where the clip's own leg is clip_dist: dist
+ * up to the clip's (within SUPPORT_EASE of its longest), beyond it eased C1 toward no more than
+ * SUPPORT_SHARE of the way left to a straight leg (nor past leg_reach's most), the pelvis lowered
+ * for the rest. Eased from the clip's longest reach alone, a turn (its lean and the pelvis turning
+ * over the support foot carry the hip a few cm aside) asked CesiumMan's support leg 1.3 mm more
+ * than its clip's where the clip's knee is 7 degrees bent, and took it in the leg: straightened
+ * to 0.8 degrees in a frame, where a millimetre is degrees (and the whole way to a straight knee
+ * where the clip's is bent, bandai1 musical's at heel-off 28 degrees). */
+double eased_reach(const gw_model *K, int leg, double dist, double clip_dist) {
+    double start = reach_start(K, leg, clip_dist, SUPPORT_EASE);
+    double straight = K->bones[leg].thigh_length + K->bones[leg].shin_length;
+    double end = pymin(K->leg_reach[leg][1], start + SUPPORT_SHARE * (straight - start));
+    return eased_toward(dist, start, pymax(end, start + 1e-9));
+}
 
 /* Where the IK reaches for a swinging foot asked for ankle, the clip's own hip-ankle distance at
  * this point of the swing being clip_dist: as far as the eased reach allows, blended by exact (0
@@ -197,8 +228,7 @@ double eased_reach(const gw_model *K, int leg, double dist) { return eased_from(
 static vec3 swing_target(const gw_model *K, int leg, vec3 hip, vec3 ankle, double exact, double clip_dist) {
     vec3 delta = sub(ankle, hip);
     double dist = norm(delta);
-    double longest = K->leg_reach[leg][0];
-    double start = pymax(pymin(clip_dist, longest), longest - SWING_EASE);
+    double start = reach_start(K, leg, clip_dist, SWING_EASE);
     if (exact >= 1.0 || dist <= start) return ankle;
     double kept = dist - (1.0 - exact) * (dist - eased_from(K, leg, dist, start));
     /* A leg bearing part of its weight (a heel rising, a foot coming down to land) is lowered for
@@ -210,23 +240,22 @@ static vec3 swing_target(const gw_model *K, int leg, vec3 hip, vec3 ankle, doubl
 }
 
 /* How far to lower the pelvis so the legs reach their ankles: warps that lengthen the step would
- * otherwise straighten a leg past its length and pull a planted foot. leg_reach holds per leg the
- * longest hip-ankle distance the clip itself uses and the longest a bearing leg may take. Up to the
- * first nothing changes (so the clip comes back exactly); beyond it the distance is eased, C1,
- * toward the second, and the pelvis drops to match. weights say how much each leg's need counts:
+ * otherwise straighten a leg past its length and pull a planted foot. Up to the clip's own
+ * hip-ankle distance at this point (clip_dist) nothing changes (so the clip comes back exactly);
+ * beyond it the distance is eased, C1 (eased_reach), and the pelvis drops to match. weights say how much each leg's need counts:
  * a planted leg's fully, a swinging one's not until it comes down to land (pose_one), so the
  * pelvis never sinks to let a foot in the air reach further. The larger need of the two is taken
  * by a smooth maximum, so the drop stays C1 where the leg that limits it changes. On terrain,
  * ease (per leg, ground_heel_shares; NULL on flat ground) has the drop set in earlier: from ease
  * short of the clip's longest reach, growing C1 to all of the excess ease past it, so a pelvis
  * rising fast to higher ground slows before a leg to the lower ground is straight. */
-static double reach_drop(const gw_model *K, const vec3 hips[2], const vec3 ankles[2], const double weights[2], const double *ease) {
+static double reach_drop(const gw_model *K, const vec3 hips[2], const vec3 ankles[2], const double weights[2], const double *ease, const double clip_dist[2]) {
     double need[2];
     for (int leg = 0; leg < 2; leg++) {
         vec3 delta = sub(hips[leg], ankles[leg]);
         double horizontal2 = delta.x * delta.x + delta.z * delta.z;
         double dist = sqrt(horizontal2 + delta.y * delta.y);
-        double wanted = eased_reach(K, leg, dist);
+        double wanted = eased_reach(K, leg, dist, clip_dist[leg]);
         need[leg] = pymax(delta.y - sqrt(pymax(wanted * wanted - horizontal2, 0.0)), 0.0);
         if (ease != NULL && ease[leg] > 0.0) {
             /* The drop for the hip's height above the clip's longest reach (beyond), from ease
@@ -236,8 +265,12 @@ static double reach_drop(const gw_model *K, const vec3 hips[2], const vec3 ankle
         }
         need[leg] *= weights[leg];
     }
-    double gap = need[0] - need[1];
-    return 0.5 * (need[0] + need[1] + sqrt(gap * gap + SMOOTH_MAX * SMOOTH_MAX) - SMOOTH_MAX);
+    /* Never below the larger need, and the larger need itself where the other is zero: offset by
+     * the whole SMOOTH_MAX, the smooth maximum came up to half of it short there (0.25 mm), and
+     * a leg the clip has within 0.03 mm of straight (CesiumMan's) was pulled straight by it. */
+    double sum = need[0] + need[1], gap = need[0] - need[1];
+    if (sum == 0.0) return 0.0; /* most frames: neither leg needs a drop */
+    return 0.5 * (sum + sqrt(gap * gap + SMOOTH_MAX * SMOOTH_MAX) - SMOOTH_MAX * exp(-sum / SMOOTH_MAX));
 }
 
 /* Still out of reach after the drop (wild input ran the pelvis ahead of a planted foot, further
@@ -301,7 +334,21 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
         hips[leg] = add(add(work->world_pos[slot[p]], qrot(work->world_rot[slot[p]], v3_at(trans + 3 * thigh))), root_pos);
     }
     if (K->terrain.heights) ground_heel_lift(K, hips, ankles, ankle_rots, heel_lift, work->heel_rise);
-    double drop = reach_drop(K, hips, ankles, weights, K->terrain.heights ? reach_ease : NULL);
+    /* Each knee's bend in the clip (CH_BEND, mixed with the standing pose's), sampled as a vector
+     * so that a knee passing through straight does not swing round, and the hip-ankle distance it
+     * gives the clip's leg, which the legs' reach eases from (reach_drop, swing_target). */
+    double bends[4];
+    channels_at(&K->clip, g, 4 * n + CH_BEND, 4, bends);
+    double bend[2], clip_dist[2];
+    for (int leg = 0; leg < 2; leg++) {
+        if (mix != NULL) {
+            bends[2 * leg] += mix->weight * (mix->bend[leg][0] - bends[2 * leg]);
+            bends[2 * leg + 1] += mix->weight * (mix->bend[leg][1] - bends[2 * leg + 1]);
+        }
+        bend[leg] = sqrt(bends[2 * leg] * bends[2 * leg] + bends[2 * leg + 1] * bends[2 * leg + 1]);
+        clip_dist[leg] = hip_ankle_distance(&K->bones[leg], bend[leg]);
+    }
+    double drop = reach_drop(K, hips, ankles, weights, K->terrain.heights ? reach_ease : NULL, clip_dist);
     for (int leg = 0; leg < 2; leg++) hips[leg].y = hips[leg].y - drop;
     vec3 pull = reach_pull(K, hips, ankles, weights);
     for (int leg = 0; leg < 2; leg++) hips[leg] = add(hips[leg], pull);
@@ -309,25 +356,17 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
     quat anc_inv = qinv(q4_at(K->anc_rot));
     q4_put(rot + 4 * pelvis, qmul(anc_inv, root_rot));
     v3_put(trans + 3 * pelvis, qrot(anc_inv, sub(root_pos, v3_at(K->anc_pos))));
-    double bends[4]; /* both knees' CH_BEND */
-    channels_at(&K->clip, g, 4 * n + CH_BEND, 4, bends);
     for (int leg = 0; leg < 2; leg++) {
         long long thigh = K->legs[leg][0], knee = K->legs[leg][1], ankle = K->legs[leg][2];
         quat parent_rot = work->world_rot[slot[K->parents[thigh]]];
         quat thigh_ref = qmul(parent_rot, q4_at(rot + 4 * thigh));
-        /* The swivel of the clip's knee bend, sampled as a vector so that a knee passing through
-         * straight does not swing round; bend the clip's knee lacks goes forward, so a knee straight
-         * (or hyperextended) in the clip that the walker bends, bends the way knees do. */
         double bend_cos = bends[2 * leg], bend_sin = bends[2 * leg + 1];
-        if (mix != NULL) {
-            bend_cos += mix->weight * (mix->bend[leg][0] - bend_cos);
-            bend_sin += mix->weight * (mix->bend[leg][1] - bend_sin);
-        }
-        double bend = sqrt(bend_cos * bend_cos + bend_sin * bend_sin);
-        vec3 target = swing_target(K, leg, hips[leg], ankles[leg], exact[leg], hip_ankle_distance(&K->bones[leg], bend));
+        vec3 target = swing_target(K, leg, hips[leg], ankles[leg], exact[leg], clip_dist[leg]);
         double wanted = knee_off_axis(&K->bones[leg], norm(sub(target, hips[leg])));
-        /* The swivel's cosine and sine: the bend, lengthened forward to what the knee needs, normalised. */
-        double forward_bend = bend_cos + pymax(0.0, wanted - bend);
+        /* The swivel's cosine and sine: the bend, lengthened forward to what the knee needs, normalised;
+         * bend the clip's knee lacks goes forward, so a knee straight (or hyperextended) in the clip
+         * that the walker bends, bends the way knees do. */
+        double forward_bend = bend_cos + pymax(0.0, wanted - bend[leg]);
         double length = sqrt(forward_bend * forward_bend + bend_sin * bend_sin);
         double swivel_cos = length > 0.0 ? forward_bend / length : 1.0, swivel_sin = length > 0.0 ? bend_sin / length : 0.0;
         leg_rotations w = two_bone_ik(hips[leg], target, swivel_cos, swivel_sin, forwards[leg], thigh_ref, q4_at(rot + 4 * knee), &K->bones[leg]);
