@@ -134,8 +134,8 @@ def test_batched_ik_is_the_scalar_ik_per_leg() -> None:
 HEEL_CLEAR = 0.004  # the model's heel_clear (prepare's LIFT_HEIGHT)
 
 
-def _rolled(ankle: np.ndarray, toe: np.ndarray, delta: float, standing: float) -> tuple[np.ndarray, np.ndarray]:
-    out = _kernel.scalar("rolled_foot", (*ankle, 0.0, 0.0, 0.0, 1.0, *toe, delta, standing, HEEL_CLEAR))
+def _rolled(ankle: np.ndarray, toe: np.ndarray, axis: np.ndarray, delta: float, standing: float) -> tuple[np.ndarray, np.ndarray]:
+    out = _kernel.scalar("rolled_foot", (*ankle, 0.0, 0.0, 0.0, 1.0, *toe, *axis, delta, standing, HEEL_CLEAR))
     return np.array(out[:3]), np.array(out[7:])
 
 
@@ -146,29 +146,32 @@ def _rolled(ankle: np.ndarray, toe: np.ndarray, delta: float, standing: float) -
     st.floats(0.08, 0.2),  # ankle to toe along the ground
     st.floats(0.0, 0.05),  # toe joint height
     st.floats(-np.pi, np.pi),  # foot heading
+    st.floats(-0.3, 0.3),  # the toe's turn out of the foot's heading (a toe joint off the foot's midline)
     st.floats(-0.4, 0.4),  # flexion
 )
 def test_a_rolling_foot_keeps_a_lifted_heel_off_the_floor(
-    standing: float, rise: float, length: float, toe_y: float, heading: float, delta: float
+    standing: float, rise: float, length: float, toe_y: float, heading: float, splay: float, delta: float
 ) -> None:
-    """rolled_foot (ckernel/pose.c) against scipy's rotation about the toe: the toe stays, the foot
-    stays rigid in its own vertical plane; where the flexion leaves the heel at least as high as
-    the clip's rise or heel_clear (the lower), it is exactly scipy's pitch; elsewhere the heel is
-    lowered only toward that, never below it by more than 0.75 mm (clear of the 3 mm band in which
-    a foot counts as planted), never above the clip's heel, and higher flexion never lowers it."""
+    """rolled_foot (ckernel/pose.c) against scipy's rotation about the toe, about the foot's level
+    lateral axis (flex_axis; its toe joint may lie off the foot's midline): the toe stays, the foot
+    stays rigid and keeps its reach along the axis; where the flexion leaves the heel at least as
+    high as the clip's rise or heel_clear (the lower), it is exactly scipy's pitch; elsewhere the
+    heel is lowered only toward that, never below it by more than 0.75 mm (clear of the 3 mm band
+    in which a foot counts as planted), never above the clip's heel, and higher flexion never
+    lowers it."""
     forward = np.array([np.sin(heading), 0.0, np.cos(heading)])
-    toe = np.array([0.3, toe_y, -0.2]) + length * forward
+    toward_toe = np.array([np.sin(heading + splay), 0.0, np.cos(heading + splay)])
+    toe = np.array([0.3, toe_y, -0.2]) + length * toward_toe
     ankle = np.array([0.3, standing + rise, -0.2])
-    axis = np.cross([0.0, 1.0, 0.0], toe - ankle)
-    axis /= np.linalg.norm(axis)
+    axis = np.cross([0.0, 1.0, 0.0], forward)
     pitched = toe + Rotation.from_rotvec(axis * delta).apply(ankle - toe)
-    got, got_toe = _rolled(ankle, toe, delta, standing)
+    got, got_toe = _rolled(ankle, toe, axis, delta, standing)
     np.testing.assert_array_equal(got_toe, toe)
     assert abs(np.linalg.norm(got - toe) - np.linalg.norm(ankle - toe)) < 1e-12
-    assert abs(np.dot(got - toe, axis)) < 1e-12
+    assert abs(np.dot(got - toe, axis) - np.dot(ankle - toe, axis)) < 1e-12
     floor = min(rise, HEEL_CLEAR)
     if pitched[1] - standing >= floor:
         np.testing.assert_allclose(got, pitched, atol=1e-12)
     assert got[1] - standing >= floor - 0.00075 - 1e-12
     assert pitched[1] - 1e-12 <= got[1] <= max(ankle[1], pitched[1]) + 1e-12
-    assert _rolled(ankle, toe, delta + 1e-3, standing)[0][1] >= got[1] - 1e-12
+    assert _rolled(ankle, toe, axis, delta + 1e-3, standing)[0][1] >= got[1] - 1e-12

@@ -367,8 +367,9 @@ typedef struct {
 /* The standing pose mixed into the clip's upper body (stand.c): weight 0 is the clip's. */
 typedef struct { double weight; const double *rotations; double bend[2][2]; } upper_mix;
 foot clip_foot(const gw_model *K, segment g, int leg);
-foot flex_foot(foot f, double delta, int toe_pivot);
-foot rolled_foot(foot f, double delta, double standing, double heel_clear);
+vec3 flex_axis(const gw_model *K, int leg, foot f);
+foot flex_foot(foot f, vec3 axis, double delta, int toe_pivot);
+foot rolled_foot(foot f, vec3 axis, double delta, double standing, double heel_clear);
 double heel_rise(const gw_model *K, int k, double phi);
 double closing_foot_time(const gw_state *S, long long i);
 foot foot_minus(foot f, vec3 base);

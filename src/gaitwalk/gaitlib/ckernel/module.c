@@ -834,9 +834,9 @@ static PyObject *scalar(PyObject *module, PyObject *args) {
         r[4] = w.knee.x, r[5] = w.knee.y, r[6] = w.knee.z, r[7] = w.knee.w;
         count = 8;
     } else if (!strcmp(name, "rolled_foot")) {
-        NEED(13);
+        NEED(16);
         foot f = {.ankle = V(0), .rot = Q(3), .base = Q(3), .toe = V(7)};
-        foot w = rolled_foot(f, a[10], a[11], a[12]);
+        foot w = rolled_foot(f, V(10), a[13], a[14], a[15]);
         r[0] = w.ankle.x, r[1] = w.ankle.y, r[2] = w.ankle.z;
         r[3] = w.rot.x, r[4] = w.rot.y, r[5] = w.rot.z, r[6] = w.rot.w;
         r[7] = w.toe.x, r[8] = w.toe.y, r[9] = w.toe.z;

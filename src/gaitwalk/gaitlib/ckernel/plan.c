@@ -155,7 +155,8 @@ static vec3 step_ankle(const gw_model *K, int k, const foot *f) { return sub(f->
 /* Step k's support foot at its landing (T_OC), less its anchor, pitched by flex. */
 static foot landing_support(const gw_model *K, int k, double flex) {
     foot clip = foot_minus(K->landing_feet[k][k], v3_at(K->anchor[k]));
-    return K->events[k][3] > K->foot_flat[k][1] ? rolled_foot(clip, flex, K->foot_ankle[k][1], K->heel_clear) : flex_foot(clip, flex, 0);
+    vec3 axis = flex_axis(K, k, clip);
+    return K->events[k][3] > K->foot_flat[k][1] ? rolled_foot(clip, axis, flex, K->foot_ankle[k][1], K->heel_clear) : flex_foot(clip, axis, flex, 0);
 }
 
 /* How far step k's support foot is pitched at a landing that long (plan_step's flex_landing). */

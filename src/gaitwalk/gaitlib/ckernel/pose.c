@@ -1,6 +1,7 @@
 /* A walker's pose: the warped clip, the turn, the lean and the legs' IK (sections 4.2-4.5).
  *
  * clip_foot()       the clip's foot at a clip time, aimed at its toe.
+ * flex_axis()       the level axis a foot's flexion pitches it about.
  * flex_foot()       foot flexion (Table 3): pitch a rigid foot about the joint in contact.
  * trailing_foot()   the old support foot, held in the previous step's frame until lift-off.
  * reach_drop()      the reach limit: how far to lower the pelvis so both legs reach.
@@ -45,10 +46,20 @@ foot clip_foot(const gw_model *K, segment g, int leg) {
     return foot_of_channels(K, clip, g, leg);
 }
 
-/* Pitch a rigid foot by delta about its lateral axis, pivoting on the toe where toe_pivot and on
- * the ankle elsewhere, so the joint in contact stays where it is. */
-foot flex_foot(foot f, double delta, int toe_pivot) {
-    quat q = qaxis(unit(cross(v3(0.0, 1.0, 0.0), sub(f.toe, f.ankle))), delta);
+/* The axis a foot's flexion pitches it about: leg's lateral axis carried by the foot's rotation,
+ * laid level. Square to the toe-to-ankle arm and up instead, it turned round where a foot pitched
+ * past vertical at push-off has its toe under its ankle (CesiumMan's and bandai1 sad's at lift-off):
+ * the same flexion pitched the trailing foot one way and, from lift-off, the swing foot the other,
+ * whose ankle the clearance then raised 4.4 cm in a frame (CesiumMan at 0.6x its speed). */
+vec3 flex_axis(const gw_model *K, int leg, foot f) {
+    vec3 lateral = qrot(f.rot, K->foot_lateral[leg]);
+    return unit(v3(lateral.x, 0.0, lateral.z));
+}
+
+/* Pitch a rigid foot by delta about axis (level: flex_axis), pivoting on the toe where toe_pivot
+ * and on the ankle elsewhere, so the joint in contact stays where it is. */
+foot flex_foot(foot f, vec3 axis, double delta, int toe_pivot) {
+    quat q = qaxis(axis, delta);
     foot r;
     r.base = f.base;
     r.rot = qmul(q, f.rot);
@@ -63,26 +74,27 @@ foot flex_foot(foot f, double delta, int toe_pivot) {
 }
 
 /* A foot rolling on its toe (the late support foot, the trailing foot), pitched by its flexion
- * delta, with its heel kept off the floor: a flexion that lowers the heel (a slower step's foot
- * flexes less than the clip's) lowers it no further than heel_clear above where it stands, nor
- * below the clip's own heel where that is lower, softly (within HEEL_SOFTNESS). Lowered further,
- * a heel the clip has lifted would sink back into the band in which a foot counts as planted
- * while the clip's heel whips round: a planted foot that slides. standing: the height at which the
- * ankle stands, heel_clear: the model's. */
-foot rolled_foot(foot f, double delta, double standing, double heel_clear) {
-    foot r = flex_foot(f, delta, 1);
+ * delta about axis (flex_axis), with its heel kept off the floor: a flexion that lowers the heel (a
+ * slower step's foot flexes less than the clip's) lowers it no further than heel_clear above where
+ * it stands, nor below the clip's own heel where that is lower, softly (within HEEL_SOFTNESS).
+ * Lowered further, a heel the clip has lifted would sink back into the band in which a foot counts
+ * as planted while the clip's heel whips round: a planted foot that slides. standing: the height
+ * at which the ankle stands, heel_clear: the model's. */
+foot rolled_foot(foot f, vec3 axis, double delta, double standing, double heel_clear) {
+    foot r = flex_foot(f, axis, delta, 1);
     double rise = f.ankle.y - standing;
     double gap = rise - heel_clear;
     double keep = 0.5 * (rise + heel_clear - sqrt(gap * gap + HEEL_SOFTNESS * HEEL_SOFTNESS)); /* a smooth minimum, below both */
     double short_by = r.ankle.y - standing - keep;
     if (short_by >= 0.0) return r;
-    /* The pitch about the toe that puts the ankle there: pitching adds to the elevation of the
-     * toe-to-ankle arm (flex_foot's axis is perpendicular to it and to up). */
+    /* The pitch about the toe that puts the ankle there. About a level axis the toe-to-ankle arm's
+     * height pitched by t is A cos t + B sin t (Rodrigues); of its two roots, the one nearer delta. */
     double wanted = standing + keep - HEEL_SOFTNESS * (1.0 - exp(short_by / HEEL_SOFTNESS));
     vec3 arm = sub(f.ankle, f.toe);
-    double length = norm(arm);
-    double elevation = atan2(arm.y, sqrt(arm.x * arm.x + arm.z * arm.z));
-    return flex_foot(f, asin(clamp((wanted - f.toe.y) / length, -1.0, 1.0)) - elevation, 1);
+    double a = arm.y, b = cross(axis, arm).y;
+    double phase = atan2(b, a), spread = acos(clamp((wanted - f.toe.y) / sqrt(a * a + b * b), -1.0, 1.0));
+    double up = wrap_angle(phase + spread - delta), down = wrap_angle(phase - spread - delta);
+    return flex_foot(f, axis, delta + (fabs(up) <= fabs(down) ? up : down), 1);
 }
 
 foot foot_minus(foot f, vec3 base) {
@@ -94,7 +106,8 @@ foot foot_minus(foot f, vec3 base) {
 /* World ankle position, rotation and toe position of the trailing foot (held in the previous
  * step's frame, rolling on its toe) where the clip has it at clip (clip_foot of leg). */
 foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw heading, double flex, int leg) {
-    foot f = rolled_foot(foot_minus(clip, v3_at(K->trailing_anchor[step])), flex, K->foot_ankle[leg][1], K->heel_clear);
+    foot local = foot_minus(clip, v3_at(K->trailing_anchor[step]));
+    foot f = rolled_foot(local, flex_axis(K, leg, local), flex, K->foot_ankle[leg][1], K->heel_clear);
     vec3 place = v3(origin.x, 0.0, origin.z);
     foot w;
     w.ankle = add(place, yaw_rotate(heading, f.ankle));
@@ -444,7 +457,9 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
 
     /* Support foot: planted in step space, pitched by its flexion about the joint in contact. */
     foot planted = foot_minus(foot_of_channels(K, clip, g, k), anchor_k);
-    foot support = t_clip > K->foot_flat[k][1] ? rolled_foot(planted, value[FLEX_SUPPORT], K->foot_ankle[k][1], K->heel_clear) : flex_foot(planted, value[FLEX_SUPPORT], 0);
+    vec3 support_axis = flex_axis(K, k, planted);
+    foot support = t_clip > K->foot_flat[k][1] ? rolled_foot(planted, support_axis, value[FLEX_SUPPORT], K->foot_ankle[k][1], K->heel_clear)
+                                               : flex_foot(planted, support_axis, value[FLEX_SUPPORT], 0);
     vec3 support_ankle = add(place, yaw_rotate(turn, support.ankle));
     quat support_rot = qmul(yaw_quat(turn), support.rot);
     quat support_base = qmul(yaw_quat(turn), support.base);
@@ -493,12 +508,10 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
             double clip_pitch = elevation(sub(f.toe, f.ankle)) - elevation(sub(K->flat_feet[swing].toe, K->flat_feet[swing].ankle));
             w_ankle.y += down * (heel_rise(K, k, clip_pitch - fv[FLEX_SWING]) - heel_rise(K, k, clip_pitch));
         }
-        /* Its flexion pitches it about its own lateral axis, laid level. Square to its toe and up
-         * instead, the axis turned round as the toe passed under the ankle in early swing, and a
-         * slower step's flexion flipped the foot (bandai1 musical at 0.5 m/s: the toe 6 cm back in
-         * a frame). */
-        vec3 lateral = qrot(f.rot, K->foot_lateral[swing]);
-        vec3 axis = unit(v3(lateral.x, 0.0, lateral.z));
+        /* Its flexion pitches it about flex_axis, as the trailing foot's did: square to its toe and
+         * up, the axis turned round as the toe passed under the ankle in early swing, and a slower
+         * step's flexion flipped the foot (bandai1 musical at 0.5 m/s: the toe 6 cm back in a frame). */
+        vec3 axis = flex_axis(K, swing, f);
         yaw swing_yaw = yaw_of(fv[SWING_YAW]);
         quat w_rot = qmul(yaw_quat(swing_yaw), qmul(qaxis(axis, fv[FLEX_SWING]), f.rot));
         /* Clearance: the swing foot's flexion pitches it about the ankle; where that would carry

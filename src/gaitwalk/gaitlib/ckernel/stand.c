@@ -155,7 +155,9 @@ static foot flattened(const gw_model *K, int leg, foot f, int set_down) {
     foot flat = flat_foot(K, leg);
     double under_ankle = ground_at(K, f.ankle), under_toe = ground_at(K, f.toe);
     int toe_pivot = f.ankle.y - under_ankle - flat.ankle.y > f.toe.y - under_toe - flat.toe.y;
-    foot r = flex_foot(f, elevation(sub(f.toe, f.ankle)) - ground_flat_elevation(K, leg, f), toe_pivot);
+    /* Square to the toe-to-ankle arm, the pitch adds to the arm's elevation exactly. */
+    vec3 square = unit(cross(v3(0.0, 1.0, 0.0), sub(f.toe, f.ankle)));
+    foot r = flex_foot(f, square, elevation(sub(f.toe, f.ankle)) - ground_flat_elevation(K, leg, f), toe_pivot);
     if (set_down) {
         double down = toe_pivot ? r.toe.y - under_toe - flat.toe.y : r.ankle.y - under_ankle - flat.ankle.y;
         r.ankle.y -= down;
