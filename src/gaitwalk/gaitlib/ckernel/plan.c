@@ -303,6 +303,26 @@ static double extreme_drop(const gw_model *K, int k, double w, double root_y, co
     return drop_for_reach(K, rotate_y(alpha, root), hips, ankles, bearing, K->clip_reach[k][0]);
 }
 
+/* Step k's pelvis height offset (ROOT_Y) at its landing (T_OC, at w_oc), value and slope: its
+ * second extreme (ext_value_1 at w_ext_1) extended periodically toward the next step's first (both
+ * steps at gaits' steady gait), lowered as far as the legs need to reach the landing e puts
+ * (landing_drop; the support foot pitched by flex_landing). */
+static hermite_vs landing_root_y(const gw_model *K, int k, const pace *gaits, double w_ext_1, double ext_value_1, double w_oc, const step_end *e,
+                                 double flex_landing) {
+    steady_gait next = gaits->step[1 - k];
+    knots3 nt = steady_tau(K, 1 - k, next, gaits->step[k]);
+    double w_next_ext = w_oc + hermite_invert(nt.t, nt.x, nt.dx, 3, K->extremes[1 - k][0]);
+    /* The next step's first extreme, as that step will plan it: its own offsets from its clip step
+     * at its steady length (this step's would differ by the two clip steps' unevenness). */
+    double next_value = K->is_apex[1 - k][0] ? gait(K, GAIT_APEX, next.length) - K->apex_at_clip[1 - k]
+                                             : gait(K, GAIT_NADIR, next.length) - K->nadir_at_clip[1 - k];
+    double y_t[2] = {w_ext_1, pymax(w_next_ext, w_ext_1 + MIN_GAP)}, y_x[2] = {ext_value_1, next_value}, y_dx[2] = {0.0, 0.0};
+    hermite_vs y = hermite_at(y_t, y_x, y_dx, 2, w_oc);
+    vec3 swing = v3(e->swing_x + e->lateral, e->swing_y, e->landing - K->step_length[k] + e->swing_dz);
+    y.value -= landing_drop(K, k, y.value, e->root_z, e->lateral, e->alpha, landing_support(K, k, flex_landing).ankle, swing);
+    return y;
+}
+
 /* A swing curve: from lift-off (or now, once lifted) to end at landing, flat there. */
 static void swing_curve(candidates *cand, curve_knots *out, int curve, int before_ot, double w_ot, double w_c, double w_oc,
                         double start, double start_slope, double end, const double *value, const double *slope) {
@@ -369,14 +389,6 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     int before_ext_0 = t_c < ext_0, before_ext_1 = t_c < ext_1;
     double w_ext_0 = before_ext_0 ? hermite_invert(tau_t, tau_x, tau_dx, KNOTS, ext_0) : w_c;
     double w_ext_1 = before_ext_1 ? hermite_invert(tau_t, tau_x, tau_dx, KNOTS, ext_1) : w_c;
-    knots3 nt = steady_tau(K, 1 - k, next, now);
-    double w_next_ext = w_oc + hermite_invert(nt.t, nt.x, nt.dx, 3, K->extremes[1 - k][0]);
-    /* The next step's first extreme, as that step will plan it: its own offsets from its clip step
-     * at its steady length (this step's would differ by the two clip steps' unevenness). */
-    double next_value = K->is_apex[1 - k][0] ? gait(K, GAIT_APEX, next.length) - K->apex_at_clip[1 - k]
-                                             : gait(K, GAIT_NADIR, next.length) - K->nadir_at_clip[1 - k];
-    double y_t[2] = {w_ext_1, pymax(w_next_ext, w_ext_1 + MIN_GAP)}, y_x[2] = {ext_value_1, next_value}, y_dx[2] = {0.0, 0.0};
-    hermite_vs y_end = hermite_at(y_t, y_x, y_dx, 2, w_oc);
 
     lift_off swing = swing_at_lift_off(K, k, before_ot, w_ot, &out[TAU], trailing_flex, trailing_origin, trailing_heading, origin, heading);
     double yaw_ot = wrap_angle(trailing_heading - heading);
@@ -399,8 +411,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     double flex_landing = flex_gain * K->flexion_ratio[k][1];
     double drop_0 = before_ext_0 ? extreme_drop(K, k, w_ext_0, ext_value_0, out, trailing_flex, trailing_origin, trailing_heading, origin, heading)
                                  : 0.0;
-    double drop_oc = landing_drop(K, k, y_end.value, end.root_z, end.lateral, end.alpha, landing_support(K, k, flex_landing).ankle,
-                                  v3(ends[0] + end.lateral, ends[1], ends[2]));
+    hermite_vs y_end = landing_root_y(K, k, gaits, w_ext_1, ext_value_1, w_oc, &end, flex_landing);
     put_knot(cand, 0, w_c, value[ROOT_Y], slope[ROOT_Y], 1);
     /* A nadir is the pelvis's lowest: a step begun lower than its nadir's offset (a long step's
      * landing lowered for the legs' reach, drop_oc, carried over the switch) holds it there, rather
@@ -409,7 +420,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     double first_y = K->is_apex[k][0] ? ext_value_0 - drop_0 : pymin(ext_value_0 - drop_0, value[ROOT_Y]);
     put_knot(cand, 1, w_ext_0, first_y, 0.0, before_ext_0);
     put_knot(cand, 2, w_ext_1, ext_value_1, 0.0, before_ext_1);
-    put_knot(cand, 3, w_oc, y_end.value - drop_oc, y_end.slope, 1);
+    put_knot(cand, 3, w_oc, y_end.value, y_end.slope, 1);
     pack_knots(cand, 4, &out[ROOT_Y]);
     put_knot(cand, 0, w_c, value[FLEX_SUPPORT], slope[FLEX_SUPPORT], 1);
     put_knot(cand, 1, w_flat, 0.0, 0.0, before_flat);
