@@ -129,6 +129,29 @@ def test_no_pops_at_replans(model: GaitModel, low: float, high: float) -> None:
         assert around.max() <= 3.0 * steady
 
 
+@pytest.mark.parametrize("speed", [0.5, 0.8, 1.1, 1.4, 1.7, 2.0])
+def test_a_walk_started_walking_begins_as_it_goes_on(model: GaitModel, speed: float) -> None:
+    """A walk started at a speed without standing starts in that speed's steady walk, so at 60 fps
+    its first step is no rougher than the steps after it, over every joint and the pelvis alone:
+    within a quarter of the roughest of them (where the frames fall in a step moves a step's
+    largest second difference by up to 18 %: the pelvis at 1.1 m/s, 0.89 to 1.08 mm/frame^2).
+    The pelvis began at step 0's own landing offset and flat, into a nadir planned from an offset
+    of 0: at 2.0 m/s it rose 6.8 mm in the first frame (every joint's largest second difference
+    1.43x the later steps'), at 0.8 m/s it fell 8.6 mm in the 41 ms to the nadir (the pelvis's
+    3.3x). It begins as the steady walk carries it over the switch, at the virtual previous step's
+    landing."""
+    result = walk(model, np.full(seconds(4.0), speed))
+    steps = result.step[: result.driven_frames + 1]
+    positions = result.clip.world()[1][: result.driven_frames + 1]
+    bounds = [0, *(np.flatnonzero(np.diff(steps)) + 1), len(steps)]
+    assert len(bounds) >= 6
+    for joints in (slice(None), slice(0, 1)):  # every joint, then joint 0, the pelvis
+        rough = second_differences(positions[:, joints])  # row f: frame f + 1
+        first = rough[: bounds[1] - 1].max()
+        later = rough[bounds[1] - 1 :].max()
+        assert first <= 1.25 * later, (joints, first, later)
+
+
 @pytest.mark.parametrize("radius", [1.5, 2.5, 4.0])
 @pytest.mark.parametrize("speed", [0.8, 1.0, 1.4])
 def test_the_pelvis_does_not_pop_at_step_switches_on_a_circle(model: GaitModel, radius: float, speed: float) -> None:

@@ -56,6 +56,14 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     value[ROOT_Z] = root_z;
     value[ROOT_RY] = gait(K, GAIT_SWIVEL, now.length) / pymax(K->swivel_at_clip[0], 1e-9);
     value[FLEX_SUPPORT] = flex_now * K->flexion_ratio[0][0];
+    /* The pelvis height offset at T_IC, value and slope, as a steady walk carries it over the
+     * switch: the virtual previous step's at its landing, planned from (plan_step holds the nadir
+     * from it). Step 0's own, set after planning, was off by the clip's two steps' unevenness
+     * (CesiumMan's step 0 lands 0.25 mm lower for its legs' reach at its own speed, step 1 not at
+     * all), and the nadir planned from an offset of 0 rose 6.8 mm in the first frame at 2.0 m/s. */
+    hermite_vs carried_y = steady_landing_root_y(K, 1, &gaits);
+    value[ROOT_Y] = carried_y.value;
+    slope[ROOT_Y] = carried_y.slope;
     ground direction = {sin(heading), cos(heading)};
     ground velocity = {speed * direction.x, speed * direction.z};
     ground ideal = {px, pz};
@@ -65,8 +73,6 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, &gaits, heading, direction, yaw_of(0.0), any_turn,
          &work->tau, w_oc, work->plan, &work->cand);
     if (!K->terrain.heights) flat_ground_curves(&work->cand, work->plan, 0.0);
-    /* The pelvis height offset at T_IC: the value the periodic extension gives at T_OC. */
-    work->plan[ROOT_Y].x[0] = work->plan[ROOT_Y].x[last_valid_knot(work->plan[ROOT_Y].t)];
     store_plan(S, i, work->plan, NUM_CURVES, w_oc);
     S->time[i] = 0.0;
     S->origin[2 * i] = origin.x;

@@ -336,6 +336,9 @@ step_end end_of_step(const gw_model *K, int k, double length, double w_remaining
 void plan_step(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading,
                ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, const step_end *end, const pace *gaits,
                const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand);
+/* A steady step k's pelvis height offset (ROOT_Y) at its landing, value and slope, both steps at
+ * gaits' steady gait: what a steady walk carries over the switch into step 1 - k. */
+hermite_vs steady_landing_root_y(const gw_model *K, int k, const pace *gaits);
 void retime(const gw_model *K, int k, double w_c, const double *value, const double *slope, double speed, const pace *gaits, double min_remaining,
             candidates *cand, curve_knots *tau);
 void plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading, ground trailing_origin,

@@ -323,6 +323,19 @@ static hermite_vs landing_root_y(const gw_model *K, int k, const pace *gaits, do
     return y;
 }
 
+/* landing_root_y of a fresh steady step: its steady time warp (steady_tau) and its steady end
+ * (steady_end: landing that long, no lateral shift, the pelvis at the clip's bias). */
+hermite_vs steady_landing_root_y(const gw_model *K, int k, const pace *gaits) {
+    steady_gait now = gaits->step[k];
+    knots3 st = steady_tau(K, k, now, gaits->step[1 - k]);
+    double w_oc = hermite_invert(st.t, st.x, st.dx, 3, K->events[k][3] - 1e-9);
+    double w_ext_1 = K->events[k][0] < K->extremes[k][1] ? hermite_invert(st.t, st.x, st.dx, 3, K->extremes[k][1]) : 0.0;
+    double ext_value_1 = K->is_apex[k][1] ? gait(K, GAIT_APEX, now.length) - K->apex_at_clip[k] : gait(K, GAIT_NADIR, now.length) - K->nadir_at_clip[k];
+    step_end fresh = {0};
+    step_end e = steady_end(K, k, now.length, &fresh);
+    return landing_root_y(K, k, gaits, w_ext_1, ext_value_1, w_oc, &e, landing_flex(K, k, now.length));
+}
+
 /* A swing curve: from lift-off (or now, once lifted) to end at landing, flat there. */
 static void swing_curve(candidates *cand, curve_knots *out, int curve, int before_ot, double w_ot, double w_c, double w_oc,
                         double start, double start_slope, double end, const double *value, const double *slope) {
