@@ -188,6 +188,7 @@ def kernel_model(
             ("foot_length", "foot_length"),
             ("swing_progress", "swing_progress"),
             ("swing_reach", "swing_reach"),
+            ("swing_pitch", "swing_pitch"),
             ("stance_back", "stance_back"),
             ("stance_rise", "stance_rise"),
         )

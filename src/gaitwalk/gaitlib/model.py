@@ -99,6 +99,7 @@ class GaitModel:
     foot_length: Array  # (2,)
     swing_progress: Array  # (2, SWING_SAMPLES + 1)
     swing_reach: Array  # (2, SWING_SAMPLES + 1) the swing toe ahead of its ankle along that way then, in foot lengths (0 to 1)
+    swing_pitch: Array  # (2, SWING_SAMPLES + 1) and the swing foot's pitch then, toe up, off its flat-standing pitch (radians)
     # (2, SWING_SAMPLES + 1) per leg: its ankle at even clip times from its foot flat to the end of the step it
     # supports, how far back along that step's way from where it stands and how far above its standing height
     stance_back: Array
@@ -299,7 +300,7 @@ def _feet(canon: CanonicalClip, sampler: LoopSampler, foot_flat: Array) -> dict[
         return sampler(t)[..., base + 14 + 3 * leg : base + 14 + 3 * leg + 3]
 
     pivot, ankle, toe = np.empty((2, 3)), np.empty((2, 3)), np.empty((2, 3))
-    progress, toe_ahead = np.empty((2, SWING_SAMPLES + 1)), np.empty((2, SWING_SAMPLES + 1))
+    progress, toe_ahead, pitch = np.empty((2, SWING_SAMPLES + 1)), np.empty((2, SWING_SAMPLES + 1)), np.empty((2, SWING_SAMPLES + 1))
     back, rise = np.empty((2, SWING_SAMPLES + 1)), np.empty((2, SWING_SAMPLES + 1))
     for k in range(2):
         a = canon.anchors[k]
@@ -320,8 +321,12 @@ def _feet(canon: CanonicalClip, sampler: LoopSampler, foot_flat: Array) -> dict[
         rise[k] = stance[:, 1]
         # The swing toe ahead of its ankle along that line: little at lift-off, the foot pitched toe down.
         toe_ahead[k] = (toe_at(times, 1 - k)[:, [0, 2]] - path) @ line / max(float(np.sqrt(line @ line)), 1e-12)
+        # And its ankle-toe line's elevation (its flat-standing one's is taken off below).
+        sole = toe_at(times, 1 - k) - ankle_at(times, 1 - k)
+        pitch[k] = np.arctan2(sole[:, 1], np.linalg.norm(sole[:, [0, 2]], axis=1))
     ground = (toe - ankle)[:, [0, 2]]
     length = np.maximum(np.linalg.norm(ground, axis=1), 0.02)
+    standing_pitch = np.arctan2(toe[:, 1] - ankle[:, 1], length)
     return {
         "foot_pivot": pivot,
         "foot_ankle": ankle,
@@ -330,6 +335,7 @@ def _feet(canon: CanonicalClip, sampler: LoopSampler, foot_flat: Array) -> dict[
         "foot_length": length,
         "swing_progress": progress,
         "swing_reach": np.clip(toe_ahead / length[::-1, None], 0.0, 1.0),  # step k's swing is leg 1 - k
+        "swing_pitch": pitch - standing_pitch[::-1, None],
         "stance_back": back,
         "stance_rise": rise,
     }

@@ -123,6 +123,7 @@ typedef struct {
     double toe_out_cos[2], toe_out_sin[2];
     double swing_progress[2][SWING_SAMPLES + 1]; /* per step: the swing ankle's way along its path at even clip times, T_OT to T_OC */
     double swing_reach[2][SWING_SAMPLES + 1];    /* and its toe ahead of it along the path then, in foot lengths (0 to 1) */
+    double swing_pitch[2][SWING_SAMPLES + 1];    /* and the foot's pitch then, toe up, off its flat-standing pitch (radians) */
     double stance_back[2][SWING_SAMPLES + 1];    /* per leg: its ankle from its foot flat to the end of the step it supports, */
     double stance_rise[2][SWING_SAMPLES + 1];    /* how far back along the step's way and how far above its standing height */
     double pelvis_stiffness, heel_lift_ratio;

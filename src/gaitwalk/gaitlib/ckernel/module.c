@@ -143,6 +143,7 @@ static const field MODEL_FIELDS[] = {
     {COPIED(foot_length)},
     {COPIED(swing_progress)},
     {COPIED(swing_reach)},
+    {COPIED(swing_pitch)},
     {COPIED(stance_back)},
     {COPIED(stance_rise)},
     {"pelvis_stiffness", REAL, M(pelvis_stiffness), 0},

@@ -657,7 +657,11 @@ static double early_way(const gw_model *K, int k, double u, double early) {
  * along it taken early (or late) by early, and whole once the clip's swing has come place_at of
  * its way (a closing foot is over its place sooner: step_end). The sole reaches ahead of and behind the ankle as far
  * as the clip's swing toe is ahead of it then (swing_reach): at lift-off, pitched toe down, the
- * foot is short over the ground, and a flat one would already stand over the riser ahead.
+ * foot is short over the ground, and a flat one would already stand over the riser ahead. Pitched
+ * toe up (swing_pitch), as it comes down to land heel first, its heel swings forward under the
+ * ankle by the ankle's height times the pitch's sine: counted where a flat foot's is, the heel of a
+ * foot landing 2 cm past a nosing was over the higher tread until the last sample, and the foot
+ * came down 16 cm in the frame before it landed (bandai1 musical down the 28 cm stairs).
  * heel[2 j], heel[2 j + 1]: where its heel is then (x, z). */
 static void clearance_needs(const gw_model *K, int k, const double *at_u, int n, vec3 from_ankle, const foot_ground *land, double trailing_heading,
                             double start_pitch, double early, double place_at, double *need, double *heel) {
@@ -667,8 +671,8 @@ static void clearance_needs(const gw_model *K, int k, const double *at_u, int n,
     double L = K->foot_length[swing];
     for (int j = 1; j < n; j++) {
         double p = pymin((swing_way(K, k, at_u[j]) + (early != 0.0 ? early_way(K, k, at_u[j], early) : 0.0)) / place_at, 1.0);
-        double reach = L * swing_sampled(K->swing_reach[k], at_u[j]);
-        const double s[3] = {-HEEL_BACK * reach, reach, (1.0 + TIP_AHEAD) * reach};
+        double reach = L * swing_sampled(K->swing_reach[k], at_u[j]), pitch = swing_sampled(K->swing_pitch[k], at_u[j]);
+        const double s[3] = {-HEEL_BACK * reach + K->foot_ankle[swing][1] * sin(pymax(pitch, 0.0)), reach, (1.0 + TIP_AHEAD) * reach};
         double fx = from_ankle.x + (land->pivot.x - from_ankle.x) * p, fz = from_ankle.z + (land->pivot.z - from_ankle.z) * p;
         /* The foot's direction turns from the trailing foot's to the landing's, and its pitch from
          * the one ground's to the other's, as far as it has come (a blend: this is where to look,
