@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import terrain_walks
+from gaitwalk.gaitlib.quality import pop_ratio
 from make_terrain import profile_quads, quads_glb
 from terrain_oracle import gltf_triangles, ray_heights
 from walk_metrics import contact_runs
@@ -24,6 +25,26 @@ STAIRS = [(0.28, 0.18), (0.30, 0.15), (0.35, 0.15), (0.40, 0.18)]
 ONE_TREAD_M = 0.001  # the ground between a landing's ankle and toe: flat to within this
 PLANTED_M = 0.006  # issue 16: a planted ankle or toe within this of its flat-ground standing height above the ground
 BELOW_M = 0.005  # issue 16: no foot joint more than this below its standing height above the ground, at any frame
+POP_RATIO = 3.0  # issue 16: the walk's pop ratio (gaitwalk.gaitlib.quality.pop_ratio) at most this
+# Walks whose pop ratio is over POP_RATIO, and why (measured on what is written).
+# Down from the landing a stride of these clips spans three or four risers, and their swing feet,
+# kept at their clearance over each nosing, pass their hips, lowered over the support tread below:
+# a knee swings round its folded leg (the clip's own closest on flat ground in brackets).
+POPPING = {
+    ("bvh/bandai1_walk_tired_001.bvh", 0.28, 0.18): "3.03, the right knee at frame 97 going down: its foot, stepping two risers "
+    "down, held the landing's height until its heel passed the nosing and was pinned to the next tread's two clearance samples "
+    "later (ground_plan's knots, placed in passes), coming down 12 cm in a frame",
+    ("bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh", 0.28, 0.18): "7.8, the right knee at frames 117-120 going down: its "
+    "swing ankle, at its hip's height behind it, passes 6 cm from it (44 cm), the knee 39 cm out sideways at frame 117",
+    ("gltf/CesiumMan.glb", 0.28, 0.18): "7.1, the left knee at frames 126-127 going down (8 cm from its hip; 28 cm), and "
+    "at frames 52-54 going up, its ankle 4 cm from its hip and above it",
+    ("gltf/CesiumMan.glb", 0.40, 0.18): "3.4, the right knee at frames 132-133 going down: its ankle kicked back to its "
+    "hip's height 40 cm behind it, the leg along the knee's forward pole, and the knee turned over it",
+    ("gltf/RobotExpressive.glb:Walking", 0.28, 0.18): "8.3, the right knee at frames 113-114 going down: its swing ankle 31 cm "
+    "from its hip (82 cm)",
+    ("gltf/RobotExpressive.glb:Walking", 0.30, 0.15): "3.4, the right knee at frames 113-114 going down: its swing ankle 38 cm "
+    "from its hip (82 cm)",
+}
 
 
 def stairs_profile(tread: float, rise: float) -> list[tuple[float, float]]:
@@ -44,11 +65,12 @@ Landing = tuple[int, int, np.ndarray, np.ndarray, float, float]
 
 
 @functools.cache
-def _landings(spec: str | None, tread: float, rise: float) -> tuple[list[Landing], np.ndarray, float]:
+def _landings(spec: str | None, tread: float, rise: float) -> tuple[list[Landing], np.ndarray, float, float]:
     """Every stance of the walk over the stairs: (frame, leg, its ankle's and its toe's place where
     each is first planted, the most each of them stands off its flat-ground standing height above
-    the ground while planted); the stairs' triangles as the file the walk was given has them; and
-    the deepest any ankle or toe goes below its standing height above the ground, at any frame."""
+    the ground while planted); the stairs' triangles as the file the walk was given has them; the
+    deepest any ankle or toe goes below its standing height above the ground, at any frame; and the
+    pop ratio of every joint the file has."""
     clip, anim = (None, None) if spec is None else (terrain_walks.DATA / spec.partition(":")[0], spec.partition(":")[2] or None)
     profile = stairs_profile(tread, rise)
     with tempfile.TemporaryDirectory() as tmp:
@@ -81,7 +103,7 @@ def _landings(spec: str | None, tread: float, rise: float) -> tuple[list[Landing
                 at = read[c][planted[c]]
                 off.append(float(np.abs(at[:, 1] - ray_heights(triangles, at[:, 0], at[:, 2]) - standing[c]).max()))
             out.append((a, leg, places[0], places[1], off[0], off[1]))
-    return sorted(out, key=lambda landing: landing[0]), triangles, below
+    return sorted(out, key=lambda landing: landing[0]), triangles, below, pop_ratio(p[:, np.isfinite(p[0, :, 0])])
 
 
 @pytest.mark.parametrize(("tread", "rise"), STAIRS)
@@ -96,7 +118,7 @@ def test_every_landing_puts_its_ankle_and_toe_on_one_tread(spec: str | None, tre
     at the top of the 35 cm stairs going down (15 cm), and on the 30 cm treads its toe 117 mm off
     its height: its toe, which the file does not have, unmeasured by the walks on the strip."""
     first_riser, last_riser = FLAT_M, stairs_profile(tread, rise)[-2][0]
-    landings, triangles, _ = _landings(spec, tread, rise)
+    landings, triangles = _landings(spec, tread, rise)[:2]
     on_stairs = [landing for landing in landings if first_riser - 0.5 < landing[2][2] < last_riser + 0.5]
     assert len(on_stairs) >= 4, f"{spec}: {len(on_stairs)} landings on the stairs"
     for frame, leg, ankle, toe, ankle_off, toe_off in on_stairs:
@@ -117,3 +139,24 @@ def test_no_foot_joint_goes_below_its_standing_height(spec: str | None, tread: f
     below = _landings(spec, tread, rise)[2]
     where = f"{spec}, {tread * 100:.0f} cm treads, {rise * 100:.0f} cm risers"
     assert below <= BELOW_M, f"{where}: a foot joint {below * 1000:.1f} mm below its standing height"
+
+
+def _pop_cases() -> list:
+    cases = []
+    for spec in [None, *terrain_walks.real_clips()]:
+        for tread, rise in STAIRS:
+            cause = POPPING.get((spec, tread, rise))
+            marks = [pytest.mark.xfail(strict=True, reason=f"pop ratio {cause}")] if cause else []
+            cases.append(pytest.param(spec, tread, rise, marks=marks))
+    return cases
+
+
+@pytest.mark.parametrize(("spec", "tread", "rise"), _pop_cases())
+def test_the_walk_over_the_stairs_does_not_pop(spec: str | None, tread: float, rise: float) -> None:
+    """Issue 16's pop ratio within 3 over the walk up and down the stairs, as on the strip and the
+    hill (tests/test_terrain.py): no joint's second difference more than 3 times the 99th percentile
+    of all of them. A swing foot that holds a tread's height until it is over the next one down
+    and then drops onto it in a frame, or a landing leg snapped straight, shows here."""
+    pop = _landings(spec, tread, rise)[3]
+    where = f"{spec}, {tread * 100:.0f} cm treads, {rise * 100:.0f} cm risers"
+    assert pop <= POP_RATIO, f"{where}: pop ratio {pop:.2f}"
