@@ -31,16 +31,13 @@ POP_RATIO = 3.0  # issue 16: the walk's pop ratio (gaitwalk.gaitlib.quality.pop_
 # kept at their clearance over each nosing, pass their hips, lowered over the support tread below:
 # a knee swings round its folded leg (the clip's own closest on flat ground in brackets).
 POPPING = {
-    ("bvh/bandai1_walk_tired_001.bvh", 0.28, 0.18): "3.03, the right knee at frame 97 going down: its foot, stepping two risers "
-    "down, held the landing's height until its heel passed the nosing and was pinned to the next tread's two clearance samples "
-    "later (ground_plan's knots, placed in passes), coming down 12 cm in a frame",
-    ("bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh", 0.28, 0.18): "7.8, the right knee at frames 117-120 going down: its "
+    ("bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh", 0.28, 0.18): "8.0, the right knee at frames 117-120 going down: its "
     "swing ankle, at its hip's height behind it, passes 6 cm from it (44 cm), the knee 39 cm out sideways at frame 117",
     ("gltf/CesiumMan.glb", 0.28, 0.18): "7.1, the left knee at frames 126-127 going down (8 cm from its hip; 28 cm), and "
     "at frames 52-54 going up, its ankle 4 cm from its hip and above it",
     ("gltf/CesiumMan.glb", 0.40, 0.18): "3.4, the right knee at frames 132-133 going down: its ankle kicked back to its "
     "hip's height 40 cm behind it, the leg along the knee's forward pole, and the knee turned over it",
-    ("gltf/RobotExpressive.glb:Walking", 0.28, 0.18): "8.3, the right knee at frames 113-114 going down: its swing ankle 31 cm "
+    ("gltf/RobotExpressive.glb:Walking", 0.28, 0.18): "8.4, the right knee at frames 113-114 going down: its swing ankle 31 cm "
     "from its hip (82 cm)",
     ("gltf/RobotExpressive.glb:Walking", 0.30, 0.15): "3.4, the right knee at frames 113-114 going down: its swing ankle 38 cm "
     "from its hip (82 cm)",

@@ -830,16 +830,21 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
     need[0] = -1e300;
     for (int j = 1; j < n; j++) need[j] = pymax(need[j], j + 1 < n ? need[j + 1] : landing_shift.y);
     /* Knots where the curve falls short, in two passes (each evaluates the curve once per sample):
-     * first the worst shortfalls, no two at neighbouring samples, then any left between them. */
+     * first the worst shortfalls, no two at neighbouring samples, then any left between them. Up,
+     * the knots of a pass spread the lift from the riser ahead over the swing. Down, each knot is
+     * placed on the curve through the ones before it: else a sample the first curve fell short at
+     * but the curve through the knot where the heel passes the nosing clears is pinned to its need,
+     * and a foot stepping down two risers came down 12 cm in a frame (bandai1 tired, 28 cm stairs). */
     double kt[2 + CLEARANCE_KNOTS] = {w0, w_oc}, kx[2 + CLEARANCE_KNOTS] = {start_x[1], landing_shift.y}, kd[2 + CLEARANCE_KNOTS] = {start_dx[1], 0.0};
-    int count = 2, taken[SWING_SAMPLES] = {0};
+    int count = 2, taken[SWING_SAMPLES] = {0}, one_by_one = start_x[1] > landing_shift.y;
     curve_knots *y = &out[GROUND_Y];
     for (int pass = 0; pass < 2 && count < 2 + CLEARANCE_KNOTS; pass++) {
         double short_by[SWING_SAMPLES];
-        for (int j = 1; j < n; j++)
-            short_by[j] = taken[j] || at_w[j] - w0 < 2.0 * MIN_GAP ? 0.0 : need[j] - hermite_at(y->t, y->x, y->dx, KNOTS, at_w[j]).value;
         int added = 0;
         while (count < 2 + CLEARANCE_KNOTS) {
+            if (added == 0 || one_by_one)
+                for (int j = 1; j < n; j++)
+                    short_by[j] = taken[j] || at_w[j] - w0 < 2.0 * MIN_GAP ? 0.0 : need[j] - hermite_at(y->t, y->x, y->dx, KNOTS, at_w[j]).value;
             int at = -1;
             for (int j = 1; j < n; j++)
                 if (short_by[j] > 1e-3 && (at < 0 || short_by[j] > short_by[at])) at = j;
@@ -852,6 +857,11 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
             count++, added++;
             taken[at] = 1;
             for (int j = imax(at - 1, 1); j <= imin(at + 1, n - 1); j++) short_by[j] = 0.0;
+            if (one_by_one) {
+                monotone_interior(kt, kx, kd, count);
+                for (int q = 0; q < count; q++) put_knot(cand, q, kt[q], kx[q], kd[q], 1);
+                pack_knots(cand, count, y);
+            }
         }
         if (!added) break;
         monotone_interior(kt, kx, kd, count);
