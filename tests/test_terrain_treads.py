@@ -31,8 +31,10 @@ POP_RATIO = 3.0  # issue 16: the walk's pop ratio (gaitwalk.gaitlib.quality.pop_
 # kept at their clearance over each nosing, pass their hips, lowered over the support tread below:
 # a knee swings round its folded leg (the clip's own closest on flat ground in brackets).
 POPPING = {
-    ("bvh/bandai1_walk_sad_001.bvh", 0.40, 0.18): "3.5, the right toe at frames 61-62 going up: it rises 20 cm in the frame "
-    "after its lift-off and then stalls (1.6 before its feet flexed about their own lateral axis, 4a75239)",
+    ("bvh/bandai1_walk_sad_001.bvh", 0.40, 0.18): "3.5, the right toe at frames 61-62 going up: its stride from 18 to 72 cm "
+    "spans three risers, and its trailing ankle at lift-off, flexed about the foot's own lateral axis (e01a53e), is 2.7 cm "
+    "nearer the riser than before, so the first clearance samples need 21.5 and 36 cm (18 and 31 before); the lift, as late "
+    "as LATE_MOST lets it be, rises 20 cm in a frame and stalls (1.6 before)",
     ("bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh", 0.28, 0.18): "8.0, the right knee at frames 117-120 going down: its "
     "swing ankle, at its hip's height behind it, passes 6 cm from it (44 cm), the knee 39 cm out sideways at frame 117",
     ("gltf/CesiumMan.glb", 0.28, 0.18): "7.1, the left knee at frames 126-127 going down (8 cm from its hip; 28 cm), and "
