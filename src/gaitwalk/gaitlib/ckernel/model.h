@@ -364,8 +364,9 @@ typedef struct {
     quat ankle_rots[2], bases[2];
     vec3 forwards[2]; /* each leg's heading_direction */
     double weights[2], exact[2];
-    /* On terrain (ground_heel_shares): each leg's share of a shortfall its heel takes, and over how
-     * much (m) its reach limit sets in (reach_drop); standing feet take neither. */
+    /* On terrain (ground_heel_shares): each leg's share of a shortfall its heel takes; and over how
+     * much (m) its reach limit sets in (reach_drop: on terrain ground_heel_shares', and no less than
+     * the pelvis's raise above the clip's, walk_targets); standing feet take neither. */
     double heel_lift[2], reach_ease[2];
 } pose_targets;
 /* The standing pose mixed into the clip's upper body (stand.c): weight 0 is the clip's. */

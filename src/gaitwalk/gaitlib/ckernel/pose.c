@@ -258,10 +258,11 @@ static vec3 swing_target(const gw_model *K, int leg, vec3 hip, vec3 ankle, doubl
  * beyond it the distance is eased, C1 (eased_reach), and the pelvis drops to match. weights say how much each leg's need counts:
  * a planted leg's fully, a swinging one's not until it comes down to land (pose_one), so the
  * pelvis never sinks to let a foot in the air reach further. The larger need of the two is taken
- * by a smooth maximum, so the drop stays C1 where the leg that limits it changes. On terrain,
- * ease (per leg, ground_heel_shares; NULL on flat ground) has the drop set in earlier: from ease
- * short of the clip's longest reach, growing C1 to all of the excess ease past it, so a pelvis
- * rising fast to higher ground slows before a leg to the lower ground is straight. */
+ * by a smooth maximum, so the drop stays C1 where the leg that limits it changes. ease (per leg:
+ * on terrain ground_heel_shares', and no less than the pelvis's raise, walk_targets) has the drop
+ * set in earlier: from ease short of the clip's longest reach, growing C1 to all of the excess
+ * ease past it, so a pelvis rising fast to higher ground slows before a leg to the lower ground is
+ * straight, and a leg a raised pelvis stretches is handed back over frames, not within one. */
 static double reach_drop(const gw_model *K, const vec3 hips[2], const vec3 ankles[2], const double weights[2], const double *ease, const double clip_dist[2]) {
     double need[2];
     for (int leg = 0; leg < 2; leg++) {
@@ -270,7 +271,7 @@ static double reach_drop(const gw_model *K, const vec3 hips[2], const vec3 ankle
         double dist = sqrt(horizontal2 + delta.y * delta.y);
         double wanted = eased_reach(K, leg, dist, clip_dist[leg]);
         need[leg] = pymax(delta.y - sqrt(pymax(wanted * wanted - horizontal2, 0.0)), 0.0);
-        if (ease != NULL && ease[leg] > 0.0) {
+        if (ease[leg] > 0.0) {
             /* The drop for the hip's height above the clip's longest reach (beyond), from ease
              * before it, growing C1 (quadratically) to the whole of it ease after it. */
             double w = ease[leg], beyond = delta.y - sqrt(pymax(K->leg_reach[leg][0] * K->leg_reach[leg][0] - horizontal2, 0.0));
@@ -361,7 +362,7 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
         bend[leg] = sqrt(bends[2 * leg] * bends[2 * leg] + bends[2 * leg + 1] * bends[2 * leg + 1]);
         clip_dist[leg] = hip_ankle_distance(&K->bones[leg], bend[leg]);
     }
-    double drop = reach_drop(K, hips, ankles, weights, K->terrain.heights ? reach_ease : NULL, clip_dist);
+    double drop = reach_drop(K, hips, ankles, weights, reach_ease, clip_dist);
     for (int leg = 0; leg < 2; leg++) hips[leg].y = hips[leg].y - drop;
     vec3 pull = reach_pull(K, hips, ankles, weights);
     for (int leg = 0; leg < 2; leg++) hips[leg] = add(hips[leg], pull);
@@ -567,6 +568,18 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     p->weights[swing] = pymax(leaving, smoothstep(late / SWING_DROP_END));
     p->exact[swing] = pymax(leaving, smoothstep((late - SWING_DROP_END) / (1.0 - SWING_DROP_END)));
     if (K->terrain.heights) ground_heel_shares(K, S, i, k, t_clip, p->heel_lift, p->reach_ease);
+    else p->heel_lift[0] = p->heel_lift[1] = p->reach_ease[0] = p->reach_ease[1] = 0.0;
+    /* A pelvis the warps raise above the clip's (a slower step's) stretches a leg the clip has
+     * all but straight, and the reach limit, easing from the clip's own leg to no more than 0.1 mm
+     * past it (CesiumMan's at heel rise), pinned the knee at 1.3 degrees while the drop took the
+     * excess; as the heel rose the excess ran out at 1.8 mm a frame, and the knee went from pinned
+     * to 8.9 degrees in a frame (0.6x its speed). The limit sets in as far short as the pelvis is
+     * raised, so the drop hands the leg back over a few frames; none at the clip's own speed. The
+     * support leg's and the trailing leg's (the swing leg's until feet adjacent, where it bears
+     * nothing): a landing's reach is planned into ROOT_Y (plan.c's drop_for_reach). */
+    double raised = pymax(value[ROOT_Y], 0.0);
+    p->reach_ease[k] = pymax(p->reach_ease[k], raised);
+    if (t_foot < ev[k][2]) p->reach_ease[swing] = pymax(p->reach_ease[swing], raised);
     p->ankles[k] = support_ankle;
     p->ankle_rots[k] = support_rot;
     p->bases[k] = support_base;
