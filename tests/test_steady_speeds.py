@@ -28,18 +28,6 @@ SPEEDS = (0.5, 0.6, 1.3, 2.0)
 MAX_POP = 3.0
 
 
-# Where the feet still jump at 60 fps (issue 12, open): the landing foot's flexion, planned for a
-# slower step flatter than the clip's (FLEX_SWING at T_OC), is taken out again by foot flat, which
-# this clip reaches within two frames of its landing: the toe comes back up 8 mm in a frame.
-FEET_OPEN = {
-    (
-        "bvh/bandai2_walk_masculine_001.bvh",
-        0.5,
-    ): "the right toe 8 mm up in a frame at its landing, as its flexion is taken out by foot flat",
-    ("bvh/bandai2_walk_masculine_001.bvh", 0.6): "the right toe up in a frame at its landing, as at 0.5 m/s",
-}
-
-
 def _steady_positions(spec: str, fps: float) -> np.ndarray:
     """(walkers, F, J, 3): four walkers, each straight on at one of SPEEDS."""
     velocity = np.stack([np.zeros(len(SPEEDS)), np.array(SPEEDS)], axis=1)
@@ -74,11 +62,6 @@ def feet_at_game_rate(request: pytest.FixtureRequest) -> tuple[str, dict[float, 
 
 
 @pytest.mark.parametrize("speed", SPEEDS)
-def test_the_feet_do_not_jump_at_a_games_rate(
-    feet_at_game_rate: tuple[str, dict[float, float]], speed: float, request: pytest.FixtureRequest
-) -> None:
+def test_the_feet_do_not_jump_at_a_games_rate(feet_at_game_rate: tuple[str, dict[float, float]], speed: float) -> None:
     name, ratios = feet_at_game_rate
-    reason = FEET_OPEN.get((name, speed))
-    if reason is not None:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=f"issue 12: {reason}"))
     assert ratios[speed] <= MAX_POP, f"{name} at {speed} m/s, {GAME_FPS:.0f} fps: the feet's pop ratio {ratios[speed]:.2f}"

@@ -174,6 +174,7 @@ def kernel_model(
             ("ds_ratio", "double_support_ratio"),
             ("flexion_ratio", "flexion_ratio"),
             ("flexion_at_clip", "flexion_at_clip"),
+            ("landing_turn", "landing_turn"),
             ("swivel_at_clip", "swivel_at_clip"),
             ("apex_at_clip", "apex_at_clip"),
             ("nadir_at_clip", "nadir_at_clip"),

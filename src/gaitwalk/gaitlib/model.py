@@ -76,6 +76,9 @@ class GaitModel:
     double_support_ratio: Array  # (2,) each step's double support over the mean: an uneven clip keeps its unevenness
     flexion_ratio: Array  # (2, 3) support foot pitch at T_IC, T_OC over its toe-off pitch; swing foot at T_OC over its toe-off
     flexion_at_clip: Array  # (2,) what the warps compare F_FF(l) with: F_FF(L_k), or the clip's own
+    # (2,) per leg: how far its foot pitches toe down from its landing (its step's T_IC) to its foot
+    # flat, in the clip; the most landing flexion its support foot takes out by then without pitching back up
+    landing_turn: Array
     swivel_at_clip: Array
     apex_at_clip: Array
     nadir_at_clip: Array
@@ -202,6 +205,12 @@ def build_model(canon: CanonicalClip, profile: GaitProfile, terrain: Terrain | N
             canon.sample_positions(pitch[:, swing], events[k, 3]) / _nonzero(p_swing_to),
         ]
 
+    # Each leg's foot from its landing to its foot flat, pitched toe down by (never less than 0).
+    landing_turn = np.empty(2)
+    for k in range(2):
+        landing, flat_from = canon.sample_positions(pitch[:, k], events[k, 0]), canon.sample_positions(pitch[:, k], flat[k, 0])
+        landing_turn[k] = max(0.0, float(flat_from - landing))
+
     # What the clip itself shows, for absolute profiles; anchored ones compare with themselves.
     if anchored.anchor_to_clip:
         at_clip = tuple(getattr(anchored, name)(lengths) for name in ("foot_flexion", "pelvic_swivel", "hip_apex", "hip_nadir"))
@@ -262,6 +271,7 @@ def build_model(canon: CanonicalClip, profile: GaitProfile, terrain: Terrain | N
         double_support_ratio=ds / ds.mean(),
         flexion_ratio=flexion_ratio,
         flexion_at_clip=at_clip[0],
+        landing_turn=landing_turn,
         swivel_at_clip=at_clip[1],
         apex_at_clip=at_clip[2],
         nadir_at_clip=at_clip[3],

@@ -55,7 +55,7 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     slope[TAU] = st.dx[0];
     value[ROOT_Z] = root_z;
     value[ROOT_RY] = gait(K, GAIT_SWIVEL, now.length) / pymax(K->swivel_at_clip[0], 1e-9);
-    value[FLEX_SUPPORT] = flex_now * K->flexion_ratio[0][0];
+    value[FLEX_SUPPORT] = pymin(flex_now * K->flexion_ratio[0][0], K->landing_turn[0]); /* as plan_step lands a swing foot */
     /* The pelvis height offset at T_IC, value and slope, as a steady walk carries it over the
      * switch: the virtual previous step's at its landing, planned from (plan_step holds the nadir
      * from it). Step 0's own, set after planning, was off by the clip's two steps' unevenness

@@ -98,6 +98,7 @@ typedef struct {
     double line_x[2], duration_ratio[2], length_ratio[2], ds_ratio[2];
     double flexion_ratio[2][3];
     double flexion_at_clip[2], swivel_at_clip[2], apex_at_clip[2], nadir_at_clip[2];
+    double landing_turn[2];             /* per leg: its foot's pitch toe down from its landing to its foot flat, in the clip */
     double anc_rot[4], anc_pos[3];     /* world transform of the pelvis's parent */
     const int64_t *hip_chain;           /* joints from the pelvis (exclusive) to the thighs' parents */
     long long hip_chain_length;

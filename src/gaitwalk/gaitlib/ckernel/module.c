@@ -99,6 +99,7 @@ static const field MODEL_FIELDS[] = {
     {COPIED(ds_ratio)},
     {COPIED(flexion_ratio)},
     {COPIED(flexion_at_clip)},
+    {COPIED(landing_turn)},
     {COPIED(swivel_at_clip)},
     {COPIED(apex_at_clip)},
     {COPIED(nadir_at_clip)},

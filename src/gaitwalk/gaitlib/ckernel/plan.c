@@ -416,7 +416,12 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     const int curves[7] = {SWING_X, SWING_Y, SWING_Z, SWING_YAW, TURN_ALPHA, TURN_D, FLEX_SWING};
     const double starts[7] = {swing.offset.x, swing.offset.y, swing.offset.z, yaw_ot, 0.0, 0.0, swing.flex.value};
     const double start_slopes[7] = {swing.offset_slope.x, swing.offset_slope.y, swing.offset_slope.z, 0.0, 0.0, 0.0, swing.flex.slope};
-    const double ends[7] = {end.swing_x, end.swing_y, landing - length_clip + end.swing_dz, 0.0, end.alpha, end.lateral, flex_gain * K->flexion_ratio[k][2]};
+    /* The swing foot lands flexed no flatter than the clip's is at its foot flat (landing_turn): the
+     * support foot takes that flexion out by then, and taking out more turned its toe back up
+     * (bandai2 masculine at 0.5 m/s, whose foot flat is a quarter frame after its landing: 9 degrees
+     * in a 60 fps frame, the toe 8 mm up at the landing). */
+    double flex_end = pymin(flex_gain * K->flexion_ratio[k][2], K->landing_turn[1 - k]);
+    const double ends[7] = {end.swing_x, end.swing_y, landing - length_clip + end.swing_dz, 0.0, end.alpha, end.lateral, flex_end};
     for (int j = 0; j < 7; j++)
         swing_curve(cand, out, curves[j], before_ot, w_ot, w_c, w_oc, starts[j], start_slopes[j], ends[j], value, slope);
     /* The pelvis's height, lowered where the legs need it at the first extreme and the landing
