@@ -509,9 +509,10 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
             double clip_pitch = elevation(sub(f.toe, f.ankle)) - elevation(sub(K->flat_feet[swing].toe, K->flat_feet[swing].ankle));
             w_ankle.y += down * (heel_rise(K, k, clip_pitch - fv[FLEX_SWING]) - heel_rise(K, k, clip_pitch));
         }
-        /* Its flexion pitches it about flex_axis, as the trailing foot's did: square to its toe and
-         * up, the axis turned round as the toe passed under the ankle in early swing, and a slower
-         * step's flexion flipped the foot (bandai1 musical at 0.5 m/s: the toe 6 cm back in a frame). */
+        /* Its flexion pitches it about flex_axis, as the support and trailing feet's do. An axis
+         * square to its toe and up turned round as the toe passed under the ankle in early swing,
+         * and a slower step's flexion flipped the foot (bandai1 musical at 0.5 m/s: the toe 6 cm back
+         * in a frame). */
         vec3 axis = flex_axis(K, swing, f);
         yaw swing_yaw = yaw_of(fv[SWING_YAW]);
         quat w_rot = qmul(yaw_quat(swing_yaw), qmul(qaxis(axis, fv[FLEX_SWING]), f.rot));
