@@ -43,7 +43,7 @@ from gaitwalk.gaitlib.model import GaitModel
 from gaitwalk.gaitlib.skeleton import forward_kinematics
 from gaitwalk.gaitlib.threads import over_walkers
 from gaitwalk.gaitlib.walker import Crowd, Walker
-from machine import describe
+from machine import crowd_sizes, describe
 
 DT = 1.0 / 30.0
 
@@ -202,4 +202,4 @@ def main(sizes: list[int]) -> None:
 
 
 if __name__ == "__main__":
-    main([int(a) for a in sys.argv[1:]] or [1, 100, 800, 10_000])
+    main(crowd_sizes(sys.argv[1:], [1, 100, 800, 10_000], __doc__))

@@ -22,7 +22,7 @@ from gaitwalk.gaitlib.model import GaitModel, build_model
 from gaitwalk.gaitlib.walker import Crowd
 from gaitwalk.io.profile_file import load_profile
 from gaitwalk.io.terrain_file import load_terrain
-from machine import describe
+from machine import crowd_sizes, describe
 
 HILL = Path(__file__).resolve().parents[1] / "examples" / "terrain" / "hill.yaml"
 
@@ -61,4 +61,4 @@ def main(sizes: list[int]) -> None:
 
 
 if __name__ == "__main__":
-    main([int(a) for a in sys.argv[1:]] or [1, 800, 10_000])
+    main(crowd_sizes(sys.argv[1:], [1, 800, 10_000], __doc__))
