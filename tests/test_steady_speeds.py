@@ -10,7 +10,8 @@ bandai1 musical is 0.85 m/s), where a slower step's foot flexion is largest.
 The same walks at 60 fps, a game's rate, for the feet: a jump shows there that 30 fps hides. A
 joint that jumps d in a frame has a second difference of d at any rate, while smooth motion's 99th
 percentile falls fourfold from 30 to 60 fps: CesiumMan's swing ankle, raised 4.4 cm in a frame at
-lift-off at 0.5 m/s, read 2.8 at 30 fps and 7.1 at 60."""
+lift-off at 0.5 m/s, read 2.8 at 30 fps and 7.1 at 60. And the whole pose at 60 fps, where five
+walks still pop (WHOLE_OPEN, strict: each mark goes when its case is fixed)."""
 
 from __future__ import annotations
 
@@ -48,20 +49,63 @@ def test_a_steady_walk_does_not_pop_at_any_speed(steady_walks: tuple[str, dict[f
     assert ratios[speed] <= MAX_POP, f"{name} at {speed} m/s: pop ratio {ratios[speed]:.2f}"
 
 
+# Whole-pose pop ratios over 3 at GAME_FPS, traced in the kernel (python /work/diag/pop_where.py
+# CLIP FACTOR 60 and GW_DBG prints, not kept): (clip, speed) -> the cause measured.
+CMU = "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"
+_CMU_LIFT = (
+    "right knee 3-4 frames after a step switch: the trailing foot, flexed 0.29 rad less than the clip's (0.5 m/s), "
+    "is held by rolled_foot's heel clamp at heel_clear until the clip's heel whips up in the last 2 ms of clip time "
+    "before lift-off, so its ankle goes from still to 12 mm a frame (ankle d2 12.9 mm, knee 23 mm)"
+)
+WHOLE_OPEN = {
+    ("gltf/CesiumMan.glb", 0.6): (
+        "4.83, right knee 32 frames before a switch, in the air: the clip's knee is hyperextended 19 mm (160 degrees "
+        "back) where the walker's is bent 40 mm; solve_skeleton adds the 21 mm it lacks forward, leaving 3 mm forward "
+        "and 6 mm aside, and the knee swivels 65 degrees aside and back in 4 frames. Scaled by bend / wanted the swing "
+        "goes (3.85: the canonical clip's right foot, pinned to its frame 13, rises 13.7 mm in its first frame off "
+        "the pin, through a knee within 1 mm of straight), but the S-curve, whose walker's knee meets the clip's "
+        "hyperextended one, swings sooner: 3.55 -> 4.17"
+    ),
+    (CMU, 0.5): f"4.66, {_CMU_LIFT}",
+    (CMU, 0.6): f"3.52, {_CMU_LIFT}",
+    (CMU, 1.3): (
+        "3.50, right knee in the frame before a switch: the canonical clip's own right hip-ankle distance steps 3 mm "
+        "(793.1 -> 790.1 -> 791.8 mm) at its frame 135 of 141, 6 frames before the landing, near a straight leg"
+    ),
+    ("bvh/bandai2_walk_active_001.bvh", 0.6): (
+        "3.07, Hand_R 11 frames after each switch (19.4 mm/frame^2): where the canonical clip's own right hand "
+        "accelerates most (its frame 4, 78 mm/frame^2 at 30 fps, 4.7 times its median); not traced further"
+    ),
+}
+
+
 @pytest.fixture(scope="module", params=["bundled", *SHARED_CLIPS])
-def feet_at_game_rate(request: pytest.FixtureRequest) -> tuple[str, dict[float, float]]:
-    """Each speed's largest second difference of a foot joint (ankle, toe) at GAME_FPS, over the
-    99th percentile of all joints' (the pop ratio, of the feet)."""
+def walks_at_game_rate(request: pytest.FixtureRequest) -> tuple[str, dict[float, float], dict[float, float]]:
+    """Each speed's pop ratio at GAME_FPS, of the whole pose and of the feet: the largest second
+    difference of any joint, and of a foot joint (ankle, toe), over the 99th percentile of all joints'."""
     positions = _steady_positions(request.param, GAME_FPS)
     feet = clip_model(request.param).canon.legs[:, 2:4].ravel()
-    ratios = {}
+    whole, feet_ratios = {}, {}
     for w, speed in enumerate(SPEEDS):
         second = second_differences(positions[w])
-        ratios[speed] = float(second[:, feet].max() / np.percentile(second, 99))
-    return request.param, ratios
+        level = np.percentile(second, 99)
+        whole[speed] = float(second.max() / level)
+        feet_ratios[speed] = float(second[:, feet].max() / level)
+    return request.param, whole, feet_ratios
 
 
 @pytest.mark.parametrize("speed", SPEEDS)
-def test_the_feet_do_not_jump_at_a_games_rate(feet_at_game_rate: tuple[str, dict[float, float]], speed: float) -> None:
-    name, ratios = feet_at_game_rate
-    assert ratios[speed] <= MAX_POP, f"{name} at {speed} m/s, {GAME_FPS:.0f} fps: the feet's pop ratio {ratios[speed]:.2f}"
+def test_the_feet_do_not_jump_at_a_games_rate(walks_at_game_rate: tuple[str, dict[float, float], dict[float, float]], speed: float) -> None:
+    name, _, feet = walks_at_game_rate
+    assert feet[speed] <= MAX_POP, f"{name} at {speed} m/s, {GAME_FPS:.0f} fps: the feet's pop ratio {feet[speed]:.2f}"
+
+
+@pytest.mark.parametrize("speed", SPEEDS)
+def test_a_steady_walk_does_not_pop_at_a_games_rate(
+    walks_at_game_rate: tuple[str, dict[float, float], dict[float, float]], speed: float, request: pytest.FixtureRequest
+) -> None:
+    name, whole, _ = walks_at_game_rate
+    reason = WHOLE_OPEN.get((name, speed))
+    if reason is not None:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
+    assert whole[speed] <= MAX_POP, f"{name} at {speed} m/s, {GAME_FPS:.0f} fps: pop ratio {whole[speed]:.2f}"
