@@ -156,9 +156,10 @@ def test_a_rolling_foot_keeps_a_lifted_heel_off_the_floor(
     lateral axis (flex_axis; its toe joint may lie off the foot's midline): the toe stays, the foot
     stays rigid and keeps its reach along the axis; where the flexion leaves the heel at least as
     high as the clip's rise or heel_clear (the lower), it is exactly scipy's pitch; elsewhere the
-    heel is lowered only toward that, never below it by more than 0.75 mm (clear of the 3 mm band
-    in which a foot counts as planted), never above the clip's heel, and higher flexion never
-    lowers it."""
+    heel is lowered only toward that, never below it by more than 0.375 mm (a heel prepare's
+    cleaning clears by 3.5 mm stays clear of the 3 mm band in which a foot counts as planted; with
+    0.75, CMU 131's came down to 2.9 mm as it swept sideways), never above the clip's heel, and
+    higher flexion never lowers it."""
     forward = np.array([np.sin(heading), 0.0, np.cos(heading)])
     toward_toe = np.array([np.sin(heading + splay), 0.0, np.cos(heading + splay)])
     toe = np.array([0.3, toe_y, -0.2]) + length * toward_toe
@@ -172,6 +173,6 @@ def test_a_rolling_foot_keeps_a_lifted_heel_off_the_floor(
     floor = min(rise, HEEL_CLEAR)
     if pitched[1] - standing >= floor:
         np.testing.assert_allclose(got, pitched, atol=1e-12)
-    assert got[1] - standing >= floor - 0.00075 - 1e-12
+    assert got[1] - standing >= floor - 0.000375 - 1e-12
     assert pitched[1] - 1e-12 <= got[1] <= max(ankle[1], pitched[1]) + 1e-12
     assert _rolled(ankle, toe, axis, delta + 1e-3, standing)[0][1] >= got[1] - 1e-12

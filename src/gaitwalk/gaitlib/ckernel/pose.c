@@ -76,10 +76,11 @@ foot flex_foot(foot f, vec3 axis, double delta, int toe_pivot) {
 /* A foot rolling on its toe (the late support foot, the trailing foot), pitched by its flexion
  * delta about axis (flex_axis), with its heel kept off the floor: a flexion that lowers the heel (a
  * slower step's foot flexes less than the clip's) lowers it no further than heel_clear above where
- * it stands, nor below the clip's own heel where that is lower, softly (within HEEL_SOFTNESS).
+ * it stands, nor below the clip's own heel where that is lower, softly (within 1.5 HEEL_SOFTNESS).
  * Lowered further, a heel the clip has lifted would sink back into the band in which a foot counts
- * as planted while the clip's heel whips round: a planted foot that slides. standing: the height
- * at which the ankle stands, heel_clear: the model's. */
+ * as planted while the clip's heel whips round: a planted foot that slides. (CMU 131's heel, which
+ * the cleaning clears by only 3.5 mm, was let down to 2.9 mm while it swept 30 mm sideways.)
+ * standing: the height at which the ankle stands, heel_clear: the model's. */
 foot rolled_foot(foot f, vec3 axis, double delta, double standing, double heel_clear) {
     foot r = flex_foot(f, axis, delta, 1);
     double rise = f.ankle.y - standing;
