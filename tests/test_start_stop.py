@@ -45,6 +45,17 @@ KNOWN = {
     ): "0.16 m RMS: its pelvis surges within each 1.5 m step, as on time",
     ("speed step 0.6 to 1.3", "bvh/bandai1_walk_sad_001.bvh"): "pop ratio 3.5 (as on main): its left toe, re-planned 0.3-0.55 s "
     "before the landing, 1.3 m/s twice its clip's speed",
+    ("slow drift 0.6", "bvh/bandai1_walk_musical_001.bvh"): "1.35 mm: in the stop its right toe leaves the floor moving 1.35 mm "
+    "forward in a frame while it rises 0.79 mm, seven frames before the left foot, skimming in 4-5 mm up at 20 mm a frame, lands: "
+    "both feet are off the floor for six frames",
+    ("slow drift 0.5", "bvh/bandai2_walk_masculine_001.bvh"): "1.20 mm: the closing step's right foot comes down heel first, "
+    "its ankle 4.5 mm under where it stands; as its toe comes down (63 mm to the floor over five frames) the ankle rides 2-2.9 mm "
+    "over it, moving 0.3-1.2 mm a frame, then settles",
+    ("slow drift 0.5", "gltf/RobotExpressive.glb:Walking"): "1.20 mm: its take has a flight phase; the support foot leaves the "
+    "floor flat, its keyframes 4 mm up and 17.6 mm back a 30 fps frame later, and a slower step's frame between them reads 0.3 mm "
+    "up, 1.2 mm back",
+    ("slow drift 0.6", "gltf/RobotExpressive.glb:Walking"): "1.30 mm: the support foot leaving the floor flat in its flight phase, "
+    "as at 0.5 m/s (0.25 mm up, 1.3 mm back)",
 }
 CLIPS = SHARED_CLIPS
 
@@ -89,15 +100,37 @@ def test_planted_feet_do_not_drift(stop_walk, request: pytest.FixtureRequest) ->
     assert worst <= 1e-3, f"{name}: planted drift {worst * 1000:.2f} mm"
 
 
+def _interior_drift(result) -> Q.FootJoint:
+    """The foot joint that drifts furthest over the interior frames of a contact (the fidelity
+    issue's measure: the frames a foot joint and its neighbours stand within 3 mm of the height it
+    stands at, found from the motion alone, not from our contact flags)."""
+    return max(Q.fidelity(Q.motion_from_clip(result.clip)).feet, key=lambda f: f.drift_mm)
+
+
 def test_interior_planted_drift(stop_walk, request: pytest.FixtureRequest) -> None:
-    """Planted drift over the interior frames of each contact (the fidelity issue's measure: the
-    frames a foot joint and its neighbours stand within 3 mm of the height it stands at, found
-    from the motion alone, not from our contact flags) <= 1 mm through the start and the stop."""
+    """Planted drift over the interior frames of each contact <= 1 mm through the start and the stop."""
     name, _, result, _ = stop_walk
     _known(request, "interior", name)
-    fidelity = Q.fidelity(Q.motion_from_clip(result.clip))
-    worst = max(fidelity.feet, key=lambda f: f.drift_mm)
+    worst = _interior_drift(result)
     assert worst.drift_mm <= 1.0, f"{name}: {worst.label} drifts {worst.drift_mm:.2f} mm over a contact's interior"
+
+
+@pytest.mark.parametrize("speed", [0.5, 0.6])
+@pytest.mark.parametrize("spec", ["bundled", *CLIPS])
+def test_a_slow_start_walk_and_stop_keep_planted_feet_still(spec: str, speed: float, request: pytest.FixtureRequest) -> None:
+    """Stand 2.5 s, walk 8 s straight at the profile's slowest speeds, stand 4 s: planted drift,
+    over our contacts and over each contact's interior, <= 1 mm through the start, the walk and
+    the stop. A slower step flexes its rolling foot less than the clip's, which lowers a heel the
+    clip lifts: CMU 131's, which prepare clears by only 3.5 mm at its heel-off, came down to
+    2.9 mm while it swept 31 mm sideways (9.1 mm of interior drift at 0.6 m/s, 3.8 at 0.5)."""
+    _known(request, f"slow drift {speed}", spec)
+    model = _cached_model(spec)
+    path = Trajectory.from_segments([Stand(duration=STAND_S), Straight(length=8.0 * speed, speed=speed), Stand(duration=END_STAND_S)])
+    result = synthesize_trajectory(model, path, FPS)
+    flagged = planted_drift(result, model.canon.legs)
+    assert flagged <= 1e-3, f"{spec} at {speed} m/s: planted drift {flagged * 1000:.2f} mm"
+    worst = _interior_drift(result)
+    assert worst.drift_mm <= 1.0, f"{spec} at {speed} m/s: {worst.label} drifts {worst.drift_mm:.2f} mm over a contact's interior"
 
 
 def test_standing_is_still_and_side_by_side(stop_walk, request: pytest.FixtureRequest) -> None:
