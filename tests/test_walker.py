@@ -20,6 +20,7 @@ from gaitwalk.gaitlib.synthesize import Synthesis, synthesize
 from gaitwalk.gaitlib.walker import Crowd, Walker, advance_in_place, initial_state
 from gaitwalk.io.bvh import read_bvh
 from gaitwalk.io.profile_file import load_profile
+from prepare_clips import SHARED_CLIPS, clip_model
 from walk_metrics import contact_runs, planted_drift, second_differences
 
 FPS = 60.0
@@ -129,27 +130,52 @@ def test_no_pops_at_replans(model: GaitModel, low: float, high: float) -> None:
         assert around.max() <= 3.0 * steady
 
 
+# Measured and open (strict, so each mark goes when its case is fixed): (clip, speed).
+STARTS_KNOWN = {
+    ("bvh/bandai2_walk_masculine_001.bvh", 0.5): "1.253x: at every switch into step 0 its trailing left ankle slows "
+    "from 0.52 to 0.12 m/s and back within the 15 ms to its lift-off (the trailing flexion's tail, eased with no slope at either "
+    "end over its 8.5 ms of clip-time double support), a left knee hitch of 8-10 mm/frame^2; the first frame falls exactly on "
+    "the switch, so it lands whole in one frame (10.4), where later switches split it over two (8.2 + 1.6, 4.2 + 4.0)",
+}
+
+
+@pytest.fixture(scope="module", params=["bundled", *SHARED_CLIPS])
+def clip(request: pytest.FixtureRequest) -> tuple[str, GaitModel]:
+    """The bundled walk or a shared real clip: its name and its model."""
+    return request.param, clip_model(request.param)
+
+
 @pytest.mark.parametrize("speed", [0.5, 0.8, 1.1, 1.4, 1.7, 2.0])
-def test_a_walk_started_walking_begins_as_it_goes_on(model: GaitModel, speed: float) -> None:
+def test_a_walk_started_walking_begins_as_it_goes_on(clip: tuple[str, GaitModel], speed: float, request: pytest.FixtureRequest) -> None:
     """A walk started at a speed without standing starts in that speed's steady walk, so at 60 fps
     its first step is no rougher than the steps after it, over every joint and the pelvis alone:
     within a quarter of the roughest of them (where the frames fall in a step moves a step's
-    largest second difference by up to 18 %: the pelvis at 1.1 m/s, 0.89 to 1.08 mm/frame^2).
-    The pelvis began at step 0's own landing offset and flat, into a nadir planned from an offset
-    of 0: at 2.0 m/s it rose 6.8 mm in the first frame (every joint's largest second difference
-    1.43x the later steps'), at 0.8 m/s it fell 8.6 mm in the 41 ms to the nadir (the pelvis's
-    3.3x). It begins as the steady walk carries it over the switch, at the virtual previous step's
-    landing."""
-    result = walk(model, np.full(seconds(4.0), speed))
-    steps = result.step[: result.driven_frames + 1]
-    positions = result.clip.world()[1][: result.driven_frames + 1]
+    largest second difference by up to 18 %: the bundled pelvis at 1.1 m/s, 0.89 to 1.08
+    mm/frame^2), on the bundled walk and every shared clip. The pelvis began at step 0's own
+    landing offset and flat, into a nadir planned from an offset of 0: at 2.0 m/s it rose 6.8 mm
+    in the first frame (every joint's largest second difference 1.43x the later steps'), at
+    0.8 m/s it fell 8.6 mm in the 41 ms to the nadir (the pelvis's 3.3x). It begins as the steady
+    walk carries it over the switch, at the virtual previous step's landing."""
+    name, model = clip
+    reason = STARTS_KNOWN.get((name, speed))
+    if reason is not None:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
+    result = walk(model, np.full(seconds(8.0), speed))
+    switches = np.flatnonzero(np.diff(result.step[: result.driven_frames + 1])) + 1
+    # 4 s, or five steps where they take longer (CesiumMan's and RobotExpressive's at 0.5 m/s).
+    end = max(seconds(4.0), int(switches[4])) + 1
+    steps = result.step[:end]
+    positions = result.clip.world()[1][:end]
     bounds = [0, *(np.flatnonzero(np.diff(steps)) + 1), len(steps)]
     assert len(bounds) >= 6
-    for joints in (slice(None), slice(0, 1)):  # every joint, then joint 0, the pelvis
+    pelvis = model.canon.pelvis
+    for joints in (slice(None), slice(pelvis, pelvis + 1)):  # every joint, then the pelvis
         rough = second_differences(positions[:, joints])  # row f: frame f + 1
         first = rough[: bounds[1] - 1].max()
         later = rough[bounds[1] - 1 :].max()
-        assert first <= 1.25 * later, (joints, first, later)
+        assert first <= 1.25 * later, (
+            f"{name} at {speed} m/s, joints {joints}: first step {first * 1000:.2f} mm/frame^2, later {later * 1000:.2f}"
+        )
 
 
 @pytest.mark.parametrize("radius", [1.5, 2.5, 4.0])
