@@ -176,38 +176,19 @@ def test_the_character_stands_at_its_own_height(walked: Walked) -> None:
 # --- the walk --------------------------------------------------------------------------------------
 
 
-# Measured through the start from standing and the stop each walk makes (issue 14, open); strict,
-# so each mark goes when its case is fixed: (test, case).
-KNOWN = {
-    # From standing, the path setting off at once, the left heel rises from the first frame; CesiumMan's
-    # ankle, 65 mm over its toe and 32 mm behind it, goes 1.8 mm forward for each mm up as the foot
-    # turns, so its first frame (1.25 mm on, 0.69 mm up) is inside the 3 mm band read as planted.
-    ("drift", "cmu-on-cesium"): "left ankle 1.25 mm in the start's first frame, its heel rising (the walk marks it lifted)",
-}
-
-
-def _known(request: pytest.FixtureRequest, test: str, walked: Walked) -> None:
-    reason = KNOWN.get((test, walked.name))
-    if reason is not None:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
-
-
-def test_planted_feet_do_not_sink(walked: Walked, request: pytest.FixtureRequest) -> None:
+def test_planted_feet_do_not_sink(walked: Walked) -> None:
     """Penetration <= 1.5 mm, read back from the file."""
-    _known(request, "sink", walked)
     f = fidelity(metres_motion(walked))
     assert f.penetration_mm <= 1.5, [(j.label, j.penetration_mm) for j in f.feet]
 
 
-def test_planted_feet_hold(walked: Walked, request: pytest.FixtureRequest) -> None:
+def test_planted_feet_hold(walked: Walked) -> None:
     """Interior planted drift <= 1 mm, read back from the file."""
-    _known(request, "drift", walked)
     f = fidelity(metres_motion(walked))
     assert f.planted_drift_mm <= 1.0, [(j.label, j.drift_mm) for j in f.feet]
 
 
-def test_no_pops(walked: Walked, request: pytest.FixtureRequest) -> None:
-    _known(request, "pop", walked)
+def test_no_pops(walked: Walked) -> None:
     assert fidelity(metres_motion(walked)).pop_ratio <= 3.0
 
 
