@@ -190,6 +190,7 @@ def kernel_model(
             ("swing_progress", "swing_progress"),
             ("swing_reach", "swing_reach"),
             ("swing_pitch", "swing_pitch"),
+            ("swing_lift", "swing_lift"),
             ("stance_back", "stance_back"),
             ("stance_rise", "stance_rise"),
         )

@@ -103,6 +103,7 @@ class GaitModel:
     swing_progress: Array  # (2, SWING_SAMPLES + 1)
     swing_reach: Array  # (2, SWING_SAMPLES + 1) the swing toe ahead of its ankle along that way then, in foot lengths (0 to 1)
     swing_pitch: Array  # (2, SWING_SAMPLES + 1) and the swing foot's pitch then, toe up, off its flat-standing pitch (radians)
+    swing_lift: Array  # (2, SWING_SAMPLES + 1) and the lower of its ankle and toe then above their flat-standing heights (m)
     # (2, SWING_SAMPLES + 1) per leg: its ankle at even clip times from its foot flat to the end of the step it
     # supports, how far back along that step's way from where it stands and how far above its standing height
     stance_back: Array
@@ -311,7 +312,8 @@ def _feet(canon: CanonicalClip, sampler: LoopSampler, foot_flat: Array) -> dict[
 
     pivot, ankle, toe = np.empty((2, 3)), np.empty((2, 3)), np.empty((2, 3))
     progress, toe_ahead, pitch = np.empty((2, SWING_SAMPLES + 1)), np.empty((2, SWING_SAMPLES + 1)), np.empty((2, SWING_SAMPLES + 1))
-    back, rise = np.empty((2, SWING_SAMPLES + 1)), np.empty((2, SWING_SAMPLES + 1))
+    back, rise, lift = np.empty((2, SWING_SAMPLES + 1)), np.empty((2, SWING_SAMPLES + 1)), np.empty((2, SWING_SAMPLES + 1))
+    flat_times = [float(np.mean(foot_flat[leg])) for leg in range(2)]
     for k in range(2):
         a = canon.anchors[k]
         pivot[k] = ankle_at(float(events[k, 0]), k) - a
@@ -334,6 +336,11 @@ def _feet(canon: CanonicalClip, sampler: LoopSampler, foot_flat: Array) -> dict[
         # And its ankle-toe line's elevation (its flat-standing one's is taken off below).
         sole = toe_at(times, 1 - k) - ankle_at(times, 1 - k)
         pitch[k] = np.arctan2(sole[:, 1], np.linalg.norm(sole[:, [0, 2]], axis=1))
+        # And how high it is then: its sole's lower end (ankle or toe) above where it stands.
+        swing_flat = flat_times[1 - k]
+        lift[k] = np.minimum(
+            ankle_at(times, 1 - k)[:, 1] - ankle_at(swing_flat, 1 - k)[1], toe_at(times, 1 - k)[:, 1] - toe_at(swing_flat, 1 - k)[1]
+        )
     ground = (toe - ankle)[:, [0, 2]]
     length = np.maximum(np.linalg.norm(ground, axis=1), 0.02)
     standing_pitch = np.arctan2(toe[:, 1] - ankle[:, 1], length)
@@ -346,6 +353,7 @@ def _feet(canon: CanonicalClip, sampler: LoopSampler, foot_flat: Array) -> dict[
         "swing_progress": progress,
         "swing_reach": np.clip(toe_ahead / length[::-1, None], 0.0, 1.0),  # step k's swing is leg 1 - k
         "swing_pitch": pitch - standing_pitch[::-1, None],
+        "swing_lift": lift,
         "stance_back": back,
         "stance_rise": rise,
     }

@@ -126,6 +126,7 @@ typedef struct {
     double swing_progress[2][SWING_SAMPLES + 1]; /* per step: the swing ankle's way along its path at even clip times, T_OT to T_OC */
     double swing_reach[2][SWING_SAMPLES + 1];    /* and its toe ahead of it along the path then, in foot lengths (0 to 1) */
     double swing_pitch[2][SWING_SAMPLES + 1];    /* and the foot's pitch then, toe up, off its flat-standing pitch (radians) */
+    double swing_lift[2][SWING_SAMPLES + 1];     /* and the lower of its ankle and toe above their flat-standing heights (m) */
     double stance_back[2][SWING_SAMPLES + 1];    /* per leg: its ankle from its foot flat to the end of the step it supports, */
     double stance_rise[2][SWING_SAMPLES + 1];    /* how far back along the step's way and how far above its standing height */
     double pelvis_stiffness, heel_lift_ratio;
@@ -416,7 +417,7 @@ double landing_pelvis_ground(const gw_model *K, int k, double support, double la
 void flat_ground_curves(candidates *cand, curve_knots *out, double w_c);
 /* On terrain only (plan_step): the GROUND_* curves of a plan. */
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,
-                 const foot_ground *land, vec3 landing_shift, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
+                 const foot_ground *land, vec3 landing_shift, double support_lift, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
                  candidates *cand);
 double lift_off_weight(const gw_model *K, int k, double t_clip);
 void ground_heel_shares(const gw_model *K, const gw_state *S, long long i, int k, double t_clip, double heel[2], double ease[2]);

@@ -145,6 +145,7 @@ static const field MODEL_FIELDS[] = {
     {COPIED(swing_progress)},
     {COPIED(swing_reach)},
     {COPIED(swing_pitch)},
+    {COPIED(swing_lift)},
     {COPIED(stance_back)},
     {COPIED(stance_rise)},
     {"pelvis_stiffness", REAL, M(pelvis_stiffness), 0},

@@ -44,6 +44,10 @@
 #define LATE_MOST 0.5                    /* up over one (a riser), late: its way at most that at the swing fraction to the power 1 / (1 - this), */
 #define LATE_STEP 0.05                   /* as late as it must be, tried in these steps, */
 #define LIFT_ACCEL 10.0                  /* m/s^2: for its lift to the ground ahead to need no more than this mean acceleration from lift-off */
+#define SWING_KEEP 0.06                  /* m: down, a swing foot keeps this much of its clip's own lift above the ground under it, */
+#define PASS_ABOVE 0.03                  /* and passes its support no more than this above the support's ground (and the hip's, */
+#define FOLD_FROM 0.03                   /* a curve higher than that by this much or less is left as it is, and from this much */
+#define FOLD_FULL 0.08                   /* more on, lowered all the way) */
 #define EARLY_KNOTS 3                    /* knots of GROUND_X and GROUND_Z that carry it */
 #define LIFT_OFF_FADE 1.0                /* of the way from lift-off to feet adjacent, over which a lifted foot stops bearing */
 #define MAX_GROUND_RATE 1.0              /* m/s: the most the pelvis filter leads the ground's rate of rise or fall by */
@@ -738,8 +742,44 @@ void flat_ground_curves(candidates *cand, curve_knots *out, double w_c) {
     for (int c = FIRST_GROUND_CURVE + 1; c < NUM_CURVES; c++) out[c] = out[FIRST_GROUND_CURVE];
 }
 
+/* Down, a swing whose curve from its start to its landing (y) passes its support foot high above
+ * the support's ground (start_x: the swing's start, support and landing: each's ground) comes down
+ * to pass it there: at the clearance sample nearest feet adjacent (of at_u at times at_w, after
+ * w0), a knot (into kt, kx, kd, count, taken at it) no lower than PASS_ABOVE above the support's
+ * ground and the hip's (the pelvis's ground then, raised by what the clip's swing is below its
+ * highest lift: a clip whose foot is lower there than at its highest has that much more room
+ * under its hip), its clearance need and its landing. The Hermite curve from the landing above
+ * down to the floor passes a support three risers down at half the height (cmu's, 28 cm treads,
+ * its knee folded 6 cm from its hip). A curve only a little higher is left (FOLD_FROM, FOLD_FULL):
+ * lowered by 3 cm, bandai2 masculine's, past a nosing, came down 15 cm in a frame onto it. */
+static void feet_adjacent_knot(const gw_model *K, int k, int n, const double *at_u, const double *at_w, const double *need, double w0, double start,
+                               double support, double landing, double *kt, double *kx, double *kd, int *count, int *taken, curve_knots *y,
+                               candidates *cand) {
+    const double(*ev)[4] = K->events;
+    double u_adjacent = (ev[k][2] - ev[k][1]) / (ev[k][3] - ev[k][1]);
+    int at = -1;
+    for (int j = 1; j < n; j++)
+        if (at_w[j] - w0 >= 2.0 * MIN_GAP && (at < 0 || fabs(at_u[j] - u_adjacent) < fabs(at_u[at] - u_adjacent))) at = j;
+    if (at < 0) return;
+    double highest = 0.0;
+    for (int q = 0; q <= SWING_SAMPLES; q++) highest = pymax(highest, K->swing_lift[k][q]);
+    const double heights[3] = {start, support, landing};
+    double hip = pelvis_ground(K, k, ev[k][1] + at_u[at] * (ev[k][3] - ev[k][1]), heights) + highest - swing_sampled(K->swing_lift[k], at_u[at]);
+    double base = hermite_at(y->t, y->x, y->dx, KNOTS, at_w[at]).value;
+    double lower = pymax(base - pymax(pymax(pymax(support, hip) + PASS_ABOVE, need[at]), landing), 0.0);
+    lower *= smoothstep((lower - FOLD_FROM) / (FOLD_FULL - FOLD_FROM));
+    if (!(lower > 1e-3)) return;
+    kt[2] = kt[1], kx[2] = kx[1], kd[2] = kd[1];
+    kt[1] = at_w[at], kx[1] = base - lower, kd[1] = 0.0;
+    *count = 3;
+    taken[at] = 1;
+    monotone_interior(kt, kx, kd, *count);
+    for (int q = 0; q < *count; q++) put_knot(cand, q, kt[q], kx[q], kd[q], 1);
+    pack_knots(cand, *count, y);
+}
+
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,
-                 const foot_ground *landing_on, vec3 landing_shift, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
+                 const foot_ground *landing_on, vec3 landing_shift, double support_lift, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
                  candidates *cand) {
     int swing = 1 - k;
     const double(*ev)[4] = K->events;
@@ -829,6 +869,12 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
     }
     need[0] = -1e300;
     for (int j = 1; j < n; j++) need[j] = pymax(need[j], j + 1 < n ? need[j + 1] : landing_shift.y);
+    /* Down, the clip's own lift clears the ground under the foot but SWING_KEEP of it: kept above
+     * the ground as well, cmu's right foot, which lifts 31 cm on flat ground, was 60 cm above the
+     * tread under it passing its support three risers down, and its knee folded against its hip. */
+    int descending = start_x[1] > landing_shift.y;
+    if (descending)
+        for (int j = 1; j < n; j++) need[j] -= pymax(swing_sampled(K->swing_lift[k], at_u[j]) - SWING_KEEP, 0.0);
     /* Knots where the curve falls short, in two passes (each evaluates the curve once per sample):
      * first the worst shortfalls, no two at neighbouring samples, then any left between them. Up,
      * the knots of a pass spread the lift from the riser ahead over the swing. Down, each knot is
@@ -836,13 +882,14 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
      * but the curve through the knot where the heel passes the nosing clears is pinned to its need,
      * and a foot stepping down two risers came down 12 cm in a frame (bandai1 tired, 28 cm stairs). */
     double kt[2 + CLEARANCE_KNOTS] = {w0, w_oc}, kx[2 + CLEARANCE_KNOTS] = {start_x[1], landing_shift.y}, kd[2 + CLEARANCE_KNOTS] = {start_dx[1], 0.0};
-    int count = 2, taken[SWING_SAMPLES] = {0}, one_by_one = start_x[1] > landing_shift.y;
+    int count = 2, taken[SWING_SAMPLES] = {0};
     curve_knots *y = &out[GROUND_Y];
+    if (descending) feet_adjacent_knot(K, k, n, at_u, at_w, need, w0, start_x[1], support_lift, landing_shift.y, kt, kx, kd, &count, taken, y, cand);
     for (int pass = 0; pass < 2 && count < 2 + CLEARANCE_KNOTS; pass++) {
         double short_by[SWING_SAMPLES];
         int added = 0;
         while (count < 2 + CLEARANCE_KNOTS) {
-            if (added == 0 || one_by_one)
+            if (added == 0 || descending)
                 for (int j = 1; j < n; j++)
                     short_by[j] = taken[j] || at_w[j] - w0 < 2.0 * MIN_GAP ? 0.0 : need[j] - hermite_at(y->t, y->x, y->dx, KNOTS, at_w[j]).value;
             int at = -1;
@@ -857,7 +904,7 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
             count++, added++;
             taken[at] = 1;
             for (int j = imax(at - 1, 1); j <= imin(at + 1, n - 1); j++) short_by[j] = 0.0;
-            if (one_by_one) {
+            if (descending) {
                 monotone_interior(kt, kx, kd, count);
                 for (int q = 0; q < count; q++) put_knot(cand, q, kt[q], kx[q], kd[q], 1);
                 pack_knots(cand, count, y);
