@@ -417,7 +417,7 @@ double landing_pelvis_ground(const gw_model *K, int k, double support, double la
 void flat_ground_curves(candidates *cand, curve_knots *out, double w_c);
 /* On terrain only (plan_step): the GROUND_* curves of a plan. */
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,
-                 const foot_ground *land, vec3 landing_shift, double support_lift, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
+                 const foot_ground *land, vec3 landing_shift, ground origin, double heading, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
                  candidates *cand);
 double lift_off_weight(const gw_model *K, int k, double t_clip);
 void ground_heel_shares(const gw_model *K, const gw_state *S, long long i, int k, double t_clip, double heel[2], double ease[2]);

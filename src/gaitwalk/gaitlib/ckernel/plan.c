@@ -448,7 +448,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     pack_knots(cand, 5, &out[FLEX_SUPPORT]);
     if (trailing_flex != &out[FLEX_TRAILING]) out[FLEX_TRAILING] = *trailing_flex;
     if (K->terrain.heights)
-        ground_plan(K, k, w_c, value, slope, w_ot, w_oc, before_ot, &land, landing_shift, ground_under(K, origin, heading, k).lift, end.place_at, trailing_origin, trailing_heading, trailing_flex, out, cand);
+        ground_plan(K, k, w_c, value, slope, w_ot, w_oc, before_ot, &land, landing_shift, origin, heading, end.place_at, trailing_origin, trailing_heading, trailing_flex, out, cand);
 }
 
 /* A walking step: every curve from now (plan_step) to where end_of_step() puts the step's end

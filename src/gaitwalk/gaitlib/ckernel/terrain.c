@@ -742,18 +742,18 @@ void flat_ground_curves(candidates *cand, curve_knots *out, double w_c) {
     for (int c = FIRST_GROUND_CURVE + 1; c < NUM_CURVES; c++) out[c] = out[FIRST_GROUND_CURVE];
 }
 
-/* Down, a swing whose curve from its start to its landing (y) passes its support foot high above
- * the support's ground (start_x: the swing's start, support and landing: each's ground) comes down
- * to pass it there: at the clearance sample nearest feet adjacent (of at_u at times at_w, after
- * w0), a knot (into kt, kx, kd, count, taken at it) no lower than PASS_ABOVE above the support's
- * ground and the hip's (the pelvis's ground then, raised by what the clip's swing is below its
- * highest lift: a clip whose foot is lower there than at its highest has that much more room
- * under its hip), its clearance need and its landing. The Hermite curve from the landing above
- * down to the floor passes a support three risers down at half the height (cmu's, 28 cm treads,
- * its knee folded 6 cm from its hip). A curve only a little higher is left (FOLD_FROM, FOLD_FULL):
- * lowered by 3 cm, bandai2 masculine's, past a nosing, came down 15 cm in a frame onto it. */
+/* Down, a swing whose curve from its start to its landing (y, from start to landing) passes its
+ * support foot (standing in the frame at origin, heading) high above the support's ground comes
+ * down to pass it there: at the clearance sample nearest feet adjacent (of at_u at times at_w,
+ * after w0), a knot (into kt, kx, kd, count, taken at it) no lower than PASS_ABOVE above the
+ * support's ground and the hip's (the pelvis's ground then, raised by what the clip's swing is
+ * below its highest lift: a clip whose foot is lower there than at its highest has that much more
+ * room under its hip), its clearance need and its landing. The Hermite curve from the landing
+ * above down to the floor passes a support three risers down at half the height (cmu's, 28 cm
+ * treads, its knee folded 6 cm from its hip). A curve only a little higher is left (FOLD_FROM,
+ * FOLD_FULL): lowered by 3 cm, bandai2 masculine's, past a nosing, came down 15 cm in a frame. */
 static void feet_adjacent_knot(const gw_model *K, int k, int n, const double *at_u, const double *at_w, const double *need, double w0, double start,
-                               double support, double landing, double *kt, double *kx, double *kd, int *count, int *taken, curve_knots *y,
+                               ground origin, double heading, double landing, double *kt, double *kx, double *kd, int *count, int *taken, curve_knots *y,
                                candidates *cand) {
     const double(*ev)[4] = K->events;
     double u_adjacent = (ev[k][2] - ev[k][1]) / (ev[k][3] - ev[k][1]);
@@ -761,11 +761,12 @@ static void feet_adjacent_knot(const gw_model *K, int k, int n, const double *at
     for (int j = 1; j < n; j++)
         if (at_w[j] - w0 >= 2.0 * MIN_GAP && (at < 0 || fabs(at_u[j] - u_adjacent) < fabs(at_u[at] - u_adjacent))) at = j;
     if (at < 0) return;
-    double highest = 0.0;
+    double base = hermite_at(y->t, y->x, y->dx, KNOTS, at_w[at]).value;
+    if (!(base - pymax(need[at], landing) > FOLD_FROM)) return; /* (nothing to lower: the support's ground is not looked up) */
+    double support = ground_under(K, origin, heading, k).lift, highest = 0.0;
     for (int q = 0; q <= SWING_SAMPLES; q++) highest = pymax(highest, K->swing_lift[k][q]);
     const double heights[3] = {start, support, landing};
     double hip = pelvis_ground(K, k, ev[k][1] + at_u[at] * (ev[k][3] - ev[k][1]), heights) + highest - swing_sampled(K->swing_lift[k], at_u[at]);
-    double base = hermite_at(y->t, y->x, y->dx, KNOTS, at_w[at]).value;
     double lower = pymax(base - pymax(pymax(pymax(support, hip) + PASS_ABOVE, need[at]), landing), 0.0);
     lower *= smoothstep((lower - FOLD_FROM) / (FOLD_FULL - FOLD_FROM));
     if (!(lower > 1e-3)) return;
@@ -779,7 +780,7 @@ static void feet_adjacent_knot(const gw_model *K, int k, int n, const double *at
 }
 
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,
-                 const foot_ground *landing_on, vec3 landing_shift, double support_lift, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
+                 const foot_ground *landing_on, vec3 landing_shift, ground origin, double heading, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,
                  candidates *cand) {
     int swing = 1 - k;
     const double(*ev)[4] = K->events;
@@ -884,7 +885,7 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
     double kt[2 + CLEARANCE_KNOTS] = {w0, w_oc}, kx[2 + CLEARANCE_KNOTS] = {start_x[1], landing_shift.y}, kd[2 + CLEARANCE_KNOTS] = {start_dx[1], 0.0};
     int count = 2, taken[SWING_SAMPLES] = {0};
     curve_knots *y = &out[GROUND_Y];
-    if (descending) feet_adjacent_knot(K, k, n, at_u, at_w, need, w0, start_x[1], support_lift, landing_shift.y, kt, kx, kd, &count, taken, y, cand);
+    if (descending) feet_adjacent_knot(K, k, n, at_u, at_w, need, w0, start_x[1], origin, heading, landing_shift.y, kt, kx, kd, &count, taken, y, cand);
     for (int pass = 0; pass < 2 && count < 2 + CLEARANCE_KNOTS; pass++) {
         double short_by[SWING_SAMPLES];
         int added = 0;
