@@ -107,3 +107,26 @@ def test_bandai_gltf_agrees_with_its_bvh() -> None:
     assert (a.up_axis, a.unit) == (b.up_axis, b.unit)
     assert b.speed == pytest.approx(a.speed, rel=0.05)
     assert b.cadence == pytest.approx(a.cadence, rel=0.08)
+
+
+def test_a_toe_that_lands_at_its_lowest_is_pinned_there() -> None:
+    """RobotExpressive's right toe lands at the bottom of its contact and rises 7-8 mm as its heel
+    comes down: it rests where it landed, and its pin stands there, as low as the take's toe gets
+    in the contact (read at prepare's virtual toe), not at the contact's median 3.6 mm higher
+    (the rule for a toe sinking through the floor mid-contact, CesiumMan's, which lands above its
+    bottom). Pinned higher, the toe stood higher in every synthesized walk than in the take, so its
+    swing top came out 3.7 mm lower above where it stands."""
+    from gaitwalk.cli.check import end_sites
+    from gaitwalk.gaitlib import quality as Q
+
+    path = DATA / "gltf/RobotExpressive.glb"
+    loaded = read_clip(path, animation="Walking")
+    result = prepare(loaded.clip)
+    canon = result.canonical
+    take = Q._analyse(Q.reference_walk(loaded.clip, end_sites=end_sites(path), prepared=result).motion)
+    for leg in range(2):
+        pinned = canon.toe_position[canon.contacts[:, leg, 1], leg, 1]
+        take_toe = take.feet[:, leg, 1, 1]
+        lowest = float(np.min(take_toe))
+        assert np.ptp(pinned) < 1e-9
+        assert pinned[0] == pytest.approx(lowest, abs=0.5e-3), leg

@@ -713,9 +713,11 @@ def _toe_height(heights: Array, flat: Bool) -> float:
     three frames): a dip, not where it rests. A toe whose median lies more than REST_BAND above the
     bottom of its contact is not resting there but sinking through the floor mid-contact
     (CesiumMan's keyframed toe, by 11 mm): it stands at its median, on the floor its heel and knee
-    are fitted to."""
+    are fitted to. A toe that lands at the bottom of its contact is resting there, and rises after
+    as its heel comes down (RobotExpressive's right toe, 7-8 mm): at the median, it stood 3.6 mm
+    above where the take's rests, and every walk's swing top 3.7 mm lower above it."""
     bottom, median = rest_level(heights), float(np.median(heights))
-    if median - bottom > REST_BAND:
+    if median - bottom > REST_BAND and heights[0] - bottom > REST_BAND:
         return median
     return float(np.min(heights[flat])) if np.any(flat) else bottom
 
