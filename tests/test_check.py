@@ -144,6 +144,27 @@ def test_a_gltf_reference_reads_its_swing_apex_at_every_phase_of_our_frames(shar
     assert compared["reference"]["swing_height_mm"][0] == pytest.approx(419.3, abs=0.1)
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 12: 1.1 mm short, past the 1 mm allowance: prepare's window, 0.96 of a frame off the take's 30 fps frames,"
+    " reads its keyed feet on chords (1.25 mm off the right toe's top), and the kernel's swings fall 0.3-1.25 mm under"
+    " the canonical toe's top (0.4 of it the clearance's softness)",
+)
+def test_a_fast_robot_walk_keeps_its_takes_swing_height(shared_data: Path, tmp_path: Path) -> None:
+    """RobotExpressive walked straight at the profile's fastest, 2.69 m/s (its clip walks 3.2): its
+    swing toe peaks no more than the 1 mm a swing may fall short (benchmarks/fidelity.py) under
+    the least top the take reads at any phase of our frames (--reference)."""
+    take = shared_data / "gltf" / "RobotExpressive.glb"
+    path = tmp_path / "fast.yaml"
+    path.write_text("format: gaitwalk-trajectory\nversion: 1\nsegments:\n  - straight: {duration: 8, speed: 2.69}\n")
+    out = tmp_path / "robot.glb"
+    walk = ["--trajectory", str(path), "--no-start-standing", "--no-stop", "-o", str(out)]
+    result = runner.invoke(app, ["synth", "--clip", str(take), "--anim", "Walking", *walk])
+    assert result.exit_code == 0, result.output
+    result = runner.invoke(app, ["check", str(out), "--reference", str(take), "--reference-anim", "Walking", "--json"])
+    assert json.loads(result.stdout)[0]["reference"]["swing_height_deficit_mm"] <= 1.0
+
+
 def test_a_walk_on_an_ik_rig_is_read_at_the_virtual_toes_of_its_reference(shared_data: Path, tmp_path: Path) -> None:
     """RobotExpressive's toes are virtual, rigid with its IK feet where prepare put them (ahead of
     the ankle the way the knees point while the foot is down, read from the take's frames). A walk
