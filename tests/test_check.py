@@ -144,16 +144,14 @@ def test_a_gltf_reference_reads_its_swing_apex_at_every_phase_of_our_frames(shar
     assert compared["reference"]["swing_height_mm"][0] == pytest.approx(419.3, abs=0.1)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 12: 1.1 mm short, past the 1 mm allowance: prepare's window, 0.96 of a frame off the take's 30 fps frames,"
-    " reads its keyed feet on chords (1.25 mm off the right toe's top), and the kernel's swings fall 0.3-1.25 mm under"
-    " the canonical toe's top (0.4 of it the clearance's softness)",
-)
 def test_a_fast_robot_walk_keeps_its_takes_swing_height(shared_data: Path, tmp_path: Path) -> None:
     """RobotExpressive walked straight at the profile's fastest, 2.69 m/s (its clip walks 3.2): its
     swing toe peaks no more than the 1 mm a swing may fall short (benchmarks/fidelity.py) under
-    the least top the take reads at any phase of our frames (--reference)."""
+    the least top the take reads at any phase of our frames (--reference): 0.73 mm. Its right toe
+    fell 4.9 mm short while prepare pinned it at its contact's median, 3.6 mm above where it lands
+    and rests, and 1.1 mm while the kernel's clearance raise fell 0.5 mm short of a deficit (its
+    own flexion 2.0 mm under the clip's toe at the swing top). prepare's window still reads the
+    keyed feet on chords, 0.96 of a frame off the take's 30 fps frames: 1.25 mm off the top."""
     take = shared_data / "gltf" / "RobotExpressive.glb"
     path = tmp_path / "fast.yaml"
     path.write_text("format: gaitwalk-trajectory\nversion: 1\nsegments:\n  - straight: {duration: 8, speed: 2.69}\n")

@@ -63,7 +63,7 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
 #define SMOOTH_MAX 5e-4 /* m: the smooth maximum of the legs' reach needs is within this of the maximum (pose.c) */
 #define HEEL_SOFTNESS 2.5e-4 /* m: how softly a rolling foot's heel is kept off the floor (pose.c): it gives up to 1.5x this, within
                               * the 0.5 mm prepare's cleaning clears a lifted heel by over the 3 mm band (BAND_CLEAR) */
-#define CLEARANCE_SOFTNESS 1e-3 /* m: how softly the swing foot's toe is kept above the clip's (pose.c) */
+#define CLEARANCE_SOFTNESS 1e-3 /* m: the deficit under the clip's toe over which the swing foot's raise eases in (pose.c) */
 #define MAX_CHAIN 32      /* the pelvis and the joints between it and the thighs */
 #define MAX_HEEL_ELEVATION 1.2217304763960306 /* 70 degrees: the steepest a lifted heel puts the ankle over the toe (terrain.c, model.py's _uphill_reach) */
 #define UPHILL_GRADES 10  /* slopes of 0, 1, .. 9 degrees at which a step's reach uphill is known (model.py's _uphill_reach) */

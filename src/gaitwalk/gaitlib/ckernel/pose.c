@@ -426,6 +426,18 @@ double closing_foot_time(const gw_state *S, long long i) {
     return w_oc - r1 * (a * u + (1.0 - a) * u * u);
 }
 
+/* How far a swing foot whose toe is deficit below the clip's is raised: nothing where it is not
+ * below, all of it from CLEARANCE_SOFTNESS below, and a C1 cubic between (never more than the
+ * deficit). The smooth positive part 0.5 (d + sqrt(d^2 + s^2) - s) it replaces fell s/2 short of
+ * every deficit and lowered a toe above the clip's by up to s/2: RobotExpressive's swing top came
+ * out 0.39 mm under its clip's, 2.0 mm under by its own flexion there. */
+static double clearance_raise(double deficit) {
+    if (deficit <= 0.0) return 0.0;
+    if (deficit >= CLEARANCE_SOFTNESS) return deficit;
+    double u = deficit / CLEARANCE_SOFTNESS;
+    return CLEARANCE_SOFTNESS * u * u * (2.0 - u);
+}
+
 /* The IK's targets for walker i as the paper's walking puts them (sections 4.2-4.4). */
 void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p) {
     int k = (int)S->step[i];
@@ -519,14 +531,14 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         quat w_rot = qmul(yaw_quat(swing_yaw), qmul(qaxis(axis, fv[FLEX_SWING]), f.rot));
         /* Clearance: the swing foot's flexion pitches it about the ankle; where that would carry
          * the toe lower than the clip's toe is at this point of the swing, the foot is raised by
-         * the difference (a smooth positive part, so nothing pops where it starts). The toes keep
-         * their own orientation (solve_skeleton), so their tips clear as the clip's do. */
+         * the difference (clearance_raise, eased in C1, so nothing pops where it starts). The toes
+         * keep their own orientation (solve_skeleton), so their tips clear as the clip's do. */
         double clear_y = f.toe.y - anchor_k.y;
         int closing = S->mode[i] == MODE_CLOSE || S->mode[i] == MODE_STAND;
         if (closing) /* a closing foot lands flat, not on the clip's heel strike (stand.c) */
             clear_y -= smoothstep((t_foot - ev[k][2]) / (ev[k][3] - ev[k][2])) * (clear_y - K->flat_feet[swing].toe.y);
         double deficit = clear_y - (w_ankle.y + qrot(w_rot, v3_at(K->toe_offset[swing])).y);
-        double raise = 0.5 * (deficit + sqrt(deficit * deficit + CLEARANCE_SOFTNESS * CLEARANCE_SOFTNESS) - CLEARANCE_SOFTNESS);
+        double raise = clearance_raise(deficit);
         /* A walking foot's raise is gone by its landing, where the support foot takes over without
          * one: kept to the end, a slower step's foot (flexed 27 degrees flatter than the clip's for
          * the landing, bandai2 masculine at 0.5 m/s) hung 55 mm up in the frame before it landed. */
