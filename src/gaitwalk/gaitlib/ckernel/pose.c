@@ -316,6 +316,13 @@ static quat nlerp(quat q, quat r, double w) {
     return qnormalize(q4((1.0 - w) * q.x + s * r.x, (1.0 - w) * q.y + s * r.y, (1.0 - w) * q.z + s * r.z, (1.0 - w) * q.w + s * r.w));
 }
 
+/* How fast a knee the walker bends more than the clip's leaves the clip's swivel for forward (per
+ * bend of the clip's). 1.5 keeps CesiumMan's right knee, hyperextended 19 mm where the walker at
+ * 0.6 m/s bends it 40, within 39 degrees of forward. Faster turns the knee more for the few mm a
+ * turn at the clip's speed asks of a hyperextended knee: 1.75 took CesiumMan's knees on the 2.5 m
+ * turn to 22.3 m/s^2, past 1.5 times its take's 14.7 (test_fidelity). */
+#define SWIVEL_FADE 1.5
+
 /* Local rotations and translations of the whole skeleton: the clip's upper body under the
  * synthesised root (mixed with the standing pose's by mix, when given), and the legs by two-bone
  * IK to the ankle targets (section 4.5). */
@@ -378,12 +385,23 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
         double bend_cos = bends[2 * leg], bend_sin = bends[2 * leg + 1];
         vec3 target = swing_target(K, leg, hips[leg], ankles[leg], exact[leg], clip_dist[leg]);
         double wanted = knee_off_axis(&K->bones[leg], norm(sub(target, hips[leg])));
-        /* The swivel's cosine and sine: the bend, lengthened forward to what the knee needs, normalised;
-         * bend the clip's knee lacks goes forward, so a knee straight (or hyperextended) in the clip
-         * that the walker bends, bends the way knees do. */
-        double forward_bend = bend_cos + pymax(0.0, wanted - bend[leg]);
-        double length = sqrt(forward_bend * forward_bend + bend_sin * bend_sin);
-        double swivel_cos = length > 0.0 ? forward_bend / length : 1.0, swivel_sin = length > 0.0 ? bend_sin / length : 0.0;
+        /* The swivel: the clip's where the walker's knee bends no more than the clip's; where it bends
+         * more, it turns from the clip's towards forward (the knee as far aside as the clip's, bent the
+         * rest of the way ahead), the clip's part fading by e^-SWIVEL_FADE for each bend of the clip's
+         * the walker's knee bends past it. So a knee straight or hyperextended in the clip that the
+         * walker bends, bends the way knees do, and one the walker straightens onto the clip's
+         * hyperextended bend comes round to it through the side over the frames the bends close in.
+         * The bend the clip lacks added forward as a vector left a 7 mm vector to turn by where
+         * CesiumMan's right knee, hyperextended 19 mm, bends 40 at 0.6 m/s: the knee swung 65 degrees
+         * aside and back in 4 frames. */
+        double swivel_cos = bend[leg] > 0.0 ? bend_cos / bend[leg] : 1.0, swivel_sin = bend[leg] > 0.0 ? bend_sin / bend[leg] : 0.0;
+        if (wanted > bend[leg]) {
+            double forward = atan2(bend_sin, sqrt(wanted * wanted - bend_sin * bend_sin));
+            double clip_part = bend[leg] > 0.0 ? exp(-SWIVEL_FADE * (wanted / bend[leg] - 1.0)) : 0.0;
+            double swivel = forward + (atan2(bend_sin, bend_cos) - forward) * clip_part;
+            swivel_cos = cos(swivel);
+            swivel_sin = sin(swivel);
+        }
         leg_rotations w = two_bone_ik(hips[leg], target, swivel_cos, swivel_sin, forwards[leg], thigh_ref, q4_at(rot + 4 * knee), &K->bones[leg]);
         q4_put(rot + 4 * thigh, qmul(qinv(parent_rot), w.thigh));
         q4_put(rot + 4 * knee, qmul(qinv(w.thigh), w.knee));
