@@ -74,7 +74,7 @@ class CrowdState(NamedTuple):
     follow: Array  # (N,) the speed a start's ramp or a stop has reached
     stop_point: Array  # (N, 2) where a stop brings the pelvis to rest
     blend: Array  # (N, 4) standing weight (0 walking, 1 standing), its rate, time to its target, walking curves' rest time
-    stand_feet: Array  # (N, 2, 7) the standing feet: ankle position, rotation (xyzw)
+    stand_feet: Array  # (N, 2, 11) the standing feet: ankle position, rotation (xyzw), the toes' local rotation (xyzw)
     stand_time: Array  # (N,) seconds standing
     pivot: Array  # (N, 6) a pivot step: leg (-1: none), elapsed, angle, centre (x, z), first of a pair
     hold: Array  # (N, 2) clip times between which a start or a closing step holds its support foot's sample
@@ -116,7 +116,7 @@ class CrowdState(NamedTuple):
         return CrowdState(
             np.zeros(n, dtype=np.int64), f(), f(2), f(), f(2), f(), f(NUM_CURVES, 3, KNOTS), f(),
             f(2), f(), f(), f(), f(), f(), np.zeros(n, dtype=np.bool_), f(GROUND_STATE),
-            np.zeros(n, dtype=np.int64), f(), f(2), f(4), f(2, 7), f(), f(6), f(2), f(10), f(2), f(2, 4), f(4),
+            np.zeros(n, dtype=np.int64), f(), f(2), f(4), f(2, 11), f(), f(6), f(2), f(10), f(2), f(2, 4), f(4),
         )  # fmt: skip
 
 

@@ -200,7 +200,7 @@ typedef struct {
     double *follow;                    /* (N,) the speed a ramp or a stop has reached */
     double *stop_point;                /* (N, 2) where a stop brings the pelvis to rest */
     double *blend;                     /* (N, 4) standing weight, its rate, time left to its target, walking curves' rest time */
-    double *stand_feet;                /* (N, 2, 7) each standing foot: ankle position, rotation */
+    double *stand_feet;                /* (N, 2, 11) each standing foot: ankle position, rotation, its toes' local rotation */
     double *stand_time;                /* (N,) seconds standing (the idle's clock) */
     double *pivot;                     /* (N, 6) a pivot step: leg (-1: none), elapsed, angle, centre x, z, first of a pair */
     double *hold;                      /* (N, 2) clip times between which a start or a closing step holds its support foot's */
@@ -388,6 +388,7 @@ foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw he
 void derive_model(gw_model *K);
 void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p);
 void solve_targets(const gw_model *K, gw_scratch *work, const pose_targets *p, const upper_mix *mix, double *rot, double *trans);
+quat clip_toes(const gw_model *K, segment g, int leg); /* leg's toes' local rotation in the clip at g */
 void walk_contacts(const gw_model *K, const gw_scratch *work, double t_clip, unsigned char *contacts);
 void pose_one(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, gw_pose out);
 void play_one(const gw_model *K, double t_clip, double *world_rot, double *world_pos);

@@ -414,6 +414,12 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
     }
 }
 
+quat clip_toes(const gw_model *K, segment g, int leg) {
+    double q[4];
+    channels_at(&K->clip, g, 4 * K->legs[leg][3], 4, q);
+    return qnormalize(q4_at(q));
+}
+
 /* How far a closing foot's ankle rises, pitched toe up by phi from its mid foot-flat about step
  * k's closing heel (on the floor, closing_heel behind the ankle) rather than about the ankle. */
 double heel_rise(const gw_model *K, int k, double phi) {
@@ -507,6 +513,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     const double *fv = value;
     double t_foot = t_clip;
     foot swing_clip;
+    quat foot_toes = q4(0.0, 0.0, 0.0, 1.0); /* the turn from the clip's toes at t_clip to those at t_foot */
     if (w_foot > S->time[i]) {
         curves_at(K, S, i, w_foot, ahead, NULL);
         fv = ahead;
@@ -515,6 +522,9 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         double clip_foot_channels[CH_BEND];
         channels_at(&K->clip, g_foot, 4 * K->joints, CH_BEND, clip_foot_channels);
         swing_clip = foot_of_channels(K, clip_foot_channels, g_foot, swing);
+        /* Its toes at its own time too: solve_skeleton puts the clip's at t_clip on the base, and
+         * those turned on after the foot was down (CesiumMan's toe tip 0.12 mm while it stood). */
+        foot_toes = qmul(clip_toes(K, g_foot, swing), qinv(clip_toes(K, g, swing)));
     } else {
         swing_clip = foot_of_channels(K, clip, g, swing);
     }
@@ -565,7 +575,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         yaw foot_turned = fv == value ? turned : yaw_add(turn, yaw_of(foot_alpha)); /* heading + foot_alpha */
         swing_ankle = add(place, yaw_rotate(foot_turned, w_ankle));
         swing_rot = qmul(yaw_quat(foot_turned), w_rot);
-        swing_base = qmul(yaw_quat(foot_turned), qmul(yaw_quat(swing_yaw), f.base));
+        swing_base = qmul(yaw_quat(foot_turned), qmul(yaw_quat(swing_yaw), qmul(f.base, foot_toes)));
         swing_heading = heading + foot_alpha;
         /* The knee's plane turns with the swing foot (SWING_YAW from the trailing foot's heading at
          * lift-off), as it turned with the trailing foot until then: taken from the step's heading,

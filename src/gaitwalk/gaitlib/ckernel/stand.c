@@ -198,7 +198,7 @@ static foot blend_foot(const gw_model *K, int leg, foot w, foot s, double b) {
 }
 
 static foot stored_foot(const gw_state *S, long long i, int leg) {
-    const double *f = S->stand_feet + (2 * i + leg) * 7;
+    const double *f = S->stand_feet + (2 * i + leg) * 11;
     foot r;
     r.ankle = v3_at(f);
     r.rot = q4_at(f + 3);
@@ -207,10 +207,17 @@ static foot stored_foot(const gw_state *S, long long i, int leg) {
 }
 
 static void store_foot(gw_state *S, long long i, int leg, foot f) {
-    double *d = S->stand_feet + (2 * i + leg) * 7;
+    double *d = S->stand_feet + (2 * i + leg) * 11;
     v3_put(d, f.ankle);
     q4_put(d + 3, f.rot);
 }
+
+/* A standing foot's toes, their local rotation (in the ankle's frame): the standing pose's when
+ * it stands from the start, where the walk had them when it comes to stand (a foot planted flat
+ * keeps its toes as they came down, so the settling moves nothing of it). */
+static quat stored_toes(const gw_state *S, long long i, int leg) { return q4_at(S->stand_feet + (2 * i + leg) * 11 + 7); }
+
+static void store_toes(gw_state *S, long long i, int leg, quat toes) { q4_put(S->stand_feet + (2 * i + leg) * 11 + 7, toes); }
 
 static int feet_stored(const gw_state *S, long long i) { return S->blend[4 * i + 3] < 0.0; }
 
@@ -777,7 +784,7 @@ static double held_time(const gw_state *S, long long i, double t_clip) {
     return clamp(t_clip, S->hold[2 * i], S->hold[2 * i + 1]);
 }
 
-/* walk_targets, with the support foot held flat where held_time holds it. */
+/* walk_targets, with the support foot held flat where held_time holds it, its toes too. */
 static void held_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p) {
     walk_targets(K, S, work, i, p);
     int k = (int)S->step[i];
@@ -793,7 +800,12 @@ static void held_targets(const gw_model *K, const gw_state *S, gw_scratch *work,
         ground origin = {S->origin[2 * i], S->origin[2 * i + 1]};
         p->ankles[k] = add(v3(origin.x, 0.0, origin.z), yaw_rotate(heading, f.ankle));
         p->ankle_rots[k] = qmul(yaw_quat(heading), f.rot);
-        p->bases[k] = qmul(yaw_quat(heading), f.base);
+        /* The toes are the clip's at the held time: solve_targets puts the clip's toes at the
+         * pose's time on the base, so the base carries the turn from those to the held ones. At
+         * the pose's time, CMU 131's held support toe tip sank 5 mm through the closing step and
+         * CesiumMan's moved 7.7 mm, while the ankle and toe joints stood. */
+        quat held_toes = qmul(clip_toes(K, seg_at(K, held), k), qinv(clip_toes(K, p->g, k)));
+        p->bases[k] = qmul(yaw_quat(heading), qmul(f.base, held_toes));
         if (K->terrain.heights) { /* on the ground the support foot stands on, as walk_targets puts it */
             foot_ground under = ground_under(K, origin, S->heading[i], k);
             p->ankles[k] = on_ground(&under, p->ankles[k]);
@@ -823,8 +835,14 @@ static void held_contacts(const gw_model *K, const gw_state *S, const gw_scratch
     }
 }
 
-/* The walking feet now, rolled flat: what standing keeps. */
-static void flattened_feet(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, foot feet[2]) {
+/* Leg's toes' local rotation as walk targets p put them (solve_targets's: the clip's toes on the
+ * foot's base, in the ankle's frame). */
+static quat walking_toes(const gw_model *K, const pose_targets *p, int leg) {
+    return qnormalize(qmul(qinv(p->ankle_rots[leg]), qmul(p->bases[leg], clip_toes(K, p->g, leg))));
+}
+
+/* The walking feet now, rolled flat, and their toes: what standing keeps. */
+static void flattened_feet(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, foot feet[2], quat toes[2]) {
     pose_targets p;
     held_targets(K, S, work, i, &p);
     for (int leg = 0; leg < 2; leg++) {
@@ -833,6 +851,7 @@ static void flattened_feet(const gw_model *K, const gw_state *S, gw_scratch *wor
         f.rot = p.ankle_rots[leg];
         f.toe = toe_of(K, leg, f.ankle, f.rot);
         feet[leg] = flattened(K, leg, f, trailing_before_lift_off(K, S, i, leg, p.t_clip));
+        toes[leg] = walking_toes(K, &p, leg);
     }
 }
 
@@ -851,6 +870,7 @@ void initial_standing(const gw_model *K, gw_state *S, gw_scratch *work, long lon
             f.rot = qmul(under.rot, f.rot);
         }
         store_foot(S, i, leg, f);
+        store_toes(S, i, leg, qnormalize(q4_at(K->stand_rotations + 4 * K->legs[leg][3])));
     }
     enter_stand(S, i, 0.0, 0.0);
     S->blend[4 * i] = 1.0;
@@ -1292,15 +1312,18 @@ int walker_frame(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
             S->time[i] = pymin(S->time[i] + dt, S->blend[4 * i + 3]);
             blend_step(S, i, dt, 1.0);
             foot feet[2];
-            flattened_feet(K, S, work, i, feet);
+            quat toes[2];
+            flattened_feet(K, S, work, i, feet, toes);
             /* The ideal follows the pelvis to over the stance as the pose settles (C1, with the weight). */
             vec3 c = stance_centre(K, feet);
             double b = S->blend[4 * i], *rest = S->ideal_path + 10 * i;
             S->ideal[2 * i] = rest[0] + b * (c.x - rest[0]);
             S->ideal[2 * i + 1] = rest[1] + b * (c.z - rest[1]);
             if (b < 1.0) return 0;
-            store_foot(S, i, 0, feet[0]);
-            store_foot(S, i, 1, feet[1]);
+            for (int leg = 0; leg < 2; leg++) {
+                store_foot(S, i, leg, feet[leg]);
+                store_toes(S, i, leg, toes[leg]);
+            }
             S->blend[4 * i + 3] = -1.0;
             return 0;
         }
@@ -1353,7 +1376,7 @@ static void standing_pose(const gw_model *K, const gw_state *S, gw_scratch *work
     for (int leg = 0; leg < 2; leg++) {
         p.ankles[leg] = feet[leg].ankle;
         p.ankle_rots[leg] = feet[leg].rot;
-        p.bases[leg] = feet[leg].rot; /* standing feet are flat: no flexion for the toes to undo */
+        p.bases[leg] = feet[leg].rot; /* the toes are the stored ones, set below */
         p.forwards[leg] = heading_direction(foot_heading(K, leg, feet[leg].ankle, feet[leg].rot));
         p.weights[leg] = leg == pivoting ? 0.0 : 1.0;
         p.exact[leg] = 1.0;
@@ -1361,6 +1384,7 @@ static void standing_pose(const gw_model *K, const gw_state *S, gw_scratch *work
     }
     upper_mix mix = standing_mix(K, 1.0);
     solve_targets(K, work, &p, &mix, out.rot, out.trans);
+    for (int leg = 0; leg < 2; leg++) q4_put(out.rot + 4 * K->legs[leg][3], stored_toes(S, i, leg));
     v3_put(out.root, p.root);
     for (int leg = 0; leg < 2; leg++) out.contacts[2 * leg] = out.contacts[2 * leg + 1] = leg != pivoting;
 }
@@ -1382,7 +1406,14 @@ void walker_pose(const gw_model *K, const gw_state *S, gw_scratch *work, long lo
     }
     /* Between walking and standing: both feet on the ground, each rolled toward where it stands. */
     foot walking[2], standing[2];
+    quat toes[2];
     for (int leg = 0; leg < 2; leg++) {
+        /* The toes go from the walk's to the standing foot's in the ankle's frame: settling, the
+         * walk's (held still) are what standing keeps, so a planted foot's toes do not turn. Mixed
+         * in the world on the standing weight instead, they turned on as the pelvis settled, and
+         * CMU 131's right toe tip sank 5.5 mm standing. */
+        quat walk_toes = walking_toes(K, &p, leg);
+        toes[leg] = feet_stored(S, i) ? mix_rotation(walk_toes, stored_toes(S, i, leg), b) : walk_toes;
         walking[leg].ankle = p.ankles[leg];
         walking[leg].rot = p.ankle_rots[leg];
         walking[leg].toe = toe_of(K, leg, p.ankles[leg], p.ankle_rots[leg]);
@@ -1395,13 +1426,13 @@ void walker_pose(const gw_model *K, const gw_state *S, gw_scratch *work, long lo
         foot f = blend_foot(K, leg, walking[leg], standing[leg], b);
         p.ankles[leg] = f.ankle;
         p.ankle_rots[leg] = f.rot;
-        p.bases[leg] = mix_rotation(p.bases[leg], f.rot, b);
         p.weights[leg] = p.exact[leg] = 1.0;
     }
     p.root = add(p.root, scale(sub(pelvis, p.root), b));
     p.root_rot = mix_rotation(p.root_rot, pelvis_rot, b);
     upper_mix mix = standing_mix(K, b);
     solve_targets(K, work, &p, &mix, out.rot, out.trans);
+    for (int leg = 0; leg < 2; leg++) q4_put(out.rot + 4 * K->legs[leg][3], toes[leg]);
     v3_put(out.root, p.root);
     /* Each foot turns about the joint it stands on, which goes from where the walk has it to where
      * standing does (blend_foot): planted are the joints both put in one place (a held support
@@ -1418,7 +1449,7 @@ void clear_transitions(gw_state *S, long long i, double speed) {
     S->follow[i] = speed;
     S->stop_point[2 * i] = S->stop_point[2 * i + 1] = 0.0;
     for (int a = 0; a < 4; a++) S->blend[4 * i + a] = 0.0;
-    for (int a = 0; a < 14; a++) S->stand_feet[14 * i + a] = 0.0;
+    for (int a = 0; a < 22; a++) S->stand_feet[22 * i + a] = 0.0;
     S->stand_time[i] = 0.0;
     S->hold[2 * i] = -INFINITY;
     S->hold[2 * i + 1] = INFINITY;
