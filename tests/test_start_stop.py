@@ -43,6 +43,10 @@ KNOWN = {
         "turning start",
         "gltf/RobotExpressive.glb:Walking",
     ): "0.16 m RMS: its pelvis surges within each 1.5 m step, as on time",
+    ("standing tips", "bvh/bandai2_walk_active_001.bvh"): "0.063 mm: its closing foot's ankle lands 0.05 mm off the place "
+    "standing flattens it to, and the settling carries it there as the pelvis slows",
+    ("standing tips", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "0.027 mm: its closing foot's ankle lands 0.13 mm "
+    "off the place standing flattens it to, and the settling carries it there as the pelvis slows",
     ("speed step 0.6 to 1.3", "bvh/bandai1_walk_sad_001.bvh"): "pop ratio 3.5 (as on main): its left toe, re-planned 0.3-0.55 s "
     "before the landing, 1.3 m/s twice its clip's speed",
     ("slow drift 0.6", "bvh/bandai1_walk_musical_001.bvh"): "1.35 mm: in the stop its right toe leaves the floor moving 1.35 mm "
@@ -58,6 +62,8 @@ KNOWN = {
     "as at 0.5 m/s (0.25 mm up, 1.3 mm back)",
 }
 CLIPS = SHARED_CLIPS
+# Clips whose written BVH gives `gaitwalk check` no toe tips (its feet are measured at the joints).
+NO_TIPS = {"gltf/RobotExpressive.glb:Walking": "check reads its legs IK-style (feet not under the shins) and no toe tips"}
 
 
 def _known(request: pytest.FixtureRequest, test: str, clip: str) -> None:
@@ -149,6 +155,29 @@ def test_standing_is_still_and_side_by_side(stop_walk, request: pytest.FixtureRe
         fore_aft, lateral = abs(left[2] - right[2]), abs(left[0] - right[0])  # the path runs along +Z
         assert fore_aft <= 0.08, f"{name}: feet {fore_aft * 100:.1f} cm apart fore-aft standing ({label})"
         assert abs(lateral - model.stance_width) <= 0.03, f"{name}: feet {lateral * 100:.1f} cm apart sideways ({label})"
+
+
+def test_standing_toe_tips_are_still_as_check_reads_them(stop_walk, request: pytest.FixtureRequest) -> None:
+    """Nothing of a foot moves standing, its toe tips included: the walk written to BVH and read
+    back as ``gaitwalk check`` reads it (its End Sites as the tips), every foot point moves at most
+    0.01 mm over each whole stand check finds (quality.standing), which begins as the pelvis slows,
+    before the settling ends. The toes settled on the standing weight's clock while the ankle and
+    toe joints stood (CMU 131's right toe tip sank 5.5 mm standing, sad's 7.4 mm); the text round
+    trip leaves up to 5 um on feet that do not move."""
+    from gaitwalk.cli.check import load_motion
+    from gaitwalk.gaitlib.canonical import to_character
+    from gaitwalk.io.export import write_clip
+
+    name, model, result, _ = stop_walk
+    _known(request, "standing tips", name)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "walk.bvh"
+        write_clip(to_character(result.clip, model.canon.virtual), path)
+        motion = load_motion(path, None, None, None, None)
+    assert (motion.tips is None) == (name in NO_TIPS), f"{name}: toe tips read back: {motion.tips is not None}"
+    standing = Q.standing(motion)
+    assert standing.stands == 2, f"{name}: check finds {standing.stands} stands, not the two the walk has"
+    assert standing.feet_still_mm <= 0.01, f"{name}: a foot point moves {standing.feet_still_mm:.3f} mm standing"
 
 
 def test_stops_on_the_path_end_without_overshoot(stop_walk, request: pytest.FixtureRequest) -> None:
