@@ -513,7 +513,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
     const double *fv = value;
     double t_foot = t_clip;
     foot swing_clip;
-    quat foot_toes = q4(0.0, 0.0, 0.0, 1.0); /* the turn from the clip's toes at t_clip to those at t_foot */
+    double closing_down = -1.0; /* how far a closing foot has come down onto its place (-1: none) */
     if (w_foot > S->time[i]) {
         curves_at(K, S, i, w_foot, ahead, NULL);
         fv = ahead;
@@ -522,9 +522,6 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         double clip_foot_channels[CH_BEND];
         channels_at(&K->clip, g_foot, 4 * K->joints, CH_BEND, clip_foot_channels);
         swing_clip = foot_of_channels(K, clip_foot_channels, g_foot, swing);
-        /* Its toes at its own time too: solve_skeleton puts the clip's at t_clip on the base, and
-         * those turned on after the foot was down (CesiumMan's toe tip 0.12 mm while it stood). */
-        foot_toes = qmul(clip_toes(K, g_foot, swing), qinv(clip_toes(K, g, swing)));
     } else {
         swing_clip = foot_of_channels(K, clip, g, swing);
     }
@@ -549,6 +546,7 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
              * still rising, 9 mm above where it stands at T_OC). */
             double clip_pitch = elevation(sub(f.toe, f.ankle)) - elevation(sub(K->flat_feet[swing].toe, K->flat_feet[swing].ankle));
             w_ankle.y += down * (heel_rise(K, k, clip_pitch - fv[FLEX_SWING]) - heel_rise(K, k, clip_pitch));
+            closing_down = down;
         }
         /* Its flexion pitches it about flex_axis, as the support and trailing feet's do. An axis
          * square to its toe and up turned round as the toe passed under the ankle in early swing,
@@ -575,7 +573,20 @@ void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long l
         yaw foot_turned = fv == value ? turned : yaw_add(turn, yaw_of(foot_alpha)); /* heading + foot_alpha */
         swing_ankle = add(place, yaw_rotate(foot_turned, w_ankle));
         swing_rot = qmul(yaw_quat(foot_turned), w_rot);
-        swing_base = qmul(yaw_quat(foot_turned), qmul(yaw_quat(swing_yaw), qmul(f.base, foot_toes)));
+        swing_base = qmul(yaw_quat(foot_turned), qmul(yaw_quat(swing_yaw), f.base));
+        if (closing_down >= 0.0) {
+            /* A closing foot's toes come down with it: from the clip's at the foot's own time on
+             * its unflexed base (as any swing foot's) to the clip's at its mid foot flat on the
+             * foot itself, flat, where they lie on the floor; standing keeps them as they came
+             * down. solve_skeleton puts the clip's toes at t_clip on the base, which carries the
+             * turn. Left at t_clip, they turned on after the foot was down (CesiumMan's tip 0.12 mm
+             * standing); on the unflexed base, they stood as the clip's heel strike holds them, the
+             * tip 11-20 mm above where the walk's rest (the bundled walk's, CMU 131's). */
+            quat on_base = qmul(f.base, clip_toes(K, seg_at(K, t_foot), swing));
+            quat on_foot = qmul(qmul(qaxis(axis, fv[FLEX_SWING]), f.rot), clip_toes(K, seg_at(K, K->flat_time[swing]), swing));
+            quat toes = qmul(nlerp(on_base, on_foot, closing_down), qinv(clip_toes(K, g, swing)));
+            swing_base = qmul(yaw_quat(foot_turned), qmul(yaw_quat(swing_yaw), toes));
+        }
         swing_heading = heading + foot_alpha;
         /* The knee's plane turns with the swing foot (SWING_YAW from the trailing foot's heading at
          * lift-off), as it turned with the trailing foot until then: taken from the step's heading,
