@@ -59,17 +59,14 @@ _CMU_LIFT = (
 )
 WHOLE_OPEN = {
     ("gltf/CesiumMan.glb", 0.6): (
-        "4.83, right knee 32 frames before a switch, in the air: the clip's knee is hyperextended 19 mm (160 degrees "
-        "back) where the walker's is bent 40 mm; solve_skeleton adds the 21 mm it lacks forward, leaving 3 mm forward "
-        "and 6 mm aside, and the knee swivels 65 degrees aside and back in 4 frames. Scaled by bend / wanted the swing "
-        "goes (3.85: the canonical clip's right foot, pinned to its frame 13, rises 13.7 mm in its first frame off "
-        "the pin, through a knee within 1 mm of straight), but the S-curve, whose walker's knee meets the clip's "
-        "hyperextended one, swings sooner: 3.55 -> 4.17"
+        "3.81, right knee 29 frames after a switch: the canonical clip's right foot, pinned to its frame 13, rises "
+        "13.7 mm in its first frame off the pin, through a knee within 1 mm of straight (its knee's 65 degree swivel "
+        "aside and back, 4.83, went with the swivel turning toward forward where the walker bends more than the clip)"
     ),
-    (CMU, 0.5): f"4.66, {_CMU_LIFT}",
-    (CMU, 0.6): f"3.52, {_CMU_LIFT}",
+    (CMU, 0.5): f"4.58, {_CMU_LIFT}",
+    (CMU, 0.6): f"3.47, {_CMU_LIFT}",
     (CMU, 1.3): (
-        "3.50, right knee in the frame before a switch: the canonical clip's own right hip-ankle distance steps 3 mm "
+        "3.48, right knee in the frame before a switch: the canonical clip's own right hip-ankle distance steps 3 mm "
         "(793.1 -> 790.1 -> 791.8 mm) at its frame 135 of 141, 6 frames before the landing, near a straight leg"
     ),
     ("bvh/bandai2_walk_active_001.bvh", 0.6): (
