@@ -332,7 +332,14 @@ typedef struct { double x, z; } ground;
  * step length the swing foot lands at. A walking step's swing foot lands on the clip's own foot
  * placement there; a stop's closing step moves it by swing_x, swing_y and swing_dz more, and has it
  * over its place once the clip's swing has come place_at of its way (1 for a walking step). */
-typedef struct { double alpha, root_z, lateral, landing, swing_x, swing_y, swing_dz, place_at; } step_end;
+typedef struct {
+    double alpha, root_z, lateral, landing, swing_x, swing_y, swing_dz, place_at;
+    sin_cos_pair unturn; /* of -alpha: every reach check of the landing turns its support ankle back by it (plan.c's landing_drop) */
+} step_end;
+static inline void set_turn(step_end *e, double alpha) {
+    e->alpha = alpha;
+    e->unturn = sin_cos_of(-alpha);
+}
 
 /* plan.c: planning a step (sections 4.2-4.4). */
 step_end end_of_step(const gw_model *K, int k, double length, double w_remaining, ground origin, double heading, ground ideal, ground velocity,

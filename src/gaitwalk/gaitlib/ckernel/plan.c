@@ -80,7 +80,7 @@ step_end end_of_step(const gw_model *K, int k, double length, double w_remaining
     double target_x = ideal.x + velocity.x * w_remaining + (c * off_x + s * off_z);
     double target_z = ideal.z + velocity.z * w_remaining + (-s * off_x + c * off_z);
     double turn = wrap_angle(target_heading - heading);
-    e.alpha = clamp(turn, turn_range[0], turn_range[1]);
+    set_turn(&e, clamp(turn, turn_range[0], turn_range[1]));
     /* Into the turned step's space: unless the turn is clamped, heading + alpha is the target heading. */
     vec3 to_target = v3(target_x - origin.x, 0.0, target_z - origin.z);
     vec3 local = e.alpha == turn ? v3(c * to_target.x - s * to_target.z, 0.0, s * to_target.x + c * to_target.z) : rotate_y(-(heading + e.alpha), to_target);
@@ -175,12 +175,13 @@ static vec3 landing_support_ankle(const gw_model *K, int k, double landing) {
 }
 
 /* drop_for_reach at the landing (T_OC): the pelvis root_y and root_z along the walk and lateral
- * aside from the clip's in the swing space turned by alpha, the support ankle there (support, in
- * the step's space: taken as it was, unturned, a turn's support leg was reached for as if the
- * pelvis had not turned over it), the landing ankle swing from the clip's. */
-static double landing_drop(const gw_model *K, int k, double root_y, double root_z, double lateral, double alpha, vec3 support, vec3 swing) {
+ * aside from the clip's in the swing space turned by alpha (unturn: -alpha's sine and cosine),
+ * the support ankle there (support, in the step's space: taken as it was, unturned, a turn's
+ * support leg was reached for as if the pelvis had not turned over it), the landing ankle swing
+ * from the clip's. */
+static double landing_drop(const gw_model *K, int k, double root_y, double root_z, double lateral, sin_cos_pair unturn, vec3 support, vec3 swing) {
     vec3 ankles[2];
-    ankles[k] = rotate_y(-alpha, support); /* into the swing space, turned by alpha, which the pelvis and the landing foot are in */
+    ankles[k] = rotate_y_by(unturn, support); /* into the swing space, turned by alpha, which the pelvis and the landing foot are in */
     ankles[1 - k] = add(step_ankle(K, k, &K->landing_feet[k][1 - k]), swing);
     double bearing[2];
     bearing[k] = K->landing_bearing[k];
@@ -200,7 +201,7 @@ static double end_drop(const gw_model *K, int k, const step_end *e, ground origi
         root_y = landing_pelvis_ground(K, k, support_lift, landing_lift) - support_lift;
         swing.y += landing_lift - support_lift;
     }
-    return landing_drop(K, k, root_y, e->root_z, e->lateral, e->alpha, landing_support_ankle(K, k, e->landing), swing);
+    return landing_drop(K, k, root_y, e->root_z, e->lateral, e->unturn, landing_support_ankle(K, k, e->landing), swing);
 }
 
 /* e as the steady step of that length takes it: landing that long, without lateral shift, the
@@ -284,9 +285,9 @@ static double extreme_drop(const gw_model *K, int k, double w, double root_y, co
     root.y += root_y;
     root.z += hermite_at(out[ROOT_Z].t, out[ROOT_Z].x, out[ROOT_Z].dx, KNOTS, w).value;
     root.x += hermite_at(out[TURN_D].t, out[TURN_D].x, out[TURN_D].dx, KNOTS, w).value;
-    double alpha = hermite_at(out[TURN_ALPHA].t, out[TURN_ALPHA].x, out[TURN_ALPHA].dx, KNOTS, w).value;
+    sin_cos_pair turn = sin_cos_of(hermite_at(out[TURN_ALPHA].t, out[TURN_ALPHA].x, out[TURN_ALPHA].dx, KNOTS, w).value);
     double hips[2][3];
-    for (int leg = 0; leg < 2; leg++) v3_put(hips[leg], rotate_y(alpha, v3_at(K->step_hips[k][0][leg])));
+    for (int leg = 0; leg < 2; leg++) v3_put(hips[leg], rotate_y_by(turn, v3_at(K->step_hips[k][0][leg])));
     vec3 ankles[2];
     ankles[k] = step_ankle(K, k, &K->extreme_feet[k][k]);
     double bearing[2];
@@ -300,7 +301,7 @@ static double extreme_drop(const gw_model *K, int k, double w, double root_y, co
     } else {
         ankles[1 - k] = ankles[k];
     }
-    return drop_for_reach(K, rotate_y(alpha, root), hips, ankles, bearing, K->clip_reach[k][0]);
+    return drop_for_reach(K, rotate_y_by(turn, root), hips, ankles, bearing, K->clip_reach[k][0]);
 }
 
 /* Step k's pelvis height offset (ROOT_Y) at its landing (T_OC, at w_oc), value and slope: its
@@ -319,7 +320,7 @@ static hermite_vs landing_root_y(const gw_model *K, int k, const pace *gaits, do
     double y_t[2] = {w_ext_1, pymax(w_next_ext, w_ext_1 + MIN_GAP)}, y_x[2] = {ext_value_1, next_value}, y_dx[2] = {0.0, 0.0};
     hermite_vs y = hermite_at(y_t, y_x, y_dx, 2, w_oc);
     vec3 swing = v3(e->swing_x + e->lateral, e->swing_y, e->landing - K->step_length[k] + e->swing_dz);
-    y.value -= landing_drop(K, k, y.value, e->root_z, e->lateral, e->alpha, landing_support(K, k, flex_landing).ankle, swing);
+    y.value -= landing_drop(K, k, y.value, e->root_z, e->lateral, e->unturn, landing_support(K, k, flex_landing).ankle, swing);
     return y;
 }
 
@@ -332,6 +333,7 @@ hermite_vs steady_landing_root_y(const gw_model *K, int k, const pace *gaits) {
     double w_ext_1 = K->events[k][0] < K->extremes[k][1] ? hermite_invert(st.t, st.x, st.dx, 3, K->extremes[k][1]) : 0.0;
     double ext_value_1 = K->is_apex[k][1] ? gait(K, GAIT_APEX, now.length) - K->apex_at_clip[k] : gait(K, GAIT_NADIR, now.length) - K->nadir_at_clip[k];
     step_end fresh = {0};
+    set_turn(&fresh, 0.0);
     step_end e = steady_end(K, k, now.length, &fresh);
     return landing_root_y(K, k, gaits, w_ext_1, ext_value_1, w_oc, &e, landing_flex(K, k, now.length));
 }

@@ -558,7 +558,7 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     segment g_oc = seg_at(K, ev[k][3]);
     vec3 landed = sub(v3(ch(K, g_oc, b), ch(K, g_oc, b + 1), ch(K, g_oc, b + 2)), v3_at(K->anchor[k])); /* clip swing ankle at T_OC */
     step_end end;
-    end.alpha = alpha;
+    set_turn(&end, alpha);
     end.lateral = 0.5 * side - K->root_end[k][0];
     end.landing = landing_z;
     end.swing_x = side - landed.x - end.lateral;
@@ -700,7 +700,7 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
         timed_tau(K, k, w_c, t_c, slope[TAU], 2.0 * in_step / pymax(pelvis_speed + leaving, 0.1), leaving / pymax(clip_root_rate(K, ev[k][3]), 1e-3),
                   &work->cand, &work->tau);
     step_end end;
-    end.alpha = alpha;
+    set_turn(&end, alpha);
     end.landing = landing;
     end.root_z = K->beta_p[k] * landing - K->root_end[k][2];
     /* Aim the landing so the closing foot, beside it, centres the stance on the stop point. */
@@ -1058,7 +1058,7 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     pack_knots(&work->cand, 2, &work->trailing_flex);
 
     step_end end;
-    end.alpha = clamp(turn, -K->max_turn, K->max_turn);
+    set_turn(&end, clamp(turn, -K->max_turn, K->max_turn));
     end.landing = first;
     end.root_z = K->beta_p[k] * first - K->root_end[k][2];
     end.lateral = 0.0;

@@ -174,11 +174,16 @@ static inline vec3 yaw_rotate(yaw y, vec3 v) { return v3(y.c * v.x + y.s * v.z, 
 static inline quat yaw_quat(yaw y) { return q4(0.0, y.half_s, 0.0, y.half_c); }
 static inline vec3 yaw_direction(yaw y) { return v3(y.s, 0.0, y.c); }
 
-/* Rotate v about +Y by angle: +Z turns toward +X. */
-static inline vec3 rotate_y(double angle, vec3 v) {
-    double s, c;
-    sin_cos(angle, &s, &c);
-    return v3(c * v.x + s * v.z, v.y, -s * v.x + c * v.z);
+/* An angle's sine and cosine, for a turn about +Y applied more than once (rotate_y_by). */
+typedef struct { double s, c; } sin_cos_pair;
+static inline sin_cos_pair sin_cos_of(double angle) {
+    sin_cos_pair r;
+    sin_cos(angle, &r.s, &r.c);
+    return r;
 }
+static inline vec3 rotate_y_by(sin_cos_pair r, vec3 v) { return v3(r.c * v.x + r.s * v.z, v.y, -r.s * v.x + r.c * v.z); }
+
+/* Rotate v about +Y by angle: +Z turns toward +X. */
+static inline vec3 rotate_y(double angle, vec3 v) { return rotate_y_by(sin_cos_of(angle), v); }
 
 #endif
