@@ -71,6 +71,21 @@ def test_axis_angle_and_turns_about_y_match_scipy(axis: tuple[float, ...], angle
     np.testing.assert_allclose(scalar.rotate_y(angle, v), about_y.apply(v), atol=1e-12)
 
 
+@settings(max_examples=200, deadline=None)
+@given(finite, finite, st.integers(-4, 4), st.floats(0.5, 2.0))
+def test_within_distance_is_hypot_against_the_limit(x: float, z: float, ulps: int, factor: float) -> None:
+    """x^2 + z^2 decides only where it is clear of the limit: at and a few ulps either side of
+    hypot (libm's, as numpy calls it) and well away from it, the answer is hypot's."""
+    distance = float(np.hypot(x, z))
+    at = distance
+    for _ in range(abs(ulps)):
+        at = float(np.nextafter(at, np.inf if ulps > 0 else -np.inf))
+    for limit in (at, distance * factor, -at, np.inf, np.nan):
+        assert scalar.within_distance(x, z, limit) == float(np.hypot(x, z) <= limit)
+    assert scalar.within_distance(np.nan, z, 1.0) == 0.0
+    assert scalar.within_distance(np.inf, z, 1e300) == 0.0
+
+
 @settings(max_examples=100, deadline=None)
 @given(vectors, vectors)
 @example((0.0, 0.0, -1.0), (0.0, 5.9474187780075494e-09, 1.0))  # nearly opposite: 1 + u.v underflows

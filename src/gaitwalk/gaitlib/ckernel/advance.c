@@ -329,8 +329,8 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
          * can by then; the next step takes the rest. A re-plan for a new speed does not hurry a
          * turn either. Starts and stops plan their own steps (stand.c); a walker fallen behind its
          * path (BEHIND_MAX) turns at once. */
-        double behind = hypot(S->ideal[2 * i] - origin.x, S->ideal[2 * i + 1] - origin.z);
-        int smoothing = (S->mode[i] == MODE_WALK || S->mode[i] == MODE_RAMP) && behind <= BEHIND_MAX * gaits.step[k].length;
+        int smoothing = (S->mode[i] == MODE_WALK || S->mode[i] == MODE_RAMP) &&
+                        within_distance(S->ideal[2 * i] - origin.x, S->ideal[2 * i + 1] - origin.z, BEHIND_MAX * gaits.step[k].length);
         double planned = knots_x(S, i, TURN_ALPHA)[last_valid_knot(knots_t(S, i, TURN_ALPHA))];
         int cornered = smoothing && (fabs(wrap_angle(heading - S->plan_heading[i])) > CORNER_RATE * max_turn_rate(K, S, i, freq) * dt ||
                                    fabs(clamp(wrap_angle(S->plan_heading[i] - head), -K->max_turn, K->max_turn) - planned) > 1e-9);

@@ -827,6 +827,7 @@ static PyObject *scalar(PyObject *module, PyObject *args) {
     else if (!strcmp(name, "qheading")) { NEED(4); r[0] = qheading(Q(0)); count = 1; }
     else if (!strcmp(name, "qbetween")) { NEED(6); OUT_Q(qbetween(V(0), V(3))); }
     else if (!strcmp(name, "rotate_y")) { NEED(4); OUT_V(rotate_y(a[0], V(1))); }
+    else if (!strcmp(name, "within_distance")) { NEED(3); r[0] = within_distance(a[0], a[1], a[2]); count = 1; }
     else if (!strcmp(name, "two_bone_ik")) {
         NEED(24);
         leg_bones bones = bones_of(V(18), V(21));

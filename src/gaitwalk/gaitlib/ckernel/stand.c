@@ -1173,7 +1173,7 @@ static int walking_frame(const gw_model *K, gw_state *S, gw_scratch *work, long 
          * a walker whose input had turned by 115 degrees had its ideal moved 1.5 m, beside and
          * behind it, where the paper's steps, kept within reach, could not take it: it was 0.9 m
          * off when the input stopped, and walked on to there for 2.6 s. */
-        int caught = unled ? hypot(lag, aside) <= CAUGHT_UP && (lag < 0.0 || speed >= asked - 1e-9)
+        int caught = unled ? within_distance(lag, aside, CAUGHT_UP) && (lag < 0.0 || speed >= asked - 1e-9)
                            : lag <= CAUGHT_UP && fabs(aside) <= CAUGHT_UP && speed >= asked - 1e-9;
         if (caught) {
             S->mode[i] = MODE_WALK;

@@ -52,6 +52,16 @@ static inline double wrap_angle(double angle) {
     return pymod(angle + pi, 2.0 * pi) - pi;
 }
 
+/* Whether hypot(x, z) <= limit: decided by x^2 + z^2 where that is clear of limit^2 by far more
+ * than either's rounding, by hypot itself only within 1e-9 of it (the same answer, mostly without
+ * hypot's 50-odd instructions). */
+static inline int within_distance(double x, double z, double limit) {
+    double d2 = x * x + z * z, l2 = limit * limit;
+    if (limit >= 0.0 && d2 < l2 * (1.0 - 1e-9)) return 1;
+    if (d2 > l2 * (1.0 + 1e-9)) return 0;
+    return hypot(x, z) <= limit;
+}
+
 static inline double harmonic(double a, double b) { return 2.0 * a * b / pymax(a + b, 1e-12); }
 
 static inline vec3 v3(double x, double y, double z) { vec3 r = {x, y, z}; return r; }
