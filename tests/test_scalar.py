@@ -1,4 +1,4 @@
-"""The compiled kernel's vector, quaternion and IK code (ckernel/vec.h, ik.h) and its rolling foot (pose.c),
+"""The compiled kernel's vector, quaternion and IK code (ckernel/vec.h, ik.h) and its rolling foot (model.h),
 against scipy and analytic cases."""
 
 from __future__ import annotations
@@ -167,7 +167,7 @@ def _rolled(ankle: np.ndarray, toe: np.ndarray, axis: np.ndarray, delta: float, 
 def test_a_rolling_foot_keeps_a_lifted_heel_off_the_floor(
     standing: float, rise: float, length: float, toe_y: float, heading: float, splay: float, delta: float
 ) -> None:
-    """rolled_foot (ckernel/pose.c) against scipy's rotation about the toe, about the foot's level
+    """rolled_foot (ckernel/model.h) against scipy's rotation about the toe, about the foot's level
     lateral axis (flex_axis; its toe joint may lie off the foot's midline): the toe stays, the foot
     stays rigid and keeps its reach along the axis; where the flexion leaves the heel at least as
     high as the clip's rise or heel_clear (the lower), it is exactly scipy's pitch; elsewhere the

@@ -74,6 +74,8 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
 
 /* A foot: ankle position and rotation, toe position, and base: its rotation before any flexion. */
 typedef struct { vec3 ankle; quat rot; vec3 toe; quat base; } foot;
+/* A foot in some frame, and the axis its flexion pitches it about there (pose.c's flex_axis). */
+typedef struct { foot at; vec3 axis; } flexing_foot;
 
 /* Channel layout of the clip sampler, after 4 * joints local rotations. */
 enum channel {
@@ -145,7 +147,7 @@ typedef struct {
     double flat_time[2];                /* clip time of each leg's mid foot-flat (its anchor) */
     long long left_leg;                 /* the leg on +X */
     double max_acceleration, max_deceleration, stand_speed, idle;
-    double heel_clear; /* m: a heel the clip lifts is kept this far above where it stands (pose.c's rolled_foot) */
+    double heel_clear; /* m: a heel the clip lifts is kept this far above where it stands (model.h's rolled_foot) */
     /* Derived from the above once (pose.c's derive_model): per step, the swing leg's clip foot at
      * T_OT and LIFT_OFF_EPS later, which every re-plan before lift-off starts the swing from, and
      * both legs' clip feet at its landing (T_OC) and at its first pelvis extreme, with the clip's
@@ -158,6 +160,10 @@ typedef struct {
      * floor, for the foot at its mid foot-flat turned about it to stand as the clip's lands (pose.c's
      * heel_rise). */
     foot lift_off_feet[2][2];
+    /* What planning flexes of those (plan.c): per step, the swing foot at lift-off (and
+     * LIFT_OFF_EPS later) and at its first extreme held as the trailing foot (held_clip_foot), and
+     * the support foot at its landing less its anchor, each with its flex_axis. */
+    flexing_foot held_lift_off[2][2], held_extreme[2], support_landed[2];
     foot landing_feet[2][2], extreme_feet[2][2]; /* [step][leg] */
     double extreme_root[2][3];
     double clip_reach[2][2][2]; /* [step][first extreme, T_OC][leg]: the clip's own hip-ankle distance then (plan.c's drop_for_reach) */
@@ -383,15 +389,84 @@ typedef struct {
 typedef struct { double weight; const double *rotations; double bend[2][2]; } upper_mix;
 foot clip_foot(const gw_model *K, segment g, int leg);
 vec3 flex_axis(const gw_model *K, int leg, foot f);
-foot flex_foot(foot f, vec3 axis, double delta, int toe_pivot);
-foot rolled_foot(foot f, vec3 axis, double delta, double standing, double heel_clear);
+foot heel_kept_foot(foot f, vec3 axis, double delta, double standing, double keep, double short_by);
 double heel_rise(const gw_model *K, int k, double phi);
 double closing_foot_time(const gw_state *S, long long i);
-foot foot_minus(foot f, vec3 base);
 double foot_bearing(const gw_model *K, int leg, foot f);
 void derive_landings(gw_model *K);
 double eased_reach(const gw_model *K, int leg, double dist, double clip_dist);
-foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw heading, double flex, int leg);
+
+/* The feet's flexion, inline: where only a foot's ankle is read (plan.c's reach checks and swing
+ * starts), what would give its rotation and toe is never computed. */
+
+/* Pitch a rigid foot by delta about axis (level: flex_axis), pivoting on the toe where toe_pivot
+ * and on the ankle elsewhere, so the joint in contact stays where it is. */
+static inline foot flex_foot(foot f, vec3 axis, double delta, int toe_pivot) {
+    quat q = qaxis(axis, delta);
+    foot r;
+    r.base = f.base;
+    r.rot = qmul(q, f.rot);
+    if (toe_pivot) {
+        r.ankle = add(f.toe, qrot(q, sub(f.ankle, f.toe)));
+        r.toe = f.toe;
+    } else {
+        r.ankle = f.ankle;
+        r.toe = add(f.ankle, qrot(q, sub(f.toe, f.ankle)));
+    }
+    return r;
+}
+
+/* A foot rolling on its toe (the late support foot, the trailing foot), pitched by its flexion
+ * delta about axis (flex_axis), with its heel kept off the floor: a flexion that lowers the heel (a
+ * slower step's foot flexes less than the clip's) lowers it no further than heel_clear above where
+ * it stands, nor below the clip's own heel where that is lower, softly (within 1.5 HEEL_SOFTNESS;
+ * pose.c's heel_kept_foot). Lowered further, a heel the clip has lifted would sink back into the
+ * band in which a foot counts as planted while the clip's heel whips round: a planted foot that
+ * slides. (CMU 131's heel, which the cleaning clears by only 3.5 mm, was let down to 2.9 mm while
+ * it swept 30 mm sideways.) standing: the height at which the ankle stands, heel_clear: the model's. */
+static inline foot rolled_foot(foot f, vec3 axis, double delta, double standing, double heel_clear) {
+    foot r = flex_foot(f, axis, delta, 1);
+    double rise = f.ankle.y - standing;
+    double gap = rise - heel_clear;
+    double keep = 0.5 * (rise + heel_clear - sqrt(gap * gap + HEEL_SOFTNESS * HEEL_SOFTNESS)); /* a smooth minimum, below both */
+    double short_by = r.ankle.y - standing - keep;
+    if (short_by >= 0.0) return r;
+    return heel_kept_foot(f, axis, delta, standing, keep, short_by);
+}
+
+static inline foot foot_minus(foot f, vec3 base) {
+    f.ankle = sub(f.ankle, base);
+    f.toe = sub(f.toe, base);
+    return f;
+}
+
+/* A clip foot of leg held in the previous step's frame of step, as the trailing foot is (less
+ * trailing_anchor), with its flex_axis. */
+static inline flexing_foot held_clip_foot(const gw_model *K, int step, foot clip, int leg) {
+    flexing_foot h;
+    h.at = foot_minus(clip, v3_at(K->trailing_anchor[step]));
+    h.axis = flex_axis(K, leg, h.at);
+    return h;
+}
+
+/* World ankle position, rotation and toe position of the trailing foot of leg (held in the
+ * previous step's frame at origin and heading, rolling on its toe, flexed by flex) where the clip
+ * has it held (held_clip_foot). */
+static inline foot held_foot(const gw_model *K, flexing_foot held, ground origin, yaw heading, double flex, int leg) {
+    foot f = rolled_foot(held.at, held.axis, flex, K->foot_ankle[leg][1], K->heel_clear);
+    vec3 place = v3(origin.x, 0.0, origin.z);
+    foot w;
+    w.ankle = add(place, yaw_rotate(heading, f.ankle));
+    w.rot = qmul(yaw_quat(heading), f.rot);
+    w.base = qmul(yaw_quat(heading), f.base);
+    w.toe = add(place, yaw_rotate(heading, f.toe));
+    return w;
+}
+
+/* held_foot where the clip has the trailing foot at clip (clip_foot of leg). */
+static inline foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw heading, double flex, int leg) {
+    return held_foot(K, held_clip_foot(K, step, clip, leg), origin, heading, flex, leg);
+}
 void derive_model(gw_model *K);
 void walk_targets(const gw_model *K, const gw_state *S, gw_scratch *work, long long i, pose_targets *p);
 void solve_targets(const gw_model *K, gw_scratch *work, const pose_targets *p, const upper_mix *mix, double *rot, double *trans);

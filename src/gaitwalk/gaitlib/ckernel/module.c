@@ -788,7 +788,7 @@ static PyObject *tuple_of(const double *x, int n) {
     return t;
 }
 
-/* scalar(name, args): vec.h's, ik.h's and pose.c's rolled_foot (ankle, rotation, toe, delta, standing, heel_clear) on a flat tuple of floats (vectors as 3,
+/* scalar(name, args): vec.h's, ik.h's and model.h's rolled_foot (ankle, rotation, toe, delta, standing, heel_clear) on a flat tuple of floats (vectors as 3,
  * quaternions as 4, in the C signature's order); returns a flat tuple. */
 static PyObject *scalar(PyObject *module, PyObject *args) {
     const char *name;

@@ -58,12 +58,12 @@ void retime(const gw_model *K, int k, double w_c, const double *value, const dou
     pack_knots(cand, 3, tau);
 }
 
-/* Where the trailing foot really is where the clip has the swing foot at clip, as an offset of
- * the swing ankle from the clip's in the current step space. */
-static vec3 swing_offset(const gw_model *K, int k, const foot *clip, ground trailing_origin, yaw trailing_heading, double flex, ground origin,
+/* Where the trailing foot really is where the clip has the swing foot at lift-off (later: at
+ * LIFT_OFF_EPS after it), as an offset of the swing ankle from the clip's in the current step space. */
+static vec3 swing_offset(const gw_model *K, int k, int later, ground trailing_origin, yaw trailing_heading, double flex, ground origin,
                          double heading) {
-    vec3 held = trailing_foot(K, k, *clip, trailing_origin, trailing_heading, flex, 1 - k).ankle;
-    vec3 clip_ankle = sub(clip->ankle, v3_at(K->anchor[k]));
+    vec3 held = held_foot(K, K->held_lift_off[k][later], trailing_origin, trailing_heading, flex, 1 - k).ankle;
+    vec3 clip_ankle = sub(K->lift_off_feet[k][later].ankle, v3_at(K->anchor[k]));
     return sub(rotate_y(-heading, sub(held, v3(origin.x, 0.0, origin.z))), clip_ankle);
 }
 
@@ -122,8 +122,8 @@ static lift_off swing_at_lift_off(const gw_model *K, int k, int before_ot, doubl
         double tau_rate_ot = pymax(hermite_at(tau->t, tau->x, tau->dx, KNOTS, w_ot).slope, 1e-3);
         double eps = LIFT_OFF_EPS;
         yaw trailing = yaw_of(trailing_heading);
-        r.offset = swing_offset(K, k, &K->lift_off_feet[k][0], trailing_origin, trailing, r.flex.value, origin, heading);
-        vec3 offset_eps = swing_offset(K, k, &K->lift_off_feet[k][1], trailing_origin, trailing, r.flex.value + r.flex.slope * eps / tau_rate_ot, origin,
+        r.offset = swing_offset(K, k, 0, trailing_origin, trailing, r.flex.value, origin, heading);
+        vec3 offset_eps = swing_offset(K, k, 1, trailing_origin, trailing, r.flex.value + r.flex.slope * eps / tau_rate_ot, origin,
                                        heading);
         r.offset_slope = scale(sub(offset_eps, r.offset), tau_rate_ot / eps);
     }
@@ -154,8 +154,8 @@ static vec3 step_ankle(const gw_model *K, int k, const foot *f) { return sub(f->
 
 /* Step k's support foot at its landing (T_OC), less its anchor, pitched by flex. */
 static foot landing_support(const gw_model *K, int k, double flex) {
-    foot clip = foot_minus(K->landing_feet[k][k], v3_at(K->anchor[k]));
-    vec3 axis = flex_axis(K, k, clip);
+    foot clip = K->support_landed[k].at;
+    vec3 axis = K->support_landed[k].axis;
     return K->events[k][3] > K->foot_flat[k][1] ? rolled_foot(clip, axis, flex, K->foot_ankle[k][1], K->heel_clear) : flex_foot(clip, axis, flex, 0);
 }
 
@@ -296,7 +296,7 @@ static double extreme_drop(const gw_model *K, int k, double w, double root_y, co
     bearing[1 - k] = trailing_down ? foot_bearing(K, 1 - k, foot_minus(K->extreme_feet[k][1 - k], v3_at(K->anchor[1 - k]))) : 0.0;
     if (trailing_down) {
         double flex = hermite_at(trailing_flex->t, trailing_flex->x, trailing_flex->dx, KNOTS, w).value;
-        vec3 held = trailing_foot(K, k, K->extreme_feet[k][1 - k], trailing_origin, yaw_of(trailing_heading), flex, 1 - k).ankle;
+        vec3 held = held_foot(K, K->held_extreme[k], trailing_origin, yaw_of(trailing_heading), flex, 1 - k).ankle;
         ankles[1 - k] = rotate_y(-heading, sub(held, v3(origin.x, 0.0, origin.z)));
     } else {
         ankles[1 - k] = ankles[k];

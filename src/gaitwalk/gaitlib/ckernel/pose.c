@@ -2,8 +2,9 @@
  *
  * clip_foot()       the clip's foot at a clip time, aimed at its toe.
  * flex_axis()       the level axis a foot's flexion pitches it about.
- * flex_foot()       foot flexion (Table 3): pitch a rigid foot about the joint in contact.
- * trailing_foot()   the old support foot, held in the previous step's frame until lift-off.
+ * heel_kept_foot()  a rolling foot's heel kept off the floor (model.h flexes the feet, inline:
+ *                   flex_foot() pitches a rigid foot about the joint in contact, Table 3, and
+ *                   trailing_foot() holds the old support foot in the previous step's frame).
  * reach_drop()      the reach limit: how far to lower the pelvis so both legs reach.
  * solve_skeleton()  the upper body from the clip, the legs by two-bone IK (ik.h).
  * walk_targets()    what the IK is asked for: root (equation 2), support and swing foot (equation 3),
@@ -56,66 +57,17 @@ vec3 flex_axis(const gw_model *K, int leg, foot f) {
     return unit(v3(lateral.x, 0.0, lateral.z));
 }
 
-/* Pitch a rigid foot by delta about axis (level: flex_axis), pivoting on the toe where toe_pivot
- * and on the ankle elsewhere, so the joint in contact stays where it is. */
-foot flex_foot(foot f, vec3 axis, double delta, int toe_pivot) {
-    quat q = qaxis(axis, delta);
-    foot r;
-    r.base = f.base;
-    r.rot = qmul(q, f.rot);
-    if (toe_pivot) {
-        r.ankle = add(f.toe, qrot(q, sub(f.ankle, f.toe)));
-        r.toe = f.toe;
-    } else {
-        r.ankle = f.ankle;
-        r.toe = add(f.ankle, qrot(q, sub(f.toe, f.ankle)));
-    }
-    return r;
-}
-
-/* A foot rolling on its toe (the late support foot, the trailing foot), pitched by its flexion
- * delta about axis (flex_axis), with its heel kept off the floor: a flexion that lowers the heel (a
- * slower step's foot flexes less than the clip's) lowers it no further than heel_clear above where
- * it stands, nor below the clip's own heel where that is lower, softly (within 1.5 HEEL_SOFTNESS).
- * Lowered further, a heel the clip has lifted would sink back into the band in which a foot counts
- * as planted while the clip's heel whips round: a planted foot that slides. (CMU 131's heel, which
- * the cleaning clears by only 3.5 mm, was let down to 2.9 mm while it swept 30 mm sideways.)
- * standing: the height at which the ankle stands, heel_clear: the model's. */
-foot rolled_foot(foot f, vec3 axis, double delta, double standing, double heel_clear) {
-    foot r = flex_foot(f, axis, delta, 1);
-    double rise = f.ankle.y - standing;
-    double gap = rise - heel_clear;
-    double keep = 0.5 * (rise + heel_clear - sqrt(gap * gap + HEEL_SOFTNESS * HEEL_SOFTNESS)); /* a smooth minimum, below both */
-    double short_by = r.ankle.y - standing - keep;
-    if (short_by >= 0.0) return r;
-    /* The pitch about the toe that puts the ankle there. About a level axis the toe-to-ankle arm's
-     * height pitched by t is A cos t + B sin t (Rodrigues); of its two roots, the one nearer delta. */
+/* rolled_foot's heel kept off the floor (model.h), the flexion delta lowering it short_by (below 0)
+ * under keep above standing: the pitch about the toe that puts the ankle there. About a level axis
+ * the toe-to-ankle arm's height pitched by t is A cos t + B sin t (Rodrigues); of its two roots,
+ * the one nearer delta. Rare (a flexion that lowers a lifted heel), so out of line. */
+foot heel_kept_foot(foot f, vec3 axis, double delta, double standing, double keep, double short_by) {
     double wanted = standing + keep - HEEL_SOFTNESS * (1.0 - exp(short_by / HEEL_SOFTNESS));
     vec3 arm = sub(f.ankle, f.toe);
     double a = arm.y, b = cross(axis, arm).y;
     double phase = atan2(b, a), spread = acos(clamp((wanted - f.toe.y) / sqrt(a * a + b * b), -1.0, 1.0));
     double up = wrap_angle(phase + spread - delta), down = wrap_angle(phase - spread - delta);
     return flex_foot(f, axis, delta + (fabs(up) <= fabs(down) ? up : down), 1);
-}
-
-foot foot_minus(foot f, vec3 base) {
-    f.ankle = sub(f.ankle, base);
-    f.toe = sub(f.toe, base);
-    return f;
-}
-
-/* World ankle position, rotation and toe position of the trailing foot (held in the previous
- * step's frame, rolling on its toe) where the clip has it at clip (clip_foot of leg). */
-foot trailing_foot(const gw_model *K, int step, foot clip, ground origin, yaw heading, double flex, int leg) {
-    foot local = foot_minus(clip, v3_at(K->trailing_anchor[step]));
-    foot f = rolled_foot(local, flex_axis(K, leg, local), flex, K->foot_ankle[leg][1], K->heel_clear);
-    vec3 place = v3(origin.x, 0.0, origin.z);
-    foot w;
-    w.ankle = add(place, yaw_rotate(heading, f.ankle));
-    w.rot = qmul(yaw_quat(heading), f.rot);
-    w.base = qmul(yaw_quat(heading), f.base);
-    w.toe = add(place, yaw_rotate(heading, f.toe));
-    return w;
 }
 
 /* The clip's own hip-ankle distance of leg at g: its knee's bend (CH_BEND) off the hip-ankle axis. */
@@ -142,6 +94,12 @@ void derive_model(gw_model *K) {
         vec3 along = sub(K->flat_feet[leg].toe, K->flat_feet[leg].ankle);
         K->flat_headings[leg] = atan2(along.x, along.z);
         K->foot_lateral[leg] = qrot(qinv(K->flat_feet[leg].rot), unit(cross(v3(0.0, 1.0, 0.0), along)));
+    }
+    for (int k = 0; k < 2; k++) {
+        for (int later = 0; later < 2; later++) K->held_lift_off[k][later] = held_clip_foot(K, k, K->lift_off_feet[k][later], 1 - k);
+        K->held_extreme[k] = held_clip_foot(K, k, K->extreme_feet[k][1 - k], 1 - k);
+        K->support_landed[k].at = foot_minus(K->landing_feet[k][k], v3_at(K->anchor[k]));
+        K->support_landed[k].axis = flex_axis(K, k, K->support_landed[k].at);
     }
     /* Sampled as the walker samples the clip: from canonical.py's foot pitch, interpolated linearly
      * between frames, a closing foot landed up to 0.4 degrees off flat (sad's toe up 1.2-1.7 mm)

@@ -791,11 +791,11 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
     hermite_vs flex = hermite_at(trailing_flex->t, trailing_flex->x, trailing_flex->dx, KNOTS, w_ot);
     double rate = pymax(hermite_at(tau->t, tau->x, tau->dx, KNOTS, w_ot).slope, 1e-3), eps = LIFT_OFF_EPS;
     yaw trailing = yaw_of(trailing_heading);
-    foot lift = trailing_foot(K, k, K->lift_off_feet[k][0], trailing_origin, trailing, flex.value, swing);
+    foot lift = held_foot(K, K->held_lift_off[k][0], trailing_origin, trailing, flex.value, swing);
     double start_t[5], start_x[5], start_dx[5]; /* per GROUND_* curve: the first knot */
     if (before_ot) { /* (after lift-off the curves go on from where they are: the trailing ground is not needed) */
         foot_ground trail = ground_under(K, trailing_origin, trailing_heading, swing);
-        foot later = trailing_foot(K, k, K->lift_off_feet[k][1], trailing_origin, trailing, flex.value + flex.slope * eps / rate, swing);
+        foot later = held_foot(K, K->held_lift_off[k][1], trailing_origin, trailing, flex.value + flex.slope * eps / rate, swing);
         vec3 d0 = sub(kept_off_risers(K, &trail, trailing_origin, trailing_heading, swing, on_ground(&trail, lift.ankle), qmul(trail.rot, lift.rot)), lift.ankle);
         vec3 d1 = sub(kept_off_risers(K, &trail, trailing_origin, trailing_heading, swing, on_ground(&trail, later.ankle), qmul(trail.rot, later.rot)), later.ankle);
         vec3 d_rate = scale(sub(d1, d0), rate / eps);
