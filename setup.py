@@ -20,10 +20,25 @@ NO_COMPILER = (
 # -O3 and link-time inlining across the kernel's files measured 10% faster than -O2
 # (benchmarks/bench_crowd.py); -fno-math-errno only lets sqrt be one instruction; -fno-trapping-math
 # (clang's default) lets GCC turn branches on comparisons into selects: 1.9 % fewer instructions, the
-# same values (the kernel never enables floating-point traps).
+# same values (the kernel never enables floating-point traps); -fno-tree-slp-vectorize: GCC's
+# straight-line vectoriser built the kernel's quaternion products from permutes and blends, then
+# recomputed some of their lanes in scalar (a product 104 instructions, not 28): 1.8 % fewer
+# instructions a frame without it, the same values.
 FLAGS = {
     "msvc": (["/O2", "/fp:precise"], []),
-    "unix": (["-O3", "-std=c99", "-ffp-contract=off", "-fno-math-errno", "-fno-trapping-math", "-fvisibility=hidden", "-flto"], ["-flto"]),
+    "unix": (
+        [
+            "-O3",
+            "-std=c99",
+            "-ffp-contract=off",
+            "-fno-math-errno",
+            "-fno-trapping-math",
+            "-fno-tree-slp-vectorize",
+            "-fvisibility=hidden",
+            "-flto",
+        ],
+        ["-flto"],
+    ),
 }
 # The second build for x86-64 CPUs with AVX2 (gaitlib/_kernel.py picks it at import where the CPU has
 # it): 17 % fewer instructions a frame (3-5 % less time), the same results to the last bit. Only -mavx2, not
