@@ -164,9 +164,12 @@ typedef struct {
      * LIFT_OFF_EPS later) and at its first extreme held as the trailing foot (held_clip_foot), and
      * the support foot at its landing less its anchor, each with its flex_axis. */
     flexing_foot held_lift_off[2][2], held_extreme[2], support_landed[2];
+    vec3 landed_ankle[2]; /* per step, its swing foot's clip ankle at its landing in its space (plan.c's landing_drop) */
     foot landing_feet[2][2], extreme_feet[2][2]; /* [step][leg] */
     double extreme_root[2][3];
-    double clip_reach[2][2][2]; /* [step][first extreme, T_OC][leg]: the clip's own hip-ankle distance then (plan.c's drop_for_reach) */
+    /* [step][first extreme, T_OC][leg]: where a bearing leg's reach eases from and toward then, the
+     * clip's own hip-ankle distance then being its leg's (support_ease; plan.c's drop_for_reach). */
+    double clip_ease[2][2][2][2];
     foot flat_feet[2];
     double flat_headings[2];
     vec3 foot_lateral[2]; /* each foot's lateral axis in its aimed frame (foot_of_channels' rot), from its foot flat */
@@ -394,7 +397,9 @@ double heel_rise(const gw_model *K, int k, double phi);
 double closing_foot_time(const gw_state *S, long long i);
 double foot_bearing(const gw_model *K, int leg, foot f);
 void derive_landings(gw_model *K);
+double eased_toward(double dist, double start, double end);
 double eased_reach(const gw_model *K, int leg, double dist, double clip_dist);
+void support_ease(const gw_model *K, int leg, double clip_dist, double ease[2]);
 
 /* The feet's flexion, inline: where only a foot's ankle is read (plan.c's reach checks and swing
  * starts), what would give its rotation and toe is never computed. */

@@ -131,19 +131,18 @@ static lift_off swing_at_lift_off(const gw_model *K, int k, int before_ot, doubl
 }
 
 /* How far to lower the pelvis (root, step space) so that each leg counted (bearing) reaches its
- * ankle as pose.c's reach limit would have it (eased_reach: up to the clip's own leg then,
- * clip_reach, eased beyond), hips being each hip's place less the pelvis. Planned into the pelvis's height (ROOT_Y,
+ * ankle as pose.c's reach limit would have it (eased_reach: up to the clip's own leg then, eased
+ * beyond, between ease's bounds: the model's clip_ease), hips being each hip's place less the pelvis. Planned into the pelvis's height (ROOT_Y,
  * C1) at the step's landing and first extreme, a step longer than the legs were built for brings
  * the pelvis down ahead of the feet's reach; the runtime reach limit (pose.c's reach_drop), which
  * sees the legs only as they reach, dropped it in the last frames of a swing, after snapping the
  * knee straight. Zero at the clip's own step. */
-static double drop_for_reach(const gw_model *K, vec3 root, const double hips[2][3], const vec3 ankles[2], const double bearing[2],
-                             const double clip_reach[2]) {
+static double drop_for_reach(vec3 root, const double hips[2][3], const vec3 ankles[2], const double bearing[2], const double ease[2][2]) {
     double drop = 0.0;
     for (int leg = 0; leg < 2; leg++) {
         if (bearing[leg] <= 0.0) continue;
         vec3 delta = sub(add(root, v3_at(hips[leg])), ankles[leg]);
-        double reach = eased_reach(K, leg, norm(delta), clip_reach[leg]), horizontal2 = delta.x * delta.x + delta.z * delta.z;
+        double reach = eased_toward(norm(delta), ease[leg][0], ease[leg][1]), horizontal2 = delta.x * delta.x + delta.z * delta.z;
         drop = pymax(drop, bearing[leg] * (delta.y - sqrt(pymax(reach * reach - horizontal2, 0.0))));
     }
     return drop;
@@ -182,11 +181,11 @@ static vec3 landing_support_ankle(const gw_model *K, int k, double landing) {
 static double landing_drop(const gw_model *K, int k, double root_y, double root_z, double lateral, sin_cos_pair unturn, vec3 support, vec3 swing) {
     vec3 ankles[2];
     ankles[k] = rotate_y_by(unturn, support); /* into the swing space, turned by alpha, which the pelvis and the landing foot are in */
-    ankles[1 - k] = add(step_ankle(K, k, &K->landing_feet[k][1 - k]), swing);
+    ankles[1 - k] = add(K->landed_ankle[k], swing);
     double bearing[2];
     bearing[k] = K->landing_bearing[k];
     bearing[1 - k] = 1.0;
-    return drop_for_reach(K, add(v3_at(K->root_end[k]), v3(lateral, root_y, root_z)), K->step_hips[k][1], ankles, bearing, K->clip_reach[k][1]);
+    return drop_for_reach(add(v3_at(K->root_end[k]), v3(lateral, root_y, root_z)), K->step_hips[k][1], ankles, bearing, K->clip_ease[k][1]);
 }
 
 /* landing_drop of a walking step's end e (its pelvis height offset taken as the clip's), the walker
@@ -301,7 +300,7 @@ static double extreme_drop(const gw_model *K, int k, double w, double root_y, co
     } else {
         ankles[1 - k] = ankles[k];
     }
-    return drop_for_reach(K, rotate_y_by(turn, root), hips, ankles, bearing, K->clip_reach[k][0]);
+    return drop_for_reach(rotate_y_by(turn, root), hips, ankles, bearing, K->clip_ease[k][0]);
 }
 
 /* Step k's pelvis height offset (ROOT_Y) at its landing (T_OC, at w_oc), value and slope: its
@@ -385,7 +384,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
              * landing ground's pivot): on the ground as a foot standing there is. Lifted as a heel
              * strike is, it stood 6-7 mm low on an 8 degree ramp. */
             vec3 swing = v3(end.swing_x + end.lateral, end.swing_y, end.landing - length_clip + end.swing_dz);
-            vec3 at = rotate_y(heading + end.alpha, add(step_ankle(K, k, &K->landing_feet[k][1 - k]), swing));
+            vec3 at = rotate_y(heading + end.alpha, add(K->landed_ankle[k], swing));
             vec3 ankle = v3(origin.x + at.x, at.y, origin.z + at.z);
             land = ground_standing(K, ankle, heading + end.alpha, 1 - k);
             landing_shift = sub(on_ground(&land, ankle), ankle);

@@ -100,6 +100,7 @@ void derive_model(gw_model *K) {
         K->held_extreme[k] = held_clip_foot(K, k, K->extreme_feet[k][1 - k], 1 - k);
         K->support_landed[k].at = foot_minus(K->landing_feet[k][k], v3_at(K->anchor[k]));
         K->support_landed[k].axis = flex_axis(K, k, K->support_landed[k].at);
+        K->landed_ankle[k] = sub(K->landing_feet[k][1 - k].ankle, v3_at(K->anchor[k]));
     }
     /* Sampled as the walker samples the clip: from canonical.py's foot pitch, interpolated linearly
      * between frames, a closing foot landed up to 0.4 degrees off flat (sad's toe up 1.2-1.7 mm)
@@ -126,7 +127,7 @@ void derive_model(gw_model *K) {
     for (int k = 0; k < 2; k++)
         for (int at = 0; at < 2; at++) {
             segment g = seg_at(K, at == 0 ? K->extremes[k][0] : K->events[k][3]);
-            for (int leg = 0; leg < 2; leg++) K->clip_reach[k][at][leg] = clip_reach_at(K, g, leg);
+            for (int leg = 0; leg < 2; leg++) support_ease(K, leg, clip_reach_at(K, g, leg), K->clip_ease[k][at][leg]);
         }
     /* The swing toe is kept as high as the clip's (walk_targets' clearance) until half way from
      * the clearance that counts (the last trough of its swing, a heel-strike walk's minimum toe
@@ -159,7 +160,7 @@ double foot_bearing(const gw_model *K, int leg, foot f) {
 }
 
 /* dist up to start, beyond it eased C1 toward end. */
-static double eased_toward(double dist, double start, double end) {
+double eased_toward(double dist, double start, double end) {
     double span = end - start;
     return dist > start ? start + span * (1.0 - exp(-(dist - start) / span)) : dist;
 }
@@ -184,10 +185,19 @@ static double reach_start(const gw_model *K, int leg, double clip_dist, double w
  * to 0.8 degrees in a frame, where a millimetre is degrees (and the whole way to a straight knee
  * where the clip's is bent, bandai1 musical's at heel-off 28 degrees). */
 double eased_reach(const gw_model *K, int leg, double dist, double clip_dist) {
+    double ease[2];
+    support_ease(K, leg, clip_dist, ease);
+    return eased_toward(dist, ease[0], ease[1]);
+}
+
+/* Where eased_reach eases a leg's reach from and toward (ease[0], ease[1]) where the clip's own
+ * leg is clip_dist. */
+void support_ease(const gw_model *K, int leg, double clip_dist, double ease[2]) {
     double start = reach_start(K, leg, clip_dist, SUPPORT_EASE);
     double straight = K->bones[leg].thigh_length + K->bones[leg].shin_length;
     double end = pymin(K->leg_reach[leg][1], start + SUPPORT_SHARE * (straight - start));
-    return eased_toward(dist, start, pymax(end, start + 1e-9));
+    ease[0] = start;
+    ease[1] = pymax(end, start + 1e-9);
 }
 
 /* Where the IK reaches for a swinging foot asked for ankle, the clip's own hip-ankle distance at
