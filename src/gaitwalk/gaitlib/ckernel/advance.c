@@ -72,7 +72,7 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     const double any_turn[2] = {-K->max_turn, K->max_turn};
     plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, &gaits, heading, direction, yaw_of(0.0), any_turn,
          &work->tau, w_oc, work->plan, &work->cand);
-    if (!K->terrain.heights) flat_ground_curves(&work->cand, work->plan, 0.0);
+    if (!K->terrain.heights) flat_ground_curves(work->plan, 0.0);
     store_plan(S, i, work->plan, NUM_CURVES, w_oc);
     S->time[i] = 0.0;
     S->origin[2 * i] = origin.x;

@@ -19,22 +19,12 @@ static inline void put_knot(candidates *cand, int i, double t, double x, double 
     cand->valid[i] = valid;
 }
 
-/* KNOTS knots from width candidates in time order, keeping the valid ones. Knots closer than
- * MIN_GAP to the previous one are pushed later; unused trailing slots continue the curve's last
- * tangent 1 s apart, so evaluating past the last knot is the same either way. The invalid
- * candidates are left out (after the valid ones, the padding overwrote them); at least one
- * candidate is valid (every curve has a knot now). */
-static inline void pack_knots(const candidates *cand, int width, curve_knots *out) {
+/* The knots after out's first used ones (in time order, at least one): each of those later than
+ * the one before by MIN_GAP at least (pushed later if closer), and the unused trailing slots
+ * continuing the curve's last tangent 1 s apart, so evaluating past the last knot is the same
+ * either way. */
+static inline void pad_knots(curve_knots *out, int used) {
     double *out_t = out->t, *out_x = out->x, *out_dx = out->dx;
-    int used = 0;
-    for (int c = 0; c < width; c++) {
-        if (cand->valid[c]) {
-            out_t[used] = cand->t[c];
-            out_x[used] = cand->x[c];
-            out_dx[used] = cand->dx[c];
-            used++;
-        }
-    }
     /* The last knot's time, value and slope are held here for the padding rather than read back
      * through out, which the stores before might alias for all the compiler knows. */
     double t = out_t[0], t_last = t, x_last = out_x[used - 1], dx_last = out_dx[used - 1];
@@ -47,6 +37,29 @@ static inline void pack_knots(const candidates *cand, int width, curve_knots *ou
             out_dx[i] = dx_last;
         }
     }
+}
+
+/* KNOTS knots from width candidates in time order, keeping the valid ones, padded (pad_knots).
+ * The invalid candidates are left out (after the valid ones, the padding overwrote them); at
+ * least one candidate is valid (every curve has a knot now). */
+static inline void pack_knots(const candidates *cand, int width, curve_knots *out) {
+    int used = 0;
+    for (int c = 0; c < width; c++) {
+        if (cand->valid[c]) {
+            out->t[used] = cand->t[c];
+            out->x[used] = cand->x[c];
+            out->dx[used] = cand->dx[c];
+            used++;
+        }
+    }
+    pad_knots(out, used);
+}
+
+/* A curve of two knots, both valid: pack_knots of them without gathering candidates. */
+static inline void two_knots(curve_knots *out, double t0, double x0, double dx0, double t1, double x1, double dx1) {
+    out->t[0] = t0, out->x[0] = x0, out->dx[0] = dx0;
+    out->t[1] = t1, out->x[1] = x1, out->dx[1] = dx1;
+    pad_knots(out, 2);
 }
 
 /* Index of the last real knot: padding knots sit exactly 1 s apart after it. */

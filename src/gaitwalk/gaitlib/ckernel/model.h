@@ -502,7 +502,7 @@ foot_ground landing_ground(const gw_model *K, int k, double landing, double late
 /* The pelvis's ground as step k lands (ground_filter's target then, before its lead), the support
  * and the landing foot on ground of heights (lifts) support and landing. */
 double landing_pelvis_ground(const gw_model *K, int k, double support, double landing);
-void flat_ground_curves(candidates *cand, curve_knots *out, double w_c);
+void flat_ground_curves(curve_knots *out, double w_c);
 /* On terrain only (plan_step): the GROUND_* curves of a plan. */
 void ground_plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, double w_ot, double w_oc, int before_ot,
                  const foot_ground *land, vec3 landing_shift, ground origin, double heading, double place_at, ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, curve_knots *out,

@@ -338,14 +338,12 @@ hermite_vs steady_landing_root_y(const gw_model *K, int k, const pace *gaits) {
 }
 
 /* A swing curve: from lift-off (or now, once lifted) to end at landing, flat there. */
-static void swing_curve(candidates *cand, curve_knots *out, int curve, int before_ot, double w_ot, double w_c, double w_oc,
-                        double start, double start_slope, double end, const double *value, const double *slope) {
+static void swing_curve(curve_knots *out, int curve, int before_ot, double w_ot, double w_c, double w_oc, double start, double start_slope, double end,
+                        const double *value, const double *slope) {
     if (before_ot)
-        put_knot(cand, 0, w_ot, start, start_slope, 1);
+        two_knots(&out[curve], w_ot, start, start_slope, w_oc, end, 0.0);
     else
-        put_knot(cand, 0, w_c, value[curve], slope[curve], 1);
-    put_knot(cand, 1, w_oc, end, 0.0, 1);
-    pack_knots(cand, 2, &out[curve]);
+        two_knots(&out[curve], w_c, value[curve], slope[curve], w_oc, end, 0.0);
 }
 
 /* New knots out (t, x, dx per curve) for every curve from the current configuration: step k at
@@ -407,12 +405,8 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     lift_off swing = swing_at_lift_off(K, k, before_ot, w_ot, &out[TAU], trailing_flex, trailing_origin, trailing_heading, origin, heading);
     double yaw_ot = wrap_angle(trailing_heading - heading);
 
-    put_knot(cand, 0, w_c, value[ROOT_Z], slope[ROOT_Z], 1);
-    put_knot(cand, 1, w_oc, end.root_z, 0.0, 1);
-    pack_knots(cand, 2, &out[ROOT_Z]);
-    put_knot(cand, 0, w_c, value[ROOT_RY], slope[ROOT_RY], 1);
-    put_knot(cand, 1, w_oc, swivel_scale, 0.0, 1);
-    pack_knots(cand, 2, &out[ROOT_RY]);
+    two_knots(&out[ROOT_Z], w_c, value[ROOT_Z], slope[ROOT_Z], w_oc, end.root_z, 0.0);
+    two_knots(&out[ROOT_RY], w_c, value[ROOT_RY], slope[ROOT_RY], w_oc, swivel_scale, 0.0);
     /* The swing foot and the turn: SWING_X .. TURN_D, then FLEX_SWING. */
     const int curves[7] = {SWING_X, SWING_Y, SWING_Z, SWING_YAW, TURN_ALPHA, TURN_D, FLEX_SWING};
     const double starts[7] = {swing.offset.x, swing.offset.y, swing.offset.z, yaw_ot, 0.0, 0.0, swing.flex.value};
@@ -424,7 +418,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     double flex_end = pymin(flex_gain * K->flexion_ratio[k][2], K->landing_turn[1 - k]);
     const double ends[7] = {end.swing_x, end.swing_y, landing - length_clip + end.swing_dz, 0.0, end.alpha, end.lateral, flex_end};
     for (int j = 0; j < 7; j++)
-        swing_curve(cand, out, curves[j], before_ot, w_ot, w_c, w_oc, starts[j], start_slopes[j], ends[j], value, slope);
+        swing_curve(out, curves[j], before_ot, w_ot, w_c, w_oc, starts[j], start_slopes[j], ends[j], value, slope);
     /* The pelvis's height, lowered where the legs need it at the first extreme and the landing
      * (drop_for_reach), from where the pelvis, the turn and the feet are planned to be then. */
     double flex_landing = flex_gain * K->flexion_ratio[k][1];

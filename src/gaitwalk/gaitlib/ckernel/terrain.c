@@ -629,12 +629,6 @@ static void monotone_interior(const double *t, const double *x, double *dx, int 
     }
 }
 
-static void two_knots(candidates *cand, curve_knots *out, double t0, double x0, double dx0, double t1, double x1) {
-    put_knot(cand, 0, t0, x0, dx0, 1);
-    put_knot(cand, 1, t1, x1, 0.0, 1);
-    pack_knots(cand, 2, out);
-}
-
 /* One of the model's per-swing samples (SWING_SAMPLES + 1 at even clip times from lift-off to
  * landing) at swing fraction u (0 at lift-off, 1 at landing). */
 static double swing_sampled(const double *samples, double u) {
@@ -737,8 +731,8 @@ static void early_reach(const gw_model *K, int k, double early, double u0, doubl
 
 /* On flat ground the GROUND_* curves stay zero: one zero curve from w_c, copied (initial_one stores
  * them once; a re-plan neither plans nor stores them, model.h's walked_curves). */
-void flat_ground_curves(candidates *cand, curve_knots *out, double w_c) {
-    two_knots(cand, &out[FIRST_GROUND_CURVE], w_c, 0.0, 0.0, w_c + MIN_GAP, 0.0);
+void flat_ground_curves(curve_knots *out, double w_c) {
+    two_knots(&out[FIRST_GROUND_CURVE], w_c, 0.0, 0.0, w_c + MIN_GAP, 0.0, 0.0);
     for (int c = FIRST_GROUND_CURVE + 1; c < NUM_CURVES; c++) out[c] = out[FIRST_GROUND_CURVE];
 }
 
@@ -805,7 +799,7 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
         for (int c = 0; c < 5; c++) start_t[c] = w_c, start_x[c] = value[GROUND_X + c], start_dx[c] = slope[GROUND_X + c];
     }
     const double ends[5] = {landing_shift.x, landing_shift.y, landing_shift.z, land.pitch, land.roll};
-    for (int c = 0; c < 5; c++) two_knots(cand, &out[GROUND_X + c], start_t[c], start_x[c], start_dx[c], w_oc, ends[c]);
+    for (int c = 0; c < 5; c++) two_knots(&out[GROUND_X + c], start_t[c], start_x[c], start_dx[c], w_oc, ends[c], 0.0);
 
     /* Clearance: at even times over the rest of the swing, the highest ground under the foot's
      * heel, toe and tip (along a straight path from lift-off to landing, as far along as the clip's
