@@ -100,15 +100,20 @@ static double max_turn_rate(const gw_model *K, const gw_state *S, long long i, d
 /* The lean (section 4.4): a critically damped spring driven by the centripetal acceleration,
  * integrated exactly over dt. The walker turns at most max_turn_per_step a step: an input heading
  * changing faster (a reversal in one frame) is not a turn it could lean into, and would throw the
- * hips out of reach. Sets the new lean (set_lean). */
-static void lean_spring(const gw_model *K, gw_state *S, long long i, double dt, double speed, double freq, double heading) {
+ * hips out of reach. Sets the new lean (set_lean). A frame advances all its walkers by one dt:
+ * the spring's decay over it is computed once (kept in work). */
+static void lean_spring(const gw_model *K, gw_state *S, gw_scratch *work, long long i, double dt, double speed, double freq, double heading) {
     double max_rate = max_turn_rate(K, S, i, freq);
     double turn_rate = clamp(wrap_angle(heading - S->velocity_heading[i]) / dt, -max_rate, max_rate);
     double target = atan(speed * turn_rate / GRAVITY);
     double omega = sqrt(K->lean_stiffness);
     double err = S->lean[i] - target;
     double j = S->lean_rate[i] + omega * err;
-    double decay = exp(-omega * dt);
+    if (work->lean_dt != dt) {
+        work->lean_dt = dt;
+        work->lean_decay = exp(-omega * dt);
+    }
+    double decay = work->lean_decay;
     double lean = target + (err + j * dt) * decay;
     S->lean_rate[i] = (S->lean_rate[i] - j * omega * dt) * decay;
     set_lean(S, i, lean);
@@ -226,7 +231,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
     if (!(raw > 1e-9)) direction = (ground){sin(heading), cos(heading)};
     ground vel = {speed * direction.x, speed * direction.z};
     double freq = gait(K, GAIT_FREQ, speed); /* the lean's, the re-plan's and the corner test's */
-    lean_spring(K, S, i, dt, speed, freq, heading);
+    lean_spring(K, S, work, i, dt, speed, freq, heading);
     yaw lean = lean_yaw(S, i);
     S->clamped[i] = raw < K->speed_lo - 1e-9 || raw > K->speed_hi + 1e-9;
     S->velocity_heading[i] = heading;

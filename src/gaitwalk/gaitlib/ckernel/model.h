@@ -262,6 +262,7 @@ typedef struct {
     quat world_rot[MAX_CHAIN];                       /* world transforms down to the thighs' parents */
     vec3 world_pos[MAX_CHAIN];
     double heel_rise[2];                             /* on terrain: how far (m) each leg's ankle rose for its heel lift */
+    double lean_dt, lean_decay;                      /* the lean spring's decay over the last dt it was advanced by (advance.c) */
 } gw_scratch;
 
 /* A walker's pose outputs for one frame. */

@@ -414,7 +414,7 @@ static PyObject *State_initial(StateObject *self, PyObject *const *args, Py_ssiz
         return NULL;
     }
     Py_BEGIN_ALLOW_THREADS;
-    gw_scratch work;
+    gw_scratch work = {.lean_dt = NAN}; /* no lean decay computed yet (advance.c's lean_spring) */
     for (long long i = 0; i < n; i++) {
         if (speeds[i] < K->stand_speed)
             initial_standing(K, S, &work, i, positions[2 * i], positions[2 * i + 1], headings[i]);
@@ -450,7 +450,7 @@ static PyObject *State_frame(StateObject *self, PyObject *const *args, Py_ssize_
         return NULL;
     }
     Py_BEGIN_ALLOW_THREADS;
-    gw_scratch work;
+    gw_scratch work = {.lean_dt = NAN}; /* no lean decay computed yet (advance.c's lean_spring) */
     for (long long i = lo; i < hi; i++) {
         switched[i] = (unsigned char)walker_frame(K, S, &work, i, dt, v[2 * i], v[2 * i + 1], rests ? rests + 2 * i : NULL, 0.0);
         walker_pose(K, S, &work, i, pose_at(K, rot, trans, contacts, root, i));
@@ -476,7 +476,7 @@ static PyObject *State_pose(StateObject *self, PyObject *const *args, Py_ssize_t
         return NULL;
     }
     Py_BEGIN_ALLOW_THREADS;
-    gw_scratch work;
+    gw_scratch work = {.lean_dt = NAN}; /* no lean decay computed yet (advance.c's lean_spring) */
     for (long long i = 0; i < n; i++) walker_pose(K, S, &work, i, pose_at(K, rot, trans, contacts, root, i));
     Py_END_ALLOW_THREADS;
     release(&b);
@@ -523,7 +523,7 @@ static PyObject *State_run(StateObject *self, PyObject *const *args, Py_ssize_t 
         return NULL;
     }
     Py_BEGIN_ALLOW_THREADS;
-    gw_scratch work;
+    gw_scratch work = {.lean_dt = NAN}; /* no lean decay computed yet (advance.c's lean_spring) */
     for (long long i = lo; i < hi; i++) {
         long long frames = driven[i], first = i * T; /* frame f of walker i is row first + f */
         walker_pose(K, S, &work, i, pose_at(K, rot, trans, contacts, root, first));
