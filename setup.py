@@ -41,7 +41,7 @@ FLAGS = {
     ),
 }
 # The second build for x86-64 CPUs with AVX2 (gaitlib/_kernel.py picks it at import where the CPU has
-# it): 17 % fewer instructions a frame (3-5 % less time), the same results to the last bit. Only -mavx2, not
+# it): 20 % fewer instructions a frame (3-5 % less time), the same results to the last bit. Only -mavx2, not
 # -march=x86-64-v3: with FMA enabled GCC 12 fuses a vectorised quaternion product into vfmaddsub
 # even under -ffp-contract=off, which changes the last bits. The link compiles too (-flto), so it
 # gets the flag as well.
