@@ -52,9 +52,6 @@ KNOWN = {
     ("slow drift 0.6", "bvh/bandai1_walk_musical_001.bvh"): "1.35 mm: in the stop its right toe leaves the floor moving 1.35 mm "
     "forward in a frame while it rises 0.79 mm, seven frames before the left foot, skimming in 4-5 mm up at 20 mm a frame, lands: "
     "both feet are off the floor for six frames",
-    ("slow drift 0.5", "bvh/bandai2_walk_masculine_001.bvh"): "1.20 mm: the closing step's right foot comes down heel first, "
-    "its ankle 4.5 mm under where it stands; as its toe comes down (63 mm to the floor over five frames) the ankle rides 2-2.9 mm "
-    "over it, moving 0.3-1.2 mm a frame, then settles",
     ("slow drift 0.5", "gltf/RobotExpressive.glb:Walking"): "1.20 mm: its take has a flight phase; the support foot leaves the "
     "floor flat, its keyframes 4 mm up and 17.6 mm back a 30 fps frame later, and a slower step's frame between them reads 0.3 mm "
     "up, 1.2 mm back",

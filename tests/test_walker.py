@@ -130,15 +130,6 @@ def test_no_pops_at_replans(model: GaitModel, low: float, high: float) -> None:
         assert around.max() <= 3.0 * steady
 
 
-# Measured and open (strict, so each mark goes when its case is fixed): (clip, speed).
-STARTS_KNOWN = {
-    ("bvh/bandai2_walk_masculine_001.bvh", 0.5): "1.253x: at every switch into step 0 its trailing left ankle slows "
-    "from 0.52 to 0.12 m/s and back within the 15 ms to its lift-off (the trailing flexion's tail, eased with no slope at either "
-    "end over its 8.5 ms of clip-time double support), a left knee hitch of 8-10 mm/frame^2; the first frame falls exactly on "
-    "the switch, so it lands whole in one frame (10.4), where later switches split it over two (8.2 + 1.6, 4.2 + 4.0)",
-}
-
-
 @pytest.fixture(scope="module", params=["bundled", *SHARED_CLIPS])
 def clip(request: pytest.FixtureRequest) -> tuple[str, GaitModel]:
     """The bundled walk or a shared real clip: its name and its model."""
@@ -146,7 +137,7 @@ def clip(request: pytest.FixtureRequest) -> tuple[str, GaitModel]:
 
 
 @pytest.mark.parametrize("speed", [0.5, 0.8, 1.1, 1.4, 1.7, 2.0])
-def test_a_walk_started_walking_begins_as_it_goes_on(clip: tuple[str, GaitModel], speed: float, request: pytest.FixtureRequest) -> None:
+def test_a_walk_started_walking_begins_as_it_goes_on(clip: tuple[str, GaitModel], speed: float) -> None:
     """A walk started at a speed without standing starts in that speed's steady walk, so at 60 fps
     its first step is no rougher than the steps after it, over every joint and the pelvis alone:
     within a quarter of the roughest of them (where the frames fall in a step moves a step's
@@ -157,9 +148,6 @@ def test_a_walk_started_walking_begins_as_it_goes_on(clip: tuple[str, GaitModel]
     0.8 m/s it fell 8.6 mm in the 41 ms to the nadir (the pelvis's 3.3x). It begins as the steady
     walk carries it over the switch, at the virtual previous step's landing."""
     name, model = clip
-    reason = STARTS_KNOWN.get((name, speed))
-    if reason is not None:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
     result = walk(model, np.full(seconds(8.0), speed))
     switches = np.flatnonzero(np.diff(result.step[: result.driven_frames + 1])) + 1
     # 4 s, or five steps where they take longer (CesiumMan's and RobotExpressive's at 0.5 m/s).
