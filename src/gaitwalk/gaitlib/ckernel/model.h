@@ -74,6 +74,8 @@ enum gait_function { GAIT_FREQ, GAIT_DS, GAIT_FLEXION, GAIT_SWIVEL, GAIT_APEX, G
 
 /* A foot: ankle position and rotation, toe position, and base: its rotation before any flexion. */
 typedef struct { vec3 ankle; quat rot; vec3 toe; quat base; } foot;
+#define STAND_FOOT 11 /* doubles per standing foot in gw_state's stand_feet: ankle position (3), rotation (4), toes' local rotation (4) */
+#define STAND_TOES 7  /* where the toes' rotation starts in it */
 /* A foot in some frame, and the axis its flexion pitches it about there (pose.c's flex_axis). */
 typedef struct { foot at; vec3 axis; } flexing_foot;
 
@@ -209,7 +211,7 @@ typedef struct {
     double *follow;                    /* (N,) the speed a ramp or a stop has reached */
     double *stop_point;                /* (N, 2) where a stop brings the pelvis to rest */
     double *blend;                     /* (N, 4) standing weight, its rate, time left to its target, walking curves' rest time */
-    double *stand_feet;                /* (N, 2, 11) each standing foot: ankle position, rotation, its toes' local rotation */
+    double *stand_feet;                /* (N, 2, STAND_FOOT) each standing foot: ankle position, rotation, its toes' local rotation */
     double *stand_time;                /* (N,) seconds standing (the idle's clock) */
     double *pivot;                     /* (N, 6) a pivot step: leg (-1: none), elapsed, angle, centre x, z, first of a pair */
     double *hold;                      /* (N, 2) clip times between which a start or a closing step holds its support foot's */

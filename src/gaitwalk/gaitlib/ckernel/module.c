@@ -318,7 +318,7 @@ static const struct {
     {"follow", S(follow), 8},
     {"stop_point", S(stop_point), 16},
     {"blend", S(blend), 32},
-    {"stand_feet", S(stand_feet), 176},
+    {"stand_feet", S(stand_feet), 8 * 2 * STAND_FOOT},
     {"stand_time", S(stand_time), 8},
     {"pivot", S(pivot), 48},
     {"hold", S(hold), 16},

@@ -198,7 +198,7 @@ static foot blend_foot(const gw_model *K, int leg, foot w, foot s, double b) {
 }
 
 static foot stored_foot(const gw_state *S, long long i, int leg) {
-    const double *f = S->stand_feet + (2 * i + leg) * 11;
+    const double *f = S->stand_feet + (2 * i + leg) * STAND_FOOT;
     foot r;
     r.ankle = v3_at(f);
     r.rot = q4_at(f + 3);
@@ -207,7 +207,7 @@ static foot stored_foot(const gw_state *S, long long i, int leg) {
 }
 
 static void store_foot(gw_state *S, long long i, int leg, foot f) {
-    double *d = S->stand_feet + (2 * i + leg) * 11;
+    double *d = S->stand_feet + (2 * i + leg) * STAND_FOOT;
     v3_put(d, f.ankle);
     q4_put(d + 3, f.rot);
 }
@@ -215,9 +215,9 @@ static void store_foot(gw_state *S, long long i, int leg, foot f) {
 /* A standing foot's toes, their local rotation (in the ankle's frame): the standing pose's when
  * it stands from the start, where the walk had them when it comes to stand (a foot planted flat
  * keeps its toes as they came down, so the settling moves nothing of it). */
-static quat stored_toes(const gw_state *S, long long i, int leg) { return q4_at(S->stand_feet + (2 * i + leg) * 11 + 7); }
+static quat stored_toes(const gw_state *S, long long i, int leg) { return q4_at(S->stand_feet + (2 * i + leg) * STAND_FOOT + STAND_TOES); }
 
-static void store_toes(gw_state *S, long long i, int leg, quat toes) { q4_put(S->stand_feet + (2 * i + leg) * 11 + 7, toes); }
+static void store_toes(gw_state *S, long long i, int leg, quat toes) { q4_put(S->stand_feet + (2 * i + leg) * STAND_FOOT + STAND_TOES, toes); }
 
 static int feet_stored(const gw_state *S, long long i) { return S->blend[4 * i + 3] < 0.0; }
 
@@ -1449,7 +1449,7 @@ void clear_transitions(gw_state *S, long long i, double speed) {
     S->follow[i] = speed;
     S->stop_point[2 * i] = S->stop_point[2 * i + 1] = 0.0;
     for (int a = 0; a < 4; a++) S->blend[4 * i + a] = 0.0;
-    for (int a = 0; a < 22; a++) S->stand_feet[22 * i + a] = 0.0;
+    for (int a = 0; a < 2 * STAND_FOOT; a++) S->stand_feet[2 * STAND_FOOT * i + a] = 0.0;
     S->stand_time[i] = 0.0;
     S->hold[2 * i] = -INFINITY;
     S->hold[2 * i + 1] = INFINITY;
