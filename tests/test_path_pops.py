@@ -20,12 +20,6 @@ FPS = 30.0
 SECONDS = 10.0
 MAX_POP = 3.0
 
-# Measured and open (strict, so each mark goes when its case is fixed): (clip, case).
-KNOWN = {
-    ("bvh/bandai1_walk_sad_001.bvh", "90 degree corner"): "pop ratio 3.11: its right toe, swinging when the heading "
-    "turns 90 degrees at once, 171 mm/frame^2 at 4.2 s (bandai1 normal's, the same corner: 2.95)",
-}
-
 
 @pytest.fixture(scope="module", params=SHARED_CLIPS)
 def path_pops(request: pytest.FixtureRequest) -> tuple[str, dict[str, float]]:
@@ -40,9 +34,6 @@ def path_pops(request: pytest.FixtureRequest) -> tuple[str, dict[str, float]]:
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_a_path_does_not_pop_from_any_clip(path_pops: tuple[str, dict[str, float]], case: str, request: pytest.FixtureRequest) -> None:
+def test_a_path_does_not_pop_from_any_clip(path_pops: tuple[str, dict[str, float]], case: str) -> None:
     name, ratios = path_pops
-    reason = KNOWN.get((name, case))
-    if reason is not None:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
     assert ratios[case] <= MAX_POP, f"{name}, {case}: pop ratio {ratios[case]:.2f}"

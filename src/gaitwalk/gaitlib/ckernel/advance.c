@@ -122,10 +122,12 @@ static void lean_spring(const gw_model *K, gw_state *S, gw_scratch *work, long l
 /* How fast a swing may be turned: by at most SWING_TURN times max_turn over its whole time, and
  * over the last share s of it by SWING_TURN max_turn s^2 (a turn's angular acceleration grows as
  * the turn over its time squared). A corner met late in a swing turned the swing foot and the
- * upper body 90 degrees, the foot 50 cm, in its last three frames (pop ratio 6). An input heading
+ * upper body 90 degrees, the foot 50 cm, in its last three frames (pop ratio 6); at 4 times
+ * max_turn, a 90-degree corner at 1.3 m/s met with a third of the swing left still turned bandai1
+ * sad's swing toe 0.78 m aside in 5 frames (3.11 at 30 fps; 3 times: 2.51). An input heading
  * turning faster than CORNER_RATE times the walker's fastest turn is a corner; a swing waits for
  * its turn until LATE_MAX steady steps from its step's start at the latest. */
-#define SWING_TURN 4.0
+#define SWING_TURN 3.0
 #define CORNER_RATE 2.0
 #define LATE_MAX 1.5
 /* s: a turn the swing takes in this long or less needs no waiting, and the turn range is taken
