@@ -47,8 +47,6 @@ KNOWN = {
     "standing flattens it to, and the settling carries it there as the pelvis slows",
     ("standing tips", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "0.027 mm: its closing foot's ankle lands 0.13 mm "
     "off the place standing flattens it to, and the settling carries it there as the pelvis slows",
-    ("speed step 0.6 to 1.3", "bvh/bandai1_walk_sad_001.bvh"): "pop ratio 3.5 (as on main): its left toe, re-planned 0.3-0.55 s "
-    "before the landing, 1.3 m/s twice its clip's speed",
     ("slow drift 0.6", "bvh/bandai1_walk_musical_001.bvh"): "1.35 mm: in the stop its right toe leaves the floor moving 1.35 mm "
     "forward in a frame while it rises 0.79 mm, seven frames before the left foot, skimming in 4-5 mm up at 20 mm a frame, lands: "
     "both feet are off the floor for six frames",

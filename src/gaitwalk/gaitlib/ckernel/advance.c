@@ -158,6 +158,20 @@ static void lean_spring(const gw_model *K, gw_state *S, gw_scratch *work, long l
  * the landings take, at the speed that keeps its progress along the path the catch-up's. */
 #define OFF_PATH (2.0 * MAX_LATERAL)
 
+/* The least share of the new steady gait's time left that a re-planned step takes (retime): half
+ * (equation 1's timing, kept within reach of the steady step), rising to all of it for a walker
+ * whose speed rises by STEADY_RISE or more. A swing asked to go further (a longer step) in less
+ * time whipped (bandai1 sad, 0.6 to 1.3 m/s mid-swing: its toe at 248 mm a frame, a pop ratio of
+ * 3.56, with equation 1 halving the time left); the steps after it take up the lag. A start's
+ * ramp, re-planned every frame by a little, and a speed barely changed (a path's arc joining a
+ * straight, by 3e-6 m/s) keep equation 1's timing (held to the steady time, a slow start's
+ * planted feet drifted 18 mm, CesiumMan's knees on a turn peaked 6 % higher). */
+#define STEADY_RISE 0.2
+static double steady_share(const gw_state *S, long long i, double speed) {
+    if (S->mode[i] != MODE_WALK) return 0.5;
+    return clamp(0.5 + 0.5 * (speed / S->plan_speed[i] - 1.0) / STEADY_RISE, 0.5, 1.0);
+}
+
 /* The course a walker takes from step k's switch: its gait speed and the heading (and its sine and
  * cosine) it heads for. */
 typedef struct {
@@ -345,7 +359,9 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
                                                   end_w - time, time)
                                  : 0.0;
         int late = cornered && end_w - time < turning;
-        if (new_speed || late) retime(K, k, time, value, slope, speed, &gaits, late ? turning : pymin(turning, end_w - time), &work->cand, &curves[TAU]);
+        if (new_speed || late)
+            retime(K, k, time, value, slope, speed, &gaits, late ? turning : pymin(turning, end_w - time),
+                   steady_share(S, i, speed), &work->cand, &curves[TAU]);
         ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
         ground ideal = {S->ideal[2 * i], S->ideal[2 * i + 1]};
         /* Unless retimed, the warp is the one whose end end_w is. */

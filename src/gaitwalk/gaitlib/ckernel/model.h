@@ -363,7 +363,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
  * gaits' steady gait: what a steady walk carries over the switch into step 1 - k. */
 hermite_vs steady_landing_root_y(const gw_model *K, int k, const pace *gaits);
 void retime(const gw_model *K, int k, double w_c, const double *value, const double *slope, double speed, const pace *gaits, double min_remaining,
-            candidates *cand, curve_knots *tau);
+            double steady_share, candidates *cand, curve_knots *tau);
 void plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading, ground trailing_origin,
           double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading,
           ground target_direction, yaw lean, const double turn_range[2], const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand);

@@ -13,10 +13,11 @@
 #include "model.h"
 
 /* Re-plan the time warp tau of step k from w_c for a new speed (Tables 2 and 4, equation 1),
- * keeping its value and slope now, and leaving at least min_remaining to T_OC where the pinned
- * rate lets the warp stay monotone. */
+ * keeping its value and slope now, and leaving at least min_remaining to T_OC, and at least
+ * steady_share of the time the new steady gait takes from here, where the pinned rate lets the
+ * warp stay monotone. */
 void retime(const gw_model *K, int k, double w_c, const double *value, const double *slope, double speed, const pace *gaits, double min_remaining,
-            candidates *cand, curve_knots *tau) {
+            double steady_share, candidates *cand, curve_knots *tau) {
     const double(*ev)[4] = K->events;
     double t_c = value[TAU];
     double rate = pymax(slope[TAU], 1e-3);
@@ -36,7 +37,7 @@ void retime(const gw_model *K, int k, double w_c, const double *value, const dou
         remaining = remaining_steady;
     }
     /* Keep the re-planned step within reach of the steady one: the heuristic is a heuristic. */
-    remaining = pymax(pymin(pymax(remaining, 0.5 * remaining_steady), 2.0 * remaining_steady + MIN_GAP), min_remaining);
+    remaining = pymax(pymin(pymax(remaining, steady_share * remaining_steady), 2.0 * remaining_steady + MIN_GAP), min_remaining);
     double w_oc_new = w_c + pymax(remaining, 2 * MIN_GAP);
     double w_ot_new = pymin(pymax(st.t[1] + (w_c - w_steady_c), w_c + MIN_GAP), w_oc_new - MIN_GAP);
     /* Monotone: the pinned current rate must stay within 3x each segment's secant. */
