@@ -13,7 +13,7 @@ import pytest
 
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.io.clips import read_clip
-from prepare_clips import DATA, check_canonical
+from prepare_clips import DATA, SHARED_CLIPS, check_canonical
 
 pytestmark = pytest.mark.skipif(not DATA.exists(), reason="../shared/data not present")
 
@@ -130,3 +130,16 @@ def test_a_toe_that_lands_at_its_lowest_is_pinned_there() -> None:
         lowest = float(np.min(take_toe))
         assert np.ptp(pinned) < 1e-9
         assert pinned[0] == pytest.approx(lowest, abs=0.5e-3), leg
+
+
+@pytest.mark.parametrize("spec", SHARED_CLIPS)
+def test_the_seam_floor_drift_is_the_feet_moving_on_the_floor(spec: str) -> None:
+    """The floor drift prepare reports for each loop closure it tried (the figure that chooses
+    between a cross-fade and keeping a stance across the seam) is how far a foot joint moves along
+    the floor unpinned. Every shared clip's cleaned loop holds its feet, so it is under a mm. An
+    ankle levelled where only its toe is pinned (a rising heel's height) read a landing heel
+    passing through that height as a slide: bandai1 tired 72.9 mm, bandai2 masculine 46.2, cmu
+    35.3 and 44.4."""
+    rel, _, animation = spec.partition(":")
+    report = prepare(read_clip(DATA / rel, animation=animation or None).clip).report
+    assert max(report.seam_floor_drift_mm) <= 1.0, f"{spec}: {report.seam_floor_drift_mm} mm"

@@ -484,8 +484,10 @@ def close_window(
 def floor_drift_mm(clip: Clip, legs: NDArray[np.int64], contacts: Bool) -> float:
     """How far a foot joint of a cleaned loop (``contacts`` (F, 2, 2): its pinned frames) moves along
     the floor, at most, over frames in which it and the frames beside it are within REST_BAND of
-    the height it is pinned at, or rests at while the rest of its foot is pinned (mm): a foot on the
-    floor that no pin holds (a toe swept round a pinned heel)."""
+    the height it is pinned at (where it is never pinned, of the height it has while the rest of
+    its foot is) (mm): a foot on the floor that no pin holds (a toe swept round a pinned heel). An
+    ankle's height while only its toe is pinned is a rising heel's, not a floor: levelled there,
+    a landing heel passing through it read as an 80 mm slide (bandai1 tired's 72.9 mm)."""
     n = clip.num_frames - 1
     pos = clip.world()[1]
     travel = pos[n, legs[0, 0]] - pos[0, legs[0, 0]]
@@ -493,15 +495,14 @@ def floor_drift_mm(clip: Clip, legs: NDArray[np.int64], contacts: Bool) -> float
     for k in range(2):
         for column, role in ((0, ANKLE), (1, TOE)):
             joint, pinned, other = int(legs[k, role]), contacts[:n, k, column], contacts[:n, k, 1 - column]
+            resting = pinned if pinned.any() else other
+            if not resting.any():
+                continue
             heights = pos[:n, joint, 1]
-            # Where it is pinned, and where only the rest of the foot is (a flat foot's toe).
-            for resting in (pinned, other & ~pinned):
-                if not resting.any():
-                    continue
-                near = np.abs(heights - np.median(heights[resting])) <= REST_BAND
-                interior = near & np.roll(near, 1) & np.roll(near, -1)
-                for a, b in cyclic_runs(interior):
-                    worst = max(worst, _extent_mm(_unwrapped(pos[:, joint], np.arange(a, b), travel) * np.array([1.0, 0.0, 1.0])))
+            near = np.abs(heights - np.median(heights[resting])) <= REST_BAND
+            interior = near & np.roll(near, 1) & np.roll(near, -1)
+            for a, b in cyclic_runs(interior):
+                worst = max(worst, _extent_mm(_unwrapped(pos[:, joint], np.arange(a, b), travel) * np.array([1.0, 0.0, 1.0])))
     return worst
 
 
