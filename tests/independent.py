@@ -129,6 +129,29 @@ def bvh_world_positions(path: str | Path, times: Array | None = None) -> WorldPo
     return WorldPositions(tuple(names), tuple(parents + site_parents), times, positions)
 
 
+def bvh_loop_period(path: str | Path) -> float:
+    """Seconds after which a BVH take, played as a loop, repeats: its frames but the last when the
+    last frame's joint rotations repeat the first's (to 0.01 degree; its root may have travelled),
+    else all of them (the loop runs from its last frame back to its first as from one to the next)."""
+    import bvhio
+
+    container = bvhio.readAsBvh(str(path), loadKeyFrames=False)
+    frames, frame_time = int(container.FrameCount), float(container.FrameTime)
+    motion = _motion_numbers(Path(path), frames)
+    column, worst = 0, 0.0
+    for joint, _, _ in container.Root.layout():
+        order, angles = "", []
+        for channel in joint.Channels:
+            if not channel.lower().endswith("position"):
+                order += channel[0].upper()
+                angles.append(motion[[0, -1], column])
+            column += 1
+        if order:
+            first, last = Rotation.from_euler(order, np.stack(angles, axis=1), degrees=True)
+            worst = max(worst, float(np.degrees((first.inv() * last).magnitude())))
+    return (frames - 1 if worst <= 0.01 else frames) * frame_time
+
+
 # --- glTF --------------------------------------------------------------------------------------
 
 _COMPONENTS = {5120: "<i1", 5121: "<u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
@@ -228,6 +251,34 @@ def gltf_animation_times(path: str | Path, animation: str | int | None, fps: flo
     keys = [_accessor(doc, buffers, s.input)[:, 0] for s in anim.samplers]
     t0, t1 = min(k[0] for k in keys), max(k[-1] for k in keys)
     return t0 + np.arange(round((t1 - t0) * fps) + 1) / fps
+
+
+def gltf_loop_period(path: str | Path, animation: str | int | None) -> float:
+    """Seconds after which the animation, played as a loop, repeats: its keyed span when its last
+    keys repeat its first (:func:`gltf_keys_close_the_loop`), else that span and one key interval
+    more (the loop runs from its last key back to its first as from one key to the next)."""
+    doc = gltf_document(path)
+    keys = [_accessor(doc, _buffers(doc, Path(path)), s.input)[:, 0] for s in _animation(doc, animation).samplers]
+    span = max(k[-1] for k in keys) - min(k[0] for k in keys)
+    return float(span if gltf_keys_close_the_loop(path, animation) else span + np.median(np.concatenate([np.diff(k) for k in keys])))
+
+
+def gltf_keys_close_the_loop(path: str | Path, animation: str | int | None) -> bool:
+    """Whether every channel's last key repeats its first (a rotation up to its sign, to 1e-6)."""
+    doc = gltf_document(path)
+    buffers = _buffers(doc, Path(path))
+    anim = _animation(doc, animation)
+    for channel in anim.channels:
+        sampler = anim.samplers[channel.sampler]
+        values = _accessor(doc, buffers, sampler.output)
+        if sampler.interpolation == "CUBICSPLINE":
+            values = values.reshape(-1, 3, values.shape[-1])[:, 1]
+        apart = np.abs(values[-1] - values[0]).max()
+        if channel.target.path == "rotation":
+            apart = min(apart, np.abs(values[-1] + values[0]).max())
+        if apart > 1e-6 * max(1.0, float(np.abs(values[0]).max())):
+            return False
+    return True
 
 
 def _animation(doc: pygltflib.GLTF2, animation: str | int | None) -> pygltflib.Animation:

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 import independent
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.canonical import ANKLE, KNEE, THIGH, to_character
-from gaitwalk.gaitlib.prep import PrepareResult, inplace
+from gaitwalk.gaitlib.prep import PrepareResult
 from gaitwalk.gaitlib.prep.canonicalize import seam_blend, seam_margins, seam_shares
 from gaitwalk.gaitlib.quality import knee_flexion_deg
 
@@ -156,8 +156,8 @@ def window(path: Path, animation: str | None, loaded: Any, result: PrepareResult
     frames = canon.clip.num_frames - 1
     period = None
     if report.tiled:
-        loop = inplace.loop_period(loaded.clip)
-        period = None if loop is None else loop / loaded.clip.fps
+        # The take's own loop, read from its frames or keys (prepare reads it off its poses).
+        period = independent.bvh_loop_period(path) if path.suffix.lower() == ".bvh" else independent.gltf_loop_period(path, animation)
     take_frames = loaded.clip.num_frames if period is None else loaded.clip.num_frames * (report.tiled + 1)
     before, after = seam_margins(take_frames, start * loaded.clip.fps, end * loaded.clip.fps, frames)
     slides = {s["leg"]: max(s["ankle_mm"], s["toe_mm"]) / 1000.0 for s in report.stance_slide_mm}

@@ -27,7 +27,7 @@ from gaitwalk.io.clips import read_clip
 from gaitwalk.io.export import write_clip
 from gaitwalk.io.profile_file import load_profile
 from gaitwalk.io.trajectory_file import load_trajectory
-from independent import Array, WorldPositions, bvh_world_positions, world_positions
+from independent import Array, WorldPositions, bvh_world_positions, gltf_loop_period, world_positions
 from walk_metrics import contact_runs
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -41,6 +41,11 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 # keep the take's bend, the pelvis rising and falling to fit: canonicalize.py's _knee_keeping_drop.)
 ROBOT = "gltf/RobotExpressive.glb:Walking"
 BEYOND_THE_PROFILE = pytest.mark.xfail(strict=True, reason="issue 12: its clip speed, 3.2 m/s, is beyond the profile's 2.69")
+# Its walk loops every 23/24 s (24 keys, the last the first again), 28.75 frames at 30 fps: its
+# 30th sample, past the last key, holds it (the first pose again) and prepare tiles the loop as 29
+# frames, 0.967 s, each lap 0.025 s ahead of the take. The source window read at the take's own
+# period (tests/independent.py, from its keys) is off the canonical clip by up to 5.3 cm.
+ROBOT_LOOP = pytest.mark.xfail(strict=True, reason="issue 12: its 23/24 s loop is read as 29 frames at 30 fps, 0.967 s")
 SHARED = (
     [
         *(f"bvh/{name}" for name in sorted(p.name for p in (DATA / "bvh").glob("*.bvh"))),
@@ -67,11 +72,13 @@ def prepared(request: pytest.FixtureRequest):
     return request.param, result, source_window.window(path, animation, loaded, result)
 
 
-def test_canonical_clip_is_the_source_window(prepared) -> None:
+def test_canonical_clip_is_the_source_window(prepared, request: pytest.FixtureRequest) -> None:
     """Item 2: joints within 1 cm RMS and 2.5 cm of the take beyond what the seam's cross-fade
     moves them, feet within their reported slide + 5 mm, knees within 3 degrees, swing ankle
     peaks within 5 mm."""
     name, result, win = prepared
+    if name == ROBOT:
+        request.applymarker(ROBOT_LOOP)
     canon = result.canonical
     positions = to_character(canon.clip, canon.virtual).world()[1]
     phase = np.arange(canon.clip.num_frames) / canon.clip.fps
@@ -79,11 +86,24 @@ def test_canonical_clip_is_the_source_window(prepared) -> None:
     assert not failures, f"{name}: " + "; ".join(failures)
 
 
-def test_the_feet_off_the_shins_are_the_takes(prepared) -> None:
+@pytest.mark.skipif(not DATA.exists(), reason="needs the shared clips")
+@ROBOT_LOOP
+def test_a_two_step_loop_is_one_canonical_cycle() -> None:
+    """RobotExpressive's walk is a loop of two steps: its canonical clip, from leg 0's initial
+    contact to its next, lasts the take's loop period as its keys say (tests/independent.py: their
+    span, the last key repeating the first), as every lap of the tiled take is one period."""
+    path, animation = _load(ROBOT)
+    canon = prepare(read_clip(path, animation=animation).clip).canonical
+    assert canon.duration == pytest.approx(gltf_loop_period(path, animation), abs=1e-3)
+
+
+def test_the_feet_off_the_shins_are_the_takes(prepared, request: pytest.FixtureRequest) -> None:
     """prepare's ``foot_off_shin_mm``, the correction the comparison above allows an IK rig's feet,
     is how far the take's keyed feet lie from a rigid shin over the window, read by the independent
     reader (within 1 mm); a leg whose shin carries its foot reports none."""
     name, result, win = prepared
+    if name == ROBOT:
+        request.applymarker(ROBOT_LOOP)
     reported = {s["leg"]: s["mm"] for s in result.report.foot_off_shin_mm}
     canon = result.canonical
     take = win.source_at(win.take_times(np.arange(canon.clip.num_frames) / canon.clip.fps))

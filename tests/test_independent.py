@@ -210,3 +210,17 @@ def test_gltf_oracle_looping_runs_from_the_last_key_back_to_the_first(tmp_path: 
     np.testing.assert_allclose(looped, [5.0, 10.0, 0.0, 5.0, 10.0], atol=1e-6)
     held = I.gltf_world_positions(path, times).positions[:, 0, 0]
     np.testing.assert_allclose(held, [5.0, 20.0, 20.0, 20.0, 20.0], atol=1e-6)
+    # Its last key is not its first: it loops over its keyed span and one key interval more.
+    assert not I.gltf_keys_close_the_loop(path, None)
+    assert I.gltf_loop_period(path, None) == pytest.approx(1.5)
+    # Keyed back to 0 at 1.5 s instead, its last key repeats its first: it loops over its keyed span.
+    closed = data[:-12] + struct.pack("<3f", 0, 0, 0)
+    path.write_text(json.dumps(doc).replace(base64.b64encode(data).decode(), base64.b64encode(closed).decode()))
+    assert I.gltf_keys_close_the_loop(path, None)
+    assert I.gltf_loop_period(path, None) == pytest.approx(1.0)
+
+
+def test_bvh_oracle_loop_period_drops_a_last_frame_that_repeats_the_first() -> None:
+    """The bundled walk's 67 frames at 60 fps end on its first pose, its root moved on: a loop of
+    66 frames, 1.1 s (prepare's loop_period, read off its poses, says as much)."""
+    assert I.bvh_loop_period(bundled_clip_path()) == pytest.approx(66 / 60, abs=1e-9)
