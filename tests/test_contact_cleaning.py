@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.prep import prepare
-from gaitwalk.gaitlib.prep.canonicalize import BAND_CLEAR, LIFT_HEIGHT, LIFT_KNEE, _Pin, _rigid, lift_off_floor
+from gaitwalk.gaitlib.prep.canonicalize import BAND_CLEAR, LIFT_HEIGHT, LIFT_KNEE, _going_on, _Pin, _rigid, lift_off_floor
 from gaitwalk.io.clips import read_clip
 from prepare_clips import DATA, SHARED_CLIPS
 
@@ -149,6 +149,44 @@ def test_a_heel_lifted_about_its_pinned_toe_bends_a_straight_knee_no_more_than_a
     height, bend = lifted(0.001, 0.7)
     assert height == pytest.approx(LIFT_HEIGHT, abs=1e-9)
     assert bend < LIFT_KNEE
+
+
+def test_a_heel_let_go_of_its_pin_goes_on_from_it() -> None:
+    """After heel-off, under its pinned toe, the heel turns over from where its pin held it to
+    where the take's leg length puts it (``reached``, 4 mm to the side and 3 mm up: CMU 131's step
+    was 3.9 mm): wholly held, with the pin's fading correction carrying it exactly at the pin, it is
+    at the pin (no step from the last pinned frame); carried 2 mm higher, it is pitched up about the
+    toe to that elevation in the pin's heading; let go, it is at ``reached``; half-way, its heading
+    is half-way round the toe. Always one foot from the toe; none where the leg would come out
+    longer than the take's."""
+    pin_ankle = np.array([0.0, 0.08, 0.0])
+    toe = pin_ankle + np.array([0.0, -0.04, 0.14])
+    pin = _Pin(np.array([0]), np.array([0, 1]), pin_ankle, toe)
+    foot = float(np.linalg.norm(pin_ankle - toe))
+    aside = toe + _about(toe, pin_ankle + np.array([0.004, 0.003, 0.0]), foot)
+    hip = pin_ankle + np.array([0.0, 0.8, 0.1])
+    far = 10.0
+
+    at_pin = _going_on(pin, aside, pin_ankle, hip, far, 1.0)
+    np.testing.assert_allclose(at_pin, pin_ankle, atol=1e-12)
+    up = _going_on(pin, aside, pin_ankle + np.array([0.0, 0.002, 0.0]), hip, far, 1.0)
+    assert np.linalg.norm(up - toe) == pytest.approx(foot, abs=1e-12)
+    assert up[0] == pytest.approx(0.0, abs=1e-12)
+    lifted = pin_ankle + np.array([0.0, 0.002, 0.0]) - toe
+    assert np.arctan2(up[1] - toe[1], np.hypot(up[0] - toe[0], up[2] - toe[2])) == pytest.approx(
+        np.arctan2(lifted[1], np.hypot(lifted[0], lifted[2])), abs=1e-12
+    )
+    np.testing.assert_allclose(_going_on(pin, aside, pin_ankle, hip, far, 0.0), aside, atol=1e-12)
+    half = _going_on(pin, aside, pin_ankle, hip, far, 0.5)
+    heading = [np.arctan2(p[0] - toe[0], p[2] - toe[2]) for p in (pin_ankle, aside, half)]
+    assert heading[2] == pytest.approx(0.5 * (heading[0] + heading[1]), abs=1e-12)
+    assert np.linalg.norm(half - toe) == pytest.approx(foot, abs=1e-12)
+    assert _going_on(pin, aside, pin_ankle, hip, float(np.linalg.norm(hip - pin_ankle)) - 1e-4, 1.0) is None
+
+
+def _about(toe: np.ndarray, point: np.ndarray, foot: float) -> np.ndarray:
+    """``point`` seen from ``toe``, brought to ``foot`` from it."""
+    return (point - toe) * foot / float(np.linalg.norm(point - toe))
 
 
 def test_a_toe_lifting_off_after_its_heel_clears_the_band_on_a_straight_knee() -> None:

@@ -63,12 +63,8 @@ WHOLE_OPEN = {
         "13.7 mm in its first frame off the pin, through a knee within 1 mm of straight (its knee's 65 degree swivel "
         "aside and back, 4.83, went with the swivel turning toward forward where the walker bends more than the clip)"
     ),
-    (CMU, 0.5): f"4.58, {_CMU_LIFT}",
-    (CMU, 0.6): f"3.47, {_CMU_LIFT}",
-    (CMU, 1.3): (
-        "3.48, right knee in the frame before a switch: the canonical clip's own right hip-ankle distance steps 3 mm "
-        "(793.1 -> 790.1 -> 791.8 mm) at its frame 135 of 141, 6 frames before the landing, near a straight leg"
-    ),
+    (CMU, 0.5): f"4.39, {_CMU_LIFT}",
+    (CMU, 0.6): f"3.37, {_CMU_LIFT}",
     ("bvh/bandai2_walk_active_001.bvh", 0.6): (
         "3.07, Hand_R 11 frames after each switch (19.4 mm/frame^2): where the canonical clip's own right hand "
         "accelerates most (its frame 4, 78 mm/frame^2 at 30 fps, 4.7 times its median); not traced further"

@@ -24,8 +24,9 @@ the seam (leg 1's, which starts mid-clip and ends after the next IC) is handled 
   its lowest while the foot is flat), one foot bone apart, so no frame moves
   along the floor further than half its slide; the ankle rotation turns so the toe lands there
   during foot-flat, and while only the toe is down the foot turns about the pinned toe to keep
-  the ankle nearest the take's (at the take's hip-ankle distance, so the knee keeps its bend),
-  and the pinned toe keeps the take's world rotation, lying on the floor as the take's does.
+  the ankle nearest the take's (at the take's hip-ankle distance, so the knee keeps its bend;
+  after heel-off turning there from where the heel's pin held it, C1 over FADE_S), and the
+  pinned toe keeps the take's world rotation, lying on the floor as the take's does.
   The corrections fade out C1 outside the contacts, keeping the take's hip-ankle distance there
   (near a straight knee a millimetre of leg length is degrees of knee), and the analytic
   two-bone IK (with the data's own knee swivel) turns them into thigh and knee rotations, so the
@@ -794,6 +795,12 @@ def _corrections(leg: _LegFrame, pins: list[_Pin], fade: int) -> tuple[Array, Ar
             dp[f % n] = pin.ankle_target - _unwrapped(leg.ankle_p, np.array([f]), leg.travel)[0]
             dp_known[f % n] = True
             far[f % n] = np.linalg.norm(leg.ankle_p[f % n] + dp[f % n] - leg.hip_p[f % n]) > slack
+    # Where its pin lets go of the heel under a pinned toe, the heel goes on as the pin's correction
+    # fades (C1 over the fade), turning over to where the take's leg length puts it only as that
+    # fades. (Put there at once, CMU 131's right leg shortened 3 mm in one frame, 6 frames before
+    # the landing, its heel stepping 3.9 mm to the side: at 1.3 m/s and 60 fps its knee popped at 3.48.)
+    heel = fill_periodic(dp_known, dp, fade)
+    for pin in pins:
         for f in np.setdiff1d(pin.toe, pin.ankle):
             i = f % n
             q = quat.mul(quat.from_rotvec(dr[i]), leg.ankle_q[i])
@@ -803,10 +810,14 @@ def _corrections(leg: _LegFrame, pins: list[_Pin], fade: int) -> tuple[Array, Ar
             # ankle nearest where the take has it.
             foot = float(np.linalg.norm(leg.toe_offset))
             toward = pin.toe_target + foot * _unit(source - pin.toe_target)
-            reached = _about_toe(pin.toe_target, toward, hip, min(float(np.linalg.norm(source - hip)), slack))
+            take = min(float(np.linalg.norm(source - hip)), slack)
+            reached = _about_toe(pin.toe_target, toward, hip, take)
             if reached is None:
                 far[i] = True
                 continue
+            held = float(_smooth_fade((f - pin.ankle[-1]) / fade)) if len(pin.ankle) and f > pin.ankle[-1] else 0.0
+            on = _going_on(pin, reached, source + heel[i], hip, take, held) if held > 0.0 else None
+            reached = reached if on is None else on
             turn = quat.between(quat.rotate(q, leg.toe_offset), pin.toe_target - reached)
             dr[i] = quat.to_rotvec(quat.mul(turn, quat.from_rotvec(dr[i])))
             dr_known[i] = True
@@ -814,6 +825,23 @@ def _corrections(leg: _LegFrame, pins: list[_Pin], fade: int) -> tuple[Array, Ar
             dp_known[i] = True
     lengthen = fill_periodic(dp_known, np.ones((n, 1)), fade)[:, 0]
     return fill_periodic(dp_known, dp, fade), fill_periodic(dr_known, dr, fade), far, lengthen
+
+
+def _going_on(pin: _Pin, reached: Array, carried: Array, hip: Array, take: float, held: float) -> Array | None:
+    """Where a heel under its pinned toe goes on from its pin (``pin``): ``held`` (0..1) of the way
+    from ``reached`` (where the take's leg length puts it) to the pin's heading, pitched about the
+    toe as far as ``carried`` (where the pin's fading correction carries it), heading and pitch
+    blended. None where that leaves the leg longer than the take's (``take``, from ``hip``): it
+    would straighten the knee past the take's, and the pelvis come down for it with the other foot
+    (Bandai normal's swinging toe 1.3 mm nearer the floor)."""
+    arm, pinned = reached - pin.toe_target, pin.ankle_target - pin.toe_target
+    foot = float(np.linalg.norm(arm))
+    turn = np.arctan2(pinned[0], pinned[2]) - np.arctan2(arm[0], arm[2])
+    yaw = np.arctan2(arm[0], arm[2]) + held * ((turn + np.pi) % (2.0 * np.pi) - np.pi)
+    toward = carried - pin.toe_target
+    pitch = held * np.arctan2(toward[1], np.hypot(toward[0], toward[2])) + (1.0 - held) * np.arcsin(np.clip(arm[1] / foot, -1.0, 1.0))
+    heel = pin.toe_target + foot * np.array([np.cos(pitch) * np.sin(yaw), np.sin(pitch), np.cos(pitch) * np.cos(yaw)])
+    return heel if np.linalg.norm(heel - hip) <= take else None
 
 
 def _release(mask: Bool, pins: list[_Pin], far: Bool) -> None:
