@@ -175,6 +175,36 @@ def test_standing_toe_tips_are_still_as_check_reads_them(stop_walk, request: pyt
     assert standing.feet_still_mm <= 0.01, f"{name}: a foot point moves {standing.feet_still_mm:.3f} mm standing"
 
 
+def test_the_start_keeps_the_support_foot_and_its_toe_tip_still(stop_walk) -> None:
+    """Through a start's weight shift (from standing until the stepping foot's toe joint has come
+    1 mm off where it stood), nothing of the support foot moves, its toe tip included, as
+    ``gaitwalk check`` reads the written BVH (0.01 mm: the text round trip). The opening stand held
+    the toes of the standing pose (the clip's double-support mean) and the start turned them to
+    the walk's as the standing weight fell: the support toe tip moved up to 3.7 mm through the
+    weight shift (the bundled walk's; every clip's failed here) and 4-17 mm before its foot lifted
+    (CMU 131's 17.1), while its ankle and toe joints stood."""
+    from gaitwalk.cli.check import load_motion
+    from gaitwalk.gaitlib.canonical import to_character
+    from gaitwalk.io.export import write_clip
+
+    name, model, result, _ = stop_walk
+    if name in NO_TIPS:
+        pytest.skip(NO_TIPS[name])
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "walk.bvh"
+        write_clip(to_character(result.clip, model.canon.virtual), path)
+        motion = load_motion(path, None, None, None, None)
+    assert motion.tips is not None
+    feet = motion.foot_positions  # (F, leg, (ankle, toe), 3)
+    moved = np.linalg.norm(feet - feet[0], axis=-1).max(axis=2) > 1e-5  # (F, leg)
+    stepping = int(np.argmin([np.argmax(moved[:, leg]) for leg in range(2)]))
+    lift = int(np.argmax(np.linalg.norm(feet[:, stepping, 1] - feet[0, stepping, 1], axis=-1) >= 1e-3))
+    support = 1 - stepping
+    points = np.concatenate([feet[:lift, support], motion.tips[:lift, support, None]], axis=1)
+    worst = float(np.linalg.norm(points - points[0], axis=-1).max())
+    assert worst <= 1e-5, f"{name}: the support foot moves {worst * 1000:.3f} mm through the start's weight shift (to frame {lift})"
+
+
 def test_stops_on_the_path_end_without_overshoot(stop_walk, request: pytest.FixtureRequest) -> None:
     """The pelvis comes to rest within 15 cm of where the path stops, and never went past it to
     step back."""

@@ -212,9 +212,12 @@ static void store_foot(gw_state *S, long long i, int leg, foot f) {
     q4_put(d + 3, f.rot);
 }
 
-/* A standing foot's toes, their local rotation (in the ankle's frame): the standing pose's when
- * it stands from the start, where the walk had them when it comes to stand (a foot planted flat
- * keeps its toes as they came down, so the settling moves nothing of it). */
+/* A standing foot's toes, their local rotation (in the ankle's frame): where the walk had them
+ * when it comes to stand (a foot planted flat keeps its toes as they came down, so the settling
+ * moves nothing of it); standing from the start, the clip's at the foot's mid foot-flat, as a
+ * closing foot's come down (pose.c) and a start's support foot holds them. The standing pose's
+ * (the clip's double-support mean) stood the tips 4-10 mm above where the walk's rest, and a
+ * start turned them down as the standing weight fell. */
 static quat stored_toes(const gw_state *S, long long i, int leg) { return q4_at(S->stand_feet + (2 * i + leg) * STAND_FOOT + STAND_TOES); }
 
 static void store_toes(gw_state *S, long long i, int leg, quat toes) { q4_put(S->stand_feet + (2 * i + leg) * STAND_FOOT + STAND_TOES, toes); }
@@ -870,7 +873,7 @@ void initial_standing(const gw_model *K, gw_state *S, gw_scratch *work, long lon
             f.rot = qmul(under.rot, f.rot);
         }
         store_foot(S, i, leg, f);
-        store_toes(S, i, leg, qnormalize(q4_at(K->stand_rotations + 4 * K->legs[leg][3])));
+        store_toes(S, i, leg, clip_toes(K, seg_at(K, K->flat_time[leg]), leg));
     }
     enter_stand(S, i, 0.0, 0.0);
     S->blend[4 * i] = 1.0;
