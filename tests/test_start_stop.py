@@ -175,6 +175,29 @@ def test_standing_toe_tips_are_still_as_check_reads_them(stop_walk, request: pyt
     assert standing.feet_still_mm <= 0.01, f"{name}: a foot point moves {standing.feet_still_mm:.3f} mm standing"
 
 
+def test_contact_flags_stay_on_while_standing(stop_walk) -> None:
+    """Every foot joint is flagged planted in every frame of each stand: the runs of at least
+    0.5 s of frames in which the pelvis moves slower than 2 cm/s over the ground and no foot
+    joint moves more than 1 um into or out of the frame (FK). In the frame a closing step came to
+    stand, its foot's flags were read at the clip's time and went off for that one frame, on every
+    clip (within the stand so found on 7 of them): nor does any flag, anywhere in the walk, go off
+    for a single frame between two it is on in."""
+    name, model, result, pos = stop_walk
+    pelvis = pos[:, model.canon.pelvis, [0, 2]]
+    feet_moves = np.linalg.norm(np.diff(_feet(model, pos), axis=0), axis=-1).max(axis=1)
+    slow = (np.linalg.norm(np.diff(pelvis, axis=0), axis=1) * FPS < 0.02) & (feet_moves <= 1e-6)
+    still = np.r_[True, slow] & np.r_[slow, True]
+    edges = np.flatnonzero(np.diff(np.r_[0, still.astype(int), 0]))
+    stands = [(b, e) for b, e in zip(edges[::2], edges[1::2], strict=True) if e - b >= 0.5 * FPS]
+    assert len(stands) == 2, f"{name}: {len(stands)} stands, not the two the walk has"
+    flags = np.asarray(result.contacts).reshape(len(pos), -1)
+    for b, e in stands:
+        off = np.flatnonzero(~flags[b:e].all(axis=1)) + b
+        assert off.size == 0, f"{name}: a foot joint is flagged off standing (frames {b}-{e}) in frames {off.tolist()}"
+    blinks = np.flatnonzero((flags[:-2] & ~flags[1:-1] & flags[2:]).any(axis=1)) + 1
+    assert blinks.size == 0, f"{name}: a foot joint's flag goes off for one frame in frames {blinks.tolist()}"
+
+
 def test_the_start_keeps_the_support_foot_and_its_toe_tip_still(stop_walk) -> None:
     """Through a start's weight shift (from standing until the stepping foot's toe joint has come
     1 mm off where it stood), nothing of the support foot moves, its toe tip included, as

@@ -831,8 +831,12 @@ static void held_contacts(const gw_model *K, const gw_state *S, const gw_scratch
         contacts[2 * k] = at_hold[2 * k];
         contacts[2 * k + 1] = at_hold[2 * k + 1];
     }
-    /* A closing foot down on its place (pose.c's closing_foot_time) stays there until it stands. */
-    if (S->mode[i] == MODE_CLOSE && closing_foot_time(S, i) >= S->blend[4 * i + 3]) {
+    /* A closing foot down on its place (pose.c's closing_foot_time) stays there until it stands,
+     * and in the frame it comes to stand (MODE_STAND at the standing weight 0, the walker's time
+     * at rest): read at the clip's time there, every clip's closing foot was let go of for that
+     * one frame. */
+    int mode = (int)S->mode[i];
+    if ((mode == MODE_CLOSE || mode == MODE_STAND) && closing_foot_time(S, i) >= S->blend[4 * i + 3]) {
         int swing = 1 - (int)S->step[i];
         contacts[2 * swing] = contacts[2 * swing + 1] = 1;
     }
