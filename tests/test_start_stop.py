@@ -43,10 +43,6 @@ KNOWN = {
         "turning start",
         "gltf/RobotExpressive.glb:Walking",
     ): "0.16 m RMS: its pelvis surges within each 1.5 m step, as on time",
-    ("standing tips", "bvh/bandai2_walk_active_001.bvh"): "0.063 mm: its closing foot's ankle lands 0.05 mm off the place "
-    "standing flattens it to, and the settling carries it there as the pelvis slows",
-    ("standing tips", "bvh/cmu_131_01_start_walk_stop_maxfriendly.bvh"): "0.027 mm: its closing foot's ankle lands 0.13 mm "
-    "off the place standing flattens it to, and the settling carries it there as the pelvis slows",
     ("slow drift 0.6", "bvh/bandai1_walk_musical_001.bvh"): "1.35 mm: in the stop its right toe leaves the floor moving 1.35 mm "
     "forward in a frame while it rises 0.79 mm, seven frames before the left foot, skimming in 4-5 mm up at 20 mm a frame, lands: "
     "both feet are off the floor for six frames",
@@ -159,17 +155,36 @@ def test_standing_toe_tips_are_still_as_check_reads_them(stop_walk, request: pyt
     before the settling ends. The toes settled on the standing weight's clock while the ankle and
     toe joints stood (CMU 131's right toe tip sank 5.5 mm standing, sad's 7.4 mm); the text round
     trip leaves up to 5 um on feet that do not move."""
+    name, model, result, _ = stop_walk
+    _known(request, "standing tips", name)
+    _assert_stands_still_as_check_reads_them(name, name, model, result)
+
+
+@pytest.mark.parametrize("speed", [0.5, 0.6])
+@pytest.mark.parametrize("spec", ["bundled", *CLIPS])
+def test_standing_toe_tips_are_still_after_a_slow_walk(spec: str, speed: float) -> None:
+    """As test_standing_toe_tips_are_still_as_check_reads_them, for the slow walk of
+    test_a_slow_start_walk_and_stop_keep_planted_feet_still. Flexed about its level lateral axis
+    (not square to its toe line) by the elevation it had to lose, a closing foot landed up to 0.06
+    degrees off flat and standing flattened it: bandai2 masculine's toe moved 0.020-0.021 mm after
+    its stops at 0.5 and 0.6 m/s, active's 0.066 mm at 0.6, CMU 131's 0.027 mm at 0.5."""
+    model = _cached_model(spec)
+    path = Trajectory.from_segments([Stand(duration=STAND_S), Straight(length=8.0 * speed, speed=speed), Stand(duration=END_STAND_S)])
+    _assert_stands_still_as_check_reads_them(spec, f"{spec} at {speed} m/s", model, synthesize_trajectory(model, path, FPS))
+
+
+def _assert_stands_still_as_check_reads_them(spec: str, name: str, model: GaitModel, result) -> None:
+    """The walk written to BVH and read back as ``gaitwalk check`` reads it: two stands, in which no
+    foot point (toe tips included, where the rig has them) moves more than 0.01 mm."""
     from gaitwalk.cli.check import load_motion
     from gaitwalk.gaitlib.canonical import to_character
     from gaitwalk.io.export import write_clip
 
-    name, model, result, _ = stop_walk
-    _known(request, "standing tips", name)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "walk.bvh"
         write_clip(to_character(result.clip, model.canon.virtual), path)
         motion = load_motion(path, None, None, None, None)
-    assert (motion.tips is None) == (name in NO_TIPS), f"{name}: toe tips read back: {motion.tips is not None}"
+    assert (motion.tips is None) == (spec in NO_TIPS), f"{name}: toe tips read back: {motion.tips is not None}"
     standing = Q.standing(motion)
     assert standing.stands == 2, f"{name}: check finds {standing.stands} stands, not the two the walk has"
     assert standing.feet_still_mm <= 0.01, f"{name}: a foot point moves {standing.feet_still_mm:.3f} mm standing"

@@ -176,6 +176,7 @@ typedef struct {
     double flat_headings[2];
     vec3 foot_lateral[2]; /* each foot's lateral axis in its aimed frame (foot_of_channels' rot), from its foot flat */
     double closing_pitch[2][2]; /* [step][support, swing] */
+    double closing_flex[2];     /* [step] the flexion about its flex_axis that lays the closing foot's toe line at its mid foot-flat elevation (pose.c) */
     double closing_heel[2];     /* [step] */
     double toe_down[2];         /* [step] clip time from which the swing foot's clearance raise fades out by the landing (pose.c) */
     leg_bones bones[2];

@@ -111,6 +111,19 @@ void derive_model(gw_model *K) {
             const foot *landed = &K->landing_feet[k][leg], *flat = &K->flat_feet[leg];
             K->closing_pitch[k][n] = elevation(sub(flat->toe, flat->ankle)) - elevation(sub(landed->toe, landed->ankle));
         }
+    /* The closing foot's flexion at its landing, about its flex_axis, found so that its toe line
+     * lies at the foot-flat elevation: that axis is not square to the toe line, so the elevation's
+     * difference (closing_pitch) flexes it short, and it landed up to 0.06 degrees off flat
+     * (bandai2 active's, CMU 131's), which standing then flattened about the ankle, the toe moving
+     * 0.13 mm as the pelvis came to rest. Each round leaves the axis's misalignment squared. */
+    for (int k = 0; k < 2; k++) {
+        const foot *landed = &K->landing_feet[k][1 - k];
+        vec3 axis = flex_axis(K, 1 - k, *landed), line = qrot(landed->rot, v3_at(K->toe_offset[1 - k]));
+        double flat = elevation(sub(K->flat_feet[1 - k].toe, K->flat_feet[1 - k].ankle));
+        double flex = -K->closing_pitch[k][1];
+        for (int round = 0; round < 8; round++) flex += elevation(qrot(qaxis(axis, flex), line)) - flat;
+        K->closing_flex[k] = flex;
+    }
     /* The heel a closing foot lands on: the point on the floor, d behind the ankle of the foot at its
      * mid foot-flat (its ankle h up), about which that foot pitched toe up by the landing's pitch
      * theta stands as the clip's does at T_OC, its ankle at h cos(theta) + d sin(theta) (within the

@@ -588,12 +588,13 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     double height = ch(K, g_now, c_y) - K->anchor[k][1] + value[ROOT_Y], rising = channel_rate(&K->clip, g_now, c_y) * rate + slope[ROOT_Y];
     eased_root(K, k, 1, &work->tau, &work->cand, &plan[ROOT_Y], w_c, value[ROOT_Y], slope[ROOT_Y], height, rising, w_oc, K->stand_height, 0.0, 0);
     rest_curve(&work->cand, &plan[ROOT_RY], w_c, value[ROOT_RY], slope[ROOT_RY], w_oc, 0.0);
-    rest_curve(&work->cand, &plan[FLEX_SWING], plan[FLEX_SWING].t[0], plan[FLEX_SWING].x[0], plan[FLEX_SWING].dx[0], w_oc,
-               -K->closing_pitch[k][1]);
+    rest_curve(&work->cand, &plan[FLEX_SWING], plan[FLEX_SWING].t[0], plan[FLEX_SWING].x[0], plan[FLEX_SWING].dx[0], w_oc, K->closing_flex[k]);
     /* The ankle comes down the rest of its way to where it stands as the foot turns flat about its
-     * heel (pose.c's heel_rise): all of it, unless the heel is further than the foot is long. */
+     * heel (pose.c's heel_rise, of the landing's pitch less the flexion): all of it, unless the heel
+     * is further than the foot is long. */
+    double landing_pitch = -K->closing_pitch[k][1];
     rest_curve(&work->cand, &plan[SWING_Y], plan[SWING_Y].t[0], plan[SWING_Y].x[0], plan[SWING_Y].dx[0], w_oc,
-               end.swing_y + heel_rise(K, k, -K->closing_pitch[k][1]));
+               end.swing_y + heel_rise(K, k, landing_pitch) - heel_rise(K, k, landing_pitch - K->closing_flex[k]));
     const double *tt = work->tau.t, *tx = work->tau.x, *tdx = work->tau.dx;
     int before_flat = t_c < K->foot_flat[k][0], before_heel_off = t_c < K->foot_flat[k][1];
     put_knot(&work->cand, 0, w_c, value[FLEX_SUPPORT], slope[FLEX_SUPPORT], 1);
