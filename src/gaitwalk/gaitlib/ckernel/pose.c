@@ -311,11 +311,10 @@ static void solve_skeleton(const gw_model *K, gw_scratch *work, segment g, vec3 
                            const quat bases[2], const vec3 forwards[2], const double weights[2], const double exact[2], const double heel_lift[2], const double reach_ease[2], const upper_mix *mix,
                            double *rot, double *trans) {
     const long long n = K->joints;
-    /* The clip's local rotations, sampled straight into rot (its channels come first, in joint
-     * order), then normalised in place. The pelvis's and the ankles' are solved below without
+    /* The clip's local rotations, sampled and normalised straight into rot (its channels come
+     * first, in joint order). The pelvis's and the ankles' are solved below without
      * reading the clip's, which they overwrite: normalised with the rest, they need no test. */
-    channels_at(&K->clip, g, 0, 4 * n, rot);
-    for (long long j = 0; j < n; j++) q4_put(rot + 4 * j, qnormalize(q4_at(rot + 4 * j)));
+    rotations_at(&K->clip, g, n, rot);
     if (mix != NULL)
         for (long long j = 0; j < n; j++) q4_put(rot + 4 * j, nlerp(q4_at(rot + 4 * j), q4_at(mix->rotations + 4 * j), mix->weight));
     memcpy(trans, K->rest_offsets, sizeof(double) * 3 * n);
@@ -661,9 +660,9 @@ void pose_one(const gw_model *K, const gw_state *S, gw_scratch *work, long long 
 void play_one(const gw_model *K, double t_clip, double *world_rot, double *world_pos) {
     /* Sampled as the synthesizer samples them (solve_skeleton): the local rotations into world_rot,
      * each replaced by its world rotation in joint order (parents come before their children). */
-    channels_at(&K->clip, seg_at(K, t_clip), 0, 4 * K->joints, world_rot);
+    rotations_at(&K->clip, seg_at(K, t_clip), K->joints, world_rot);
     for (long long j = 0; j < K->joints; j++) {
-        quat local = qnormalize(q4_at(world_rot + 4 * j));
+        quat local = q4_at(world_rot + 4 * j);
         vec3 offset = v3_at(K->rest_offsets + 3 * j);
         long long p = K->parents[j];
         if (p < 0) {

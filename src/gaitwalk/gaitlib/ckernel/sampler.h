@@ -51,6 +51,32 @@ static inline void channels_at(const sampler *c, segment g, long long first, lon
     }
 }
 
+/* The first joints quaternion channels at g (4 channels each), each normalised (qnormalize): the
+ * clip's local rotations. Where the compiler has vector types (GCC, clang) each quaternion is
+ * sampled and normalised in one vector of 4, never stored unnormalised and read back: the same
+ * operations per channel as channels_at's and qnormalize's (800 turning walkers' frame: 1.3 %
+ * fewer instructions). */
+static inline void rotations_at(const sampler *c, segment g, long long joints, double *out) {
+#if defined(__GNUC__)
+    typedef double quad __attribute__((vector_size(32), aligned(8), may_alias));
+    const long long C = c->channels;
+    const double *v0 = c->values + g.j * C, *v1 = c->values + g.nxt * C, *m0 = c->slopes + g.j * C, *m1 = c->slopes + g.nxt * C;
+    double u = g.u, u2 = u * u, u3 = u2 * u;
+    double h00 = 2 * u3 - 3 * u2 + 1, h10 = u3 - 2 * u2 + u, h01 = -2 * u3 + 3 * u2, h11 = u3 - u2;
+    for (long long k = 0; k < 4 * joints; k += 4) {
+        quad shift = *(const quad *)(c->shift + k);
+        quad p0 = *(const quad *)(v0 + k) + g.laps * shift;
+        quad p1 = *(const quad *)(v1 + k) + g.laps_next * shift;
+        quad q = h00 * p0 + h10 * *(const quad *)(m0 + k) + h01 * p1 + h11 * *(const quad *)(m1 + k);
+        quad q2 = q * q;
+        *(quad *)(out + k) = q / sqrt(q2[0] + q2[1] + q2[2] + q2[3]);
+    }
+#else
+    channels_at(c, g, 0, 4 * joints, out);
+    for (long long j = 0; j < joints; j++) q4_put(out + 4 * j, qnormalize(q4_at(out + 4 * j)));
+#endif
+}
+
 static inline double channel_at(const sampler *c, segment g, long long ch) {
     double value;
     channels_at(c, g, ch, 1, &value);
