@@ -70,7 +70,7 @@ void initial_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, 
     S->step[i] = 0;
     double w_oc = warp_end(K, 0, work->tau.t, work->tau.x, work->tau.dx);
     const double any_turn[2] = {-K->max_turn, K->max_turn};
-    plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, &work->trailing_flex, ideal, velocity, &gaits, heading, direction, yaw_of(0.0), any_turn,
+    plan(K, 0, 0.0, value, slope, origin, heading, trailing_origin, heading, yaw_of(heading), &work->trailing_flex, ideal, velocity, &gaits, heading, direction, yaw_of(0.0), any_turn,
          &work->tau, w_oc, work->plan, &work->cand);
     if (!K->terrain.heights) flat_ground_curves(work->plan, 0.0);
     store_plan(S, i, work->plan, NUM_CURVES, w_oc);
@@ -310,7 +310,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         pack_knots(&work->cand, 3, &work->tau);
         w_oc = warp_end(K, new_k, work->tau.t, work->tau.x, work->tau.dx);
         const double any_turn[2] = {-K->max_turn, K->max_turn};
-        plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, &work->trailing_flex, ideal, vel, &gaits, to.heading,
+        plan(K, new_k, 0.0, carried, carried_slope, new_origin, head + alpha, origin, head, heading_yaw(S, i, 0), &work->trailing_flex, ideal, vel, &gaits, to.heading,
              to.direction, lean, any_turn, &work->tau, w_oc, walker_curves(S, i), &work->cand);
         S->step[i] = new_k;
         S->trailing_origin[2 * i] = origin.x;
@@ -373,7 +373,7 @@ int advance_one(const gw_model *K, gw_state *S, gw_scratch *work, long long i, d
         ground ideal_then = {ideal.x - vel.x * time, ideal.z - vel.z * time};
         course to = {speed, heading, direction};
         if (S->mode[i] == MODE_WALK) to = rejoin(K, k, speed, heading, direction, &gaits, origin, ideal_then);
-        plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], &curves[FLEX_TRAILING], ideal, vel, &gaits, to.heading,
+        plan(K, k, time, value, slope, origin, head, trailing, S->trailing_heading[i], heading_yaw(S, i, 1), &curves[FLEX_TRAILING], ideal, vel, &gaits, to.heading,
              to.direction, lean, turn, &curves[TAU], w_oc, curves, &work->cand);
         S->time[i] = time;
     }

@@ -358,7 +358,7 @@ static inline void set_turn(step_end *e, double alpha) {
 step_end end_of_step(const gw_model *K, int k, double length, double w_remaining, ground origin, double heading, ground ideal, ground velocity,
                      double target_heading, ground target_direction, yaw lean, const double turn_range[2]);
 void plan_step(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading,
-               ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, const step_end *end, const pace *gaits,
+               ground trailing_origin, double trailing_heading, yaw trailing_yaw, const curve_knots *trailing_flex, const step_end *end, const pace *gaits,
                const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand);
 /* A steady step k's pelvis height offset (ROOT_Y) at its landing, value and slope, both steps at
  * gaits' steady gait: what a steady walk carries over the switch into step 1 - k. */
@@ -366,7 +366,7 @@ hermite_vs steady_landing_root_y(const gw_model *K, int k, const pace *gaits);
 void retime(const gw_model *K, int k, double w_c, const double *value, const double *slope, double speed, const pace *gaits, double min_remaining,
             double steady_share, candidates *cand, curve_knots *tau);
 void plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading, ground trailing_origin,
-          double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading,
+          double trailing_heading, yaw trailing_yaw, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading,
           ground target_direction, yaw lean, const double turn_range[2], const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand);
 
 /* advance.c: a walker's frame (section 4.3's online update, the lean of 4.4). */

@@ -115,14 +115,13 @@ step_end end_of_step(const gw_model *K, int k, double length, double w_remaining
 typedef struct { vec3 offset, offset_slope; hermite_vs flex; } lift_off;
 
 static lift_off swing_at_lift_off(const gw_model *K, int k, int before_ot, double w_ot, const curve_knots *tau, const curve_knots *trailing_flex,
-                                  ground trailing_origin, double trailing_heading, ground origin, double heading) {
+                                  ground trailing_origin, yaw trailing, ground origin, double heading) {
     lift_off r;
     r.flex = hermite_at(trailing_flex->t, trailing_flex->x, trailing_flex->dx, KNOTS, w_ot);
     r.offset = r.offset_slope = v3(0.0, 0.0, 0.0);
     if (before_ot) {
         double tau_rate_ot = pymax(hermite_at(tau->t, tau->x, tau->dx, KNOTS, w_ot).slope, 1e-3);
         double eps = LIFT_OFF_EPS;
-        yaw trailing = yaw_of(trailing_heading);
         r.offset = swing_offset(K, k, 0, trailing_origin, trailing, r.flex.value, origin, heading);
         vec3 offset_eps = swing_offset(K, k, 1, trailing_origin, trailing, r.flex.value + r.flex.slope * eps / tau_rate_ot, origin,
                                        heading);
@@ -280,7 +279,7 @@ static void within_reach(const gw_model *K, int k, double length, ground origin,
  * where the curves out (ROOT_Z, the turn) put it; the trailing foot, while it is still down, where
  * it is held (trailing_foot at its flexion then). */
 static double extreme_drop(const gw_model *K, int k, double w, double root_y, const curve_knots *out, const curve_knots *trailing_flex,
-                           ground trailing_origin, double trailing_heading, ground origin, double heading) {
+                           ground trailing_origin, yaw trailing_heading, ground origin, double heading) {
     vec3 root = sub(v3_at(K->extreme_root[k]), v3_at(K->anchor[k]));
     root.y += root_y;
     root.z += hermite_at(out[ROOT_Z].t, out[ROOT_Z].x, out[ROOT_Z].dx, KNOTS, w).value;
@@ -296,7 +295,7 @@ static double extreme_drop(const gw_model *K, int k, double w, double root_y, co
     bearing[1 - k] = trailing_down ? foot_bearing(K, 1 - k, foot_minus(K->extreme_feet[k][1 - k], v3_at(K->anchor[1 - k]))) : 0.0;
     if (trailing_down) {
         double flex = hermite_at(trailing_flex->t, trailing_flex->x, trailing_flex->dx, KNOTS, w).value;
-        vec3 held = held_foot(K, K->held_extreme[k], trailing_origin, yaw_of(trailing_heading), flex, 1 - k).ankle;
+        vec3 held = held_foot(K, K->held_extreme[k], trailing_origin, trailing_heading, flex, 1 - k).ankle;
         ankles[1 - k] = rotate_y(-heading, sub(held, v3(origin.x, 0.0, origin.z)));
     } else {
         ankles[1 - k] = ankles[k];
@@ -350,10 +349,11 @@ static void swing_curve(curve_knots *out, int curve, int before_ot, double w_ot,
 /* New knots out (t, x, dx per curve) for every curve from the current configuration: step k at
  * w_c under the time warp tau (which reaches T_OC at w_oc: warp_end), every curve's value and
  * slope now and the walker's placement, to the step's end; the steady gait of gaits' speed times
- * the next step. trailing_flex is the trailing foot's flexion curve; cand is scratch. On flat
+ * the next step. trailing_yaw is yaw_of trailing_heading (the walker's heading_yaw, kept in its
+ * state), trailing_flex the trailing foot's flexion curve; cand is scratch. On flat
  * ground the GROUND_* curves are not planned (terrain.c's flat_ground_curves: zero, never read). */
 void plan_step(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading,
-               ground trailing_origin, double trailing_heading, const curve_knots *trailing_flex, const step_end *end_in, const pace *gaits,
+               ground trailing_origin, double trailing_heading, yaw trailing_yaw, const curve_knots *trailing_flex, const step_end *end_in, const pace *gaits,
                const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand) {
     const double(*ev)[4] = K->events;
     double t_c = value[TAU];
@@ -403,7 +403,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     double w_ext_0 = before_ext_0 ? hermite_invert(tau_t, tau_x, tau_dx, KNOTS, ext_0) : w_c;
     double w_ext_1 = before_ext_1 ? hermite_invert(tau_t, tau_x, tau_dx, KNOTS, ext_1) : w_c;
 
-    lift_off swing = swing_at_lift_off(K, k, before_ot, w_ot, &out[TAU], trailing_flex, trailing_origin, trailing_heading, origin, heading);
+    lift_off swing = swing_at_lift_off(K, k, before_ot, w_ot, &out[TAU], trailing_flex, trailing_origin, trailing_yaw, origin, heading);
     double yaw_ot = wrap_angle(trailing_heading - heading);
 
     two_knots(&out[ROOT_Z], w_c, value[ROOT_Z], slope[ROOT_Z], w_oc, end.root_z, 0.0);
@@ -423,7 +423,7 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
     /* The pelvis's height, lowered where the legs need it at the first extreme and the landing
      * (drop_for_reach), from where the pelvis, the turn and the feet are planned to be then. */
     double flex_landing = flex_gain * K->flexion_ratio[k][1];
-    double drop_0 = before_ext_0 ? extreme_drop(K, k, w_ext_0, ext_value_0, out, trailing_flex, trailing_origin, trailing_heading, origin, heading)
+    double drop_0 = before_ext_0 ? extreme_drop(K, k, w_ext_0, ext_value_0, out, trailing_flex, trailing_origin, trailing_yaw, origin, heading)
                                  : 0.0;
     hermite_vs y_end = landing_root_y(K, k, gaits, w_ext_1, ext_value_1, w_oc, &end, flex_landing);
     put_knot(cand, 0, w_c, value[ROOT_Y], slope[ROOT_Y], 1);
@@ -450,10 +450,10 @@ void plan_step(const gw_model *K, int k, double w_c, const double *value, const 
 /* A walking step: every curve from now (plan_step) to where end_of_step() puts the step's end
  * (tau reaches T_OC at w_oc). */
 void plan(const gw_model *K, int k, double w_c, const double *value, const double *slope, ground origin, double heading, ground trailing_origin,
-          double trailing_heading, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading,
+          double trailing_heading, yaw trailing_yaw, const curve_knots *trailing_flex, ground ideal, ground velocity, const pace *gaits, double target_heading,
           ground target_direction, yaw lean, const double turn_range[2], const curve_knots *tau, double w_oc, curve_knots *out, candidates *cand) {
     step_end end = end_of_step(K, k, gaits->step[k].length, w_oc - w_c, origin, heading, ideal, velocity, target_heading, target_direction, lean,
                                turn_range);
     within_reach(K, k, gaits->step[k].length, origin, heading, &end);
-    plan_step(K, k, w_c, value, slope, origin, heading, trailing_origin, trailing_heading, trailing_flex, &end, gaits, tau, w_oc, out, cand);
+    plan_step(K, k, w_c, value, slope, origin, heading, trailing_origin, trailing_heading, trailing_yaw, trailing_flex, &end, gaits, tau, w_oc, out, cand);
 }

@@ -572,7 +572,7 @@ static void plan_closing(const gw_model *K, gw_state *S, gw_scratch *work, long 
     ground origin = {S->origin[2 * i], S->origin[2 * i + 1]};
     ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
     work->trailing_flex = walker_curves(S, i)[FLEX_TRAILING];
-    plan_step(K, k, w_c, value, slope, origin, heading, trailing, S->trailing_heading[i], &work->trailing_flex, &end, &slowest_gaits, &work->tau,
+    plan_step(K, k, w_c, value, slope, origin, heading, trailing, S->trailing_heading[i], heading_yaw(S, i, 1), &work->trailing_flex, &end, &slowest_gaits, &work->tau,
               warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
     /* Everything comes to rest at T_OC: the pelvis at the standing height without swivel, both feet flat. */
     curve_knots *plan = work->plan;
@@ -715,7 +715,7 @@ static void plan_stop_step(const gw_model *K, gw_state *S, gw_scratch *work, lon
     ground trailing = {S->trailing_origin[2 * i], S->trailing_origin[2 * i + 1]};
     work->trailing_flex = walker_curves(S, i)[FLEX_TRAILING];
     pace gaits = pace_at(K, speed);
-    plan_step(K, k, w_c, value, slope, origin, heading, trailing, S->trailing_heading[i], &work->trailing_flex, &end, &gaits, &work->tau,
+    plan_step(K, k, w_c, value, slope, origin, heading, trailing, S->trailing_heading[i], heading_yaw(S, i, 1), &work->trailing_flex, &end, &gaits, &work->tau,
               warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
     curve_knots *z = &work->plan[SWING_Z];
     int last = last_valid_knot(z->t);
@@ -1072,7 +1072,7 @@ static void begin_start(const gw_model *K, gw_state *S, gw_scratch *work, long l
     end.lateral = 0.0;
     end.swing_x = end.swing_y = end.swing_dz = 0.0;
     end.place_at = 1.0;
-    plan_step(K, k, 0.0, value, slope, origin, heading, trailing, trailing_heading, &work->trailing_flex, &end, &first_gaits, &work->tau,
+    plan_step(K, k, 0.0, value, slope, origin, heading, trailing, trailing_heading, yaw_of(trailing_heading), &work->trailing_flex, &end, &first_gaits, &work->tau,
               warp_end(K, k, work->tau.t, work->tau.x, work->tau.dx), work->plan, &work->cand);
     /* The stepping foot goes forward as the clip's swing foot does, from lift-off: it starts
      * beside the support foot, not behind it, and moved on at once its toe would drag. */
