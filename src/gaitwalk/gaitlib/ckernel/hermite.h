@@ -45,8 +45,10 @@ ALWAYS_INLINE hermite_vs hermite_at(const double *t, const double *x, const doub
         r.slope = m1;
         return r;
     }
+    /* t0 <= s <= t1 here (or s is NaN), so u is within [0, 1] as it is: rounding keeps s - t0
+     * within 0 .. h, and their quotient within 0 .. 1. */
     double h = t1 - t0;
-    double u = clamp((s - t0) / h, 0.0, 1.0), a, b;
+    double u = (s - t0) / h, a, b;
     segment_powers(h, x0, x1, m0, m1, &a, &b);
     r.value = segment_value(u, h, x0, m0, a, b);
     r.slope = segment_slope(u, h, m0, a, b);

@@ -307,7 +307,7 @@ static inline void curves_at(const gw_model *K, const gw_state *S, long long i, 
     double a[NUM_CURVES], b[NUM_CURVES], u[NUM_CURVES];
     for (int c = 0; c < count; c++) {
         double h = t1[c] - t0[c];
-        u[c] = clamp((w - t0[c]) / h, 0.0, 1.0);
+        u[c] = (w - t0[c]) / h; /* within [0, 1] where it is used, between t0 and t1 (hermite_at) */
         segment_powers(h, x0[c], x1[c], m0[c], m1[c], &a[c], &b[c]);
         double inside = segment_value(u[c], h, x0[c], m0[c], a[c], b[c]);
         value[c] = w < t0[c] ? x0[c] + m0[c] * (w - t0[c]) : w > t1[c] ? x1[c] + m1[c] * (w - t1[c]) : inside;
