@@ -373,6 +373,20 @@ static gw_pose pose_at(const gw_model *K, double *rot, double *trans, unsigned c
     return p;
 }
 
+/* Ask for what walker i's frame reads and writes most, its curves' knots and its pose, ahead of
+ * it: a crowd's walkers are laid out one after another in a dozen arrays, and 10,000 of them
+ * (34 MB a frame) do not stay in the caches from one frame to the next. A hint only. */
+static void prefetch_walker(const gw_model *K, const gw_state *S, gw_pose p, long long i) {
+#if defined(__GNUC__)
+    const char *knots = (const char *)walker_curves(S, i);
+    for (size_t at = 0; at < walked_curves(K) * sizeof(curve_knots); at += 64) __builtin_prefetch(knots + at, 0);
+    for (size_t at = 0; at < sizeof(double) * 4 * K->joints; at += 64) __builtin_prefetch((char *)p.rot + at, 1);
+    for (size_t at = 0; at < sizeof(double) * 3 * K->joints; at += 64) __builtin_prefetch((char *)p.trans + at, 1);
+#else
+    (void)K, (void)S, (void)p, (void)i;
+#endif
+}
+
 /* Arguments of the loops: integers, reals and arrays in a fixed order. */
 static int as_index(PyObject *obj, long long *out) {
     *out = PyLong_AsLongLong(obj);
@@ -452,6 +466,7 @@ static PyObject *State_frame(StateObject *self, PyObject *const *args, Py_ssize_
     Py_BEGIN_ALLOW_THREADS;
     gw_scratch work = {.lean_dt = NAN}; /* no lean decay computed yet (advance.c's lean_spring) */
     for (long long i = lo; i < hi; i++) {
+        if (i + 1 < hi) prefetch_walker(K, S, pose_at(K, rot, trans, contacts, root, i + 1), i + 1);
         switched[i] = (unsigned char)walker_frame(K, S, &work, i, dt, v[2 * i], v[2 * i + 1], rests ? rests + 2 * i : NULL, 0.0);
         walker_pose(K, S, &work, i, pose_at(K, rot, trans, contacts, root, i));
     }
