@@ -107,13 +107,15 @@ def leg_fk(hip: np.ndarray, thigh: tuple[float, ...], knee: tuple[float, ...]) -
 
 @settings(max_examples=100, deadline=None)
 @example((0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 1.0), 0.5, (0.0, 0.0, 1.0), 1.0)  # along forward
+@example((0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 1.0), 0.5, (1.0, 0.0, 0.0), 1.0)  # straight aside, level
 @given(unit_quats, unit_quats, st.floats(0.1, 0.8), vectors, st.floats(-1.2, 1.2))
 def test_two_bone_ik_reaches_the_target_with_the_swivel_asked(
     thigh_ref: tuple[float, ...], knee_ref: tuple[float, ...], reach: float, direction: tuple[float, ...], swivel: float
 ) -> None:
     """Inside the leg's reach the ankle lands on the target and the knee at the swivel angle (which
-    only means something where the leg is not along forward); out of it the leg points straight
-    at the target. FK is scipy's."""
+    only means something where the leg is not straight aside at its hip's height, where the swivel's
+    reference vanishes: ik.h's swivel_reference); out of it the leg points straight at the target.
+    FK is scipy's."""
     hip = np.array([0.1, 0.9, -0.2])
     target = hip + reach * np.array(direction) / np.linalg.norm(direction)
     forward = (0.0, 0.0, 1.0)
@@ -122,10 +124,31 @@ def test_two_bone_ik_reaches_the_target_with_the_swivel_asked(
     full = float(np.linalg.norm(LEG[0]) + np.linalg.norm(LEG[1]))
     if reach < full - 1e-6:
         np.testing.assert_allclose(ankle_pos, target, atol=1e-9)
-        if abs(np.dot(target - hip, forward)) < np.cos(0.1) * reach:
+        if abs(np.dot(target - hip, np.cross((0.0, 1.0, 0.0), forward))) < np.cos(0.1) * reach:
             assert float(ik.swivel_angle(hip, knee_pos, ankle_pos, forward)) == pytest.approx(swivel, abs=1e-7)
     else:
         np.testing.assert_allclose(ankle_pos, hip + full * (target - hip) / reach, atol=1e-6)
+
+
+@pytest.mark.parametrize("ahead", [-1.0, 1.0])
+def test_the_knee_does_not_turn_over_where_the_leg_passes_level_along_forward(ahead: float) -> None:
+    """An ankle swept behind (and ahead of) its hip from 60 to 120 degrees from straight down, in
+    the leg's sagittal plane at a fixed swivel, moves the knee (scipy's FK) smoothly: forward's part
+    normal to the leg, the swivel's reference, vanishes at level and comes back the other way, and
+    measured from it alone the knee turned over from below the leg to above it (CesiumMan's, kicked
+    back to its hip's height down the made stairs). Below 75 degrees the reference is forward's
+    part, as a walk on flat ground has it."""
+    hip, forward = np.array([0.1, 0.9, -0.2]), (0.0, 0.0, 1.0)
+    knees = []
+    for angle in np.radians(np.arange(60.0, 120.01, 0.25)):
+        target = hip + 0.5 * np.array([0.0, -np.cos(angle), ahead * np.sin(angle)])
+        still = (0.0, 0.0, 0.0, 1.0)
+        thigh, knee = scalar.two_bone_ik(tuple(hip), tuple(target), 0.3, forward, still, still, tuple(LEG[0]), tuple(LEG[1]))
+        knee_pos, ankle_pos = leg_fk(hip, thigh, knee)
+        np.testing.assert_allclose(ankle_pos, target, atol=1e-9)
+        knees.append(knee_pos)
+    # The knee 0.42 m from the hip, the leg turned 0.25 degrees a sample: 2 mm, and a little for the reference turning.
+    assert np.linalg.norm(np.diff(knees, axis=0), axis=1).max() < 0.01
 
 
 def test_batched_ik_is_the_scalar_ik_per_leg() -> None:

@@ -24,9 +24,22 @@ def _unit(v: Array) -> Array:
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
 
 
+# sin 15 and sin 5 degrees: a leg within this of level, and from this on, measures its swivel from
+# the sagittal reference (ckernel/ik.h's swivel_reference).
+LEVEL_FROM, LEVEL_FULL = 0.25881904510252074, 0.08715574274765817
+
+
 def _swivel_frame(axis: Array, forward: Array) -> tuple[Array, Array]:
-    """Two unit vectors spanning the plane normal to ``axis``: ``forward`` projected, and axis × it."""
-    ref = _unit(forward - np.sum(forward * axis, axis=-1, keepdims=True) * axis)
+    """Two unit vectors spanning the plane normal to ``axis``: ``forward`` projected, and axis × it;
+    within LEVEL_FROM of level, the projection turned into axis × (up × forward), which does not
+    turn over where the leg passes level along forward (ckernel/ik.h's swivel_reference)."""
+    along = forward - np.sum(forward * axis, axis=-1, keepdims=True) * axis
+    u = np.clip((axis[..., 1:2] + LEVEL_FROM) / (LEVEL_FROM - LEVEL_FULL), 0.0, 1.0)
+    level = u * u * (3.0 - 2.0 * u)
+    if np.any(level > 0.0):
+        sagittal = np.cross(axis, np.cross(np.array([0.0, 1.0, 0.0]), forward))
+        along = np.where(level > 0.0, along * (1.0 - level) + sagittal * level, along)
+    ref = _unit(along)
     return ref, np.cross(axis, ref)
 
 

@@ -41,6 +41,28 @@ static inline double knee_off_axis(const leg_bones *bones, double dist) {
     return bones->thigh_length * sqrt(1.0 - cos_hip * cos_hip);
 }
 
+/* sin 15 and sin 5 degrees: a leg within this of level, and from this on, measures its swivel from the sagittal reference */
+#define LEVEL_FROM 0.25881904510252074
+#define LEVEL_FULL 0.08715574274765817
+
+/* The direction a knee's swivel is measured from, about a leg along axis (unit, hip to ankle):
+ * forward's part normal to the axis. Within LEVEL_FROM of level, that turns into axis x lateral
+ * (lateral = up x forward: the same direction for a leg in its sagittal plane below the hip),
+ * which does not turn over where the leg passes level along forward: forward's part vanishes
+ * there and comes back the other way, and a knee kicked back to its hip's height turned over from
+ * below the leg to above it in a frame (CesiumMan down the made 28 and 40 cm stairs, 47 cm). Its
+ * zero is a leg pointing straight aside at its hip's height instead. A walk on flat ground keeps
+ * its legs further from level (at most 65 degrees from down on the test_walker paths and speed
+ * steps at 60 fps): forward's part alone, as before. gaitwalk.gaitlib.ik's _swivel_frame is the same. */
+static inline vec3 swivel_reference(vec3 axis, vec3 forward) {
+    vec3 along = sub(forward, scale(axis, dot(forward, axis)));
+    double level = smoothstep((axis.y + LEVEL_FROM) / (LEVEL_FROM - LEVEL_FULL));
+    if (level > 0.0) along = add(scale(along, 1.0 - level), scale(cross(axis, cross(v3(0.0, 1.0, 0.0), forward)), level));
+    if (norm(along) < 1e-9) /* the leg points along forward (or, level, aside): the swivel means nothing, any knee will do */
+        along = cross(axis, fabs(axis.x) < 0.9 ? v3(1.0, 0.0, 0.0) : v3(0.0, 1.0, 0.0));
+    return unit(along);
+}
+
 ALWAYS_INLINE leg_rotations two_bone_ik(vec3 hip, vec3 target, double swivel_cos, double swivel_sin, vec3 forward, quat thigh_ref, quat knee_local, const leg_bones *bones) {
     double thigh_length = bones->thigh_length, shin_length = bones->shin_length;
     vec3 knee_offset = bones->knee_offset, ankle_offset = bones->ankle_offset;
@@ -51,10 +73,7 @@ ALWAYS_INLINE leg_rotations two_bone_ik(vec3 hip, vec3 target, double swivel_cos
     double cos_hip;
     double reach = leg_triangle(thigh_length, shin_length, dist, &cos_hip);
     double sin_hip = sqrt(1.0 - cos_hip * cos_hip);
-    vec3 along = sub(forward, scale(axis, dot(forward, axis)));
-    if (norm(along) < 1e-9) /* the leg points along forward: the swivel means nothing, any knee will do */
-        along = cross(axis, fabs(axis.x) < 0.9 ? v3(1.0, 0.0, 0.0) : v3(0.0, 1.0, 0.0));
-    vec3 ref = unit(along);
+    vec3 ref = swivel_reference(axis, forward);
     vec3 side = cross(axis, ref);
     vec3 bend = add(scale(ref, swivel_cos), scale(side, swivel_sin));
     vec3 knee = add(hip, scale(add(scale(axis, cos_hip), scale(bend, sin_hip)), thigh_length));
