@@ -56,8 +56,10 @@ static inline double knee_off_axis(const leg_bones *bones, double dist) {
  * steps at 60 fps): forward's part alone, as before. gaitwalk.gaitlib.ik's _swivel_frame is the same. */
 static inline vec3 swivel_reference(vec3 axis, vec3 forward) {
     vec3 along = sub(forward, scale(axis, dot(forward, axis)));
-    double level = smoothstep((axis.y + LEVEL_FROM) / (LEVEL_FROM - LEVEL_FULL));
-    if (level > 0.0) along = add(scale(along, 1.0 - level), scale(cross(axis, cross(v3(0.0, 1.0, 0.0), forward)), level));
+    if (axis.y > -LEVEL_FROM) { /* (a walk's legs are nearly always further from level: one compare) */
+        double level = smoothstep((axis.y + LEVEL_FROM) / (LEVEL_FROM - LEVEL_FULL));
+        along = add(scale(along, 1.0 - level), scale(cross(axis, cross(v3(0.0, 1.0, 0.0), forward)), level));
+    }
     if (norm(along) < 1e-9) /* the leg points along forward (or, level, aside): the swivel means nothing, any knee will do */
         along = cross(axis, fabs(axis.x) < 0.9 ? v3(1.0, 0.0, 0.0) : v3(0.0, 1.0, 0.0));
     return unit(along);
