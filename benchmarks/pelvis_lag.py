@@ -13,7 +13,6 @@ synthesized pelvis's mean lead over the ideal (negative: it trails) and its surg
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -24,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from gaitwalk.api import synthesize_trajectory
 from gaitwalk.gaitlib.model import GaitModel
 from gaitwalk.gaitlib.trajectory import Stand, Straight, Trajectory
-from prepare_clips import DATA, clip_model, shared_clips
+from prepare_clips import clip_model, clips_to_run
 
 FPS = 30.0
 SPEEDS = (0.6, 1.0, 1.3, 1.6, 2.0)
@@ -54,13 +53,10 @@ def walk_lead(model: GaitModel, speed: float) -> tuple[float, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", type=Path, default=DATA)
-    parser.add_argument("--clip", action="append", help="a clip as 'bundled' or 'folder/file[:animation]' (default: all)")
-    args = parser.parse_args()
+    specs, data = clips_to_run(__doc__.splitlines()[0])
     worst = 0.0
-    for spec in args.clip or ["bundled", *shared_clips(args.data)]:
-        model = clip_model(spec, args.data)
+    for spec in specs:
+        model = clip_model(spec, data)
         lo, hi = model.profile.speed_range
         cells = []
         for speed in sorted({min(max(s, lo), hi) for s in SPEEDS}):

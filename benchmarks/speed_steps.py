@@ -13,7 +13,6 @@ the frame the step came at and the frame and joint of the pop.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -23,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib.model import GaitModel
-from prepare_clips import DATA, clip_model, shared_clips
+from prepare_clips import clip_model, clips_to_run
 from walk_metrics import crowd_positions
 
 FPS = 30.0
@@ -49,13 +48,10 @@ def worst_step(model: GaitModel, before: float, after: float) -> tuple[float, in
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", type=Path, default=DATA)
-    parser.add_argument("--clip", action="append", help="a clip as 'bundled' or 'folder/file[:animation]' (default: all)")
-    args = parser.parse_args()
+    specs, data = clips_to_run(__doc__.splitlines()[0])
     overall = 0.0
-    for spec in args.clip or ["bundled", *shared_clips(args.data)]:
-        model = clip_model(spec, args.data)
+    for spec in specs:
+        model = clip_model(spec, data)
         print(spec)
         for before, after in PAIRS:
             ratio, at, frame, joint = worst_step(model, before, after)

@@ -3,6 +3,7 @@ what ``prepare`` must report is known exactly (a rotation, a unit, a heading, re
 
 from __future__ import annotations
 
+import argparse
 import importlib.util
 import sys
 from pathlib import Path
@@ -38,6 +39,17 @@ def shared_clips(data: Path) -> list[str]:
 
 
 SHARED_CLIPS = shared_clips(DATA)
+
+
+def clips_to_run(description: str) -> tuple[list[str], Path]:
+    """A benchmark's clips from its command line (``--clip`` as "bundled" or "folder/file[:animation]",
+    repeatable; the bundled walk and every shared clip by default) and the ``--data`` folder."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--data", type=Path, default=DATA)
+    parser.add_argument("--clip", action="append", help="a clip as 'bundled' or 'folder/file[:animation]' (default: all)")
+    args = parser.parse_args()
+    return args.clip or ["bundled", *shared_clips(args.data)], args.data
+
 
 # The bundled walk's own numbers (examples/make_bundled_walk.py): 1.3 m/s, left IC at frame 0.
 BUNDLED_SPEED = 1.3
