@@ -27,13 +27,8 @@ PLANTED_M = 0.006  # issue 16: a planted ankle or toe within this of its flat-gr
 BELOW_M = 0.005  # issue 16: no foot joint more than this below its standing height above the ground, at any frame
 POP_RATIO = 3.0  # issue 16: the walk's pop ratio (gaitwalk.gaitlib.quality.pop_ratio) at most this
 # Walks whose pop ratio is over POP_RATIO, and why (measured on what is written). CesiumMan's short
-# legs (0.54 m) step up three risers at once, its swing ankle past its own hip. bandai1 sad lifts
-# its foot over a riser just ahead of it going up.
+# legs (0.54 m) step up three risers at once, its swing ankle past its own hip.
 POPPING = {
-    ("bvh/bandai1_walk_sad_001.bvh", 0.40, 0.18): "3.4, the right toe at frames 61-62 going up: its stride from 18 to 72 cm "
-    "spans three risers, and its trailing ankle at lift-off, flexed about the foot's own lateral axis (e01a53e), is 2.7 cm "
-    "nearer the riser than before, so the first clearance samples need 21.5 and 36 cm (18 and 31 before); the lift, as late "
-    "as LATE_MOST lets it be, rises 20 cm in a frame and stalls (1.6 before)",
     ("gltf/CesiumMan.glb", 0.28, 0.18): "3.3, the left knee at frames 53-54 going up: stepping from 18 to 72 cm (three "
     "risers, its whole leg's reach), its swing ankle passes 6 cm from its hip, and the knee swings round it",
 }

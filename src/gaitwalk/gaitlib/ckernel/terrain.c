@@ -42,6 +42,7 @@
 #define EARLY_FULL 0.15                  /* and from this far on, the swing reaches over it early: */
 #define EARLY_MOST 0.3                   /* it is over its landing horizontally this much of the swing before it lands */
 #define LATE_MOST 0.5                    /* up over one (a riser), late: its way at most that at the swing fraction to the power 1 / (1 - this), */
+#define LATE_AT_RISER 0.7                /* or this, for a foot that lifts off with a riser under its first clearance sample, */
 #define LATE_STEP 0.05                   /* as late as it must be, tried in these steps, */
 #define LIFT_ACCEL 10.0                  /* m/s^2: for its lift to the ground ahead to need no more than this mean acceleration from lift-off */
 #define SWING_KEEP 0.06                  /* m: down, a swing foot keeps this much of its clip's own lift above the ground under it, */
@@ -826,13 +827,22 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
      * treads below, its toe 10 cm from the riser, rose 15 cm in the first two frames of its swing,
      * and the pelvis lowered for that stretched leg with it. Taken up to 0.75 late, bandai1 sad's
      * foot stepping up two 18 cm risers crossed the first while its lift was still planned over
-     * the tread below (GROUND_Y 0.42 of the 0.54 it needed), 15 mm below its height. From a
-     * landing EARLY_FROM lower to one as much higher, the one turns into the other. */
+     * the tread below (GROUND_Y 0.42 of the 0.54 it needed), 15 mm below its height. A foot that
+     * lifts off at a riser (its first clearance sample, taken on time, is already over the riser's
+     * top: KICK_RISE above where it starts) has no way forward to take before it is over it, and goes
+     * up to LATE_AT_RISER late: at 0.5, bandai1 sad's right foot, lifting off 8 mm behind the riser
+     * of the 40 cm stairs to step up three, had a frame to rise 18 cm in (GROUND_Y's first knot) and
+     * its toe rose 17 cm in that frame and stalled (pop ratio 3.2, now 1.95). The bundled walk's
+     * and CesiumMan's steps from the ground up four risers of the 28 cm stairs lift off short of the
+     * first and stay at LATE_MOST: at 0.75 their swing ankles rise under their hips, and CesiumMan's
+     * knee pop went from 3.3 to 5.7, the bundled walk's knee from 2.3 to 3.0. From a landing
+     * EARLY_FROM lower to one as much higher, the one turns into the other. */
     double above = 0.0;
     for (int j = 1; j < n; j++) above = pymax(above, need[j] - (start_x[1] + (landing_shift.y - start_x[1]) * pymin(swing_way(K, k, at_u[j]) / place_at, 1.0)));
     double down = clamp((start_x[1] - landing_shift.y) / EARLY_FROM, -1.0, 1.0);
     double early = down > 0.0 ? EARLY_MOST * down * smoothstep((above - EARLY_FROM) / (EARLY_FULL - EARLY_FROM)) : 0.0;
-    for (double late = LATE_STEP; down < 0.0 && late < LATE_MOST + 0.5 * LATE_STEP; late += LATE_STEP) {
+    double late_most = n > 1 && need[1] > start_x[1] + KICK_RISE ? LATE_AT_RISER : LATE_MOST;
+    for (double late = LATE_STEP; down < 0.0 && late < late_most + 0.5 * LATE_STEP; late += LATE_STEP) {
         if (steepest_lift(need, n, start_x[1], landing_shift.y, w0, w_oc) <= LIFT_ACCEL) break;
         early = late * down;
         clearance_needs(K, k, at_u, n, lift.ankle, &land, trailing_heading, start_x[3], early, place_at, need, heel);
