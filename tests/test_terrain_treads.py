@@ -26,12 +26,6 @@ ONE_TREAD_M = 0.001  # the ground between a landing's ankle and toe: flat to wit
 PLANTED_M = 0.006  # issue 16: a planted ankle or toe within this of its flat-ground standing height above the ground
 BELOW_M = 0.005  # issue 16: no foot joint more than this below its standing height above the ground, at any frame
 POP_RATIO = 3.0  # issue 16: the walk's pop ratio (gaitwalk.gaitlib.quality.pop_ratio) at most this
-# Walks whose pop ratio is over POP_RATIO, and why (measured on what is written). CesiumMan's short
-# legs (0.54 m) step up three risers at once, its swing ankle past its own hip.
-POPPING = {
-    ("gltf/CesiumMan.glb", 0.28, 0.18): "3.3, the left knee at frames 53-54 going up: stepping from 18 to 72 cm (three "
-    "risers, its whole leg's reach), its swing ankle passes 6 cm from its hip, and the knee swings round it",
-}
 
 
 def stairs_profile(tread: float, rise: float) -> list[tuple[float, float]]:
@@ -128,17 +122,8 @@ def test_no_foot_joint_goes_below_its_standing_height(spec: str | None, tread: f
     assert below <= BELOW_M, f"{where}: a foot joint {below * 1000:.1f} mm below its standing height"
 
 
-def _pop_cases() -> list:
-    cases = []
-    for spec in [None, *terrain_walks.real_clips()]:
-        for tread, rise in STAIRS:
-            cause = POPPING.get((spec, tread, rise))
-            marks = [pytest.mark.xfail(strict=True, reason=f"pop ratio {cause}")] if cause else []
-            cases.append(pytest.param(spec, tread, rise, marks=marks))
-    return cases
-
-
-@pytest.mark.parametrize(("spec", "tread", "rise"), _pop_cases())
+@pytest.mark.parametrize(("tread", "rise"), STAIRS)
+@pytest.mark.parametrize("spec", [None, *terrain_walks.real_clips()])
 def test_the_walk_over_the_stairs_does_not_pop(spec: str | None, tread: float, rise: float) -> None:
     """Issue 16's pop ratio within 3 over the walk up and down the stairs, as on the strip and the
     hill (tests/test_terrain.py): no joint's second difference more than 3 times the 99th percentile

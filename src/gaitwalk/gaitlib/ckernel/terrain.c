@@ -36,6 +36,7 @@
 #define BRIDGE_MAX 0.003                 /* m: a landing's ankle and toe stand no higher than this above the ground under them */
 #define LANDING_TRIES 25                 /* each way */
 #define LANDING_REACH (LANDING_TRIES * LANDING_STEP) /* m: the most a landing moves, either way, to find one surface */
+#define RISE_MOST 0.75                   /* a landing stands no higher above the support foot's ground than this of the swing leg's reach */
 #define MAX_PIECES 256                   /* grid-line crossings a ground profile is cut at, at most (more: even pieces) */
 #define CLEARANCE_KNOTS (KNOTS - 2)      /* knots a swing's height over the ground may add to clear it */
 #define EARLY_FROM 0.03                  /* m: ground this far above a swing's straight way down (or up) has an edge the foot steps over, */
@@ -575,30 +576,44 @@ static double place_span(int fits, double L, double margin, double kick, double 
  * foot stood flat on the landing above the stairs, its ankle 4 cm from the nosing and its toe 19 cm
  * above the tread below (its left ankle kicks back 7 cm as it lifts, which no tread below a riser
  * leaves it room for; it lands on the landing, 25 cm shorter). A landing on one surface whose sole
- * bridges a bend moves off it (off_the_bend). The landing's ground goes to land. */
+ * bridges a bend moves off it (off_the_bend). Up, a landing stands no higher above the ground
+ * under the support foot's ankle than RISE_MOST of the swing leg's reach: one higher goes to the
+ * surfaces low enough, as one across an edge goes to any, centred on the one it takes. CesiumMan
+ * (legs 0.54 m; its clip lifts its swing foot 30 cm on flat ground) stepped from the first tread of
+ * the 28 cm stairs onto the landing above the fourth riser, 54 cm up: its swing ankle passed 6 cm
+ * from its hip and its knee swung round it in two frames. Placed nearest the planned landing on the
+ * tread below instead of centred, its toe 6 cm from the riser ahead, the support ankle its clip
+ * carries 9 cm forward before the step ends, its leg at full reach as the pelvis rose toward the
+ * landing, went 2 cm past where kept_off_risers holds it, over the nosing, 31.5 mm below its
+ * height. The landing's ground goes to land. */
 double ground_landing(const gw_model *K, int k, double landing, double length, double lateral, double alpha, ground origin, double heading,
                       foot_ground *land) {
     *land = landing_ground(K, k, landing, lateral, alpha, origin, heading);
-    if (land->clean && land->bridge <= BRIDGE_MAX) return landing;
+    int leg = 1 - k;
+    double s[MAX_PIECES], g[MAX_PIECES], c, sn, middle;
+    vec3 ankle, dir;
+    sole_line(K, origin, heading, k, &ankle, &dir, &c, &sn);
+    double highest = terrain_height(&K->terrain, ankle.x, ankle.z) + RISE_MOST * K->leg_reach[leg][0]; /* (the support's ankle's ground) */
+    int too_high = land->height > highest;
+    if (!too_high && land->clean && land->bridge <= BRIDGE_MAX) return landing;
     double lo = 0.5 * length, hi = pymin(1.5 * length, K->max_step_length[k]);
-    if (land->clean) return off_the_bend(K, k, landing, lo, hi, lateral, alpha, origin, heading, land);
+    if (!too_high && land->clean) return off_the_bend(K, k, landing, lo, hi, lateral, alpha, origin, heading, land);
     lo = pymax(lo, landing - LANDING_REACH), hi = pymin(hi, landing + LANDING_REACH);
     if (!(lo <= hi)) return landing;
-    int leg = 1 - k;
     double L = K->foot_length[leg], margin = pymin(CLEAR_CELLS * K->terrain.cell, CLEAR_MAX), reach = kick_room(K, leg, INFINITY, margin);
     double behind_most = pymin(-(HEEL_BACK + CLEAR_BEHIND) * L - margin, -reach), ahead_most = (1.0 + TIP_AHEAD) * L + margin;
-    double s[MAX_PIECES], g[MAX_PIECES], c, sn, middle;
     int from[MAX_PIECES], to[MAX_PIECES];
-    vec3 ankle, dir;
     sole_line(K, landing_frame(K, k, landing, lateral, alpha, origin, heading), heading + alpha, leg, &ankle, &dir, &c, &sn);
     int n = ground_profile(&K->terrain, ankle, dir, lo - landing + behind_most, hi - landing + ahead_most, s, g);
     int runs = surface_runs(s, g, n, from, to);
     double best = landing, best_room = -INFINITY;
     int level = 4, chosen = 2; /* the first of the spans that fits (3: none does; chosen: the span placed) */
     for (int r = 0; r < runs; r++) {
+        if (pymax(g[from[r]], g[to[r]]) > highest) continue;
         double kick = room_behind(K, leg, s, g, from[r], reach, margin);
         for (int fits = 0; fits < 3; fits++) {
             double room, at = place_span(fits, L, margin, kick, landing, s[from[r]], s[to[r]], landing, lo, hi, &room, &middle);
+            if (too_high) at = place_span(fits, L, margin, kick, landing, s[from[r]], s[to[r]], landing + 0.5 * (s[from[r]] + s[to[r]]) - middle, lo, hi, &room, &middle);
             int here = room >= 0.0 ? fits : 3;
             if (here == 3 && fits < 2) continue; /* (a sole none of whose spans fits is measured by its ankle and toe alone) */
             if (here < level || (here == level && (here < 3 ? fabs(at - landing) < fabs(best - landing) : room > best_room)))
@@ -615,6 +630,7 @@ double ground_landing(const gw_model *K, int k, double landing, double length, d
     for (int r = 0; r < runs; r++) {
         double kick = room_behind(K, leg, s, g, from[r], reach, margin), room;
         double at = place_span(chosen, L, margin, kick, best, s[from[r]], s[to[r]], landing, lo, hi, &room, &middle);
+        if (too_high) at = place_span(chosen, L, margin, kick, best, s[from[r]], s[to[r]], best + 0.5 * (s[from[r]] + s[to[r]]) - middle, lo, hi, &room, &middle);
         if (s[from[r]] <= middle && middle <= s[to[r]]) best = at;
     }
     *land = landing_ground(K, k, best, lateral, alpha, origin, heading);
