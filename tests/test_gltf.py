@@ -472,6 +472,63 @@ def test_a_take_read_at_sub_frame_offsets_is_the_take_at_those_times(shared_data
             read_gltf(path, animation="Walking", offset=bad)
 
 
+# The shared takes' key rates, and whether their keys close a loop no whole number of 30 fps frames long.
+KEY_RATES = {
+    "CesiumMan.glb": (24.0, False),
+    "RobotExpressive.glb": (24.0, True),
+    "bandai1_walk_normal_001_blender_skeleton_only.glb": (30.0, False),
+}
+
+
+@pytest.mark.parametrize("name", list(REAL))
+def test_a_take_read_at_its_keys_is_its_keys(shared_data: Path, name: str) -> None:
+    """fps=None reads a take at its keys' own rate, one frame a key, each the file's pose at that
+    key (pygltflib, the float32 key times); loop_at_keys does so only for a loop (its last keys
+    repeat its first, tests/independent.py) whose span is no whole number of 30 fps frames
+    (RobotExpressive's walk, 23/24 s: 28.75), and read_clip does that by default. A take read at
+    30 fps is not keyed; an offset needs a rate."""
+    import independent as I
+    from gaitwalk.io.clips import read_clip
+
+    path = real_file(shared_data, name)
+    rate, loops_off = KEY_RATES[name]
+    asset = read_gltf(path, animation=REAL[name], fps=None)
+    doc = pygltflib.GLTF2().load(str(path))
+    index = next(i for n, i, _ in asset.animations if n == (REAL[name] or n))
+    keys = np.unique(np.concatenate([I._accessor(doc, I._buffers(doc, path), s.input)[:, 0] for s in doc.animations[index].samplers]))
+    assert asset.keyed and asset.clip.fps == rate and asset.clip.num_frames == len(keys)
+    expected = oracle_world(doc, index, asset.joint_nodes, keys)[..., :3, 3]
+    size = body_size(expected)
+    assert np.abs(asset.clip.world()[1] - expected).max() <= 1e-5 * size
+    assert I.gltf_keys_close_the_loop(path, REAL[name]) == loops_off
+    looped = read_gltf(path, animation=REAL[name], loop_at_keys=True)
+    loaded = read_clip(path, animation=REAL[name])
+    assert (looped.keyed, looped.clip.fps) == (loops_off, rate if loops_off else 30.0)
+    assert (loaded.keyed, loaded.clip.fps) == (looped.keyed, looped.clip.fps)
+    assert not read_gltf(path, animation=REAL[name]).keyed
+    with pytest.raises(ValueError, match="offset"):
+        read_gltf(path, animation=REAL[name], fps=None, offset=0.01)
+
+
+def test_keyed_takes_are_the_file_between_its_keys(shared_data: Path) -> None:
+    """A take read at its keys, resampled at 30 fps at 8 phases of a frame (a reference walk's
+    phases of a keyed take: quality.keyed_takes), is the file at those times (pygltflib): a
+    glTF's LINEAR keys are slerped and lerped between, as it is resampled."""
+    from gaitwalk.gaitlib.quality import keyed_takes
+
+    path = real_file(shared_data, "RobotExpressive.glb")
+    asset = read_gltf(path, animation="Walking", fps=None)
+    doc = pygltflib.GLTF2().load(str(path))
+    index = next(i for n, i, _ in asset.animations if n == "Walking")
+    t0 = min(doc.accessors[s.input].min[0] for s in doc.animations[index].samplers)
+    takes = keyed_takes(asset.clip, 8)
+    assert len({take.num_frames for take in takes}) == 1 and all(take.fps == 30.0 for take in takes)
+    size = body_size(asset.clip.world()[1])
+    for k, take in enumerate(takes):
+        expected = oracle_world(doc, index, asset.joint_nodes, t0 + (k / 8.0 + np.arange(take.num_frames)) / 30.0)[..., :3, 3]
+        assert np.abs(take.world()[1] - expected).max() <= 1e-5 * size
+
+
 def test_robot_walking_is_one_of_many(shared_data: Path) -> None:
     path = real_file(shared_data, "RobotExpressive.glb")
     infos = list_animations(path)

@@ -15,9 +15,8 @@ from scipy.spatial.transform import Rotation
 from gaitwalk.gaitlib import quality as Q
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.prep import PrepareResult, axes, inplace, legs, prepare
-from gaitwalk.gaitlib.skeleton import Clip
 from gaitwalk.io.bvh import read_bvh
-from gaitwalk.io.clips import read_clip, read_phases
+from gaitwalk.io.clips import REFERENCE_PHASES, read_clip, read_phases
 
 REAL_BVH = ("bandai1_walk_normal_001.bvh", "bandai1_walk_tired_001.bvh", "cmu_131_01_start_walk_stop_maxfriendly.bvh")
 BVH_NAMES = (
@@ -491,70 +490,95 @@ def test_a_swing_without_a_trough_is_compared_by_its_apex(shared_data: Path) -> 
 
 
 def _take_toe_tops(
-    path: Path, animation: str | None, result: PrepareResult, takes: tuple[Clip, ...], nodes: tuple[int, ...], toes: list[str], period: int
+    path: Path,
+    animation: str | None,
+    result: PrepareResult,
+    times: NDArray[np.float64],
+    joints: tuple[tuple[str, int], ...],
+    toes: list[str],
+    swings: list[list[list[tuple[int, int]]]],
 ) -> NDArray[np.float64]:
-    """(phases, toes) the top of the take's toe (m, placed as prepare places it) over one loop
-    period, per toe of ``toes`` (joint names) and per phase ``k`` of ``takes`` (the take read
-    ``k / len(takes)`` of a 30 fps frame late), sampled at 30 fps as a tiled reference samples each
-    period: read by tests/independent.py and refined to the top of the parabola through the highest
-    sample and its neighbours. An IK rig's virtual toe (Robot's) is composed here from the take's
-    knee, foot and foot rotation with the two lengths prepare gave it, the same at every phase (the
-    canonical clip's: the shin's length to the virtual ankle, the toe's offset in the foot's frame).
-    nodes: the glTF node of each joint of the take's skeleton."""
+    """(phases, toes) the least swing top of the take's toe (m, placed as prepare places it) over
+    the samples ``times`` (phases, T: seconds after the first key, one row per phase), per toe of
+    ``toes`` (joint names): read by tests/independent.py (a loop wrapped onto its own period, from
+    its keys), and each swing's top refined to the top of the parabola through the highest sample
+    and its neighbours, over the ``swings`` (per phase, per toe: ``[start, end)`` samples) the
+    reference holds whole (its contacts say where they are; the heights are the take's). An IK rig's virtual toe (Robot's) is
+    composed here from the take's knee, foot and foot rotation with the two lengths prepare gave it,
+    the same at every phase (the canonical clip's: the shin's length to the virtual ankle, the
+    toe's offset in the foot's frame). joints: the take's joints as (name, glTF node)."""
     import independent as I
 
     first = float(I.gltf_animation_times(path, animation, 30.0)[0])
-    offsets = np.arange(len(takes)) / (30.0 * len(takes))
-    world = I.gltf_world_matrices(path, (first + offsets[:, None] + np.arange(period) / 30.0).ravel(), animation)
+    loop = I.gltf_loop_period(path, animation)
+    phases, count = times.shape
+    world = I.gltf_world_matrices(path, first + times.ravel(), animation, period=loop)
     up = Rotation.from_quat(result.placement.rotation).as_matrix()
+    canon = result.canonical
+    skeleton = canon.clip.skeleton
+    nodes = dict(joints)
 
-    def at(joint: int, k: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """A joint's placed positions (F, 3) and world rotations (F, 3, 3, scale divided out) at phase ``k``."""
-        m = world[nodes[joint]][k * period : (k + 1) * period]
+    def at(name: str, k: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """A joint's placed positions (T, 3) and world rotations (T, 3, 3, scale divided out) at phase ``k``."""
+        m = world[nodes[name]][k * count : (k + 1) * count]
         turn = up @ m[:, :3, :3]
         turn /= np.linalg.norm(turn, axis=1, keepdims=True)
         return result.placement.scale * m[:, :3, 3] @ up.T + result.placement.translation, turn
 
-    canon = result.canonical
-    skeleton = canon.clip.skeleton
-    tops = np.zeros((len(takes), len(toes)))
-    for k, take in enumerate(takes):
+    tops = np.zeros((phases, len(toes)))
+    for k in range(phases):
         for t, name in enumerate(toes):
-            if name in take.skeleton.names:
-                toe = at(take.skeleton.names.index(name), k)[0]
+            if name in nodes:
+                toe = at(name, k)[0]
             else:
                 _, knee, ankle, toe_joint = next(leg for leg in canon.legs if skeleton.names[leg[3]] == name)
-                foot = take.skeleton.index(skeleton.names[dict(canon.virtual.tolist())[int(ankle)]])
-                knee_p, (foot_p, foot_r) = at(take.skeleton.index(skeleton.names[knee]), k)[0], at(foot, k)
+                knee_p = at(skeleton.names[knee], k)[0]
+                foot_p, foot_r = at(skeleton.names[dict(canon.virtual.tolist())[int(ankle)]], k)
                 shin = (foot_p - knee_p) / np.linalg.norm(foot_p - knee_p, axis=1, keepdims=True)
                 toe = knee_p + np.linalg.norm(skeleton.rest_offsets[ankle]) * shin + foot_r @ skeleton.rest_offsets[toe_joint]
             y = toe[:, 1]
-            i = int(np.argmax(y))
-            before, top, after = y[i - 1], y[i], y[(i + 1) % period]
-            tops[k, t] = top - (before - after) ** 2 / (8.0 * (before - 2.0 * top + after))
+            found = []
+            for a, b in swings[k][t]:
+                i = a + int(np.argmax(y[a:b]))
+                if a < i < b - 1:
+                    before, top, after = y[i - 1], y[i], y[i + 1]
+                    found.append(top - (before - after) ** 2 / (8.0 * (before - 2.0 * top + after)))
+                else:
+                    found.append(y[i])
+            tops[k, t] = min(found)
     return tops
 
 
 @pytest.mark.parametrize(("name", "anim"), [("CesiumMan.glb", None), ("RobotExpressive.glb", "Walking")])
 def test_the_reference_swing_apex_is_the_least_any_phase_of_our_frames_reads(shared_data: Path, name: str, anim: str | None) -> None:
     """Our walk's 30 fps frames fall anywhere in its swings; a take keyed at 24 fps read at 30 fps
-    has its keyed peak at one phase. The reference reads the take at 8 phases of a frame (its
-    glTF keys say where it is between frames): at each, each leg's swing top is the take's own
-    there (tests/independent.py; RobotExpressive's virtual toe where prepare put it on the foot, at
-    every phase: placed from each phase's own frames, it moved up to 13 mm), and its swing apex is
-    the least over them. RobotExpressive's reads 419.3 mm where its first phase reads 420.9 (its
-    phases 419-426): more than the 1 mm a swing may fall short (benchmarks/fidelity.py). A swing
-    1.5 mm below that least still falls short by 1.5 mm, past the allowance; 0.5 mm below, by 0.5."""
+    has its keyed peak at one phase. The reference reads the take at 8 phases of a 30 fps frame
+    (its glTF keys say where it is between frames; RobotExpressive's loop, read at its keys, tiled
+    at them every 23/24 s): at each, each leg's swing tops are the take's own at the reference's
+    samples (tests/independent.py, the loop wrapped onto its period; RobotExpressive's virtual toe
+    where prepare put it on the foot, at every phase: placed from each phase's own frames, it moved
+    up to 13 mm), and its swing apex is the least over them. RobotExpressive's reads 419.7 mm where
+    its first phase reads 426.6 (its phases 419.7-426.6): more than the 1 mm a swing may fall short
+    (benchmarks/fidelity.py). A swing 1.5 mm below that least still falls short by 1.5 mm, past the
+    allowance; 0.5 mm below, by 0.5."""
     path = shared_data / "gltf" / name
     loaded = read_clip(path, animation=anim)
     result = prepare(loaded.clip)
-    takes = (loaded.clip, *read_phases(path, anim))
-    ref = Q.reference_walk(loaded.clip, prepared=result, phases=takes[1:])
-    assert len(ref.phases) == 7 and all(len(m.positions) == len(ref.motion.positions) for m in ref.phases)
-    period = inplace.loop_period(axes.place(loaded.clip, result.placement))
-    assert period is not None and result.report.tiled
+    if loaded.keyed:
+        ref = Q.reference_walk(loaded.clip, prepared=result, keyed_phases=REFERENCE_PHASES)
+    else:
+        ref = Q.reference_walk(loaded.clip, prepared=result, phases=read_phases(path, anim))
+    assert len(ref.phases) == REFERENCE_PHASES - 1 and all(len(m.positions) == len(ref.motion.positions) for m in ref.phases)
+    assert result.report.tiled
+    # The reference's samples: 30 fps from its crop's first frame, the k-th phase k / 8 of a frame later.
+    start, end = result.report.window_seconds
+    crop = int(np.floor((start - Q.REFERENCE_MARGIN * (end - start)) * 30.0))
+    frames = crop + np.arange(len(ref.motion.positions))
+    times = (frames[None, :] + np.arange(REFERENCE_PHASES)[:, None] / REFERENCE_PHASES) / 30.0
     toes = [ref.motion.names[int(t)] for t in ref.motion.legs[:, 3]]
-    tops = _take_toe_tops(path, anim, result, takes, loaded.asset.joint_nodes, toes, period)  # type: ignore[union-attr]
+    joints = tuple(zip(loaded.clip.skeleton.names, loaded.asset.joint_nodes, strict=True))  # type: ignore[union-attr]
+    swings = [[Q.swings(Q._analyse(motion).foot_down[:, leg]) for leg in range(2)] for motion in (ref.motion, *ref.phases)]
+    tops = _take_toe_tops(path, anim, result, times, joints, toes, swings)
     apexes: dict[str, list[float]] = {}
     for k, motion in enumerate((ref.motion, *ref.phases)):
         for leg, side in enumerate(Q.SIDES):
@@ -567,7 +591,7 @@ def test_the_reference_swing_apex_is_the_least_any_phase_of_our_frames_reads(sha
     assert least == pytest.approx({label: min(values) for label, values in apexes.items()}, abs=1e-9)
     assert same.swing_height_deficit_mm == 0.0
     if name.startswith("Robot"):
-        assert least["left toe"] == pytest.approx(419.3, abs=0.1) and apexes["left toe"][0] - least["left toe"] > 1.0
+        assert least["left toe"] == pytest.approx(419.7, abs=0.1) and apexes["left toe"][0] - least["left toe"] > 1.0
     m = ref.motion
     toe = int(m.legs[0, 3])
     first = next(j for j in Q.fidelity(m).feet if j.label == "left toe")
@@ -583,7 +607,7 @@ def test_the_reference_swing_apex_is_the_least_any_phase_of_our_frames_reads(sha
 def test_an_ik_rigs_reference_gets_its_travel_back_at_the_feet_prepare_uses(shared_data: Path) -> None:
     """RobotExpressive walks in place on IK legs without toe joints (find_legs gives their toe as
     -1). Its reference rebuilds the travel as prepare does, at the virtual ankles and toes prepare
-    gives the rig, so it walks the canonical clip's speed (3.22 m/s; 1.47 when the rebuild read the
+    gives the rig, so it walks the canonical clip's speed (3.11 m/s; 1.47 when the rebuild read the
     rig's last joint, a knee pole target, as both toes: its right foot slid while down, so that leg
     had no whole swing). The rebuild refuses a leg without an ankle or toe."""
     loaded = read_clip(shared_data / "gltf" / "RobotExpressive.glb", animation="Walking")
@@ -638,7 +662,10 @@ def test_ik_rig_feet_are_measured_at_their_virtual_ankles_and_toes() -> None:
     from gaitwalk.gaitlib.quality import motion_from_clip
     from gaitwalk.io.clips import read_clip
 
-    clip = read_clip(Path(__file__).resolve().parents[1].parent / "shared/data/gltf/RobotExpressive.glb", animation="Walking").clip
+    # At 30 fps, the rate check reads a glTF it measures at (read at its 24 fps keys, prepare's
+    # rate for this loop, the stretch at toe-off reads 53 mm from a shin placed from those frames).
+    path = Path(__file__).resolve().parents[1].parent / "shared/data/gltf/RobotExpressive.glb"
+    clip = read_clip(path, animation="Walking", fps=30.0).clip
     motion = motion_from_clip(clip)
     names = [motion.names[j] for j in motion.legs[:, 2:].ravel()]
     assert names == ["Foot.L_virtual_ankle", "Foot.L_virtual_toe", "Foot.R_virtual_ankle", "Foot.R_virtual_toe"]

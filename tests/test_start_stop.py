@@ -39,10 +39,6 @@ KNOWN = {
         "on time",
         "gltf/RobotExpressive.glb:Walking",
     ): "0.18 m RMS: its pelvis surges within each 1.5 m step (the take's 0.33-1.7x its mean speed), up to 0.3 m either way",
-    (
-        "turning start",
-        "gltf/RobotExpressive.glb:Walking",
-    ): "0.16 m RMS: its pelvis surges within each 1.5 m step, as on time",
     ("slow drift 0.6", "bvh/bandai1_walk_musical_001.bvh"): "1.35 mm: in the stop its right toe leaves the floor moving 1.35 mm "
     "forward in a frame while it rises 0.79 mm, seven frames before the left foot, skimming in 4-5 mm up at 20 mm a frame, lands: "
     "both feet are off the floor for six frames",

@@ -49,10 +49,12 @@ def load_motion(
     """``path`` read and put in Y-up metres (bad ``--up``/``--scale`` or no feet: a one-line error).
     reference: the walk it was synthesised from, whose End Sites (metres) stand in where the file
     has none of its own (a walk synthesised from a BVH), and whose virtual feet it is measured at."""
-    from gaitwalk.gaitlib.quality import motion_from_clip
+    from gaitwalk.gaitlib.quality import ANALYSIS_FPS, motion_from_clip
     from gaitwalk.io.errors import InputError
 
-    clip = read_any_clip(path, anim, fps)
+    # A glTF is measured at the rate walks are measured at, read there from its keys (not at a
+    # 24 fps key rate, which the analysis would resample along chords).
+    clip = read_any_clip(path, anim, ANALYSIS_FPS if fps is None else fps)
     try:
         tips_m, feet_m = (None, None) if reference is None else (reference.tips_m, reference.feet_m)
         return motion_from_clip(clip, up=up, scale=_scale(scale), end_sites=end_sites(path), tips_m=tips_m, feet_m=feet_m)
@@ -65,12 +67,16 @@ def load_reference(path: Path, anim: str | None, fps: float | None) -> Reference
     sub-frame phases for its swing apex (see :func:`gaitwalk.gaitlib.quality.reference_walk`)."""
     from gaitwalk.gaitlib.prep import PrepareError
     from gaitwalk.gaitlib.quality import reference_walk
-    from gaitwalk.io.clips import animation_key, read_phases
+    from gaitwalk.io.clips import REFERENCE_PHASES, animation_key, read_clip, read_phases
     from gaitwalk.io.errors import InputError
 
-    clip = read_any_clip(path, anim, fps)
+    if not path.is_file():
+        raise InputError(path, None, "no such file")
+    loaded = read_clip(path, animation=animation_key(anim), fps=fps)
     try:
-        return reference_walk(clip, end_sites=end_sites(path), phases=read_phases(path, animation_key(anim), fps))
+        phases = () if loaded.keyed else read_phases(path, animation_key(anim), fps)
+        keyed = REFERENCE_PHASES if loaded.keyed else 0
+        return reference_walk(loaded.clip, end_sites=end_sites(path), phases=phases, keyed_phases=keyed)
     except PrepareError as exc:
         raise InputError(path, None, f"no walk to compare with ({exc})") from None
     except ValueError as exc:
@@ -212,7 +218,9 @@ def _threshold_option(limit: Limit) -> Any:
 def check_command(
     files: list[Path] = typer.Argument(..., help="Exports (.glb, .usda/.usdc/.usdz, .bvh) or input clips; several compare side by side."),
     anim: str | None = typer.Option(None, "--anim", help="glTF animation to check, by name or index."),
-    fps: float | None = typer.Option(None, "--fps", help="Sampling rate for glTF animations (default 30)."),
+    fps: float | None = typer.Option(
+        None, "--fps", help="Sampling rate for glTF animations (default 30; a --reference clip is read as synth --clip reads it)."
+    ),
     up: str | None = typer.Option(None, "--up", help="The files' up axis (y, z, -z...); inferred from the body if omitted."),
     scale: str | None = typer.Option(
         None, "--scale", help="Metres per file unit, or m, cm, mm, in, cmu; inferred from the legs if omitted."

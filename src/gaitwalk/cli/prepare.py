@@ -27,7 +27,11 @@ def prepare_command(
         help="START:END seconds of the take to look for the two steps in (either may be empty). Ignored for a short loop"
         " (under 3 s), which is tiled first: any two steps of a loop are the same two steps.",
     ),
-    fps: float | None = typer.Option(None, "--fps", help="Sampling rate for glTF animations (default 30)."),
+    fps: float | None = typer.Option(
+        None,
+        "--fps",
+        help="Sampling rate for glTF animations (default 30, but a loop that is no whole number of 30 fps frames is read at its own keys).",
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print the report as JSON instead of a table."),
     plot: Path | None = typer.Option(
         None, "--plot", help="Also draw the contacts and gait events found, over the clip (.png, .svg, .pdf)."

@@ -56,7 +56,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gaitwalk.gaitlib import quat
-from gaitwalk.gaitlib.prep import PrepareOptions, PrepareResult, axes, contacts, inplace, legs, prepare, virtual
+from gaitwalk.gaitlib.prep import PrepareOptions, PrepareResult, axes, canonicalize, contacts, inplace, legs, prepare, virtual
 from gaitwalk.gaitlib.prep.canonicalize import with_channels
 from gaitwalk.gaitlib.skeleton import Clip, Skeleton
 
@@ -852,6 +852,7 @@ def reference_walk(
     prepared: PrepareResult | None = None,
     margin: float = REFERENCE_MARGIN,
     phases: Sequence[Clip] = (),
+    keyed_phases: int = 0,
 ) -> ReferenceWalk:
     """``clip`` (the file's axes and units) as a reference walk, with ``prepare``'s window
     (``prepared``, or prepared here with ``up``/``scale``): placed as prepare placed it, a short
@@ -863,9 +864,21 @@ def reference_walk(
     tiled with ``clip``'s period; a clip at a multiple of :data:`ANALYSIS_FPS` adds the analysis
     samples starting on each of its own frames between two of them. Our walk's 30 fps frames fall
     anywhere in its swings, so the reference's swing apex is the least any phase reads (a 24 fps
-    take's keyed peak, read at 30 fps, tops 419-426 mm by phase). Raises PrepareError when the
-    clip holds no walk, ValueError as :func:`motion_from_clip` does, or when a phase's frames are
-    not the clip's."""
+    take's keyed peak, read at 30 fps, tops 419-426 mm by phase).
+
+    keyed_phases: for a clip whose frames are its file's keys (``LoadedClip.keyed``: a glTF read
+    at its keys' rate), what the keys say between them is known (local rotations slerped,
+    translations lerped: :func:`keyed_takes`), so the take is tiled at its own rate, as prepare
+    tiles it, and read from that at :data:`ANALYSIS_FPS` at ``keyed_phases`` phases of an analysis
+    frame (the k-th k / keyed_phases of a frame later; the first is the reference, the others its
+    phases), each then given its travel as prepare gives it: a loop of 23 keys at 24 fps is tiled
+    every 23/24 s, where a 30 fps read of it could only be tiled every 29 or 28 frames. Not with
+    ``phases``.
+
+    Raises PrepareError when the clip holds no walk, ValueError as :func:`motion_from_clip` does,
+    or when a phase's frames are not the clip's."""
+    if phases and keyed_phases:
+        raise ValueError("phases and keyed_phases: give one or the other")
     for take in phases:
         if take.num_frames != clip.num_frames or abs(take.fps - clip.fps) > 1e-9:
             frames = f"{take.num_frames} frames at {take.fps:g} fps; the clip, {clip.num_frames} at {clip.fps:g}"
@@ -884,20 +897,23 @@ def reference_walk(
     # up to 13 mm elsewhere on the foot from phase to phase (RobotExpressive's right).
     feet = virtual.offsets_of(result.canonical.clip.skeleton, result.canonical.virtual)
 
-    def placed(take: Clip) -> Motion:
+    def tiled(take: Clip) -> Clip:
         work = axes.place(take, result.placement)
-        if period is not None:
-            work = inplace.tile(work, period, report.tiled, travel)
-        if report.in_place:
-            found = legs.find_legs(work.skeleton)
-            if found.needs_virtual:
-                # Rebuilt at the feet prepare rebuilds it at, an IK rig's virtual ankles and toes
-                # (appended after the rig's joints), whose root then carries the travel.
-                attached = virtual.attach_feet(work, found.legs, axes.AXES["+y"], offsets=feet)
-                moved = inplace.reconstruct_travel(attached.clip, attached.legs, report.leg_length)
-                work = with_channels(work, np.array(work.rotations), moved.local_translations()[:, : len(work.skeleton.names)])
-            else:
-                work = inplace.reconstruct_travel(work, found.legs, report.leg_length)
+        return work if period is None else inplace.tile(work, period, report.tiled, travel)
+
+    def travelled(work: Clip) -> Clip:
+        if not report.in_place:
+            return work
+        found = legs.find_legs(work.skeleton)
+        if found.needs_virtual:
+            # Rebuilt at the feet prepare rebuilds it at, an IK rig's virtual ankles and toes
+            # (appended after the rig's joints), whose root then carries the travel.
+            attached = virtual.attach_feet(work, found.legs, axes.AXES["+y"], offsets=feet)
+            moved = inplace.reconstruct_travel(attached.clip, attached.legs, report.leg_length)
+            return with_channels(work, np.array(work.rotations), moved.local_translations()[:, : len(work.skeleton.names)])
+        return inplace.reconstruct_travel(work, found.legs, report.leg_length)
+
+    def placed(work: Clip) -> Motion:
         motion = motion_from_clip(work, "y", 1.0, sites, feet_m=feet)
         return replace(motion, up_axis=report.up_axis, scale=report.scale, unit=report.unit, warnings=warnings)
 
@@ -905,18 +921,42 @@ def reference_walk(
         b = min(len(motion.positions), b)
         return replace(motion, positions=motion.positions[a:b], tips=None if motion.tips is None else motion.tips[a:b])
 
-    motion = placed(clip)
+    if keyed_phases:
+        # Tiled at the keys' rate, where a loop's period is whole frames, then read at the analysis
+        # rate, each phase given its travel there as a phase read from the file at that rate was.
+        takes = [placed(travelled(take)) for take in keyed_takes(tiled(clip), keyed_phases)]
+        per_sample = 1
+    else:
+        takes = [placed(travelled(tiled(take))) for take in (clip, *phases)]
+        ratio = takes[0].fps / ANALYSIS_FPS
+        per_sample = round(ratio) if abs(ratio - round(ratio)) < 1e-9 else 1
+    motion = takes[0]
     start, end = (float(t) for t in report.window_seconds)
     extra = margin * (end - start)
     a = max(0, int(np.floor((start - extra) * motion.fps)))
     b = int(np.ceil((end + extra) * motion.fps)) + 1
     reference = cropped(motion, a, b)
-    ratio = motion.fps / ANALYSIS_FPS
-    per_sample = round(ratio) if abs(ratio - round(ratio)) < 1e-9 else 1
-    takes = [motion, *(placed(take) for take in phases)]
     others = [cropped(m, a + s, b + s) for m in takes for s in range(per_sample)][1:]
     speed = walking_speed(at_rate(reference.positions[:, reference.pelvis], reference.fps), ANALYSIS_FPS)
     return ReferenceWalk(reference, speed, (start, end), report.tiled, sites, tuple(others), feet)
+
+
+def keyed_takes(clip: Clip, count: int, rate: float = ANALYSIS_FPS) -> list[Clip]:
+    """``clip`` (frames that are keys, see :func:`reference_walk`) read at ``rate`` from its first
+    frame and ``count - 1`` times more, the k-th ``k / count`` of a frame later, frame for frame as
+    many (as many as the last fits): local rotations slerped and translations lerped between its
+    frames."""
+    ratio = clip.fps / rate  # the clip's frames per frame at ``rate``
+    last = (count - 1) / count * ratio
+    frames = int(np.floor((clip.num_frames - 1 - last) / ratio + 1e-9))
+    if frames < 1:
+        raise ValueError(f"the take is shorter than two frames at {rate:g} fps")
+    out = []
+    for k in range(count):
+        start = k / count * ratio
+        taken = canonicalize.resample(clip, start, start + frames * ratio, frames)
+        out.append(replace(taken, fps=rate))
+    return out
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,8 @@ from gaitwalk.io.errors import InputError
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 SUFFIXES = (".bvh", ".glb", ".gltf", *USD_SUFFIXES)
 DEFAULT_GLTF_FPS = 30.0
+# How many phases of a frame a reference walk reads a take at (quality.reference_walk).
+REFERENCE_PHASES = 8
 
 
 @dataclass(frozen=True, eq=False)
@@ -18,7 +20,8 @@ class LoadedClip:
     """clip: the animation in the file's own axes and units. format: ``"bvh"``, ``"gltf"`` or ``"usd"``.
     animation: the glTF animation's name (None for BVH). asset: the glTF asset (a
     :class:`gaitwalk.io.gltf.GltfAsset`) so exports can reuse the character; None for BVH. notes:
-    what a user should know about the reading (which animation was taken, what was approximated)."""
+    what a user should know about the reading (which animation was taken, what was approximated).
+    keyed: the clip's frames are the file's own keys (a glTF keyed at a steady rate, read at it)."""
 
     clip: Clip
     path: Path
@@ -26,6 +29,7 @@ class LoadedClip:
     animation: str | None = None
     asset: object | None = None
     notes: tuple[str, ...] = ()
+    keyed: bool = False
 
 
 def animation_key(text: str | None) -> str | int | None:
@@ -35,7 +39,11 @@ def animation_key(text: str | None) -> str | int | None:
 
 def read_clip(path: str | Path, animation: str | int | None = None, fps: float | None = None) -> LoadedClip:
     """Read ``path``. animation: glTF animation name or index, or a USD Skeleton prim path; fps:
-    glTF sampling rate (BVH and USD have their own)."""
+    glTF sampling rate (BVH and USD have their own), by default :data:`DEFAULT_GLTF_FPS`, but for
+    a loop (its last keys repeat its first) that is no whole number of frames at that rate, read
+    at its own keys when they are evenly spaced (``loop_at_keys`` of
+    :func:`gaitwalk.io.gltf.read_gltf`: RobotExpressive's walk, 24 keys at 24 fps over 23/24 s,
+    so its period is 23 frames where at 30 fps it would be 28.75)."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix in USD_SUFFIXES:
@@ -53,15 +61,20 @@ def read_clip(path: str | Path, animation: str | int | None = None, fps: float |
     if suffix in (".glb", ".gltf"):
         from gaitwalk.io.gltf import read_gltf
 
-        asset = read_gltf(path, animation=animation, fps=fps or DEFAULT_GLTF_FPS)
-        return LoadedClip(asset.clip, path, "gltf", asset.animation, asset, asset.notes)
+        asset = read_gltf(path, animation=animation, fps=DEFAULT_GLTF_FPS if fps is None else fps, loop_at_keys=fps is None)
+        return LoadedClip(asset.clip, path, "gltf", asset.animation, asset, asset.notes, asset.keyed)
     raise InputError(path, None, f"unknown clip format {path.suffix or '(no suffix)'!r}; expected one of {', '.join(SUFFIXES)}")
 
 
-def read_phases(path: str | Path, animation: str | int | None = None, fps: float | None = None, count: int = 8) -> tuple[Clip, ...]:
-    """The take :func:`read_clip` reads, sampled ``count - 1`` more times, the k-th ``k / count``
-    of a frame later, frame for frame as many: where else its frames can fall in it. A glTF's keys
-    say what the take does between frames; a BVH or USD take has its own frames only: ``()``."""
+def read_phases(
+    path: str | Path, animation: str | int | None = None, fps: float | None = None, count: int = REFERENCE_PHASES
+) -> tuple[Clip, ...]:
+    """The take :func:`read_clip` reads at ``fps`` (default :data:`DEFAULT_GLTF_FPS`), sampled
+    ``count - 1`` more times, the k-th ``k / count`` of a frame later, frame for frame as many:
+    where else its frames can fall in it. A glTF's keys say what the take does between frames; a
+    BVH or USD take has its own frames only: ``()``. A glTF read at its own keys
+    (``LoadedClip.keyed``) needs none: a reference walk reads it between them itself
+    (``keyed_phases`` of :func:`gaitwalk.gaitlib.quality.reference_walk`)."""
     path = Path(path)
     if path.suffix.lower() not in (".glb", ".gltf"):
         return ()

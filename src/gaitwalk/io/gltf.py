@@ -8,7 +8,8 @@ What it reads:
   ``sparse``, bounds-checked against their buffer view and buffer before anything is allocated;
 - the skeleton: the joints of a skin (or, without skins, the animated nodes' hierarchy), in
   parents-before-children order, named after their nodes;
-- one animation (LINEAR, STEP or CUBICSPLINE samplers) resampled at a fixed frame rate.
+- one animation (LINEAR, STEP or CUBICSPLINE samplers) read at its own keys when they are evenly
+  spaced (``fps=None``), else (or at a rate the caller names) resampled at a fixed frame rate.
 
 Our data model has no scale and no non-joint nodes, so the reader evaluates the glTF scene's world
 matrices and takes each joint's world rotation (the rotation part of its world matrix) and world
@@ -27,7 +28,7 @@ import json
 import struct
 import urllib.parse
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path, PurePosixPath, PureWindowsPath
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -76,6 +77,13 @@ _PATH_WIDTH = {"translation": 3, "rotation": 4, "scale": 3}
 _INTERPOLATIONS = ("LINEAR", "STEP", "CUBICSPLINE")
 # Relative to the skeleton's size: translations that move less than this are not "animated".
 STATIC_TOLERANCE = 1e-6
+# The rate an animation is sampled at when nobody names one and its keys are not evenly spaced.
+DEFAULT_GLTF_FPS = 30.0
+# Keys are evenly spaced when each lies within this share of a frame of the grid (float32 key
+# times drift by about 1e-6 s over a few seconds, 3e-5 of a 30 fps frame).
+KEY_GRID_TOLERANCE = 1e-3
+# A channel's last value repeats its first (a loop's) within this share of its size.
+LOOP_TOLERANCE = 1e-5
 
 
 @dataclass(frozen=True)
@@ -97,7 +105,9 @@ class GltfAsset:
     what could not be represented exactly, and how the animation was chosen when nobody named it.
     The remaining fields are for :func:`gaitwalk.io.gltf_write.write_glb` to re-export the
     character: the parsed document, its buffers' bytes, the glTF node of each joint, and the skin
-    the skeleton came from (None when it came from the animated nodes).
+    the skeleton came from (None when it came from the animated nodes). keyed: the clip's frames
+    are the animation's own keys (read at :func:`key_rate`), so between them it is what the keys
+    interpolate (local rotations slerped, translations lerped, for LINEAR samplers exactly).
     """
 
     clip: Clip
@@ -109,34 +119,58 @@ class GltfAsset:
     skin: int | None
     animation: str = ""
     notes: tuple[str, ...] = ()
+    keyed: bool = False
 
 
-def read_gltf(path: str | Path, *, animation: str | int | None = None, fps: float = 30.0, offset: float = 0.0) -> GltfAsset:
+def read_gltf(
+    path: str | Path,
+    *,
+    animation: str | int | None = None,
+    fps: float | None = DEFAULT_GLTF_FPS,
+    offset: float = 0.0,
+    loop_at_keys: bool = False,
+) -> GltfAsset:
     """Read ``path`` (.glb or .gltf) and its animation ``animation`` (name or index) sampled at ``fps``.
 
-    With ``animation=None`` the file's only animation, or of several the only one whose name holds
+    fps None: at the animation's own keys when they are evenly spaced (the take's frames, nothing
+    interpolated away: :func:`key_rate`), else at :data:`DEFAULT_GLTF_FPS` (a note says so).
+    loop_at_keys: a loop (its last keys repeat its first) whose keyed span is not a whole number of
+    frames at ``fps`` is read at its own keys instead, when they are evenly spaced: at ``fps`` its
+    last sample would fall past its last key and hold it, and its period (RobotExpressive's walk:
+    23/24 s, 28.75 frames at 30 fps) would be no whole number of frames to tile it by. With
+    ``animation=None`` the file's only animation, or of several the only one whose name holds
     "walk" (any case); otherwise the InputError lists them. offset: see :func:`read_gltf_phases`.
+    :attr:`GltfAsset.keyed` says whether the frames are the keys.
     """
-    return read_gltf_phases(path, animation=animation, fps=fps, offsets=(offset,))[0]
+    return read_gltf_phases(path, animation=animation, fps=fps, offsets=(offset,), loop_at_keys=loop_at_keys)[0]
 
 
 def read_gltf_phases(
-    path: str | Path, *, animation: str | int | None = None, fps: float = 30.0, offsets: Sequence[float] = (0.0,)
+    path: str | Path,
+    *,
+    animation: str | int | None = None,
+    fps: float | None = DEFAULT_GLTF_FPS,
+    offsets: Sequence[float] = (0.0,),
+    loop_at_keys: bool = False,
 ) -> tuple[GltfAsset, ...]:
     """:func:`read_gltf` once per offset, the file parsed once: offset is how many seconds (0 to a
     frame) the samples fall after the animation's first key, frame for frame as many as without
-    one (the take at another sub-frame phase)."""
-    if not (np.isfinite(fps) and fps > 0):
+    one (the take at another sub-frame phase). An offset needs the rate named (``fps``, and no
+    ``loop_at_keys``)."""
+    if fps is not None and not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"fps: must be a positive number, got {fps!r}")
     for offset in offsets:
-        if not (np.isfinite(offset) and 0.0 <= offset < 1.0 / fps):
+        if (fps is None or loop_at_keys) and offset != 0.0:
+            raise ValueError(f"offset: a frame's length needs the rate named (fps, without loop_at_keys), got offset {offset!r}")
+        if not (np.isfinite(offset) and 0.0 <= offset < (np.inf if fps is None else 1.0 / fps)):
             raise ValueError(f"offset: must be at least 0 and less than a frame (1/fps s), got {offset!r}")
     path = Path(path)
     doc, buffers = load_document(path)
     # The checks below name what they find wrong; this is the net for malformed values the
     # checks do not foresee (a string where a number belongs...), so no traceback escapes.
     try:
-        return _read(path, doc, buffers, animation, float(fps), [float(offset) for offset in offsets])
+        rate = None if fps is None else float(fps)
+        return _read(path, doc, buffers, animation, rate, [float(offset) for offset in offsets], loop_at_keys)
     except InputError:
         raise
     except (ValueError, TypeError, KeyError, IndexError, AttributeError, ArithmeticError) as e:
@@ -682,9 +716,16 @@ def _joint_set(doc: pygltflib.GLTF2, parents: NDArray[np.int64], animated: set[i
 
 
 def _read(
-    path: Path, doc: pygltflib.GLTF2, buffers: tuple[bytes, ...], animation: str | int | None, fps: float, offsets: Sequence[float]
+    path: Path,
+    doc: pygltflib.GLTF2,
+    buffers: tuple[bytes, ...],
+    animation: str | int | None,
+    fps: float | None,
+    offsets: Sequence[float],
+    loop_at_keys: bool = False,
 ) -> tuple[GltfAsset, ...]:
-    """The chosen animation's asset sampled at each of ``offsets``; its channels and joints read once."""
+    """The chosen animation's asset sampled at each of ``offsets`` (at ``fps``, or its keys' own
+    rate: see :func:`read_gltf`); its channels and joints read once."""
     infos = _animation_infos(doc, buffers, path)
     chosen = _choose_animation(infos, animation, path)
     channels = _channels(doc, buffers, chosen.index, path)
@@ -693,8 +734,54 @@ def _read(
     notes = []
     if animation is None and len(infos) > 1:
         notes.append(f"{path.name}: using animation {chosen.name!r}, the only one of {len(infos)} named like a walk (--anim picks another)")
+    keys = key_rate(channels) if fps is None or (loop_at_keys and loops_off_frames(channels, fps)) else None
+    rate = keys or fps
+    if rate is None:
+        rate = DEFAULT_GLTF_FPS
+        notes.append(f"{path.name}: {chosen.name!r} is not keyed at a steady rate; sampled at {rate:g} fps")
     where = f"/animations/{chosen.index}"
-    return tuple(_asset(path, doc, buffers, infos, joint_set, skin, channels, fps, chosen.name, notes, where, offset) for offset in offsets)
+    assets = (_asset(path, doc, buffers, infos, joint_set, skin, channels, rate, chosen.name, notes, where, offset) for offset in offsets)
+    return tuple(replace(asset, keyed=keys is not None) for asset in assets)
+
+
+def loops_off_frames(channels: Sequence[_Channel], fps: float) -> bool:
+    """Whether the channels make a loop (every one's value at the last key time, of any channel,
+    repeats its value at the first: a rotation up to its sign, to :data:`LOOP_TOLERANCE` of its
+    size) whose keyed span is no whole number of frames at ``fps`` (off by more than
+    :data:`KEY_GRID_TOLERANCE` of a frame)."""
+    if not channels:
+        return False
+    t0 = min(float(ch.times[0]) for ch in channels)
+    t1 = max(float(ch.times[-1]) for ch in channels)
+    frames = (t1 - t0) * fps
+    if t1 <= t0 or abs(frames - round(frames)) <= KEY_GRID_TOLERANCE:
+        return False
+    for ch in channels:
+        first, last = sample_channel(ch, np.array([t0, t1]))
+        apart = float(np.abs(last - first).max())
+        if ch.path == "rotation":
+            apart = min(apart, float(np.abs(last + first).max()))
+        if apart > LOOP_TOLERANCE * max(1.0, float(np.abs(first).max())):
+            return False
+    return True
+
+
+def key_rate(channels: Sequence[_Channel]) -> float | None:
+    """The rate the channels are keyed at when every key of every one of them falls on one grid of
+    evenly spaced times from the first key (a whole rate when within float32 rounding of one); None
+    when they do not, or there is no second key to space. The grid is the densest channel's."""
+    if not channels:
+        return None
+    densest = max(channels, key=lambda ch: len(ch.times)).times
+    span = float(densest[-1] - densest[0])
+    if len(densest) < 2 or span <= 0.0:
+        return None
+    rate = (len(densest) - 1) / span
+    if abs(rate - round(rate)) <= KEY_GRID_TOLERANCE / span:
+        rate = float(round(rate))
+    t0 = min(float(ch.times[0]) for ch in channels)
+    frames = (np.concatenate([ch.times for ch in channels]) - t0) * rate
+    return rate if np.abs(frames - np.round(frames)).max() <= KEY_GRID_TOLERANCE else None
 
 
 def read_gltf_character(path: str | Path) -> GltfAsset:

@@ -44,6 +44,10 @@ FLOOR_PERCENTILE = 5.0
 SHORT_LOOP_S = 3.0
 # A span shorter than this cannot hold two steps even of a brisk walk.
 SHORT_SPAN_S = 1.5
+# The canonical cycle has at least this many frames a second: a loop read at its 24 fps keys
+# (RobotExpressive's walk, 23 keys a 23/24 s cycle) is resampled from them to 29 frames (30.26
+# fps), as dense as a 30 fps take's; at its keys' 24 its walks' knees peak up to 7 % harder.
+CANONICAL_MIN_FPS = 30.0
 
 __all__ = ["REASONS", "PrepareError", "PrepareOptions", "PrepareReport", "PrepareResult", "RigMapping", "odd_leg_warning", "prepare"]
 
@@ -230,7 +234,7 @@ def prepare(clip: Clip, options: PrepareOptions | None = None) -> PrepareResult:
     canon_legs = leg_rows[order]
     # The two steps resampled so frame 0 and the last frame are leg 0's sub-frame ICs exactly.
     s0, s1, s2 = chosen.stances
-    frames = max(4, round(s2.ic - s0.ic))
+    frames = max(4, round((s2.ic - s0.ic) * max(1.0, CANONICAL_MIN_FPS / work.fps)))
     per_frame = frames / (s2.ic - s0.ic)
     # With the take's frames around them: the loop closure cross-fades with those.
     before, after = canonicalize.seam_margins(work.num_frames, s0.ic, s2.ic, frames)
