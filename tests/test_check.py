@@ -146,7 +146,7 @@ def test_a_gltf_reference_reads_its_swing_apex_at_every_phase_of_our_frames(shar
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12: its right toe tops 7.2 mm under the take's least: its canonical ankle, on shins slerped between keys, 7.7 mm low",
+    reason="issue 12: its left toe tops 1.39 mm under the take's least top (pinned 0.79 mm low, the kernel 0.95 under its frames')",
 )
 def test_a_fast_robot_walk_keeps_its_takes_swing_height(shared_data: Path, tmp_path: Path) -> None:
     """RobotExpressive walked straight at the profile's fastest, 2.69 m/s (its clip walks 3.2): its
@@ -156,10 +156,10 @@ def test_a_fast_robot_walk_keeps_its_takes_swing_height(shared_data: Path, tmp_p
     and rests, and 1.1 mm while the kernel's clearance raise fell 0.5 mm short of a deficit (its
     own flexion 2.0 mm under the clip's toe at the swing top). prepare's window still reads the
     keyed feet on chords, 0.96 of a frame off the take's 30 fps frames: 1.25 mm off the top. Read
-    at its keys and tiled every 23/24 s (not every 29 frames of 30 fps, 0.967 s), its right toe
-    falls 7.2 mm short: its canonical clip's 29 frames a cycle, resampled from the 24 keys, turn
-    the shin between the keys it was pointed at the keyed foot on, and its virtual ankle's swing
-    top is 7.7 mm under the keyed foot's (pointed at the foot on every canonical frame, 0.1 mm)."""
+    at its keys and tiled every 23/24 s (not every 29 frames of 30 fps, 0.967 s), the take's least
+    top is another (419.7 mm), and the left toe falls 1.39 mm short of it: its canonical clip pins
+    it 0.79 mm lower in stance than the take stands, and the walk tops out 0.95 mm under the
+    canonical frames' highest."""
     take = shared_data / "gltf" / "RobotExpressive.glb"
     path = tmp_path / "fast.yaml"
     path.write_text("format: gaitwalk-trajectory\nversion: 1\nsegments:\n  - straight: {duration: 8, speed: 2.69}\n")

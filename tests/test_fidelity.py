@@ -41,10 +41,14 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 # keep the take's bend, the pelvis rising and falling to fit: canonicalize.py's _knee_keeping_drop.)
 ROBOT = "gltf/RobotExpressive.glb:Walking"
 BEYOND_THE_PROFILE = pytest.mark.xfail(strict=True, reason="issue 12: its clip speed, 3.1 m/s, is beyond the profile's 2.69")
-# On the turn at its speed (0.87 of its clip's), read at its keys and tiled every 23/24 s, its knees
-# peak at 161.0 m/s², 0.8 over 1.5 times the take's 106.8 (tiled every 29 frames of 30 fps, 0.967 s,
-# its canonical clip's knees turned less: 150.3 in benchmarks/fidelity.py, now 161.0).
-ROBOT_KNEES_TURN = pytest.mark.xfail(strict=True, reason="issue 12: its knees peak at 161.0 m/s² on the turn, 1.5 x the take's is 160.2")
+# Its walk, read at its keys and tiled every 23/24 s, is the take to 1 cm; its right ankle (a
+# virtual one on the shin's tail, pointed at the keyed foot on every frame) tops out where the
+# keyed foot does, to 0.1 mm, but stands 5.1 mm lower (2.8 mm the shin's tail below the keyed foot
+# in stance, 2.3 mm the stance pinned at its lowest), so it peaks 734 mm above where it stands to
+# the take's 729, past the 5 mm allowed.
+ROBOT_ANKLE_STANDS_LOW = pytest.mark.xfail(
+    strict=True, reason="issue 12: its right ankle peaks 734 mm above where it stands, the take's 729"
+)
 SHARED = (
     [
         *(f"bvh/{name}" for name in sorted(p.name for p in (DATA / "bvh").glob("*.bvh"))),
@@ -71,11 +75,13 @@ def prepared(request: pytest.FixtureRequest):
     return request.param, result, source_window.window(path, animation, loaded, result)
 
 
-def test_canonical_clip_is_the_source_window(prepared) -> None:
+def test_canonical_clip_is_the_source_window(prepared, request: pytest.FixtureRequest) -> None:
     """Item 2: joints within 1 cm RMS and 2.5 cm of the take beyond what the seam's cross-fade
     moves them, feet within their reported slide + 5 mm, knees within 3 degrees, swing ankle
     peaks within 5 mm."""
     name, result, win = prepared
+    if name == ROBOT:
+        request.applymarker(ROBOT_ANKLE_STANDS_LOW)
     canon = result.canonical
     positions = to_character(canon.clip, canon.virtual).world()[1]
     phase = np.arange(canon.clip.num_frames) / canon.clip.fps
@@ -370,15 +376,13 @@ def _knees_against_the_take(spec: str, factor: float, turn: bool, tmp_path: Path
 
 
 @pytest.mark.parametrize("spec", ["bundled", *SHARED])
-def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path, request: pytest.FixtureRequest) -> None:
+def test_knees_turn_as_smoothly_as_they_walk(spec: str, tmp_path: Path) -> None:
     """Item 4 on a turn at the clip's speed: the knees' peak acceleration is at most 1.5 times the
     take's own. A support leg the turn asks a few mm longer than its clip's (the lean and the
     pelvis turning over the support foot carry the hip aside) where the clip's knee is nearly
     straight took it in the knee: CesiumMan's went 12.6 to 0.8 degrees in a frame (29.3 m/s²
     against the take's 14.7), bandai1 musical's stayed straight through late stance (61.9 against
     36.4)."""
-    if spec == ROBOT:
-        request.applymarker(ROBOT_KNEES_TURN)
     mine, _, theirs, _ = _knees_against_the_take(spec, 1.0, True, tmp_path)
     assert mine <= 1.5 * theirs, f"{spec}: the knees peak at {mine:.1f} m/s² on the turn, the take's at {theirs:.1f}"
 

@@ -111,7 +111,7 @@ def test_bandai_gltf_agrees_with_its_bvh() -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12: its left toe is pinned at 36.5 mm, the take's lowest at its keys 41.4 (lower between them, on slerped shins)",
+    reason="issue 12: its left toe is pinned at 36.9 mm, the take's lowest at its keys 41.4 (lower between them, on slerped shins)",
 )
 def test_a_toe_that_lands_at_its_lowest_is_pinned_there() -> None:
     """RobotExpressive's right toe lands at the bottom of its contact and rises 7-8 mm as its heel

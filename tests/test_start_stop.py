@@ -42,11 +42,6 @@ KNOWN = {
     ("slow drift 0.6", "bvh/bandai1_walk_musical_001.bvh"): "1.35 mm: in the stop its right toe leaves the floor moving 1.35 mm "
     "forward in a frame while it rises 0.79 mm, seven frames before the left foot, skimming in 4-5 mm up at 20 mm a frame, lands: "
     "both feet are off the floor for six frames",
-    ("slow drift 0.5", "gltf/RobotExpressive.glb:Walking"): "1.20 mm: its take has a flight phase; the support foot leaves the "
-    "floor flat, its keyframes 4 mm up and 17.6 mm back a 30 fps frame later, and a slower step's frame between them reads 0.3 mm "
-    "up, 1.2 mm back",
-    ("slow drift 0.6", "gltf/RobotExpressive.glb:Walking"): "1.30 mm: the support foot leaving the floor flat in its flight phase, "
-    "as at 0.5 m/s (0.25 mm up, 1.3 mm back)",
 }
 CLIPS = SHARED_CLIPS
 # Clips whose written BVH gives `gaitwalk check` no toe tips (its feet are measured at the joints).

@@ -30,7 +30,7 @@ POP_RATIO = 3.0  # issue 16: the walk's pop ratio (gaitwalk.gaitlib.quality.pop_
 
 # Landings whose planted ankle or toe stands off its height, and why (measured, not yet understood).
 OFF_THE_TREAD = {
-    ("gltf/RobotExpressive.glb:Walking", 0.30, 0.15): "122.6 / 12.0 mm off their height: its left foot's landing at frame 104 "
+    ("gltf/RobotExpressive.glb:Walking", 0.30, 0.15): "122.4 / 11.8 mm off their height: its left foot's landing at frame 104 "
     "(ankle z 4.420, toe z 4.656, one tread), since its canonical cycle is its loop's 0.958 s (issue 12), not 0.967; not investigated",
 }
 

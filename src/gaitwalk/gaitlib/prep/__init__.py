@@ -238,7 +238,11 @@ def prepare(clip: Clip, options: PrepareOptions | None = None) -> PrepareResult:
     per_frame = frames / (s2.ic - s0.ic)
     # With the take's frames around them: the loop closure cross-fades with those.
     before, after = canonicalize.seam_margins(work.num_frames, s0.ic, s2.ic, frames)
-    around = canonicalize.rigid_legs(canonicalize.resample(work, s0.ic, s2.ic, frames, before, after), canon_legs)
+    # An IK rig's shins point at keyed feet that stray off their tails on every canonical frame, as
+    # on every frame of the take (between its frames a keyed foot is lerped, a shin slerped).
+    resampled = canonicalize.resample(work, s0.ic, s2.ic, frames, before, after)
+    strays = {int(canon_legs[k, ANKLE]) for k, mm in virtual.feet_off_shins(resampled, canon_legs, drives) if mm > virtual.ON_SHIN_MM}
+    around = canonicalize.rigid_legs(virtual.repoint_shins(resampled, drives, strays), canon_legs)
     sub = canonicalize.window_of(around, before, after)
     mid = (s1.ic - s0.ic) * per_frame
     closing = canonicalize.close_window(

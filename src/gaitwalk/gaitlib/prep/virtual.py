@@ -37,6 +37,8 @@ Array = NDArray[np.float64]
 Ints = NDArray[np.int64]
 
 FOOT_LENGTH = 0.17  # ankle to ball of an adult foot, in leg (thigh + shin) lengths
+# A keyed foot within this of its shin's tail (mm) on every frame, resampled, rides on the shin.
+ON_SHIN_MM = 0.5
 DOWN_QUANTILE = 30.0  # the lowest 30 % of a foot's frames are taken as its stance
 
 
@@ -136,6 +138,32 @@ def attach_feet(clip: Clip, legs: Ints, up: Array, forward: Array | None = None,
     all_trans = np.concatenate(new_trans, axis=1)
     out = Clip(skeleton, clip.fps, quat.normalize(np.concatenate(new_rot, axis=1)), all_trans[:, 0], all_trans)
     return Attached(out, out_legs, np.array(virtual, dtype=np.int64).reshape(-1, 2))
+
+
+def repoint_shins(clip: Clip, virtual: Ints, ankles: set[int]) -> Clip:
+    """``clip`` (with the virtual joints of :func:`attach_feet`, ``virtual`` its rows) with the shin
+    above each virtual ankle of ``ankles`` pointed at its keyed foot again on every frame, as
+    :func:`attach_feet` points it on the take's. Resampled between the frames it was pointed on, a
+    shin's rotation is slerped, and where the keyed foot strays off the shin's tail its tail
+    strays off the line to the foot: RobotExpressive's 24 keys a cycle resampled to 29 canonical
+    frames, its right ankle's swing top came 7.7 mm under the keyed foot's (now 0.1 mm): on its 24
+    keys its right foot is on the shin's tail to 0.12 mm, between them (lerped, the shin slerped)
+    up to 22 mm off it. Prepare leaves out the ankles whose feet stay within :data:`ON_SHIN_MM`
+    of the tail on every resampled frame: they ride on the shin, as an ordinary leg's ankle does."""
+    skel = clip.skeleton
+    driven = {int(v): int(d) for v, d in virtual if int(v) in ankles and d >= 0}
+    if not driven:
+        return clip
+    rot, pos = clip.world()
+    trans = clip.local_translations()
+    rotations = np.array(clip.rotations)
+    for ankle, foot in driven.items():
+        knee = int(skel.parents[ankle])
+        thigh = int(skel.parents[knee])
+        knee_w = quat.mul(quat.between(quat.rotate(rot[:, knee], trans[:, ankle]), pos[:, foot] - pos[:, knee]), rot[:, knee])
+        rotations[:, knee] = quat.mul(quat.inv(rot[:, thigh]), knee_w) if thigh >= 0 else knee_w
+        rotations[:, ankle] = quat.mul(quat.inv(knee_w), rot[:, foot])
+    return Clip(skel, clip.fps, quat.normalize(rotations), clip.root_translation, clip.joint_translations)
 
 
 def offsets_of(skeleton: Skeleton, virtual: Ints, scale: float = 1.0) -> dict[str, Array]:
