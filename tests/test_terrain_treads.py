@@ -28,13 +28,6 @@ BELOW_M = 0.005  # issue 16: no foot joint more than this below its standing hei
 POP_RATIO = 3.0  # issue 16: the walk's pop ratio (gaitwalk.gaitlib.quality.pop_ratio) at most this
 
 
-# Landings whose planted ankle or toe stands off its height, and why (measured, not yet understood).
-OFF_THE_TREAD = {
-    ("gltf/RobotExpressive.glb:Walking", 0.30, 0.15): "122.4 / 11.8 mm off their height: its left foot's landing at frame 104 "
-    "(ankle z 4.420, toe z 4.656, one tread), since its canonical cycle is its loop's 0.958 s (issue 12), not 0.967; not investigated",
-}
-
-
 def stairs_profile(tread: float, rise: float) -> list[tuple[float, float]]:
     """(z, y) of flat ground, STEPS risers up, a landing, STEPS risers down and flat ground again."""
     points = [(0.0, 0.0)]
@@ -94,17 +87,8 @@ def _landings(spec: str | None, tread: float, rise: float) -> tuple[list[Landing
     return sorted(out, key=lambda landing: landing[0]), triangles, below, pop_ratio(p[:, np.isfinite(p[0, :, 0])])
 
 
-def _landing_cases() -> list:
-    cases = []
-    for spec in [None, *terrain_walks.real_clips()]:
-        for tread, rise in STAIRS:
-            cause = OFF_THE_TREAD.get((spec, tread, rise))
-            marks = [pytest.mark.xfail(strict=True, reason=f"planted {cause}")] if cause else []
-            cases.append(pytest.param(spec, tread, rise, marks=marks))
-    return cases
-
-
-@pytest.mark.parametrize(("spec", "tread", "rise"), _landing_cases())
+@pytest.mark.parametrize(("tread", "rise"), STAIRS)
+@pytest.mark.parametrize("spec", [None, *terrain_walks.real_clips()])
 def test_every_landing_puts_its_ankle_and_toe_on_one_tread(spec: str | None, tread: float, rise: float) -> None:
     """Each stance's ankle and toe, where each is first planted, stand on one surface: the ground
     under the line between them (200 rays) is flat to 1 mm, so no riser runs between them; and

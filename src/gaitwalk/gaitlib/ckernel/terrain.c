@@ -280,9 +280,25 @@ foot_ground ground_under(const gw_model *K, ground origin, double heading, int l
         first = 1, last = 2;
     } else if (!r.clean) {
         /* An edge under the ankle or toe (a stair nosing) or a slope too steep: the sole takes the
-         * slope of its higher end, which bears it, and the other end overhangs. */
-        slope = g[0] + g[1] >= g[2] + g[3] ? (g[1] - g[0]) / (s[1] - s[0]) : (g[3] - g[2]) / (s[3] - s[2]);
+         * slope of its higher end, which bears it, and the other end overhangs. A heel (or tip)
+         * across an edge from its ankle (toe) stands into the riser there, as a bearing sole's may,
+         * and is no part of its end: the end is its ankle (toe) alone, laid level. Taken with it,
+         * RobotExpressive's left foot, landed 2 cm down from the top landing of the 30 cm stairs
+         * with its ankle and toe each 0.4 mm into the grid cells that blur the risers at the ends
+         * of the tread (its 26.19 cm between them, the tread 26.11 cm of flat grid along its sole),
+         * took the slope from its heel, over the landing 15 cm up, to its ankle, pitched 25 degrees
+         * toe down onto the tread, its ankle 122 mm above its height. */
+        const int heel_pair[2] = {0, 1}, tip_pair[2] = {2, 3};
+        double heel_slope = (g[1] - g[0]) / (s[1] - s[0]), tip_slope = (g[3] - g[2]) / (s[3] - s[2]);
+        int heel_across = edge_bend(T, ankle, dir, s, g, heel_pair, 2, heel_slope) > EDGE_SLOPE;
+        int tip_across = edge_bend(T, ankle, dir, s, g, tip_pair, 2, tip_slope) > EDGE_SLOPE;
+        double heel_end = heel_across ? 2.0 * g[1] : g[0] + g[1], tip_end = tip_across ? 2.0 * g[2] : g[2] + g[3];
+        if (heel_end >= tip_end)
+            slope = heel_across ? 0.0 : heel_slope;
+        else
+            slope = tip_across ? 0.0 : tip_slope;
         slope = clamp(slope, -MAX_TILT_SLOPE, MAX_TILT_SLOPE);
+        first = heel_across ? 1 : 0, last = tip_across ? 2 : 3;
     }
     double rest = -1e300; /* the sole line's height at the ankle: on or above every sample it rests on, touching the highest */
     for (int j = first; j <= last; j++) rest = pymax(rest, g[j] - slope * s[j]);
@@ -901,16 +917,26 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
      * the knots of a pass spread the lift from the riser ahead over the swing. Down, each knot is
      * placed on the curve through the ones before it: else a sample the first curve fell short at
      * but the curve through the knot where the heel passes the nosing clears is pinned to its need,
-     * and a foot stepping down two risers came down 12 cm in a frame (bandai1 tired, 28 cm stairs). */
+     * and a foot stepping down two risers came down 12 cm in a frame (bandai1 tired, 28 cm stairs).
+     * So is each knot of a swing over ground higher than its landing (over, by KICK_RISE: across
+     * the top landing of a flight and down onto its first tread, as high as the start): the first
+     * pass's four knots, at every other sample of the landing's height, went to the first eight
+     * samples, the curve fell to the tread from the ninth, and RobotExpressive's left ankle passed
+     * the nosing 3 mm above the landing (35 mm below its height). Spread as up steps spread them
+     * (each pass's knots on the curve it started with), the bundled walk's up the strip's stairs
+     * popped (3.04, against 2.01). */
     double kt[2 + CLEARANCE_KNOTS] = {w0, w_oc}, kx[2 + CLEARANCE_KNOTS] = {start_x[1], landing_shift.y}, kd[2 + CLEARANCE_KNOTS] = {start_dx[1], 0.0};
     int count = 2, taken[SWING_SAMPLES] = {0};
     curve_knots *y = &out[GROUND_Y];
+    double over = -1e300;
+    for (int j = 1; j < n; j++) over = pymax(over, need[j]);
+    int one_by_one = descending || over > landing_shift.y + KICK_RISE;
     if (descending) feet_adjacent_knot(K, k, n, at_u, at_w, need, w0, start_x[1], origin, heading, landing_shift.y, kt, kx, kd, &count, taken, y, cand);
     for (int pass = 0; pass < 2 && count < 2 + CLEARANCE_KNOTS; pass++) {
         double short_by[SWING_SAMPLES];
         int added = 0;
         while (count < 2 + CLEARANCE_KNOTS) {
-            if (added == 0 || descending)
+            if (added == 0 || one_by_one)
                 for (int j = 1; j < n; j++)
                     short_by[j] = taken[j] || at_w[j] - w0 < 2.0 * MIN_GAP ? 0.0 : need[j] - hermite_at(y->t, y->x, y->dx, KNOTS, at_w[j]).value;
             int at = -1;
@@ -925,7 +951,7 @@ void ground_plan(const gw_model *K, int k, double w_c, const double *value, cons
             count++, added++;
             taken[at] = 1;
             for (int j = imax(at - 1, 1); j <= imin(at + 1, n - 1); j++) short_by[j] = 0.0;
-            if (descending) {
+            if (one_by_one) {
                 monotone_interior(kt, kx, kd, count);
                 for (int q = 0; q < count; q++) put_knot(cand, q, kt[q], kx[q], kd[q], 1);
                 pack_knots(cand, count, y);
