@@ -109,31 +109,57 @@ def test_bandai_gltf_agrees_with_its_bvh() -> None:
     assert b.cadence == pytest.approx(a.cadence, rel=0.08)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 12: its left toe is pinned at 36.9 mm, the take's lowest at its keys 41.4 (lower between them, on slerped shins)",
-)
 def test_a_toe_that_lands_at_its_lowest_is_pinned_there() -> None:
-    """RobotExpressive's right toe lands at the bottom of its contact and rises 7-8 mm as its heel
-    comes down: it rests where it landed, and its pin stands there, as low as the take's toe gets
-    in the contact (read at prepare's virtual toe), not at the contact's median 3.6 mm higher
-    (the rule for a toe sinking through the floor mid-contact, CesiumMan's, which lands above its
-    bottom). Pinned higher, the toe stood higher in every synthesized walk than in the take, so its
-    swing top came out 3.7 mm lower above where it stands."""
-    from gaitwalk.cli.check import end_sites
-    from gaitwalk.gaitlib import quality as Q
+    """RobotExpressive's toes land at the bottom of their contacts and rise as the heel comes down:
+    each rests where it landed, and its pin stands there, as low as the take's toe gets in the
+    contact, not at the contact's median (the rule for a toe sinking through the floor
+    mid-contact, CesiumMan's, which lands above its bottom): 36.94 mm and 4.54 mm, against medians
+    of 37.90 and 5.21. Pinned higher, the toe stood higher in every synthesized walk than in the
+    take, so its swing top came out lower above where it stands. The take is read by
+    tests/independent.py where the canonical frames are (its window's start and then every
+    duration / (frames - 1): the loop, 23/24 s, is no whole number of its 24 fps keys' frames at
+    the canonical's 30.26 fps, so the keys alone miss the toe's lowest, 41.4 mm at them for the
+    first toe), the loop wrapped on its period, its virtual toe composed from the take's knee and
+    foot as prepare places it (the shin's length to the virtual ankle, the toe's offset in the
+    foot's frame). Between the canonical frames, within a contact, the take's toe goes lower
+    still (36.77 and 3.53 mm, read 400 times over each): no frame of the canonical clip is
+    there."""
+    from scipy.spatial.transform import Rotation
 
-    path = DATA / "gltf/RobotExpressive.glb"
-    loaded = read_clip(path, animation="Walking")
+    import independent as I
+
+    path, animation = DATA / "gltf/RobotExpressive.glb", "Walking"
+    loaded = read_clip(path, animation=animation)
     result = prepare(loaded.clip)
     canon = result.canonical
-    take = Q._analyse(Q.reference_walk(loaded.clip, end_sites=end_sites(path), prepared=result).motion)
+    skeleton = canon.clip.skeleton
+    frames = canon.clip.num_frames
+    times = result.report.window_seconds[0] + np.arange(frames) * canon.duration / (frames - 1)
+    first = float(I.gltf_animation_times(path, animation, 30.0)[0])
+    world = I.gltf_world_matrices(path, first + times, animation, period=I.gltf_loop_period(path, animation))
+    nodes = dict(zip(loaded.clip.skeleton.names, loaded.asset.joint_nodes, strict=True))  # type: ignore[union-attr]
+    up = Rotation.from_quat(result.placement.rotation).as_matrix()
+
+    def at(name: str) -> tuple[np.ndarray, np.ndarray]:
+        """A joint's placed positions (T, 3) and world rotations (T, 3, 3, scale divided out)."""
+        m = world[nodes[name]]
+        turn = up @ m[:, :3, :3]
+        turn /= np.linalg.norm(turn, axis=1, keepdims=True)
+        return result.placement.scale * m[:, :3, 3] @ up.T + result.placement.translation, turn
+
+    drives = dict(canon.virtual.tolist())
     for leg in range(2):
-        pinned = canon.toe_position[canon.contacts[:, leg, 1], leg, 1]
-        take_toe = take.feet[:, leg, 1, 1]
-        lowest = float(np.min(take_toe))
+        _, knee, ankle, toe = (int(j) for j in canon.legs[leg])
+        knee_at = at(skeleton.names[knee])[0]
+        foot_at, foot_turn = at(skeleton.names[drives[ankle]])
+        shin = (foot_at - knee_at) / np.linalg.norm(foot_at - knee_at, axis=1, keepdims=True)
+        take_toe = knee_at + np.linalg.norm(skeleton.rest_offsets[ankle]) * shin + foot_turn @ skeleton.rest_offsets[toe]
+        contact = canon.contacts[:, leg, 1]
+        pinned = canon.toe_position[contact, leg, 1]
+        lowest = float(np.min(take_toe[contact, 1]))
         assert np.ptp(pinned) < 1e-9
         assert pinned[0] == pytest.approx(lowest, abs=0.5e-3), leg
+        assert np.median(take_toe[contact, 1]) - lowest > 0.5e-3, leg  # (the median is no pin for these toes)
 
 
 @pytest.mark.parametrize("spec", SHARED_CLIPS)
