@@ -48,7 +48,7 @@ from gaitwalk.gaitlib.canonical import to_character
 from gaitwalk.gaitlib.model import build_model
 from gaitwalk.gaitlib.prep import prepare
 from gaitwalk.gaitlib.trajectory import Arc, Straight, Trajectory
-from gaitwalk.io.clips import REFERENCE_PHASES, read_clip, read_phases
+from gaitwalk.io.clips import read_clip, reference_phases
 from gaitwalk.io.export import Character, write_clip
 from gaitwalk.io.gltf import GltfAsset
 from gaitwalk.io.profile_file import load_profile
@@ -214,8 +214,7 @@ def run_clip(data: Path, rel: str, animation: str | None, folder: Path) -> dict[
     path = bundled_clip_path() if rel == BUNDLED else data / rel
     loaded = read_clip(path, animation=animation)
     result = prepare(loaded.clip)
-    phases = () if loaded.keyed else read_phases(path, animation)
-    keyed = REFERENCE_PHASES if loaded.keyed else 0
+    phases, keyed = reference_phases(loaded, animation)
     reference = Q.reference_walk(loaded.clip, end_sites=end_sites(path), prepared=result, phases=phases, keyed_phases=keyed)
     own = Q.compare(reference.motion, reference)
     source_fid = own.reference

@@ -19,18 +19,24 @@ if TYPE_CHECKING:
     from gaitwalk.gaitlib.quality import Motion, ReferenceWalk
     from gaitwalk.gaitlib.skeleton import Clip
     from gaitwalk.gaitlib.terrain import Terrain
+    from gaitwalk.io.clips import LoadedClip
 
 EXIT_THRESHOLD = 1
 
 
-def read_any_clip(path: Path, anim: str | None = None, fps: float | None = None) -> Clip:
-    """A clip from any file gaitwalk reads (BVH, glTF/GLB, USD), with ``--anim`` as typed."""
+def read_any(path: Path, anim: str | None = None, fps: float | None = None) -> LoadedClip:
+    """Any file gaitwalk reads (BVH, glTF/GLB, USD) as read, with ``--anim`` as typed."""
     from gaitwalk.io.clips import animation_key, read_clip
     from gaitwalk.io.errors import InputError
 
     if not path.is_file():
         raise InputError(path, None, "no such file")
-    return read_clip(path, animation=animation_key(anim), fps=fps).clip
+    return read_clip(path, animation=animation_key(anim), fps=fps)
+
+
+def read_any_clip(path: Path, anim: str | None = None, fps: float | None = None) -> Clip:
+    """The clip of :func:`read_any`."""
+    return read_any(path, anim, fps).clip
 
 
 def end_sites(path: Path) -> dict[str, Any]:
@@ -67,15 +73,12 @@ def load_reference(path: Path, anim: str | None, fps: float | None) -> Reference
     sub-frame phases for its swing apex (see :func:`gaitwalk.gaitlib.quality.reference_walk`)."""
     from gaitwalk.gaitlib.prep import PrepareError
     from gaitwalk.gaitlib.quality import reference_walk
-    from gaitwalk.io.clips import REFERENCE_PHASES, animation_key, read_clip, read_phases
+    from gaitwalk.io.clips import animation_key, reference_phases
     from gaitwalk.io.errors import InputError
 
-    if not path.is_file():
-        raise InputError(path, None, "no such file")
-    loaded = read_clip(path, animation=animation_key(anim), fps=fps)
+    loaded = read_any(path, anim, fps)
     try:
-        phases = () if loaded.keyed else read_phases(path, animation_key(anim), fps)
-        keyed = REFERENCE_PHASES if loaded.keyed else 0
+        phases, keyed = reference_phases(loaded, animation_key(anim), fps)
         return reference_walk(loaded.clip, end_sites=end_sites(path), phases=phases, keyed_phases=keyed)
     except PrepareError as exc:
         raise InputError(path, None, f"no walk to compare with ({exc})") from None

@@ -83,3 +83,12 @@ def read_phases(
     rate = fps or DEFAULT_GLTF_FPS
     offsets = [k / (count * rate) for k in range(1, count)]
     return tuple(asset.clip for asset in read_gltf_phases(path, animation=animation, fps=rate, offsets=offsets))
+
+
+def reference_phases(loaded: LoadedClip, animation: str | int | None = None, fps: float | None = None) -> tuple[tuple[Clip, ...], int]:
+    """What :func:`gaitwalk.gaitlib.quality.reference_walk` reads a take ``loaded`` (read from its
+    file by :func:`read_clip` at ``fps``) at between its frames: its :func:`read_phases` and no
+    keyed phases, or, for a glTF read at its own keys, none and :data:`REFERENCE_PHASES` keyed ones."""
+    if loaded.keyed:
+        return (), REFERENCE_PHASES
+    return read_phases(loaded.path, animation, fps), 0

@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 
 from gaitwalk.gaitlib import quat
 from gaitwalk.gaitlib.skeleton import Clip, Skeleton, local_from_world
+from gaitwalk.io.clips import DEFAULT_GLTF_FPS
 from gaitwalk.io.errors import InputError
 from gaitwalk.io.files import read_limited
 
@@ -77,8 +78,6 @@ _PATH_WIDTH = {"translation": 3, "rotation": 4, "scale": 3}
 _INTERPOLATIONS = ("LINEAR", "STEP", "CUBICSPLINE")
 # Relative to the skeleton's size: translations that move less than this are not "animated".
 STATIC_TOLERANCE = 1e-6
-# The rate an animation is sampled at when nobody names one and its keys are not evenly spaced.
-DEFAULT_GLTF_FPS = 30.0
 # Keys are evenly spaced when each lies within this share of a frame of the grid (float32 key
 # times drift by about 1e-6 s over a few seconds, 3e-5 of a 30 fps frame).
 KEY_GRID_TOLERANCE = 1e-3
